@@ -1,0 +1,216 @@
+"""The four controllers of Section 3 behind one interface, selected by name.
+
+With e = q - q_d, x = [e1, e2, edot1, edot2], v = B^T P x and rho_i = a_i exp(-b_i |edot_i|):
+
+``cnf``      Eq. (2):  tau = sat[M(q) sat_h(qdd_d - kv edot - kp e - rho v) + C qdot + G]
+``af``       errata E10:  tau = sat[M(q)(qdd_d - kv edot - kp e - fhat) + C qdot + G], law 1
+``cnf_af1``  Eq. (5) with adaptive law 1, Eq. (9):
+             tau = sat[M(q)(sat_h(qdd_d - kv edot - kp e - rho v) - fhat) + C qdot + G]
+``cnf_af2``  Eq. (5) with adaptive law 2, Eq. (10), sign per errata E4.
+
+fhat = theta^T xi(x) estimates f = M^-1 F (see fuzzy.py).  The digital implementation
+holds tau for one tick and integrates theta once per tick by explicit Euler, after
+fhat has been computed from the current theta.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from cnf_fuzzy_ros import cnf_law
+from cnf_fuzzy_ros.manipulator import TwoLinkArm
+
+
+@dataclass(frozen=True)
+class ControllerKind:
+    """What one controller name switches on."""
+
+    cnf_terms: bool       # rho term and sat_h of Eq. (2)/(5)
+    adaptive_law: str     # None, 'gradient' (Eq. 9) or 'leakage' (Eq. 10)
+    summary: str
+
+
+CONTROLLERS = {
+    'cnf': ControllerKind(True, None, 'original CNF, Eq. (2), no compensation'),
+    'af': ControllerKind(False, 'gradient',
+                         'computed-torque PD with adaptive fuzzy compensation (errata E10)'),
+    'cnf_af1': ControllerKind(True, 'gradient', 'new controller 1: Eq. (5) with law 1, Eq. (9)'),
+    'cnf_af2': ControllerKind(True, 'leakage', 'new controller 2: Eq. (5) with law 2, Eq. (10)'),
+}
+
+
+class TrackingController:
+    """One instance of a named controller; its only state is its own theta.
+
+    :meth:`step` takes measured q, qdot and the reference q_d, qdot_d, qddot_d (each a
+    length-2 sequence of floats) and the tick ``dt`` [s], and returns the torque
+    ``(tau1, tau2)`` [N*m].  After a step the internals are attributes: ``error``
+    (e1, e2, edot1, edot2), ``v`` (B^T P x), ``fhat``, ``rho``, ``accel_saturated`` and
+    ``torque_saturated`` (per joint), and the property ``theta_norm``.
+    """
+
+    def __init__(self, name, model=None, alpha=3.0, lyapunov_q=None,
+                 rho_amplitude=(600.0, 1500.0), rho_decay=(60.0, 47.0),
+                 accel_limit=(47.5, 30.0), torque_limit=(100.0, 50.0),
+                 fuzzy_centers=(-math.pi / 6, -math.pi / 12, 0.0, math.pi / 12, math.pi / 6),
+                 fuzzy_width=math.pi / 24, theta_initial=(-2.0, -1.0, 0.0, 1.0, 2.0),
+                 gamma=20.0, leakage_k1=0.001, leakage_sign='corrected',
+                 printed_double_kp=False):
+        if name not in CONTROLLERS:
+            raise ValueError(f"unknown controller '{name}': choose one of "
+                             + ', '.join(CONTROLLERS))
+        self.name = name
+        self.kind = CONTROLLERS[name]
+        self.model = model if model is not None else TwoLinkArm()
+        kp, kv = cnf_law.cnf_gains(alpha)
+        q = np.eye(4) * 50.0 if lyapunov_q is None else np.asarray(lyapunov_q, float).reshape(4, 4)
+        self.p = cnf_law.lyapunov_p(cnf_law.error_system_matrix(kp, kv), q)
+        self._p_rows = tuple(float(v) for v in self.p[2:4].ravel())   # B^T P
+        self._kp = float(kp[0, 0]) * (2.0 if printed_double_kp else 1.0)
+        self._kv = float(kv[0, 0])
+        self._rho_a = tuple(float(v) for v in rho_amplitude)
+        self._rho_b = tuple(float(v) for v in rho_decay)
+        self._h = tuple(float(v) for v in accel_limit)
+        self.torque_limit = tuple(float(v) for v in torque_limit)
+        centers = [float(c) for c in fuzzy_centers]
+        inv = 1.0 / (fuzzy_width * fuzzy_width)
+        # log strength of rule l, up to a shared constant: a_l sum(x) - b_l (see fuzzy.py)
+        self._basis_a = tuple(2.0 * c * inv for c in centers)
+        self._basis_b = tuple(4.0 * c * c * inv for c in centers)
+        self.fuzzy_centers = tuple(centers)
+        self.fuzzy_width = float(fuzzy_width)
+        self.theta_initial = np.array([[float(t), float(t)] for t in theta_initial])
+        if self.theta_initial.shape[0] != len(centers):
+            raise ValueError('theta_initial needs one entry per fuzzy set')
+        self.gamma = float(gamma)
+        self.leakage_k1 = float(leakage_k1)
+        if leakage_sign not in ('corrected', 'printed'):
+            raise ValueError(f'leakage_sign must be corrected or printed, not {leakage_sign!r}')
+        self._leak_sign = -1.0 if leakage_sign == 'corrected' else 1.0
+        self.reset()
+
+    @classmethod
+    def from_config(cls, cfg, name=None, model=None):
+        """Build the controller named ``name`` (default ``control.controller``) from a Config."""
+        return cls(name or cfg['control.controller'],
+                   model if model is not None else TwoLinkArm.from_config(cfg),
+                   cfg['control.alpha'], cfg['control.lyapunov_q'],
+                   cfg['control.rho_amplitude'], cfg['control.rho_decay'],
+                   cfg['control.accel_limit'], cfg['control.torque_limit'],
+                   cfg['fuzzy.centers'], cfg['fuzzy.width'], cfg['fuzzy.theta_initial'],
+                   cfg['fuzzy.gamma'], cfg['fuzzy.leakage_k1'], cfg['fuzzy.leakage_sign'],
+                   cfg['control.printed_double_kp'])
+
+    @property
+    def has_compensator(self):
+        return self.kind.adaptive_law is not None
+
+    def reset(self):
+        """Restore theta to theta(0) and clear the internals."""
+        self._th1 = [float(v) for v in self.theta_initial[:, 0]]
+        self._th2 = [float(v) for v in self.theta_initial[:, 1]]
+        self.error = (0.0, 0.0, 0.0, 0.0)
+        self.v = (0.0, 0.0)
+        self.fhat = (0.0, 0.0)
+        self.rho = (0.0, 0.0)
+        self.accel_saturated = (False, False)
+        self.torque_saturated = (False, False)
+
+    @property
+    def theta(self):
+        """theta-hat as a (rules, joints) array (a copy)."""
+        return np.column_stack([self._th1, self._th2])
+
+    @theta.setter
+    def theta(self, value):
+        value = np.asarray(value, dtype=float)
+        if value.shape != self.theta_initial.shape or not np.all(np.isfinite(value)):
+            raise ValueError(f'theta must be a finite array of shape {self.theta_initial.shape}')
+        self._th1 = [float(v) for v in value[:, 0]]
+        self._th2 = [float(v) for v in value[:, 1]]
+
+    @property
+    def theta_norm(self):
+        """Frobenius norm of theta-hat (0 for ``cnf``, which has no compensator)."""
+        if not self.has_compensator:
+            return 0.0
+        return math.sqrt(sum(t * t for t in self._th1) + sum(t * t for t in self._th2))
+
+    def step(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
+        """One control tick; returns (tau1, tau2).  See the class and module docstrings."""
+        q1, q2 = q[0], q[1]
+        qd1, qd2 = qdot[0], qdot[1]
+        e1 = q1 - q_ref[0]
+        e2 = q2 - q_ref[1]
+        ed1 = qd1 - qdot_ref[0]
+        ed2 = qd2 - qdot_ref[1]
+        p = self._p_rows
+        v1 = p[0] * e1 + p[1] * e2 + p[2] * ed1 + p[3] * ed2
+        v2 = p[4] * e1 + p[5] * e2 + p[6] * ed1 + p[7] * ed2
+        kp, kv = self._kp, self._kv
+        u1 = qddot_ref[0] - kv * ed1 - kp * e1
+        u2 = qddot_ref[1] - kv * ed2 - kp * e2
+        sat1 = sat2 = False
+        if self.kind.cnf_terms:
+            r1 = self._rho_a[0] * math.exp(-self._rho_b[0] * abs(ed1))
+            r2 = self._rho_a[1] * math.exp(-self._rho_b[1] * abs(ed2))
+            u1 -= r1 * v1
+            u2 -= r2 * v2
+            h1, h2 = self._h
+            if u1 > h1:
+                u1, sat1 = h1, True
+            elif u1 < -h1:
+                u1, sat1 = -h1, True
+            if u2 > h2:
+                u2, sat2 = h2, True
+            elif u2 < -h2:
+                u2, sat2 = -h2, True
+            self.rho = (r1, r2)
+        law = self.kind.adaptive_law
+        if law is not None:
+            s1 = e1 + e2 + ed1 + ed2
+            logs = [a * s1 - b for a, b in zip(self._basis_a, self._basis_b)]
+            top = max(logs)
+            w = [math.exp(lv - top) for lv in logs]
+            total = sum(w)
+            xi = [wv / total for wv in w]
+            th1, th2 = self._th1, self._th2
+            f1 = sum(t * x for t, x in zip(th1, xi))
+            f2 = sum(t * x for t, x in zip(th2, xi))
+            u1 -= f1
+            u2 -= f2
+            g = self.gamma * dt
+            if law == 'leakage':
+                keep = 1.0 + self._leak_sign * dt * self.leakage_k1 * self.gamma * math.sqrt(
+                    e1 * e1 + e2 * e2 + ed1 * ed1 + ed2 * ed2)
+                self._th1 = [keep * t + g * x * v1 for t, x in zip(th1, xi)]
+                self._th2 = [keep * t + g * x * v2 for t, x in zip(th2, xi)]
+            else:
+                self._th1 = [t + g * x * v1 for t, x in zip(th1, xi)]
+                self._th2 = [t + g * x * v2 for t, x in zip(th2, xi)]
+            self.fhat = (f1, f2)
+        m11, m12, m22, c1, c2 = self.model.terms(q1, q2, qd1, qd2)
+        tau1 = m11 * u1 + m12 * u2 + c1
+        tau2 = m12 * u1 + m22 * u2 + c2
+        lim1, lim2 = self.torque_limit
+        tsat1 = tsat2 = False
+        if tau1 > lim1:
+            tau1, tsat1 = lim1, True
+        elif tau1 < -lim1:
+            tau1, tsat1 = -lim1, True
+        if tau2 > lim2:
+            tau2, tsat2 = lim2, True
+        elif tau2 < -lim2:
+            tau2, tsat2 = -lim2, True
+        self.error = (e1, e2, ed1, ed2)
+        self.v = (v1, v2)
+        self.accel_saturated = (sat1, sat2)
+        self.torque_saturated = (tsat1, tsat2)
+        return tau1, tau2
+
+    def gravity_hold(self, q):
+        """Safe output G(q), clamped to the torque limits (used by the watchdog)."""
+        _, _, _, g1, g2 = self.model.terms(q[0], q[1], 0.0, 0.0)
+        lim1, lim2 = self.torque_limit
+        return cnf_law.clip(g1, lim1)[0], cnf_law.clip(g2, lim2)[0]

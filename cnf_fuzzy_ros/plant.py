@@ -1,0 +1,102 @@
+"""The simulated arm: Eq. (1) with the uncertainty F, integrated by fixed-step RK4.
+
+    M(q) qddot + C(q, qdot) qdot + G(q) = tau + F(q, qdot, t)
+
+The applied torque is clamped to the actuator limits and held constant over a
+control period (zero-order hold); the period may be split into RK4 substeps.
+Used by the offline simulator and by the plant node alike.
+"""
+
+import math
+
+
+class Diverged(RuntimeError):
+    """The plant state left the finite, bounded region; ``time`` says when."""
+
+    def __init__(self, time, reason):
+        self.time = time
+        self.reason = reason
+        super().__init__(f'diverged at t = {time:.4f} s: {reason}')
+
+
+class ArmPlant:
+    """State (q1, q2, qd1, qd2) of the simulated arm and its RK4 integrator."""
+
+    def __init__(self, model, uncertainty, torque_limit=(100.0, 50.0),
+                 initial_position=(0.0, 0.0), initial_velocity=(0.0, 0.0),
+                 substeps=1, divergence_position=1e3, divergence_velocity=1e3):
+        self.model = model
+        self.uncertainty = uncertainty
+        self.torque_limit = tuple(float(v) for v in torque_limit)
+        self.substeps = int(substeps)
+        self.divergence_position = float(divergence_position)
+        self.divergence_velocity = float(divergence_velocity)
+        self.time = 0.0
+        self.state = (float(initial_position[0]), float(initial_position[1]),
+                      float(initial_velocity[0]), float(initial_velocity[1]))
+        self.applied = (0.0, 0.0)
+
+    @classmethod
+    def from_config(cls, cfg, model, uncertainty):
+        return cls(model, uncertainty, cfg['control.torque_limit'],
+                   cfg['simulation.initial_position'], cfg['simulation.initial_velocity'],
+                   cfg['simulation.plant_substeps'], cfg['simulation.divergence_position'],
+                   cfg['simulation.divergence_velocity'])
+
+    def clamp(self, tau):
+        """Clamp a command to the actuator limits; non-finite entries become 0."""
+        out = []
+        for value, limit in zip(tau, self.torque_limit):
+            if not math.isfinite(value):
+                value = 0.0
+            out.append(min(limit, max(-limit, value)))
+        return out[0], out[1]
+
+    def _acceleration(self, t, q1, q2, qd1, qd2, tau1, tau2):
+        m11, m12, m22, h1, h2 = self.model.terms(q1, q2, qd1, qd2)
+        f1, f2 = self.uncertainty.torque(t, qd1, qd2)
+        r1 = tau1 + f1 - h1
+        r2 = tau2 + f2 - h2
+        inv_det = 1.0 / (m11 * m22 - m12 * m12)
+        return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
+
+    def step(self, tau, period):
+        """Apply ``tau`` (clamped) for ``period`` seconds; returns the new state.
+
+        Raises :class:`Diverged` if the state becomes non-finite or exceeds the bounds.
+        """
+        tau1, tau2 = self.clamp(tau)
+        self.applied = (tau1, tau2)
+        acc = self._acceleration
+        h = period / self.substeps
+        t = self.time
+        q1, q2, w1, w2 = self.state
+        for _ in range(self.substeps):
+            a1, a2 = acc(t, q1, q2, w1, w2, tau1, tau2)
+            hh = 0.5 * h
+            b1, b2 = acc(t + hh, q1 + hh * w1, q2 + hh * w2, w1 + hh * a1, w2 + hh * a2,
+                         tau1, tau2)
+            k2q1, k2q2 = w1 + hh * a1, w2 + hh * a2
+            c1, c2 = acc(t + hh, q1 + hh * k2q1, q2 + hh * k2q2, w1 + hh * b1, w2 + hh * b2,
+                         tau1, tau2)
+            k3q1, k3q2 = w1 + hh * b1, w2 + hh * b2
+            d1, d2 = acc(t + h, q1 + h * k3q1, q2 + h * k3q2, w1 + h * c1, w2 + h * c2,
+                         tau1, tau2)
+            k4q1, k4q2 = w1 + h * c1, w2 + h * c2
+            h6 = h / 6.0
+            q1 += h6 * (w1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1)
+            q2 += h6 * (w2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2)
+            w1 += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            w2 += h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+            t += h
+        self.time = t
+        self.state = (q1, q2, w1, w2)
+        self._check(t)
+        return self.state
+
+    def _check(self, t):
+        q1, q2, w1, w2 = self.state
+        if not (abs(q1) <= self.divergence_position and abs(q2) <= self.divergence_position):
+            raise Diverged(t, f'|q| > {self.divergence_position:g} rad or not finite')
+        if not (abs(w1) <= self.divergence_velocity and abs(w2) <= self.divergence_velocity):
+            raise Diverged(t, f'|qdot| > {self.divergence_velocity:g} rad/s or not finite')

@@ -1,0 +1,60 @@
+"""Uncertainty torque F(q, qdot, t) of Eq. (1): friction plus disturbance, Section 3.1.
+
+Paper reading (errata E2, E3):
+
+    F_i = -(b_i qdot_i + f_i sgn(qdot_i)) + a_i sin(w t)
+
+``friction_sign='printed'`` gives the printed F_i = +(b_i qdot_i + f_i sgn(.)) + d_i,
+which feeds energy into the arm; ``coulomb_velocity='joint1'`` uses the printed
+sgn(qdot_1) in row 2.
+"""
+
+import math
+
+import numpy as np
+
+
+class FrictionDisturbance:
+    """Viscous + Coulomb friction and a sinusoidal disturbance, per joint."""
+
+    def __init__(self, viscous=(15.0, 15.0), coulomb=(6.0, 6.0),
+                 disturbance_amplitude=(0.05, 0.1), disturbance_frequency=20.0,
+                 friction_sign='opposing', coulomb_velocity='own'):
+        if friction_sign not in ('opposing', 'printed'):
+            raise ValueError(f'friction_sign must be opposing or printed, not {friction_sign!r}')
+        if coulomb_velocity not in ('own', 'joint1'):
+            raise ValueError(f'coulomb_velocity must be own or joint1, not {coulomb_velocity!r}')
+        self.b1, self.b2 = (float(v) for v in viscous)
+        self.f1, self.f2 = (float(v) for v in coulomb)
+        self.d1, self.d2 = (float(v) for v in disturbance_amplitude)
+        self.w = float(disturbance_frequency)
+        self.sign = -1.0 if friction_sign == 'opposing' else 1.0
+        self._joint1_sgn = coulomb_velocity == 'joint1'
+
+    @classmethod
+    def from_config(cls, cfg):
+        return cls(cfg['uncertainty.viscous'], cfg['uncertainty.coulomb'],
+                   cfg['uncertainty.disturbance_amplitude'],
+                   cfg['uncertainty.disturbance_frequency'],
+                   cfg['uncertainty.friction_sign'], cfg['uncertainty.coulomb_velocity'])
+
+    def torque(self, t, qd1, qd2):
+        """Return ``(F1, F2)`` in N*m at time ``t`` for joint velocities ``qd1, qd2``."""
+        sgn1 = (qd1 > 0.0) - (qd1 < 0.0)
+        v2 = qd1 if self._joint1_sgn else qd2
+        sgn2 = (v2 > 0.0) - (v2 < 0.0)
+        swt = math.sin(self.w * t)
+        return (self.sign * (self.b1 * qd1 + self.f1 * sgn1) + self.d1 * swt,
+                self.sign * (self.b2 * qd2 + self.f2 * sgn2) + self.d2 * swt)
+
+    def torque_series(self, t, qdot):
+        """Vectorised F for arrays ``t`` (N,) and ``qdot`` (N, 2); returns (N, 2)."""
+        t = np.asarray(t, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        v2 = qdot[:, 0] if self._joint1_sgn else qdot[:, 1]
+        swt = np.sin(self.w * t)
+        out = np.empty_like(qdot)
+        out[:, 0] = self.sign * (self.b1 * qdot[:, 0] + self.f1 * np.sign(qdot[:, 0])) \
+            + self.d1 * swt
+        out[:, 1] = self.sign * (self.b2 * qdot[:, 1] + self.f2 * np.sign(v2)) + self.d2 * swt
+        return out
