@@ -46,8 +46,9 @@ class TrackingController:
     :meth:`step` takes measured q, qdot and the reference q_d, qdot_d, qddot_d (each a
     length-2 sequence of floats) and the tick ``dt`` [s], and returns the torque
     ``(tau1, tau2)`` [N*m].  After a step the internals are attributes: ``error``
-    (e1, e2, edot1, edot2), ``v`` (B^T P x), ``fhat``, ``rho``, ``accel_saturated`` and
-    ``torque_saturated`` (per joint), and the property ``theta_norm``.
+    (e1, e2, edot1, edot2), ``v`` (B^T P x), ``fhat``, ``compensation`` (M(q) fhat, the
+    torque the compensator cancels), ``rho``, ``accel_saturated`` and ``torque_saturated``
+    (per joint), and the property ``theta_norm``.
     """
 
     def __init__(self, name, model=None, alpha=3.0, lyapunov_q=None,
@@ -113,6 +114,7 @@ class TrackingController:
         self.error = (0.0, 0.0, 0.0, 0.0)
         self.v = (0.0, 0.0)
         self.fhat = (0.0, 0.0)
+        self.compensation = (0.0, 0.0)
         self.rho = (0.0, 0.0)
         self.accel_saturated = (False, False)
         self.torque_saturated = (False, False)
@@ -191,6 +193,8 @@ class TrackingController:
                 self._th2 = [t + g * x * v2 for t, x in zip(th2, xi)]
             self.fhat = (f1, f2)
         m11, m12, m22, c1, c2 = self.model.terms(q1, q2, qd1, qd2)
+        if law is not None:
+            self.compensation = (m11 * f1 + m12 * f2, m12 * f1 + m22 * f2)
         tau1 = m11 * u1 + m12 * u2 + c1
         tau2 = m12 * u1 + m22 * u2 + c2
         lim1, lim2 = self.torque_limit

@@ -33,13 +33,6 @@ class ManipulatorModel:
         """C(q, qdot) as a 2x2 array."""
         raise NotImplementedError
 
-    def inertia_times(self, q, vector):
-        """Row-wise M(q_k) vector_k for arrays q (N, 2) and vector (N, 2)."""
-        out = np.empty((len(q), 2))
-        for k, (qk, vk) in enumerate(zip(q, vector)):
-            out[k] = self.inertia(qk) @ vk
-        return out
-
     def gravity(self, q):
         """G(q) as a length-2 array."""
         _, _, _, h1, h2 = self.terms(q[0], q[1], 0.0, 0.0)
@@ -89,14 +82,6 @@ class TwoLinkArm(ManipulatorModel):
         h1 = -s * qd2 * qd1 - s * (qd1 + qd2) * qd2 + g1
         h2 = s * c21_rate * qd1 + c12
         return self.a1 + 2.0 * a3c2, m12, self.a2, h1, h2
-
-    def inertia_times(self, q, vector):
-        q = np.asarray(q, dtype=float)
-        vector = np.asarray(vector, dtype=float)
-        c2 = np.cos(q[:, 1])
-        m12 = self.a2 + self.a3 * c2
-        return np.column_stack([(self.a1 + 2.0 * self.a3 * c2) * vector[:, 0] + m12 * vector[:, 1],
-                                m12 * vector[:, 0] + self.a2 * vector[:, 1]])
 
     def coriolis(self, q, qdot):
         s = self.a3 * math.sin(q[1])

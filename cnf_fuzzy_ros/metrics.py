@@ -100,6 +100,7 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
     limit = np.asarray(torque_limit, dtype=float)
     comp_err = np.asarray(series.uncertainty, float) - np.asarray(series.compensation, float)
     theta = np.asarray(series.theta_norm, dtype=float)
+    has_f = series.extra.get('has_uncertainty', True)
 
     def per_joint(fn):
         return [fn(j) for j in range(e.shape[1])]
@@ -122,7 +123,7 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
         'accel_saturation_fraction': per_joint(
             lambda j: float(np.mean(np.asarray(series.accel_saturated)[:, j]))),
         'rms_compensation_error': per_joint(
-            lambda j: float(np.sqrt(np.mean(comp_err[:, j] ** 2)))),
+            lambda j: float(np.sqrt(np.mean(comp_err[:, j] ** 2))) if has_f else None),
         'theta_norm_final': float(theta[-1]) if has_compensator else None,
         'theta_norm_max': float(np.max(theta)) if has_compensator else None,
     }

@@ -9,6 +9,9 @@ Used by the offline simulator and by the plant node alike.
 
 import math
 
+from cnf_fuzzy_ros.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
+
 
 class Diverged(RuntimeError):
     """The plant state left the finite, bounded region; ``time`` says when."""
@@ -35,6 +38,8 @@ class ArmPlant:
         self.state = (float(initial_position[0]), float(initial_position[1]),
                       float(initial_velocity[0]), float(initial_velocity[1]))
         self.applied = (0.0, 0.0)
+        if type(model) is TwoLinkArm and type(uncertainty) is FrictionDisturbance:
+            self._acceleration = paper_arm_acceleration(model, uncertainty)
 
     @classmethod
     def from_config(cls, cfg, model, uncertainty):
@@ -53,6 +58,7 @@ class ArmPlant:
         return out[0], out[1]
 
     def _acceleration(self, t, q1, q2, qd1, qd2, tau1, tau2):
+        """qddot of Eq. (1) for any model and uncertainty (closed-form 2x2 inverse)."""
         m11, m12, m22, h1, h2 = self.model.terms(q1, q2, qd1, qd2)
         f1, f2 = self.uncertainty.torque(t, qd1, qd2)
         r1 = tau1 + f1 - h1
@@ -100,3 +106,35 @@ class ArmPlant:
             raise Diverged(t, f'|q| > {self.divergence_position:g} rad or not finite')
         if not (abs(w1) <= self.divergence_velocity and abs(w2) <= self.divergence_velocity):
             raise Diverged(t, f'|qdot| > {self.divergence_velocity:g} rad/s or not finite')
+
+
+def paper_arm_acceleration(model, uncertainty):
+    """Return acc(t, q1, q2, qd1, qd2, tau1, tau2) -> qddot for TwoLinkArm + FrictionDisturbance.
+
+    The same Eq. (1) as ArmPlant._acceleration, with every coefficient bound as a local
+    (the plant's RK4 calls it four times per control tick).
+    """
+    a1, a2, a3, g1c, g2c = model.a1, model.a2, model.a3, model.g1, model.g2
+    g1_on_q1, c21_printed = model._g1_on_q1, model._c21_printed
+    sign, b1, b2, f1c, f2c = (uncertainty.sign, uncertainty.b1, uncertainty.b2,
+                              uncertainty.f1, uncertainty.f2)
+    d1, d2, w, joint1_sgn = uncertainty.d1, uncertainty.d2, uncertainty.w, uncertainty._joint1_sgn
+    cos, sin = math.cos, math.sin
+
+    def acc(t, q1, q2, qd1, qd2, tau1, tau2):
+        c2 = cos(q2)
+        s = a3 * sin(q2)
+        c12 = g2c * cos(q1 + q2)
+        m12 = a2 + a3 * c2
+        m11 = a1 + 2.0 * a3 * c2
+        gq = cos(q1) if g1_on_q1 else c2
+        h1 = -s * qd2 * (2.0 * qd1 + qd2) + g1c * gq + c12
+        h2 = s * (qd2 if c21_printed else qd1) * qd1 + c12
+        v2 = qd1 if joint1_sgn else qd2
+        swt = sin(w * t)
+        r1 = tau1 + sign * (b1 * qd1 + f1c * ((qd1 > 0.0) - (qd1 < 0.0))) + d1 * swt - h1
+        r2 = tau2 + sign * (b2 * qd2 + f2c * ((v2 > 0.0) - (v2 < 0.0))) + d2 * swt - h2
+        inv_det = 1.0 / (m11 * a2 - m12 * m12)
+        return (a2 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
+
+    return acc

@@ -42,23 +42,23 @@ class SimulationResult:
         return entry
 
 
-def build_series(model, uncertainty, rows):
+def build_series(uncertainty, rows):
     """Assemble a RunSeries from per-tick rows.
 
-    Each row is (t, q1, q2, qd1, qd2, qr1, qr2, qdr1, qdr2, tau1, tau2, fhat1, fhat2,
-    theta_norm, rho1, rho2, accel_sat1, accel_sat2, torque_sat1, torque_sat2).
+    Each row is (t, q1, q2, qd1, qd2, qr1, qr2, qdr1, qdr2, tau1, tau2, comp1, comp2,
+    theta_norm, rho1, rho2, accel_sat1, accel_sat2, torque_sat1, torque_sat2), where comp
+    is M(q) fhat [N*m].
     """
     data = np.array(rows, dtype=float).reshape(-1, 20)
     t = data[:, 0]
     q = data[:, 1:3]
     qdot = data[:, 3:5]
-    fhat = data[:, 11:13]
     return RunSeries(
         t=t, q=q, qdot=qdot, q_ref=data[:, 5:7], qdot_ref=data[:, 7:9], tau=data[:, 9:11],
         uncertainty=uncertainty.torque_series(t, qdot),
-        compensation=model.inertia_times(q, fhat), theta_norm=data[:, 13],
+        compensation=data[:, 11:13], theta_norm=data[:, 13],
         rho=data[:, 14:16], accel_saturated=data[:, 16:18] > 0.5,
-        torque_saturated=data[:, 18:20] > 0.5, extra={'fhat': fhat})
+        torque_saturated=data[:, 18:20] > 0.5)
 
 
 def simulate(cfg, controller=None, duration=None, dt=None):
@@ -90,7 +90,7 @@ def simulate(cfg, controller=None, duration=None, dt=None):
         for k in range(ticks):
             qr, qdr = ref_q[k], ref_qd[k]
             tau = step((q1, q2), (w1, w2), qr, qdr, ref_qdd[k], dt)
-            fh, rh = ctrl.fhat, ctrl.rho
+            fh, rh = ctrl.compensation, ctrl.rho
             sa, st = ctrl.accel_saturated, ctrl.torque_saturated
             log((times[k], q1, q2, w1, w2, qr[0], qr[1], qdr[0], qdr[1], tau[0], tau[1],
                  fh[0], fh[1], ctrl.theta_norm, rh[0], rh[1], sa[0], sa[1], st[0], st[1]))
@@ -98,5 +98,5 @@ def simulate(cfg, controller=None, duration=None, dt=None):
     except Diverged as error:
         status, diverged_at, reason = 'diverged', error.time, error.reason
     wall = time.perf_counter() - start
-    series = build_series(model, uncertainty, rows)
+    series = build_series(uncertainty, rows)
     return SimulationResult(name, series, status, diverged_at, reason, wall)
