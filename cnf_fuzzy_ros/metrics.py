@@ -54,10 +54,11 @@ def tracking_error(q, q_ref):
 
 
 def overshoot(t, e):
-    """Overshoot of one joint's tracking error [rad].
+    """Overshoot of one joint's tracking error [rad] over the samples given.
 
     The error's first excursion sets the side it approaches from; the overshoot is the
     largest excursion to the other side after the first zero crossing (0 if none).
+    compute_metrics applies it to the transient, t < error_window_start.
     """
     nonzero = np.flatnonzero(np.abs(e) > 1e-12)
     if nonzero.size == 0:
@@ -87,7 +88,8 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
     rms_error, iae, max_abs_error_after_5s (after ``error_window_start``), overshoot,
     settling_time, torque_total_variation = sum |tau(k+1) - tau(k)|,
     torque_limit_fraction, rms_compensation_error = RMS(F - M(q) fhat),
-    accel_saturation_fraction, theta_norm_final / _max (None without a compensator).
+    accel_saturation_fraction, theta_norm_final / _max / _mid (at half the run; None
+    without a compensator).
     """
     t = np.asarray(series.t, dtype=float)
     n = len(t)
@@ -114,7 +116,7 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
             lambda j: float(np.max(np.abs(e[late, j]))) if late.any() else None),
         'rms_error_after_5s': per_joint(
             lambda j: float(np.sqrt(np.mean(e[late, j] ** 2))) if late.any() else None),
-        'overshoot': per_joint(lambda j: overshoot(t, e[:, j])),
+        'overshoot': per_joint(lambda j: overshoot(t[~late], e[~late, j])),
         'settling_time': per_joint(lambda j: settling_time(t, e[:, j], settling_band)),
         'torque_total_variation': per_joint(
             lambda j: float(np.sum(np.abs(np.diff(tau[:, j]))))),
@@ -126,6 +128,7 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
             lambda j: float(np.sqrt(np.mean(comp_err[:, j] ** 2))) if has_f else None),
         'theta_norm_final': float(theta[-1]) if has_compensator else None,
         'theta_norm_max': float(np.max(theta)) if has_compensator else None,
+        'theta_norm_mid': float(theta[n // 2]) if has_compensator else None,
     }
     return metrics
 

@@ -60,7 +60,7 @@ class ArmPlant:
     def _acceleration(self, t, q1, q2, qd1, qd2, tau1, tau2):
         """qddot of Eq. (1) for any model and uncertainty (closed-form 2x2 inverse)."""
         m11, m12, m22, h1, h2 = self.model.terms(q1, q2, qd1, qd2)
-        f1, f2 = self.uncertainty.torque(t, qd1, qd2)
+        f1, f2 = self.uncertainty.torque(t, q1, q2, qd1, qd2)
         r1 = tau1 + f1 - h1
         r2 = tau2 + f2 - h2
         inv_det = 1.0 / (m11 * m22 - m12 * m12)

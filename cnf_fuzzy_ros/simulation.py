@@ -55,23 +55,25 @@ def build_series(uncertainty, rows):
     qdot = data[:, 3:5]
     return RunSeries(
         t=t, q=q, qdot=qdot, q_ref=data[:, 5:7], qdot_ref=data[:, 7:9], tau=data[:, 9:11],
-        uncertainty=uncertainty.torque_series(t, qdot),
+        uncertainty=uncertainty.torque_series(t, q, qdot),
         compensation=data[:, 11:13], theta_norm=data[:, 13],
         rho=data[:, 14:16], accel_saturated=data[:, 16:18] > 0.5,
         torque_saturated=data[:, 18:20] > 0.5)
 
 
-def simulate(cfg, controller=None, duration=None, dt=None):
+def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
     """Run the closed loop for ``cfg`` (a parameters.Config); returns a SimulationResult.
 
     ``controller`` overrides ``control.controller``; ``duration`` [s] and ``dt`` [s]
-    override ``simulation.duration`` and 1 / ``simulation.control_rate``.
+    override ``simulation.duration`` and 1 / ``simulation.control_rate``;
+    ``uncertainty`` replaces the configured F with any uncertainty.Uncertainty.
     """
     name = controller or cfg['control.controller']
     dt = float(dt if dt is not None else cfg.dt)
     duration = float(duration if duration is not None else cfg['simulation.duration'])
     model = TwoLinkArm.from_config(cfg)
-    uncertainty = FrictionDisturbance.from_config(cfg)
+    if uncertainty is None:
+        uncertainty = FrictionDisturbance.from_config(cfg)
     ctrl = TrackingController.from_config(cfg, name, model)
     plant = ArmPlant.from_config(cfg, model, uncertainty)
     reference = Reference.from_config(cfg)

@@ -14,7 +14,20 @@ import math
 import numpy as np
 
 
-class FrictionDisturbance:
+class Uncertainty:
+    """Interface of an uncertainty term F(q, qdot, t) [N*m] the plant adds to tau."""
+
+    def torque(self, t, q1, q2, qd1, qd2):
+        """Return (F1, F2) at time ``t`` and state (q, qdot)."""
+        raise NotImplementedError
+
+    def torque_series(self, t, q, qdot):
+        """F for arrays ``t`` (N,), ``q`` and ``qdot`` (N, 2); returns (N, 2)."""
+        return np.array([self.torque(tk, *qk, *wk) for tk, qk, wk in zip(t, q, qdot)],
+                        dtype=float).reshape(len(t), 2)
+
+
+class FrictionDisturbance(Uncertainty):
     """Viscous + Coulomb friction and a sinusoidal disturbance, per joint."""
 
     def __init__(self, viscous=(15.0, 15.0), coulomb=(6.0, 6.0),
@@ -38,17 +51,17 @@ class FrictionDisturbance:
                    cfg['uncertainty.disturbance_frequency'],
                    cfg['uncertainty.friction_sign'], cfg['uncertainty.coulomb_velocity'])
 
-    def torque(self, t, qd1, qd2):
-        """Return ``(F1, F2)`` in N*m at time ``t`` for joint velocities ``qd1, qd2``."""
-        sgn1 = (qd1 > 0.0) - (qd1 < 0.0)
+    def torque(self, t, q1, q2, qd1, qd2):
+        """Return ``(F1, F2)`` in N*m at time ``t`` and state (q, qdot); q is unused."""
+        sgn1 = int(qd1 > 0.0) - int(qd1 < 0.0)
         v2 = qd1 if self._joint1_sgn else qd2
-        sgn2 = (v2 > 0.0) - (v2 < 0.0)
+        sgn2 = int(v2 > 0.0) - int(v2 < 0.0)
         swt = math.sin(self.w * t)
         return (self.sign * (self.b1 * qd1 + self.f1 * sgn1) + self.d1 * swt,
                 self.sign * (self.b2 * qd2 + self.f2 * sgn2) + self.d2 * swt)
 
-    def torque_series(self, t, qdot):
-        """Vectorised F for arrays ``t`` (N,) and ``qdot`` (N, 2); returns (N, 2)."""
+    def torque_series(self, t, q, qdot):
+        """Vectorised F for arrays ``t`` (N,), ``q`` and ``qdot`` (N, 2); returns (N, 2)."""
         t = np.asarray(t, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         v2 = qdot[:, 0] if self._joint1_sgn else qdot[:, 1]

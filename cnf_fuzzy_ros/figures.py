@@ -1,0 +1,123 @@
+"""The paper's figure set (equivalents of Figs. 1-7) drawn from RunSeries, all runs overlaid.
+
+| file                      | paper        | content                                    |
+|---------------------------|--------------|--------------------------------------------|
+| tracking.png              | Figs. 1, 4   | q_d and q per joint                        |
+| tracking_error.png        | (added)      | e = q - q_d per joint                      |
+| uncertainty_estimate.png  | Figs. 2, 5   | true F and its fuzzy estimate M(q) fhat    |
+| compensation_error.png    | Figs. 3, 6   | F - M(q) fhat                              |
+| control_input.png         | Fig. 7       | tau per joint, with the torque limits      |
+| theta_norm.png            | (added)      | ||theta-hat||_F over time                  |
+"""
+
+import os
+
+import matplotlib
+
+matplotlib.use('Agg')
+from matplotlib import pyplot  # noqa: E402  (the backend must be chosen first)
+
+FIGURES = ('tracking', 'tracking_error', 'uncertainty_estimate', 'compensation_error',
+           'control_input', 'theta_norm')
+COLORS = {'cnf': 'tab:red', 'af': 'tab:orange', 'cnf_af1': 'tab:blue', 'cnf_af2': 'tab:green'}
+
+
+def _color(label, index):
+    for name, color in COLORS.items():
+        if label == name or label.endswith(f'[{name}]'):
+            return color
+    return f'C{index % 10}'
+
+
+def _joint_axes(title, ylabel):
+    fig, axes = pyplot.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    fig.suptitle(title)
+    for j, ax in enumerate(axes):
+        ax.set_ylabel(f'joint {j + 1}: {ylabel}')
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel('time t [s]')
+    return fig, axes
+
+
+def _save(fig, out_dir, name):
+    path = os.path.join(out_dir, f'{name}.png')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    pyplot.close(fig)
+    return path
+
+
+def draw_figures(runs, out_dir, torque_limit=None):
+    """Draw every figure for ``runs``, a list of (label, RunSeries, has_compensator).
+
+    Returns {figure name: path}.
+    """
+    os.makedirs(out_dir, exist_ok=True)
+    paths = {}
+    fig, axes = _joint_axes('Trajectory tracking (paper Figs. 1 and 4)', 'q [rad]')
+    if runs:
+        label0, s0, _ = runs[0]
+        for j, ax in enumerate(axes):
+            ax.plot(s0.t, s0.q_ref[:, j], 'k--', lw=1.2, label='reference q_d')
+    for i, (label, s, _) in enumerate(runs):
+        for j, ax in enumerate(axes):
+            ax.plot(s.t, s.q[:, j], color=_color(label, i), lw=1.0, label=label)
+    axes[0].legend(loc='upper right', fontsize=8)
+    paths['tracking'] = _save(fig, out_dir, 'tracking')
+
+    fig, axes = _joint_axes('Tracking error e = q - q_d', 'e [rad]')
+    for i, (label, s, _) in enumerate(runs):
+        for j, ax in enumerate(axes):
+            ax.plot(s.t, s.error[:, j], color=_color(label, i), lw=0.9, label=label)
+    axes[0].legend(loc='upper right', fontsize=8)
+    paths['tracking_error'] = _save(fig, out_dir, 'tracking_error')
+
+    fig, axes = _joint_axes('Uncertainty F and its fuzzy estimate M(q) fhat (paper Figs. 2, 5)',
+                            'torque [N*m]')
+    drawn_f = False
+    for i, (label, s, comp) in enumerate(runs):
+        if not s.extra.get('has_uncertainty', True):
+            continue
+        for j, ax in enumerate(axes):
+            if not drawn_f:
+                ax.plot(s.t, s.uncertainty[:, j], 'k', lw=1.2, alpha=0.7, label='true F')
+            if comp:
+                ax.plot(s.t, s.compensation[:, j], color=_color(label, i), lw=0.9,
+                        label=f'{label}: M fhat')
+        drawn_f = True
+    axes[0].legend(loc='upper right', fontsize=8)
+    paths['uncertainty_estimate'] = _save(fig, out_dir, 'uncertainty_estimate')
+
+    fig, axes = _joint_axes('Compensation error F - M(q) fhat (paper Figs. 3, 6)',
+                            'torque [N*m]')
+    for i, (label, s, comp) in enumerate(runs):
+        if comp and s.extra.get('has_uncertainty', True):
+            for j, ax in enumerate(axes):
+                ax.plot(s.t, s.uncertainty[:, j] - s.compensation[:, j],
+                        color=_color(label, i), lw=0.8, label=label)
+    axes[0].legend(loc='upper right', fontsize=8)
+    paths['compensation_error'] = _save(fig, out_dir, 'compensation_error')
+
+    fig, axes = _joint_axes('Control input (paper Fig. 7)', 'tau [N*m]')
+    for i, (label, s, _) in enumerate(runs):
+        for j, ax in enumerate(axes):
+            ax.plot(s.t, s.tau[:, j], color=_color(label, i), lw=0.7, alpha=0.85, label=label)
+    if torque_limit is not None:
+        for j, ax in enumerate(axes):
+            for sign in (1, -1):
+                ax.axhline(sign * torque_limit[j], color='grey', ls=':', lw=1.0,
+                           label='torque limit' if sign > 0 else None)
+    axes[0].legend(loc='upper right', fontsize=8)
+    paths['control_input'] = _save(fig, out_dir, 'control_input')
+
+    fig, ax = pyplot.subplots(figsize=(9, 3.8))
+    ax.set_title('Norm of the fuzzy parameters ||theta-hat||_F')
+    for i, (label, s, comp) in enumerate(runs):
+        if comp:
+            ax.plot(s.t, s.theta_norm, color=_color(label, i), lw=1.0, label=label)
+    ax.set_xlabel('time t [s]')
+    ax.set_ylabel('||theta-hat||_F [rad/s^2]')
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='upper left', fontsize=8)
+    paths['theta_norm'] = _save(fig, out_dir, 'theta_norm')
+    return paths
