@@ -10,7 +10,9 @@ With e = q - q_d, x = [e1, e2, edot1, edot2], v = B^T P x and rho_i = a_i exp(-b
 
 fhat = theta^T xi(x) estimates f = M^-1 F (see fuzzy.py).  The digital implementation
 holds tau for one tick and integrates theta once per tick by explicit Euler, after
-fhat has been computed from the current theta.
+fhat has been computed from the current theta.  Beyond the paper, every theta entry is
+kept within +-theta_max (a safety bound that no paper run reaches) and a NaN torque
+raises FloatingPointError instead of being returned.
 """
 
 from dataclasses import dataclass
@@ -57,7 +59,7 @@ class TrackingController:
                  fuzzy_centers=(-math.pi / 6, -math.pi / 12, 0.0, math.pi / 12, math.pi / 6),
                  fuzzy_width=math.pi / 24, theta_initial=(-2.0, -1.0, 0.0, 1.0, 2.0),
                  gamma=20.0, leakage_k1=0.001, leakage_sign='corrected',
-                 printed_double_kp=False):
+                 printed_double_kp=False, theta_max=1.0e4):
         if name not in CONTROLLERS:
             raise ValueError(f"unknown controller '{name}': choose one of "
                              + ', '.join(CONTROLLERS))
@@ -89,6 +91,7 @@ class TrackingController:
         if leakage_sign not in ('corrected', 'printed'):
             raise ValueError(f'leakage_sign must be corrected or printed, not {leakage_sign!r}')
         self._leak_sign = -1.0 if leakage_sign == 'corrected' else 1.0
+        self.theta_max = float(theta_max)
         self.reset()
 
     @classmethod
@@ -101,7 +104,7 @@ class TrackingController:
                    cfg['control.accel_limit'], cfg['control.torque_limit'],
                    cfg['fuzzy.centers'], cfg['fuzzy.width'], cfg['fuzzy.theta_initial'],
                    cfg['fuzzy.gamma'], cfg['fuzzy.leakage_k1'], cfg['fuzzy.leakage_sign'],
-                   cfg['control.printed_double_kp'])
+                   cfg['control.printed_double_kp'], cfg['fuzzy.theta_max'])
 
     @property
     def has_compensator(self):
@@ -191,6 +194,10 @@ class TrackingController:
             else:
                 self._th1 = [t + g * x * v1 for t, x in zip(th1, xi)]
                 self._th2 = [t + g * x * v2 for t, x in zip(th2, xi)]
+            tm = self.theta_max
+            if (max(self._th1) > tm or min(self._th1) < -tm or max(self._th2) > tm
+                    or min(self._th2) < -tm):
+                self._project_theta()
             self.fhat = (f1, f2)
         m11, m12, m22, c1, c2 = self.model.terms(q1, q2, qd1, qd2)
         if law is not None:
@@ -207,11 +214,23 @@ class TrackingController:
             tau2, tsat2 = lim2, True
         elif tau2 < -lim2:
             tau2, tsat2 = -lim2, True
+        if tau1 != tau1 or tau2 != tau2:
+            raise FloatingPointError(f'{self.name}: torque is NaN for q={q}, qdot={qdot}')
         self.error = (e1, e2, ed1, ed2)
         self.v = (v1, v2)
         self.accel_saturated = (sat1, sat2)
         self.torque_saturated = (tsat1, tsat2)
         return tau1, tau2
+
+    def _project_theta(self):
+        # Safety bound, not in the paper: every entry of theta stays in [-theta_max, theta_max]
+        # (non-finite entries become 0), so fhat and tau stay finite for absurd inputs.
+        tm = self.theta_max
+
+        def bound(t):
+            return min(tm, max(-tm, t)) if t == t else 0.0
+        self._th1 = [bound(t) for t in self._th1]
+        self._th2 = [bound(t) for t in self._th2]
 
     def gravity_hold(self, q):
         """Safe output G(q), clamped to the torque limits (used by the watchdog)."""

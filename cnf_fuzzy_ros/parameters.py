@@ -159,6 +159,9 @@ SCHEMA = (
     ParameterSpec('fuzzy.leakage_sign', 'corrected', '',
                   'Sign of the k1 term of Eq. (10): corrected (-, errata E4) or printed (+)',
                   (CONTROLLER, SIM), choices=('corrected', 'printed')),
+    ParameterSpec('fuzzy.theta_max', 1.0e4, 'rad/s^2',
+                  'Safety bound on every theta entry (not in the paper; no paper run reaches it)',
+                  (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True),
     # Reference, Section 3.1 and errata E8
     ParameterSpec('reference.mode', 'sine', '',
                   'sine: q_d = offset + amplitude sin(frequency t + phase); step: set point',

@@ -1,0 +1,105 @@
+# The paper's configuration (Section 3.1 with the errata readings of README).
+# Generated from cnf_fuzzy_ros/parameters.py:
+#   python -m cnf_fuzzy_ros.parameters --write config/paper.yaml
+# The same file serves --params-file for every node and --config for cnf_fuzzy_sim.
+/**:
+  ros__parameters:
+    # Joint names, in the order of every array below and of the effort command; rule: 2 entries
+    joints: [joint1, joint2]
+    model:
+      # M11 = a1 + 2 a3 cos(q2) [kg*m^2]; rule: > 0, finite
+      inertia_a1: 3.46
+      # M12 = a2 + a3 cos(q2), M22 = a2 [kg*m^2]; rule: > 0, finite
+      inertia_a2: 0.96
+      # Coupling inertia a3; C uses a3 sin(q2) [kg*m^2]; rule: >= 0, finite
+      inertia_a3: 1.2
+      # G1 = g1 cos(first angle) + g2 cos(q1 + q2) [N*m]; rule: finite
+      gravity_g1: 2.5
+      # G2 = g2 cos(q1 + q2) [N*m]; rule: finite
+      gravity_g2: 12.0
+      # Angle in the first term of G1: q2 as printed (errata E9), q1 for a textbook arm; rule: one of q2, q1
+      gravity_first_angle: q2
+      # C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed); rule: one of corrected, printed
+      coriolis_c21: corrected
+    uncertainty:
+      # Viscous friction coefficient per joint [N*m*s/rad]; rule: 2 entries, >= 0, finite
+      viscous: [15.0, 15.0]
+      # Coulomb friction level per joint [N*m]; rule: 2 entries, >= 0, finite
+      coulomb: [6.0, 6.0]
+      # Amplitude of d(t) = a sin(w t) per joint [N*m]; rule: 2 entries, finite
+      disturbance_amplitude: [0.05, 0.1]
+      # Angular frequency w of d(t) [rad/s]; rule: >= 0, finite
+      disturbance_frequency: 20.0
+      # opposing: F = -(viscous + Coulomb) + d (errata E2); printed: F = +(...) + d; rule: one of opposing, printed
+      friction_sign: opposing
+      # Velocity in joint 2's sgn(): own joint (errata E3) or joint1 (printed); rule: one of own, joint1
+      coulomb_velocity: own
+    control:
+      # Controller: cnf (Eq. 2), af (errata E10), cnf_af1 (Eq. 5 + law 1), cnf_af2 (Eq. 5 + law 2); rule: one of cnf, af, cnf_af1, cnf_af2
+      controller: cnf_af2
+      # kp = alpha^2 I, kv = 2 alpha I [1/s]; rule: > 0, finite
+      alpha: 3.0
+      # Q of A^T P + P A = -Q, 4x4 row-major, symmetric positive definite; rule: 16 entries, finite
+      lyapunov_q: [50.0, 0.0, 0.0, 0.0, 0.0, 50.0, 0.0, 0.0, 0.0, 0.0, 50.0, 0.0, 0.0, 0.0, 0.0, 50.0]
+      # rho_i = amplitude_i exp(-decay_i |edot_i|); rule: 2 entries, >= 0, finite
+      rho_amplitude: [600.0, 1500.0]
+      # Decay rate of rho_i in |edot_i| [s/rad]; rule: 2 entries, >= 0, finite
+      rho_decay: [60.0, 47.0]
+      # h of sat_h: acceleration command limit per joint (errata E5) [rad/s^2]; rule: 2 entries, > 0, finite
+      accel_limit: [47.5, 30.0]
+      # u_max of the outer sat: joint torque limit (errata E5); the plant clamps too [N*m]; rule: 2 entries, > 0, finite
+      torque_limit: [100.0, 50.0]
+      # true: use the printed "- kp e - kp e" of Eq. (2) (errata E6); rule: any
+      printed_double_kp: false
+    fuzzy:
+      # Centres of the Gaussian sets NB, NS, ZO, PS, PB (one rule per set) [rad]; rule: 5 entries, finite
+      centers: [-0.5235987755982988, -0.2617993877991494, 0.0, 0.2617993877991494, 0.5235987755982988]
+      # Width s of mu(x) = exp(-((x - c)/s)^2) [rad]; rule: > 0, finite
+      width: 0.1308996938995747
+      # theta(0), one entry per rule; every joint column starts here [rad/s^2]; rule: 5 entries, finite
+      theta_initial: [-2.0, -1.0, 0.0, 1.0, 2.0]
+      # Adaptation gain gamma of Eq. (9) and Eq. (10); rule: > 0, finite
+      gamma: 20.0
+      # k1 of Eq. (10) (not printed; errata E4); rule: > 0, finite
+      leakage_k1: 0.001
+      # Sign of the k1 term of Eq. (10): corrected (-, errata E4) or printed (+); rule: one of corrected, printed
+      leakage_sign: corrected
+      # Safety bound on every theta entry (not in the paper; no paper run reaches it) [rad/s^2]; rule: > 0, finite
+      theta_max: 10000.0
+    reference:
+      # sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; rule: one of sine, step
+      mode: sine
+      # Sine amplitude per joint [rad]; rule: 2 entries, finite
+      amplitude: [1.0, 1.0]
+      # Sine angular frequency per joint [rad/s]; rule: 2 entries, >= 0, finite
+      frequency: [1.0, 1.0]
+      # Sine phase per joint [rad]; rule: 2 entries, finite
+      phase: [0.0, 0.0]
+      # Sine offset per joint [rad]; rule: 2 entries, finite
+      offset: [0.0, 0.0]
+      # Set point of the step mode [rad]; rule: 2 entries, finite
+      step_target: [1.0, 1.0]
+      # Time of the step; before it q_d = offset [s]; rule: >= 0, finite
+      step_time: 0.0
+      # Reference publishing rate in the trajectory node [Hz]; rule: > 0, finite
+      publish_rate: 1000.0
+    simulation:
+      # Control rate: plant step period and controller tick [Hz]; rule: > 0, finite
+      control_rate: 1000.0
+      # Length of an offline run [s]; rule: > 0, finite
+      duration: 20.0
+      # RK4 substeps per control period; rule: >= 1
+      plant_substeps: 1
+      # Plant initial q (errata E8) [rad]; rule: 2 entries, finite
+      initial_position: [0.0, 0.0]
+      # Plant initial qdot (errata E8) [rad/s]; rule: 2 entries, finite
+      initial_velocity: [0.0, 0.0]
+      # |q| beyond this stops a run as diverged [rad]; rule: > 0, finite
+      divergence_position: 1000.0
+      # |qdot| beyond this stops a run as diverged [rad/s]; rule: > 0, finite
+      divergence_velocity: 1000.0
+    metrics:
+      # max |e| is taken after this time [s]; rule: >= 0, finite
+      error_window_start: 5.0
+      # Settling time: last exit of |e| from this band [rad]; rule: > 0, finite
+      settling_band: 0.02

@@ -1,0 +1,215 @@
+"""
+Helpers that keep DDS traffic of the tests on this machine and on its own domain.
+
+Each pytest run gets one ROS domain id (1..100, derived from the pid of the
+pytest process, or taken from ``CNF_FUZZY_TEST_ROS_DOMAIN_ID``), and all ROS
+processes it starts talk over localhost only.  ``ProcessSpawner`` starts
+subprocesses in their own process group and makes sure every one of them is
+stopped (SIGINT, then SIGKILL) and reaped.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+DOMAIN_ID_OVERRIDE_VAR = 'CNF_FUZZY_TEST_ROS_DOMAIN_ID'
+MIN_DOMAIN_ID = 1
+MAX_DOMAIN_ID = 100
+DEFAULT_RMW = 'rmw_fastrtps_cpp'
+SIGINT_GRACE_S = 5.0
+SIGKILL_GRACE_S = 5.0
+
+
+def choose_domain_id(pid=None, environ=None):
+    """
+    Return the ROS domain id for this test run.
+
+    The id is taken from ``CNF_FUZZY_TEST_ROS_DOMAIN_ID`` when set (it must be
+    in 1..100), otherwise derived from ``pid`` (default: this process) so that
+    concurrent test runs are unlikely to share a domain.  Domain 0, the
+    default of every ROS installation, is never chosen.
+    """
+    environ = os.environ if environ is None else environ
+    override = environ.get(DOMAIN_ID_OVERRIDE_VAR, '').strip()
+    if override:
+        value = int(override)
+        if not MIN_DOMAIN_ID <= value <= MAX_DOMAIN_ID:
+            raise ValueError(
+                f'{DOMAIN_ID_OVERRIDE_VAR}={value} is outside '
+                f'{MIN_DOMAIN_ID}..{MAX_DOMAIN_ID}')
+        return value
+    pid = os.getpid() if pid is None else pid
+    span = MAX_DOMAIN_ID - MIN_DOMAIN_ID + 1
+    return MIN_DOMAIN_ID + pid % span
+
+
+def isolation_overrides(domain_id):
+    """Return the environment variables that isolate ROS on ``domain_id``."""
+    return {
+        'ROS_DOMAIN_ID': str(domain_id),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'RMW_IMPLEMENTATION': DEFAULT_RMW,
+        'PYTHONUNBUFFERED': '1',
+    }
+
+
+# Variables that would widen discovery beyond localhost or conflict with
+# ROS_AUTOMATIC_DISCOVERY_RANGE (ROS_LOCALHOST_ONLY is deprecated in Jazzy).
+REMOVED_VARS = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS')
+
+
+def isolated_env(domain_id, base=None):
+    """Return a copy of ``base`` (default ``os.environ``) isolated on ``domain_id``."""
+    env = dict(os.environ if base is None else base)
+    for name in REMOVED_VARS:
+        env.pop(name, None)
+    env.update(isolation_overrides(domain_id))
+    # The PyPI ROS wheels install their share/ tree into the venv; without
+    # this, ament_index_python raises because AMENT_PREFIX_PATH is unset.
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    return env
+
+
+def apply_isolation(domain_id, environ=None):
+    """
+    Isolate ``environ`` (default ``os.environ``) in place.
+
+    Returns the previous values (``None`` for unset ones) so that they can be
+    restored with ``restore_environ``.
+    """
+    environ = os.environ if environ is None else environ
+    changes = dict(isolation_overrides(domain_id))
+    if 'AMENT_PREFIX_PATH' not in environ:
+        changes['AMENT_PREFIX_PATH'] = sys.prefix
+    previous = {}
+    for name in REMOVED_VARS:
+        previous[name] = environ.pop(name, None)
+    for name, value in changes.items():
+        previous[name] = environ.get(name)
+        environ[name] = value
+    return previous
+
+
+def restore_environ(previous, environ=None):
+    """Undo ``apply_isolation`` using the values it returned."""
+    environ = os.environ if environ is None else environ
+    for name, value in previous.items():
+        if value is None:
+            environ.pop(name, None)
+        else:
+            environ[name] = value
+
+
+def _group_alive(pgid):
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _signal_group(pgid, sig):
+    try:
+        os.killpg(pgid, sig)
+    except ProcessLookupError:
+        pass
+
+
+class ProcessSpawner:
+    """
+    Start subprocesses in their own process group and stop them all at the end.
+
+    ``spawner(cmd, env)`` returns the ``subprocess.Popen``.  When no
+    ``stdout`` is given, output (stdout and stderr together) goes to a log
+    file in ``log_dir``; its path is ``proc.log_path`` and ``read_log(proc)``
+    returns its text.  ``close()`` sends SIGINT to every group still alive,
+    waits up to ``sigint_grace`` seconds, then SIGKILLs what is left and reaps
+    every process it started.
+    """
+
+    def __init__(self, log_dir, sigint_grace=SIGINT_GRACE_S,
+                 sigkill_grace=SIGKILL_GRACE_S):
+        self.log_dir = os.fspath(log_dir)
+        self.sigint_grace = sigint_grace
+        self.sigkill_grace = sigkill_grace
+        self.processes = []
+        self._log_files = []
+
+    def __call__(self, cmd, env=None, **popen_kwargs):
+        if popen_kwargs.pop('start_new_session', True) is not True:
+            raise ValueError('spawned processes always get their own session')
+        if 'stdout' not in popen_kwargs:
+            os.makedirs(self.log_dir, exist_ok=True)
+            index = len(self.processes)
+            log_path = os.path.join(self.log_dir, f'proc{index}.log')
+            log_file = open(log_path, 'wb')
+            self._log_files.append(log_file)
+            popen_kwargs['stdout'] = log_file
+            popen_kwargs.setdefault('stderr', subprocess.STDOUT)
+        else:
+            log_path = None
+        popen_kwargs.setdefault('stdin', subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            cmd, env=env, start_new_session=True, **popen_kwargs)
+        proc.log_path = log_path
+        # With start_new_session the child is the leader of a new group.
+        proc.pgid = proc.pid
+        self.processes.append(proc)
+        return proc
+
+    @staticmethod
+    def read_log(proc):
+        """Return what ``proc`` has written to its log file so far."""
+        if proc.log_path is None:
+            return ''
+        with open(proc.log_path, 'rb') as handle:
+            return handle.read().decode(errors='replace')
+
+    def stop(self, proc, sig=signal.SIGINT):
+        """Send ``sig`` to the process group of ``proc``."""
+        _signal_group(proc.pgid, sig)
+
+    def close(self):
+        """Stop and reap every spawned process; return their exit codes."""
+        live = [p for p in self.processes if _group_alive(p.pgid)]
+        for proc in live:
+            _signal_group(proc.pgid, signal.SIGINT)
+        self._wait_groups(live, self.sigint_grace)
+        stubborn = [p for p in live if _group_alive(p.pgid)]
+        for proc in stubborn:
+            _signal_group(proc.pgid, signal.SIGKILL)
+        self._wait_groups(stubborn, self.sigkill_grace)
+        for proc in self.processes:
+            # Reap the leader; after SIGKILL this returns promptly.
+            proc.wait()
+        for log_file in self._log_files:
+            log_file.close()
+        self._log_files = []
+        return [p.returncode for p in self.processes]
+
+    @staticmethod
+    def _wait_groups(procs, grace):
+        deadline = time.monotonic() + grace
+        pending = list(procs)
+        while pending and time.monotonic() < deadline:
+            for proc in pending:
+                proc.poll()  # reaps the leader when it has exited
+            # A group is done when its leader is reaped and no member remains.
+            pending = [p for p in pending
+                       if p.returncode is None or _group_alive(p.pgid)]
+            if pending:
+                time.sleep(0.05)
+
+
+def rclpy_import_error():
+    """Return why rclpy cannot be used here, or ``None`` when it imports."""
+    try:
+        import rclpy  # noqa: F401
+        from rclpy.impl.implementation_singleton import rclpy_implementation  # noqa: F401
+    except Exception as exc:  # ImportError, or OSError for missing libraries
+        return f'{type(exc).__name__}: {exc}'
+    return None
