@@ -31,15 +31,23 @@ class SimulationResult:
 
     def summary(self, cfg):
         """The run's JSON entry: controller, status and metrics (schema in README)."""
-        entry = {'controller': self.controller, 'status': self.status,
-                 'metrics': compute_metrics(
-                     self.series, cfg['control.torque_limit'],
-                     cfg['metrics.error_window_start'], cfg['metrics.settling_band'],
-                     CONTROLLERS[self.controller].adaptive_law is not None)}
-        if self.status != 'ok':
-            entry['diverged_at'] = self.diverged_at
-            entry['reason'] = self.reason
-        return entry
+        return run_entry(self.controller, self.series, cfg, self.status, self.diverged_at,
+                         self.reason)
+
+
+def run_entry(controller, series, cfg, status='ok', diverged_at=None, reason=''):
+    """One entry of the metrics JSON ``{"runs": [...]}`` for a RunSeries.
+
+    Shared by the offline simulator, the bringup and the bag analysis.
+    """
+    entry = {'controller': controller, 'status': status,
+             'metrics': compute_metrics(
+                 series, cfg['control.torque_limit'], cfg['metrics.error_window_start'],
+                 cfg['metrics.settling_band'], CONTROLLERS[controller].adaptive_law is not None)}
+    if status != 'ok':
+        entry['diverged_at'] = diverged_at
+        entry['reason'] = reason
+    return entry
 
 
 def build_series(uncertainty, rows):
