@@ -1,4 +1,5 @@
-"""The claims of Section 3, judged from measured metrics.
+"""
+The claims of Section 3, judged from measured metrics.
 
 Each claim is reduced to per-joint comparisons of metrics; the verdict is 'holds' when
 every comparison holds, 'does not hold' when none does, and 'partly' otherwise.  A
@@ -38,7 +39,8 @@ def _theta_growth(run):
 
 
 def evaluate_claims(runs):
-    """Judge the Section 3 claims; ``runs`` maps controller name -> run entry (JSON schema).
+    """
+    Judge the Section 3 claims; ``runs`` maps controller name -> run entry (JSON schema).
 
     Returns a list of {'claim', 'evidence', 'verdict'} dicts, or [] if a controller is
     missing.
@@ -86,7 +88,7 @@ def evaluate_claims(runs):
 
 
 def claims_markdown(table):
-    """The claims table as Markdown."""
+    """Render the claims table as Markdown."""
     lines = ['| claim (Section 3) | verdict | evidence |', '|---|---|---|']
     for row in table:
         lines.append(f"| {row['claim']} | **{row['verdict']}** | {row['evidence']} |")

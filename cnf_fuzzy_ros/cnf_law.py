@@ -1,4 +1,5 @@
-"""Composite nonlinear feedback (CNF) pieces of Eq. (2) and Section 2, as pure functions.
+"""
+Composite nonlinear feedback (CNF) pieces of Eq. (2) and Section 2, as pure functions.
 
 Sign convention throughout: e = q - q_d, x = [e; edot] (e stacked over joints first),
 and the error system  xdot = A x + B w  with  A = [[0, I], [-kp, -kv]],  B = [0; I].
@@ -9,7 +10,8 @@ from scipy import linalg
 
 
 def cnf_gains(alpha, n_joints=2):
-    """Return (kp, kv) = (alpha^2 I, 2 alpha I), Section 1 below Eq. (2).
+    """
+    Return (kp, kv) = (alpha^2 I, 2 alpha I), Section 1 below Eq. (2).
 
     This places both closed-loop poles of each joint's error at s = -alpha.
     """
@@ -20,18 +22,19 @@ def cnf_gains(alpha, n_joints=2):
 
 
 def error_system_matrix(kp, kv):
-    """A = [[0, I], [-kp, -kv]], the linear part of Eq. (7)."""
+    """Return A = [[0, I], [-kp, -kv]], the linear part of Eq. (7)."""
     n = kp.shape[0]
     return np.block([[np.zeros((n, n)), np.eye(n)], [-kp, -kv]])
 
 
 def input_matrix(n_joints=2):
-    """B = [0; I] of Eq. (2)."""
+    """Return B = [0; I] of Eq. (2)."""
     return np.vstack([np.zeros((n_joints, n_joints)), np.eye(n_joints)])
 
 
 def lyapunov_p(a, q):
-    """Solve the Lyapunov equation of Section 2,  A^T P + P A = -Q,  for P.
+    """
+    Solve the Lyapunov equation of Section 2,  A^T P + P A = -Q,  for P.
 
     Raises ValueError if A is not Hurwitz, Q is not symmetric positive definite, or
     the solution fails its own checks (residual, symmetry, positive definiteness).
@@ -59,7 +62,8 @@ def lyapunov_residual(a, p, q):
 
 
 def nonlinear_gain(edot, amplitude, decay):
-    """CNF nonlinear gain of Section 3.1:  rho_i = amplitude_i exp(-decay_i |edot_i|) >= 0.
+    """
+    CNF nonlinear gain of Section 3.1:  rho_i = amplitude_i exp(-decay_i |edot_i|) >= 0.
 
     It enters Eq. (2) as  - rho(edot) B^T P x, i.e. extra damping near the target that
     fades as the error rate grows.  (The paper writes rho(e); its formula uses edot.)
@@ -85,7 +89,6 @@ def clip(value, limit):
 
 
 def ellipsoid_level(p, x):
-    """x^T P x, the level of the invariant set L_v(c) of Section 2 that x lies on."""
+    """Return x^T P x, the level of the invariant set L_v(c) of Section 2 that x lies on."""
     x = np.asarray(x, dtype=float)
     return float(x @ p @ x)
-

@@ -1,4 +1,5 @@
-"""The four controllers of Section 3 behind one interface, selected by name.
+"""
+The four controllers of Section 3 behind one interface, selected by name.
 
 With e = q - q_d, x = [e1, e2, edot1, edot2], v = B^T P x and rho_i = a_i exp(-b_i |edot_i|):
 
@@ -18,10 +19,9 @@ raises FloatingPointError instead of being returned.
 from dataclasses import dataclass
 import math
 
-import numpy as np
-
 from cnf_fuzzy_ros import cnf_law
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,8 @@ CONTROLLERS = {
 
 
 class TrackingController:
-    """One instance of a named controller; its only state is its own theta.
+    """
+    One instance of a named controller; its only state is its own theta.
 
     :meth:`step` takes measured q, qdot and the reference q_d, qdot_d, qddot_d (each a
     length-2 sequence of floats) and the tick ``dt`` [s], and returns the torque

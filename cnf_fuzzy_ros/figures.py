@@ -1,4 +1,5 @@
-"""The paper's figure set (equivalents of Figs. 1-7) drawn from RunSeries, all runs overlaid.
+"""
+The paper's figure set (equivalents of Figs. 1-7) drawn from RunSeries, all runs overlaid.
 
 | file                      | paper        | content                                    |
 |---------------------------|--------------|--------------------------------------------|
@@ -48,7 +49,8 @@ def _save(fig, out_dir, name):
 
 
 def draw_figures(runs, out_dir, torque_limit=None):
-    """Draw every figure for ``runs``, a list of (label, RunSeries, has_compensator).
+    """
+    Draw every figure for ``runs``, a list of (label, RunSeries, has_compensator).
 
     Returns {figure name: path}.
     """

@@ -1,4 +1,5 @@
-"""Fuzzy logic system of Section 1 and the adaptive laws of Section 3, as pure functions.
+"""
+Fuzzy logic system of Section 1 and the adaptive laws of Section 3, as pure functions.
 
 Rule structure (errata E7): rule l uses fuzzy set l on every component of
 x = [e1, e2, edot1, edot2]; its firing strength is the product of the memberships
@@ -24,7 +25,8 @@ def membership(x, center, width):
 
 
 def fuzzy_basis(x, centers, width):
-    """Normalised fuzzy basis xi(x) of Section 1 (product inference, errata E7).
+    """
+    Normalised fuzzy basis xi(x) of Section 1 (product inference, errata E7).
 
     Computed in the log domain (the largest exponent is subtracted) so that it stays a
     finite partition of unity for any finite x.  Returns an array of len(centers).
@@ -38,7 +40,8 @@ def fuzzy_basis(x, centers, width):
 
 
 def fuzzy_basis_of_sum(s1, n_inputs, centers, width):
-    """Fast scalar form of :func:`fuzzy_basis` for the rule structure of errata E7.
+    """
+    Fast scalar form of :func:`fuzzy_basis` for the rule structure of errata E7.
 
     ``s1`` is sum(x).  Returns a list of floats equal to fuzzy_basis(x, centers, width).
     """
@@ -51,12 +54,13 @@ def fuzzy_basis_of_sum(s1, n_inputs, centers, width):
 
 
 def fuzzy_output(theta, xi):
-    """Eq. (4): fhat = theta^T xi, with theta of shape (rules, joints)."""
+    """Evaluate Eq. (4): fhat = theta^T xi, with theta of shape (rules, joints)."""
     return np.asarray(theta, dtype=float).T @ np.asarray(xi, dtype=float)
 
 
 def adaptive_law_gradient(xi, v, gamma):
-    """Eq. (9), adaptive law 1:  d(theta)/dt = gamma xi(x) (B^T P x)^T.
+    """
+    Eq. (9), adaptive law 1:  d(theta)/dt = gamma xi(x) (B^T P x)^T.
 
     ``v`` = B^T P x (one entry per joint).  Returns an array of shape (rules, joints).
     With f - fhat = eps - theta_tilde^T xi this cancels the theta_tilde cross term of
@@ -66,7 +70,8 @@ def adaptive_law_gradient(xi, v, gamma):
 
 
 def adaptive_law_leakage(xi, v, theta, x_norm, gamma, k1, sign=-1.0):
-    """Eq. (10), adaptive law 2, sign per errata E4 (e-modification leakage):
+    """
+    Eq. (10), adaptive law 2, sign per errata E4 (e-modification leakage).
 
         d(theta)/dt = gamma xi(x) (B^T P x)^T - k1 gamma ||x|| theta.
 

@@ -1,4 +1,5 @@
-"""Rigid-body model of the paper's 2-DOF arm, Eq. (1) and Section 3.1.
+"""
+Rigid-body model of the paper's 2-DOF arm, Eq. (1) and Section 3.1.
 
     M(q) qddot + C(q, qdot) qdot + G(q) = tau + F(q, qdot, t)
 
@@ -12,7 +13,8 @@ import numpy as np
 
 
 class ManipulatorModel:
-    """Interface of a 2-DOF nominal model (what the controllers call).
+    """
+    Interface of a 2-DOF nominal model (what the controllers call).
 
     Subclasses implement :meth:`terms`, the fast scalar path used every control tick;
     the array methods are derived from it.
@@ -44,7 +46,8 @@ class ManipulatorModel:
 
 
 class TwoLinkArm(ManipulatorModel):
-    """The arm of Section 3.1, with the printed numbers as defaults.
+    """
+    The arm of Section 3.1, with the printed numbers as defaults.
 
     M = [[a1 + 2 a3 cos q2, a2 + a3 cos q2], [a2 + a3 cos q2, a2]]
     C = [[-a3 sin q2 qd2, -a3 sin q2 (qd1 + qd2)], [a3 sin q2 qd1, 0]]   (errata E1)
@@ -94,7 +97,8 @@ class TwoLinkArm(ManipulatorModel):
 
 
 def forward_dynamics(model, q, qdot, tau_total):
-    """Solve Eq. (1) for qddot: M(q) qddot = tau_total - C(q, qdot) qdot - G(q).
+    """
+    Solve Eq. (1) for qddot: M(q) qddot = tau_total - C(q, qdot) qdot - G(q).
 
     ``tau_total`` is tau + F.  Uses the closed-form 2x2 inverse.
     """

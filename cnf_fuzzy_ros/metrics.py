@@ -1,4 +1,5 @@
-"""Tracking metrics of one closed-loop run, computed from its time series alone.
+"""
+Tracking metrics of one closed-loop run, computed from its time series alone.
 
 The same function serves the offline simulator, the bringup (from what crossed the
 topics) and the bag analysis.  Units: rad for errors, rad*s for IAE, s for times,
@@ -16,7 +17,8 @@ SERIES_FIELDS = ('t', 'q', 'qdot', 'q_ref', 'qdot_ref', 'tau', 'uncertainty',
 
 @dataclass
 class RunSeries:
-    """Time series of one run, one row per control tick.
+    """
+    Time series of one run, one row per control tick.
 
     ``tau`` is the commanded torque, ``uncertainty`` the true F [N*m] and
     ``compensation`` the torque the compensator cancels, M(q) fhat [N*m].
@@ -49,12 +51,13 @@ class RunSeries:
 
 
 def tracking_error(q, q_ref):
-    """e = q - q_d (the paper's sign)."""
+    """Return e = q - q_d (the paper's sign)."""
     return np.asarray(q, dtype=float) - np.asarray(q_ref, dtype=float)
 
 
 def overshoot(t, e):
-    """Overshoot of one joint's tracking error [rad] over the samples given.
+    """
+    Overshoot of one joint's tracking error [rad] over the samples given.
 
     The error's first excursion sets the side it approaches from; the overshoot is the
     largest excursion to the other side after the first zero crossing (0 if none).
@@ -83,7 +86,8 @@ def settling_time(t, e, band):
 
 def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=0.02,
                     has_compensator=True):
-    """Per-joint metrics of a :class:`RunSeries` as a JSON-ready dict (lists per joint).
+    """
+    Per-joint metrics of a :class:`RunSeries` as a JSON-ready dict (lists per joint).
 
     rms_error, iae, max_abs_error_after_5s (after ``error_window_start``), overshoot,
     settling_time, torque_total_variation = sum |tau(k+1) - tau(k)|,

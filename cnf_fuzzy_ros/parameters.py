@@ -1,4 +1,5 @@
-"""The one parameter schema shared by config/*.yaml, the ROS nodes and the offline simulator.
+"""
+The one parameter schema shared by config/*.yaml, the ROS nodes and the offline simulator.
 
 Every parameter is declared once here, with its default (the paper's value), unit,
 description and validation rule.  ``config/paper.yaml`` is generated from this table
@@ -98,7 +99,7 @@ SCHEMA = (
                   'G1 = g1 cos(first angle) + g2 cos(q1 + q2)', MODEL_USERS),
     ParameterSpec('model.gravity_g2', 12.0, 'N*m', 'G2 = g2 cos(q1 + q2)', MODEL_USERS),
     ParameterSpec('model.gravity_first_angle', 'q2', '',
-                  'Angle in the first term of G1: q2 as printed (errata E9), q1 for a textbook arm',
+                  'Angle in the first term of G1: q2 as printed (errata E9), q1 (textbook arm)',
                   MODEL_USERS, choices=('q2', 'q1')),
     ParameterSpec('model.coriolis_c21', 'corrected', '',
                   'C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed)',
@@ -315,7 +316,8 @@ class Config(dict):
 
 
 def make_config(overrides=None, strict=True):
-    """Merge ``overrides`` onto the defaults, validate everything, return a :class:`Config`.
+    """
+    Merge ``overrides`` onto the defaults, validate everything, return a :class:`Config`.
 
     Raises :class:`ConfigError` listing every problem; an unknown name is a problem when
     ``strict``.
@@ -348,7 +350,8 @@ def _flatten(tree, prefix=''):
 
 
 def read_parameter_file(path, node=None):
-    """Read a ROS 2 parameter file into a flat ``{name: value}`` dict.
+    """
+    Read a ROS 2 parameter file into a flat ``{name: value}`` dict.
 
     Sections ``/**`` and, if given, ``node`` (or ``/node``) are merged, node last.
     """
@@ -368,7 +371,8 @@ def read_parameter_file(path, node=None):
         if body is None:
             continue
         if not isinstance(body, dict) or 'ros__parameters' not in body:
-            raise ConfigError([f'parameter file {path}: section {section!r} has no ros__parameters'])
+            raise ConfigError([f'parameter file {path}: section {section!r} '
+                               'has no ros__parameters'])
         flat.update(_flatten(body['ros__parameters'] or {}))
     if not flat and not any(s in document for s in wanted):
         raise ConfigError([f"parameter file {path}: no '/**' section"
@@ -396,7 +400,7 @@ def _yaml_value(value):
 def render_parameter_file():
     """Return the text of config/paper.yaml: every parameter, its unit and rule."""
     lines = [
-        '# The paper\'s configuration (Section 3.1 with the errata readings of README).',
+        "# The paper's configuration (Section 3.1 with the errata readings of README).",
         '# Generated from cnf_fuzzy_ros/parameters.py:',
         '#   python -m cnf_fuzzy_ros.parameters --write config/paper.yaml',
         '# The same file serves --params-file for every node and --config for cnf_fuzzy_sim.',

@@ -1,4 +1,5 @@
-"""The simulated arm: Eq. (1) with the uncertainty F, integrated by fixed-step RK4.
+"""
+The simulated arm: Eq. (1) with the uncertainty F, integrated by fixed-step RK4.
 
     M(q) qddot + C(q, qdot) qdot + G(q) = tau + F(q, qdot, t)
 
@@ -58,7 +59,7 @@ class ArmPlant:
         return out[0], out[1]
 
     def _acceleration(self, t, q1, q2, qd1, qd2, tau1, tau2):
-        """qddot of Eq. (1) for any model and uncertainty (closed-form 2x2 inverse)."""
+        """Solve Eq. (1) for qddot, for any model and uncertainty (closed-form 2x2 inverse)."""
         m11, m12, m22, h1, h2 = self.model.terms(q1, q2, qd1, qd2)
         f1, f2 = self.uncertainty.torque(t, q1, q2, qd1, qd2)
         r1 = tau1 + f1 - h1
@@ -67,7 +68,8 @@ class ArmPlant:
         return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
 
     def step(self, tau, period):
-        """Apply ``tau`` (clamped) for ``period`` seconds; returns the new state.
+        """
+        Apply ``tau`` (clamped) for ``period`` seconds; returns the new state.
 
         Raises :class:`Diverged` if the state becomes non-finite or exceeds the bounds.
         """
@@ -109,7 +111,8 @@ class ArmPlant:
 
 
 def paper_arm_acceleration(model, uncertainty):
-    """Return acc(t, q1, q2, qd1, qd2, tau1, tau2) -> qddot for TwoLinkArm + FrictionDisturbance.
+    """
+    Return acc(t, q1, q2, qd1, qd2, tau1, tau2) -> qddot for TwoLinkArm + FrictionDisturbance.
 
     The same Eq. (1) as ArmPlant._acceleration, with every coefficient bound as a local
     (the plant's RK4 calls it four times per control tick).

@@ -1,4 +1,5 @@
-"""Reference trajectories q_d(t), qdot_d(t), qddot_d(t).
+"""
+Reference trajectories q_d(t), qdot_d(t), qddot_d(t).
 
 ``sine``: q_d = offset + amplitude sin(frequency t + phase), per joint; the paper's task
 is amplitude 1, frequency 1 rad/s, phase 0, offset 0 on both joints (errata E8).

@@ -3,10 +3,9 @@
 import json
 import os
 
-import numpy as np
-
 from cnf_fuzzy_ros.claims import claims_markdown, evaluate_claims
 from cnf_fuzzy_ros.figures import draw_figures, FIGURES
+import numpy as np
 
 TABLE_METRICS = (
     ('rms_error', 'RMS e [rad]'), ('max_abs_error_after_5s', 'max|e| t>5s [rad]'),
@@ -53,7 +52,8 @@ def write_series(label, series, out_dir):
 
 
 def write_report(entries, runs, out_dir, torque_limit, title, preamble=''):
-    """Figures, series, metrics.json and report.md in ``out_dir``.
+    """
+    Figures, series, metrics.json and report.md in ``out_dir``.
 
     ``entries``: run entries of the JSON schema (with an optional 'label');
     ``runs``: matching (label, RunSeries, has_compensator).  Returns the report path.

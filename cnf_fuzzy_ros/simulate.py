@@ -1,4 +1,5 @@
-"""Offline reproduction of the paper's Section 3 (no ROS needed).
+"""
+Offline reproduction of the paper's Section 3 (no ROS needed).
 
     python -m cnf_fuzzy_ros.simulate --controller all --json metrics.json --out out/
 """
@@ -7,12 +8,11 @@ import argparse
 import json
 import sys
 
-import yaml
-
 from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, load_config
 from cnf_fuzzy_ros.report import write_json, write_report
 from cnf_fuzzy_ros.simulation import simulate
+import yaml
 
 
 def parse_args(argv):
@@ -53,7 +53,7 @@ def run(args):
         args.controller or cfg['control.controller']]
     for name in names:
         if name not in CONTROLLERS:
-            raise ConfigError([f"--controller {name!r}: must be one of "
+            raise ConfigError([f'--controller {name!r}: must be one of '
                                + ', '.join(CONTROLLERS) + ', all'])
     entries, runs = [], []
     for name in names:

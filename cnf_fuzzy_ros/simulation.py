@@ -1,4 +1,5 @@
-"""Offline closed-loop simulation of Section 3: digital controller + RK4 plant.
+"""
+Offline closed-loop simulation of Section 3: digital controller + RK4 plant.
 
 Each control tick k (t_k = k dt): the controller reads the plant state and the
 reference at t_k and returns tau_k, which the plant holds over [t_k, t_k + dt]
@@ -8,14 +9,13 @@ reference at t_k and returns tau_k, which the plant holds over [t_k, t_k + dt]
 from dataclasses import dataclass
 import time
 
-import numpy as np
-
 from cnf_fuzzy_ros.controllers import CONTROLLERS, TrackingController
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.metrics import compute_metrics, RunSeries
 from cnf_fuzzy_ros.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.reference import Reference
 from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
+import numpy as np
 
 
 @dataclass
@@ -30,13 +30,14 @@ class SimulationResult:
     wall_time: float = 0.0
 
     def summary(self, cfg):
-        """The run's JSON entry: controller, status and metrics (schema in README)."""
+        """Return the run's JSON entry: controller, status and metrics (schema in README)."""
         return run_entry(self.controller, self.series, cfg, self.status, self.diverged_at,
                          self.reason)
 
 
 def run_entry(controller, series, cfg, status='ok', diverged_at=None, reason=''):
-    """One entry of the metrics JSON ``{"runs": [...]}`` for a RunSeries.
+    """
+    One entry of the metrics JSON ``{"runs": [...]}`` for a RunSeries.
 
     Shared by the offline simulator, the bringup and the bag analysis.
     """
@@ -51,7 +52,8 @@ def run_entry(controller, series, cfg, status='ok', diverged_at=None, reason='')
 
 
 def build_series(uncertainty, rows):
-    """Assemble a RunSeries from per-tick rows.
+    """
+    Assemble a RunSeries from per-tick rows.
 
     Each row is (t, q1, q2, qd1, qd2, qr1, qr2, qdr1, qdr2, tau1, tau2, comp1, comp2,
     theta_norm, rho1, rho2, accel_sat1, accel_sat2, torque_sat1, torque_sat2), where comp
@@ -70,7 +72,8 @@ def build_series(uncertainty, rows):
 
 
 def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
-    """Run the closed loop for ``cfg`` (a parameters.Config); returns a SimulationResult.
+    """
+    Run the closed loop for ``cfg`` (a parameters.Config); returns a SimulationResult.
 
     ``controller`` overrides ``control.controller``; ``duration`` [s] and ``dt`` [s]
     override ``simulation.duration`` and 1 / ``simulation.control_rate``;

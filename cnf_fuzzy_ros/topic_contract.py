@@ -1,4 +1,5 @@
-"""Topic contract of the package and the conversion of received records into a RunSeries.
+"""
+Topic contract of the package and the conversion of received records into a RunSeries.
 
 ROS-free: names and field orders only, so the nodes, the bringup's monitor, the bag
 recorder and the bag analysis all agree.  The message types are named as strings.
@@ -13,9 +14,8 @@ recorder and the bag analysis all agree.  The message types are named as strings
 | /clock                         | rosgraph_msgs/msg/Clock            | plant -> all (sim time) |
 """
 
-import numpy as np
-
 from cnf_fuzzy_ros.metrics import RunSeries
+import numpy as np
 
 JOINT_STATES = '/joint_states'
 EFFORT_COMMANDS = '/effort_controller/commands'
@@ -54,7 +54,8 @@ def stamp_ns(sec, nanosec):
 
 
 def internals_row(state_stamp, controller, tau, compute_time_us, dt, q_ref, qdot_ref):
-    """The internals data list for one control step of a controllers.TrackingController.
+    """
+    Return the internals data list for one control step of a controllers.TrackingController.
 
     ``state_stamp`` is (sec, nanosec) of the joint state the step answered.
     """
@@ -67,14 +68,16 @@ def internals_row(state_stamp, controller, tau, compute_time_us, dt, q_ref, qdot
 
 
 def series_from_records(states, internals, uncertainty=None):
-    """Build a RunSeries from what crossed the topics.
+    """
+    Build a RunSeries from what crossed the topics.
 
     ``states``: {stamp_ns: (position(2), velocity(2))} from /joint_states, already in
     the configured joint order.  ``internals``: list of data sequences from
     /cnf_controller/internals (one per control step).  ``uncertainty``: optional
     {stamp_ns: effort(2)} from /plant_sim/uncertainty; without it (a real robot) the
     uncertainty and compensation columns are zeros and ``extra['has_uncertainty']`` is
-    False, so the compensation error is reported as None.  Rows are the internals records whose state stamp is in ``states``, ordered by
+    False, so the compensation error is reported as None.  Rows are the internals
+    records whose state stamp is in ``states``, ordered by
     stamp; returns (series, unmatched_count).
     """
     ix = INTERNALS_INDEX

@@ -1,4 +1,5 @@
-"""Uncertainty torque F(q, qdot, t) of Eq. (1): friction plus disturbance, Section 3.1.
+"""
+Uncertainty torque F(q, qdot, t) of Eq. (1): friction plus disturbance, Section 3.1.
 
 Paper reading (errata E2, E3):
 

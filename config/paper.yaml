@@ -17,7 +17,7 @@
       gravity_g1: 2.5
       # G2 = g2 cos(q1 + q2) [N*m]; rule: finite
       gravity_g2: 12.0
-      # Angle in the first term of G1: q2 as printed (errata E9), q1 for a textbook arm; rule: one of q2, q1
+      # Angle in the first term of G1: q2 as printed (errata E9), q1 (textbook arm); rule: one of q2, q1
       gravity_first_angle: q2
       # C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed); rule: one of corrected, printed
       coriolis_c21: corrected

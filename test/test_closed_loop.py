@@ -2,9 +2,6 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from cnf_fuzzy_ros.controllers import CONTROLLERS, TrackingController
 from cnf_fuzzy_ros.fuzzy import fuzzy_basis, lyapunov_function
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
@@ -14,6 +11,8 @@ from cnf_fuzzy_ros.plant import ArmPlant
 from cnf_fuzzy_ros.reference import Reference
 from cnf_fuzzy_ros.simulation import simulate
 from cnf_fuzzy_ros.uncertainty import Uncertainty
+import numpy as np
+import pytest
 
 RNG = np.random.default_rng(99)
 THETA_STAR = np.array([[0.5, -1.0], [1.0, 0.5], [2.0, 1.0], [-1.0, 0.0], [0.0, 2.0]])
@@ -84,7 +83,7 @@ def run_representable(name, duration=20.0, dt=1e-3):
 
 
 def test_law1_with_representable_uncertainty_v_does_not_grow():
-    """af is law 1 in the exact setting of Section 2's proof (no sat_h, no rho)."""
+    """Law 1 via af, the exact setting of Section 2's proof (no sat_h, no rho)."""
     v, comp_error = run_representable('af')
     assert np.max(np.diff(v)) < 1e-6 * v[0]           # discrete-time round-off only
     assert v[-1] < 0.6 * v[0]

@@ -1,12 +1,11 @@
 """Properties of the arm model (Eq. (1), Section 1) and the CNF pieces (Eq. (2), Section 2)."""
 
-import numpy as np
-import pytest
-
 from cnf_fuzzy_ros import cnf_law
 from cnf_fuzzy_ros.manipulator import forward_dynamics, TwoLinkArm
 from cnf_fuzzy_ros.plant import ArmPlant, paper_arm_acceleration
 from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
+import numpy as np
+import pytest
 
 RNG = np.random.default_rng(20261213)
 
@@ -100,7 +99,7 @@ def test_lyapunov_p_solves_equation_and_is_positive_definite(alpha):
 
 
 def test_paper_p_has_the_closed_form_entries():
-    """alpha = 3, Q = 50 I: per joint p12 = 25/9, p22 = (50 + 2 p12)/12, p11 = 6 p12 + 9 p22."""
+    """With alpha = 3, Q = 50 I: p12 = 25/9, p22 = (50 + 2 p12)/12, p11 = 6 p12 + 9 p22."""
     kp, kv = cnf_law.cnf_gains(3.0)
     p = cnf_law.lyapunov_p(cnf_law.error_system_matrix(kp, kv), 50.0 * np.eye(4))
     p12 = 25.0 / 9.0

@@ -2,12 +2,11 @@
 
 import math
 
-import numpy as np
-
 from cnf_fuzzy_ros.controllers import TrackingController
 from cnf_fuzzy_ros.fuzzy import (adaptive_law_gradient, adaptive_law_leakage, fuzzy_basis,
                                  fuzzy_basis_of_sum, fuzzy_output, membership)
 from cnf_fuzzy_ros.parameters import defaults
+import numpy as np
 
 CENTERS = defaults()['fuzzy.centers']
 WIDTH = defaults()['fuzzy.width']
