@@ -73,11 +73,16 @@ def evaluate_claims(runs):
                and law2['metrics']['theta_norm_max'] < law1['metrics']['theta_norm_max'],
                f"max ||theta||: law 2 {_fmt(law2['metrics']['theta_norm_max'])} vs law 1 "
                f"{_fmt(law1['metrics']['theta_norm_max'])}")]
-    if g2 is not None:
-        checks.append((g2 <= 1.05, f'||theta|| end/mid-run: law 2 {_fmt(g2)} '
-                                   f'(law 1 {_fmt(g1)}); bounded means <= 1.05'))
-    add('Law 2 keeps theta bounded', checks,
-        'See also the 200 s test test_law2_theta_bounded_long_run.')
+    long1, long2 = law1.get('theta_long_run'), law2.get('theta_long_run')
+    if long1 and long2 and long1['growth'] and long2['growth']:
+        checks.append((long2['status'] == 'ok' and long2['growth'] <= 1.01 < long1['growth'],
+                       f"{long2['duration']:.0f} s run, max ||theta|| last fifth / previous "
+                       f"fifth: law 2 {_fmt(long2['growth'])}, law 1 {_fmt(long1['growth'])}; "
+                       'bounded means <= 1.01'))
+    elif g2 is not None:
+        checks.append((g2 <= 1.01, f'||theta|| end/mid-run: law 2 {_fmt(g2)} '
+                                   f'(law 1 {_fmt(g1)}); bounded means <= 1.01'))
+    add('Law 2 keeps theta bounded', checks)
     add("The new controllers' torque is smoother than the original CNF's "
         '(total variation of tau)',
         [_less(runs, 'torque_total_variation', new, 'cnf', j)

@@ -27,6 +27,9 @@ def parse_args(argv):
     parser.add_argument('--json', metavar='PATH', help='write the metrics JSON here')
     parser.add_argument('--out', metavar='DIR',
                         help='write time series (npz), figures (PNG) and report.md here')
+    parser.add_argument('--theta-horizon', type=float, default=200.0, metavar='SECONDS',
+                        help='with --out: also run cnf_af1 and cnf_af2 this long to judge '
+                        'whether theta stays bounded (0: skip; default 200)')
     parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
                         help='override one parameter, e.g. --set fuzzy.gamma=40 (YAML value)')
     return parser.parse_args(argv)
@@ -40,6 +43,18 @@ def _overrides(pairs):
             raise ConfigError([f'--set {pair!r}: expected NAME=VALUE'])
         values[name.strip()] = yaml.safe_load(text)
     return values
+
+
+def theta_growth(result):
+    """Summarise ||theta|| of a long run: its max over the last and the previous fifth."""
+    t, norm = result.series.t, result.series.theta_norm
+    end = t[-1]
+    last = norm[t >= 0.8 * end].max()
+    previous = norm[(t >= 0.6 * end) & (t < 0.8 * end)].max()
+    return {'duration': float(end + (t[1] - t[0])), 'status': result.status,
+            'theta_norm_max_last_fifth': float(last),
+            'theta_norm_max_previous_fifth': float(previous),
+            'growth': float(last / previous) if previous > 0 else None}
 
 
 def run(args):
@@ -67,6 +82,11 @@ def run(args):
             f'DIVERGED at t = {result.diverged_at:.3f} s ({result.reason})'
         print(f'{name:8s} {status:10s} rms_error = [{m["rms_error"][0]:.4f}, '
               f'{m["rms_error"][1]:.4f}] rad  wall {result.wall_time:.2f} s', file=sys.stderr)
+    if args.out and args.theta_horizon > 0:
+        for entry in entries:
+            if entry['controller'] in ('cnf_af1', 'cnf_af2'):
+                long_run = simulate(cfg, entry['controller'], args.theta_horizon, args.dt)
+                entry['theta_long_run'] = theta_growth(long_run)
     document = {'runs': entries}
     if args.json:
         write_json(document, args.json)
