@@ -18,8 +18,10 @@ raises FloatingPointError instead of being returned.
 
 from dataclasses import dataclass
 import math
+from math import exp
+from operator import mul
 
-from cnf_fuzzy_ros import cnf_law
+from cnf_fuzzy_ros import cnf_law, fuzzy
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
 import numpy as np
 
@@ -141,7 +143,7 @@ class TrackingController:
         """Frobenius norm of theta-hat (0 for ``cnf``, which has no compensator)."""
         if not self.has_compensator:
             return 0.0
-        return math.sqrt(sum(t * t for t in self._th1) + sum(t * t for t in self._th2))
+        return math.hypot(*self._th1, *self._th2)
 
     def step(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         """One control tick; returns (tau1, tau2).  See the class and module docstrings."""
@@ -178,12 +180,12 @@ class TrackingController:
             s1 = e1 + e2 + ed1 + ed2
             logs = [a * s1 - b for a, b in zip(self._basis_a, self._basis_b)]
             top = max(logs)
-            w = [math.exp(lv - top) for lv in logs]
+            w = [exp(lv - top) for lv in logs]
             total = sum(w)
             xi = [wv / total for wv in w]
             th1, th2 = self._th1, self._th2
-            f1 = sum(t * x for t, x in zip(th1, xi))
-            f2 = sum(t * x for t, x in zip(th2, xi))
+            f1 = sum(map(mul, th1, xi))
+            f2 = sum(map(mul, th2, xi))
             u1 -= f1
             u2 -= f2
             g = self.gamma * dt
@@ -238,3 +240,36 @@ class TrackingController:
         _, _, _, g1, g2 = self.model.terms(q[0], q[1], 0.0, 0.0)
         lim1, lim2 = self.torque_limit
         return cnf_law.clip(g1, lim1)[0], cnf_law.clip(g2, lim2)[0]
+
+
+def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
+    """
+    Evaluate one tick of ``ctrl``'s law from the array functions of the equations.
+
+    A readable composition of cnf_law and fuzzy (Eq. (2), (4), (5), (9), (10)) used as
+    the oracle for TrackingController.step in tests and as the numpy baseline in the
+    benchmark.  ``theta`` is theta-hat before the tick; returns (tau, theta after).
+    """
+    q, qdot = np.asarray(q, float), np.asarray(qdot, float)
+    e, edot = q - np.asarray(q_ref, float), qdot - np.asarray(qdot_ref, float)
+    x = np.concatenate([e, edot])
+    v = ctrl.p[2:4] @ x                                            # B^T P x
+    kp, kv = ctrl._kp, ctrl._kv
+    u = np.asarray(qddot_ref, float) - kv * edot - kp * e
+    if ctrl.kind.cnf_terms:
+        u = cnf_law.saturate(u - cnf_law.nonlinear_gain(edot, ctrl._rho_a, ctrl._rho_b) * v,
+                             ctrl._h)
+    theta_next = theta
+    if ctrl.kind.adaptive_law is not None:
+        xi = fuzzy.fuzzy_basis(x, ctrl.fuzzy_centers, ctrl.fuzzy_width)
+        u = u - fuzzy.fuzzy_output(theta, xi)
+        if ctrl.kind.adaptive_law == 'gradient':
+            rate = fuzzy.adaptive_law_gradient(xi, v, ctrl.gamma)
+        else:
+            rate = fuzzy.adaptive_law_leakage(xi, v, theta, np.linalg.norm(x), ctrl.gamma,
+                                              ctrl.leakage_k1, ctrl._leak_sign)
+        theta_next = theta + dt * rate
+    m = ctrl.model.inertia(q)
+    h = ctrl.model.coriolis(q, qdot) @ qdot + ctrl.model.gravity(q)
+    tau = cnf_law.saturate(m @ u + h, ctrl.torque_limit)
+    return tau, theta_next

@@ -2,7 +2,7 @@
 
 import math
 
-from cnf_fuzzy_ros.controllers import CONTROLLERS, TrackingController
+from cnf_fuzzy_ros.controllers import CONTROLLERS, equation_step, TrackingController
 from cnf_fuzzy_ros.fuzzy import fuzzy_basis, lyapunov_function
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.metrics import assert_finite_metrics
@@ -160,3 +160,16 @@ def test_step_mode_settles_near_the_set_point_without_uncertainty():
         assert np.allclose(result.series.q[-1], [1.0, 1.0], atol=0.02), name
         metrics = result.summary(cfg)['metrics']
         assert all(s is not None and s < 10.0 for s in metrics['settling_time']), name
+
+
+@pytest.mark.parametrize('name', list(CONTROLLERS))
+def test_fast_step_equals_the_composition_of_the_equations(name):
+    fast, oracle = TrackingController(name), TrackingController(name)
+    theta = oracle.theta
+    for scale in (0.05, 0.5, 5.0):
+        for _ in range(100):
+            args = [tuple(float(v) for v in row) for row in RNG.uniform(-scale, scale, (5, 2))]
+            tau = fast.step(*args, 1e-3)
+            expected, theta = equation_step(oracle, theta, *args, 1e-3)
+            assert np.allclose(tau, expected, rtol=1e-9, atol=1e-9)
+            assert np.allclose(fast.theta, theta, rtol=1e-9, atol=1e-12)
