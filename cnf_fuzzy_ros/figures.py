@@ -5,7 +5,7 @@ The paper's figure set (equivalents of Figs. 1-7) drawn from RunSeries, all runs
 |---------------------------|--------------|--------------------------------------------|
 | tracking.png              | Figs. 1, 4   | q_d and q per joint                        |
 | tracking_error.png        | (added)      | e = q - q_d per joint                      |
-| uncertainty_estimate.png  | Figs. 2, 5   | true F and its fuzzy estimate M(q) fhat    |
+| uncertainty_estimate.png  | Figs. 2, 5   | each run's true F (dashed), M(q) fhat      |
 | compensation_error.png    | Figs. 3, 6   | F - M(q) fhat                              |
 | control_input.png         | Fig. 7       | tau per joint, with the torque limits      |
 | theta_norm.png            | (added)      | ||theta-hat||_F over time                  |
@@ -76,18 +76,15 @@ def draw_figures(runs, out_dir, torque_limit=None):
 
     fig, axes = _joint_axes('Uncertainty F and its fuzzy estimate M(q) fhat (paper Figs. 2, 5)',
                             'torque [N*m]')
-    drawn_f = False
     for i, (label, s, comp) in enumerate(runs):
-        if not s.extra.get('has_uncertainty', True):
+        if not (comp and s.extra.get('has_uncertainty', True)):
             continue
+        color = _color(label, i)
         for j, ax in enumerate(axes):
-            if not drawn_f:
-                ax.plot(s.t, s.uncertainty[:, j], 'k', lw=1.2, alpha=0.7, label='true F')
-            if comp:
-                ax.plot(s.t, s.compensation[:, j], color=_color(label, i), lw=0.9,
-                        label=f'{label}: M fhat')
-        drawn_f = True
-    axes[0].legend(loc='upper right', fontsize=8)
+            ax.plot(s.t, s.uncertainty[:, j], color=color, ls='--', lw=0.9, alpha=0.8,
+                    label=f'{label}: true F')
+            ax.plot(s.t, s.compensation[:, j], color=color, lw=0.9, label=f'{label}: M fhat')
+    axes[0].legend(loc='upper right', fontsize=7, ncol=2)
     paths['uncertainty_estimate'] = _save(fig, out_dir, 'uncertainty_estimate')
 
     fig, axes = _joint_axes('Compensation error F - M(q) fhat (paper Figs. 3, 6)',

@@ -35,7 +35,7 @@ class ArmPlant:
         self.substeps = int(substeps)
         self.divergence_position = float(divergence_position)
         self.divergence_velocity = float(divergence_velocity)
-        self.time = 0.0
+        self.time_ns = 0          # integer clock: stamps and d(t) never drift
         self.state = (float(initial_position[0]), float(initial_position[1]),
                       float(initial_velocity[0]), float(initial_velocity[1]))
         self.applied = (0.0, 0.0)
@@ -77,9 +77,10 @@ class ArmPlant:
         self.applied = (tau1, tau2)
         acc = self._acceleration
         h = period / self.substeps
-        t = self.time
+        start = self.time
         q1, q2, w1, w2 = self.state
-        for _ in range(self.substeps):
+        for i in range(self.substeps):
+            t = start + i * h
             a1, a2 = acc(t, q1, q2, w1, w2, tau1, tau2)
             hh = 0.5 * h
             b1, b2 = acc(t + hh, q1 + hh * w1, q2 + hh * w2, w1 + hh * a1, w2 + hh * a2,
@@ -96,11 +97,15 @@ class ArmPlant:
             q2 += h6 * (w2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2)
             w1 += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             w2 += h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-            t += h
-        self.time = t
+        self.time_ns += int(round(period * 1e9))
         self.state = (q1, q2, w1, w2)
-        self._check(t)
+        self._check(self.time)
         return self.state
+
+    @property
+    def time(self):
+        """Simulated time [s] of the current state."""
+        return self.time_ns / 1e9
 
     def _check(self, t):
         q1, q2, w1, w2 = self.state
