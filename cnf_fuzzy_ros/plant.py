@@ -13,6 +13,8 @@ import math
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
 
+INF = math.inf
+
 
 class Diverged(RuntimeError):
     """The plant state left the finite, bounded region; ``time`` says when."""
@@ -51,12 +53,14 @@ class ArmPlant:
 
     def clamp(self, tau):
         """Clamp a command to the actuator limits; non-finite entries become 0."""
-        out = []
-        for value, limit in zip(tau, self.torque_limit):
-            if not math.isfinite(value):
-                value = 0.0
-            out.append(min(limit, max(-limit, value)))
-        return out[0], out[1]
+        t1, t2 = tau[0], tau[1]
+        l1, l2 = self.torque_limit
+        if not -INF < t1 < INF:      # false for NaN and +-inf
+            t1 = 0.0
+        if not -INF < t2 < INF:
+            t2 = 0.0
+        return (l1 if t1 > l1 else -l1 if t1 < -l1 else t1,
+                l2 if t2 > l2 else -l2 if t2 < -l2 else t2)
 
     def _acceleration(self, t, q1, q2, qd1, qd2, tau1, tau2):
         """Solve Eq. (1) for qddot, for any model and uncertainty (closed-form 2x2 inverse)."""
