@@ -200,6 +200,22 @@ SCHEMA = (
     ParameterSpec('simulation.divergence_velocity', 1000.0, 'rad/s',
                   '|qdot| beyond this stops a run as diverged', (PLANT, SIM), minimum=0.0,
                   exclusive_minimum=True),
+    # Real-robot safety of the controller node (not in the paper)
+    ParameterSpec('watchdog.timeout', 0.05, 's',
+                  'Joint states or reference older than this switch to the safe output',
+                  (CONTROLLER,), minimum=0.0, exclusive_minimum=True),
+    ParameterSpec('watchdog.safe_output', 'zero', '',
+                  'Output while the watchdog is engaged: zero effort or gravity hold G(q)',
+                  (CONTROLLER,), choices=('zero', 'gravity')),
+    ParameterSpec('watchdog.resume_ramp_time', 0.2, 's',
+                  'After fresh data returns, blend from the safe output to the law over this',
+                  (CONTROLLER,), minimum=0.0),
+    ParameterSpec('input.plausible_limit', 1.0e4, 'rad, rad/s',
+                  'Joint states or references beyond this magnitude are rejected',
+                  (CONTROLLER,), minimum=0.0, exclusive_minimum=True),
+    ParameterSpec('adaptive.theta_file', '', '',
+                  'JSON file to load theta-hat from at start and save it to at shutdown '
+                  '(empty: neither)', (CONTROLLER,)),
     # Metrics
     ParameterSpec('metrics.error_window_start', 5.0, 's',
                   'max |e| is taken after this time', (SIM,), minimum=0.0),

@@ -98,6 +98,19 @@
       divergence_position: 1000.0
       # |qdot| beyond this stops a run as diverged [rad/s]; rule: > 0, finite
       divergence_velocity: 1000.0
+    watchdog:
+      # Joint states or reference older than this switch to the safe output [s]; rule: > 0, finite
+      timeout: 0.05
+      # Output while the watchdog is engaged: zero effort or gravity hold G(q); rule: one of zero, gravity
+      safe_output: zero
+      # After fresh data returns, blend from the safe output to the law over this [s]; rule: >= 0, finite
+      resume_ramp_time: 0.2
+    input:
+      # Joint states or references beyond this magnitude are rejected [rad, rad/s]; rule: > 0, finite
+      plausible_limit: 10000.0
+    adaptive:
+      # JSON file to load theta-hat from at start and save it to at shutdown (empty: neither); rule: any
+      theta_file: 
     metrics:
       # max |e| is taken after this time [s]; rule: >= 0, finite
       error_window_start: 5.0
