@@ -407,7 +407,7 @@ def _yaml_value(value):
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, str):
-        return value
+        return value if value else "''"
     if isinstance(value, list):
         return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
     return repr(float(value)) if isinstance(value, float) else str(value)

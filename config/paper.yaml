@@ -110,7 +110,7 @@
       plausible_limit: 10000.0
     adaptive:
       # JSON file to load theta-hat from at start and save it to at shutdown (empty: neither); rule: any
-      theta_file: 
+      theta_file: ''
     metrics:
       # max |e| is taken after this time [s]; rule: >= 0, finite
       error_window_start: 5.0
