@@ -19,7 +19,6 @@ raises FloatingPointError instead of being returned.
 from dataclasses import dataclass
 import math
 from math import exp
-from operator import mul
 
 from cnf_fuzzy_ros import cnf_law, fuzzy
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
@@ -80,6 +79,9 @@ class TrackingController:
         self._h = tuple(float(v) for v in accel_limit)
         self.torque_limit = tuple(float(v) for v in torque_limit)
         centers = [float(c) for c in fuzzy_centers]
+        if len(centers) != 5:
+            raise ValueError('the fuzzy system has five rules (errata E7); '
+                             f'got {len(centers)} centres')
         inv = 1.0 / (fuzzy_width * fuzzy_width)
         # log strength of rule l, up to a shared constant: a_l sum(x) - b_l (see fuzzy.py)
         self._basis_a = tuple(2.0 * c * inv for c in centers)
@@ -177,26 +179,33 @@ class TrackingController:
             self.rho = (r1, r2)
         law = self.kind.adaptive_law
         if law is not None:
+            # fuzzy basis of the five rules (E7), unrolled: it depends on sum(x) only
             s1 = e1 + e2 + ed1 + ed2
-            logs = [a * s1 - b for a, b in zip(self._basis_a, self._basis_b)]
-            top = max(logs)
-            w = [exp(lv - top) for lv in logs]
-            total = sum(w)
-            xi = [wv / total for wv in w]
-            th1, th2 = self._th1, self._th2
-            f1 = sum(map(mul, th1, xi))
-            f2 = sum(map(mul, th2, xi))
+            a0, a1, a2, a3, a4 = self._basis_a
+            b0, b1, b2, b3, b4 = self._basis_b
+            l0, l1, l2 = a0 * s1 - b0, a1 * s1 - b1, a2 * s1 - b2
+            l3, l4 = a3 * s1 - b3, a4 * s1 - b4
+            top = max(l0, l1, l2, l3, l4)
+            w0, w1, w2, w3, w4 = exp(l0 - top), exp(l1 - top), exp(l2 - top), \
+                exp(l3 - top), exp(l4 - top)
+            inv = 1.0 / (w0 + w1 + w2 + w3 + w4)
+            x0, x1, x2, x3, x4 = w0 * inv, w1 * inv, w2 * inv, w3 * inv, w4 * inv
+            t0, t1, t2, t3, t4 = self._th1
+            z0, z1, z2, z3, z4 = self._th2
+            f1 = t0 * x0 + t1 * x1 + t2 * x2 + t3 * x3 + t4 * x4
+            f2 = z0 * x0 + z1 * x1 + z2 * x2 + z3 * x3 + z4 * x4
             u1 -= f1
             u2 -= f2
             g = self.gamma * dt
+            gv1, gv2 = g * v1, g * v2
+            keep = 1.0
             if law == 'leakage':
-                keep = 1.0 + self._leak_sign * dt * self.leakage_k1 * self.gamma * math.sqrt(
+                keep += self._leak_sign * dt * self.leakage_k1 * self.gamma * math.sqrt(
                     e1 * e1 + e2 * e2 + ed1 * ed1 + ed2 * ed2)
-                self._th1 = [keep * t + g * x * v1 for t, x in zip(th1, xi)]
-                self._th2 = [keep * t + g * x * v2 for t, x in zip(th2, xi)]
-            else:
-                self._th1 = [t + g * x * v1 for t, x in zip(th1, xi)]
-                self._th2 = [t + g * x * v2 for t, x in zip(th2, xi)]
+            self._th1 = [keep * t0 + gv1 * x0, keep * t1 + gv1 * x1, keep * t2 + gv1 * x2,
+                         keep * t3 + gv1 * x3, keep * t4 + gv1 * x4]
+            self._th2 = [keep * z0 + gv2 * x0, keep * z1 + gv2 * x1, keep * z2 + gv2 * x2,
+                         keep * z3 + gv2 * x3, keep * z4 + gv2 * x4]
             tm = self.theta_max
             if (max(self._th1) > tm or min(self._th1) < -tm or max(self._th2) > tm
                     or min(self._th2) < -tm):
