@@ -103,7 +103,10 @@ class ArmPlant:
             w2 += h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
         self.time_ns += int(round(period * 1e9))
         self.state = (q1, q2, w1, w2)
-        self._check(self.time)
+        pmax, vmax = self.divergence_position, self.divergence_velocity
+        if not (-pmax <= q1 <= pmax and -pmax <= q2 <= pmax and -vmax <= w1 <= vmax
+                and -vmax <= w2 <= vmax):       # also false for NaN
+            self._diverged()
         return self.state
 
     @property
@@ -111,12 +114,11 @@ class ArmPlant:
         """Simulated time [s] of the current state."""
         return self.time_ns / 1e9
 
-    def _check(self, t):
+    def _diverged(self):
         q1, q2, w1, w2 = self.state
         if not (abs(q1) <= self.divergence_position and abs(q2) <= self.divergence_position):
-            raise Diverged(t, f'|q| > {self.divergence_position:g} rad or not finite')
-        if not (abs(w1) <= self.divergence_velocity and abs(w2) <= self.divergence_velocity):
-            raise Diverged(t, f'|qdot| > {self.divergence_velocity:g} rad/s or not finite')
+            raise Diverged(self.time, f'|q| > {self.divergence_position:g} rad or not finite')
+        raise Diverged(self.time, f'|qdot| > {self.divergence_velocity:g} rad/s or not finite')
 
 
 def paper_arm_acceleration(model, uncertainty):
