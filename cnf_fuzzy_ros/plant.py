@@ -111,7 +111,7 @@ class ArmPlant:
 
     @property
     def time(self):
-        """Simulated time [s] of the current state."""
+        """Return the simulated time [s] of the current state."""
         return self.time_ns / 1e9
 
     def _diverged(self):
