@@ -120,12 +120,11 @@ class Progress:
         self.start = time.monotonic()
         self.shown = False
 
-    def __call__(self, read, total, sim_time):
-        elapsed = time.monotonic() - self.start
-        done = read >= total
+    def __call__(self, read, total, sim_time, done):
         if self.quiet or (done and not self.shown):
             return
         self.shown = True
+        elapsed = time.monotonic() - self.start
         left = elapsed * (total - read) / read if read else float('nan')
         print(f'{PROG}: {self.label}: t = {sim_time:.2f} s, {read}/{total} messages, '
               f'~{left:.1f} s left', file=sys.stderr)

@@ -251,6 +251,9 @@ def open_bag(path):
                 reader, note = _open_storage(name, stack, scratch)
                 readers.append(reader)
                 notes += [note] if note else []
+                if os.path.exists(name + '-journal') or os.path.exists(name + '-wal'):
+                    notes.append(f'{name} was not closed (recorder killed?): read its '
+                                 'committed messages')
         storage = 'sqlite3' if files[0].endswith('.db3') else 'mcap'
         yield readers, storage, dict(metadata.get('custom_data') or {}), '; '.join(notes)
 
@@ -473,8 +476,8 @@ def read_run(path, joints=None, topics=None, progress=None):
 
     ``joints``: the configured joint order (default: the bag's custom_data ``joints``,
     else the schema default); ``topics``: {role key: topic name} overrides of
-    :func:`default_topics`; ``progress(messages read, messages to read, sim time [s])``
-    is called about twice a second.  Raises :class:`BagError`.
+    :func:`default_topics`; ``progress(messages read, messages to read, sim time [s],
+    done)`` is called about twice a second and at the end.  Raises :class:`BagError`.
     """
     names = default_topics()
     names.update({k: v for k, v in (topics or {}).items() if v})
@@ -501,7 +504,9 @@ def read_run(path, joints=None, topics=None, progress=None):
         _collect(path, readers, wanted, raws, total, progress, names['joint_states'])
     for topic, items in raws.items():
         if topic in run.types:
-            run.counts[topic] = len(items)
+            if len(items) != run.counts[topic]:
+                raise BagError(f'{path} is corrupt: its index lists {run.counts[topic]} '
+                               f'messages on {topic}, {len(items)} could be read')
     _check_required(run, names)
     joint_states = _TopicDecoder(run.path, names['joint_states'],
                                  ROLE_BY_KEY['joint_states'].msgtype, run.joints)
@@ -537,9 +542,9 @@ def _collect(path, readers, wanted, raws, total, progress, state_topic):
             if progress is not None and not read % 4096 \
                     and time.monotonic() - last_report > 0.5:
                 last_report = time.monotonic()
-                progress(read, total, _last_stamp(raws[state_topic]))
+                progress(read, total, _last_stamp(raws[state_topic]), False)
     if progress is not None:
-        progress(read, total, _last_stamp(raws[state_topic]))
+        progress(read, total, _last_stamp(raws[state_topic]), True)
 
 
 def _last_stamp(joint_states):

@@ -123,8 +123,9 @@ class BagWriter:
         self.path = os.fspath(path)
         self.storage = storage
         self.typestore = get_typestore(TYPESTORE)
-        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=STORAGES[storage])
         try:
+            self._writer = Writer(self.path, version=BAG_VERSION,
+                                  storage_plugin=STORAGES[storage])
             self._writer.open()
         except Exception as error:  # WriterError (exists), OSError
             raise BagWriteError(f'cannot create bag {self.path}: {error}') from None
