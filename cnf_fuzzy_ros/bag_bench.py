@@ -5,7 +5,8 @@ Benchmarks of bag recording and analysis; ``run()`` returns them as a dict.
   written with bag_recording.write_simulated_run) read into metrics (target <= 2 s),
   and the same plus figures and report.md (the whole ``cnf_fuzzy_analyze``);
 * recorder: ``bag_recorder`` recording a load publisher that publishes every default
-  topic at 1 kHz; the counts it recorded are compared with the counts published.
+  topic at 1 kHz for 10 s, and a 5 kHz burst of 2 s after which the recorder is stopped
+  at once; the counts recorded are compared with the counts published (drops).
 
     python -m cnf_fuzzy_ros.bag_bench                 # print the JSON
     python -m cnf_fuzzy_ros.bag_bench publish --duration 5 --rate 1000
@@ -162,11 +163,16 @@ def isolated_ros_env():
     return env
 
 
-def bench_recorder(scratch, duration=10.0, rate=1000.0, storage='mcap', env=None):
-    """Record the load publisher at ``rate`` Hz with bag_recorder; compare the counts."""
+def bench_recorder(scratch, duration=10.0, rate=1000.0, storage='mcap', env=None,
+                   settle=0.5):
+    """
+    Record the load publisher at ``rate`` Hz with bag_recorder; compare the counts.
+
+    The recorder is stopped ``settle`` s after the publisher's last message.
+    """
     env = env or isolated_ros_env()
-    bag = os.path.join(scratch, f'recorded_{storage}')
-    log_path = os.path.join(scratch, 'recorder.log')
+    bag = os.path.join(scratch, f'recorded_{storage}_{rate:g}')
+    log_path = bag + '.log'
     with open(log_path, 'wb') as log:
         recorder = subprocess.Popen(recorder_command(bag, storage=storage), env=env,
                                     stdout=log, stderr=subprocess.STDOUT,
@@ -179,7 +185,7 @@ def bench_recorder(scratch, duration=10.0, rate=1000.0, storage='mcap', env=None
             if publisher.returncode != 0:
                 raise RuntimeError(f'load publisher failed: {publisher.stderr[-2000:]}')
             published = json.loads(publisher.stdout.strip().splitlines()[-1])
-            time.sleep(0.5)
+            time.sleep(settle)
             recorder_cpu = process_cpu_seconds(recorder.pid)
         finally:
             recorder.send_signal(signal.SIGINT)
@@ -203,6 +209,8 @@ def run(duration=10.0, rate=1000.0):
         report = {'analysis': bench_analysis(scratch)}
         try:
             report['recorder'] = bench_recorder(scratch, duration, rate)
+            # faster than the recorder writes, stopped at once: the stop must drain
+            report['recorder_burst'] = bench_recorder(scratch, 2.0, 5 * rate, settle=0.0)
         except (ImportError, RuntimeError, OSError, subprocess.SubprocessError) as error:
             report['recorder'] = {'error': f'{type(error).__name__}: {error}'}
         return report

@@ -7,8 +7,9 @@ Every ``flush_period`` the bag is flushed and its metadata.yaml refreshed, so a 
 recorder leaves a bag readable up to its last flush.  Each topic's connection records
 its publishers' QoS profiles (offered_qos_profiles), and the bag's custom_data names the
 controller that ran (from the ``controller`` parameter, else asked from
-``controller_node``).  On SIGINT or SIGTERM the bag is closed and the message counts
-per topic are reported.
+``controller_node``).  On SIGINT or SIGTERM the recorder writes what is still queued
+(until the topics are quiet for 0.1 s, at most 2 s; a second signal stops at once),
+closes the bag and reports the message counts per topic.
 
     python -m cnf_fuzzy_ros.recorder_node --ros-args -p output:=bags/run1
 """
@@ -25,12 +26,20 @@ from cnf_fuzzy_ros.bag_recording import DEFAULT_TOPICS, JOINTS_KEY, qos_from_pro
 from cnf_fuzzy_ros.topic_contract import TOPIC_TYPES
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
 import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+
+
+#: Messages taken from one subscription per callback (see BagRecorder._on_message).
+DRAIN_BATCH = 64
+#: QoS mismatches are handled by re-subscribing (_discover); the default event handlers
+#: would only add entities to every executor round.
+NO_EVENT_CALLBACKS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
 def message_class(msgtype):
@@ -80,8 +89,11 @@ class BagRecorder(Node):
         controller = param('controller').value
         if controller:
             self.bag.set_custom_data(CONTROLLER_KEY, controller)
+        # One GetParameters client, dropped once answered: every entity of the node is
+        # in every executor round.
+        self._parameter_client = self.create_client(
+            GetParameters, param('controller_node').value.rstrip('/') + '/get_parameters')
         self._asked_controller = False
-        self._parameter_client = AsyncParameterClient(self, param('controller_node').value)
         self.types = {}
         self.subscribed = {}  # topic -> (subscription, reliability)
         self.offered = {}  # topic -> last seen publisher QoS profiles
@@ -126,7 +138,7 @@ class BagRecorder(Node):
             try:
                 subscription = self.create_subscription(
                     message_class(msgtype), topic, functools.partial(self._on_message, topic),
-                    qos, raw=True)
+                    qos, raw=True, event_callbacks=NO_EVENT_CALLBACKS)
             except (ImportError, AttributeError, ValueError) as error:
                 self.get_logger().error(f'{topic}: cannot subscribe to type {msgtype}: {error}')
                 self.topics.remove(topic)
@@ -137,13 +149,17 @@ class BagRecorder(Node):
 
     def _ask_controller(self):
         """Ask the controller node once for its controller name and joints."""
-        if self._asked_controller or not self._parameter_client.services_are_ready():
+        client = self._parameter_client
+        if client is None or self._asked_controller or not client.service_is_ready():
             return
         self._asked_controller = True
-        future = self._parameter_client.get_parameters(['control.controller', 'joints'])
+        future = client.call_async(GetParameters.Request(names=['control.controller',
+                                                                'joints']))
         future.add_done_callback(self._on_controller_parameters)
 
     def _on_controller_parameters(self, future):
+        self.destroy_client(self._parameter_client)
+        self._parameter_client = None
         try:
             controller, joints = future.result().values
         except Exception as error:  # the node went away, or lacks the parameters
@@ -155,14 +171,46 @@ class BagRecorder(Node):
         if joints.type == ParameterType.PARAMETER_STRING_ARRAY:
             self.bag.set_custom_data(JOINTS_KEY, ','.join(joints.string_array_value))
 
-    def _on_message(self, topic, data):
-        stamp = time.time_ns()
+    def _on_message(self, topic, data, info):
         if topic not in self.bag.connections:
             publishers = self.get_publishers_info_by_topic(topic)
             offered = [qos_from_profile(p.qos_profile) for p in publishers] \
                 or self.offered.get(topic, [])
             self.bag.add_topic(topic, self.types[topic], offered)
-        self.bag.write(topic, stamp, data)
+        self.bag.write(topic, info['received_timestamp'], data)
+        self._take_queued()
+
+    def _take_queued(self):
+        """
+        Write what else is queued on the subscriptions, without an executor round each.
+
+        The executor costs more CPU per message than the recording; at 1 kHz the six
+        topics arrive together, so one round now takes the whole burst.  Bounded, so that
+        the timers get their turn.
+        """
+        write = self.bag.write
+        for topic, (subscription, _) in self.subscribed.items():
+            if topic not in self.bag.connections:
+                continue
+            handle, msg_type = subscription.handle, subscription.msg_type
+            for _ in range(DRAIN_BATCH):
+                with handle:
+                    taken = handle.take_message(msg_type, True)
+                if taken is None:
+                    break
+                write(topic, taken[1]['received_timestamp'], taken[0])
+
+    def take_remaining(self, spin_once, quiet_period=0.1, timeout=2.0):
+        """Keep recording until no message came for ``quiet_period`` s (at most ``timeout``)."""
+        deadline = time.monotonic() + timeout
+        written, quiet_since = sum(self.bag.counts.values()), time.monotonic()
+        while rclpy.ok() and time.monotonic() < deadline:
+            spin_once(self, timeout_sec=quiet_period / 4)
+            now_written = sum(self.bag.counts.values())
+            if now_written != written:
+                written, quiet_since = now_written, time.monotonic()
+            elif time.monotonic() - quiet_since > quiet_period:
+                return
 
     def close_bag(self):
         """Close the bag (subscribed topics without messages stay listed); log counts."""
@@ -178,25 +226,30 @@ class BagRecorder(Node):
         return counts
 
 
-def _shutdown(signum, frame):
-    # Shut rclpy down from the main thread; spin returns and main closes the bag.
-    rclpy.try_shutdown()
-
-
 def main(args=None):
-    # rclpy's own handlers would raise KeyboardInterrupt anywhere, possibly in the middle
-    # of writing a record; these only stop the executor between callbacks.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _shutdown)
-    signal.signal(signal.SIGTERM, _shutdown)
     try:
         recorder = BagRecorder()
     except BagWriteError as error:
         print(f'bag_recorder: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    stop = []
+
+    def on_signal(signum, frame):
+        # First SIGINT/SIGTERM: stop after writing what DDS already delivered; a second
+        # one: shut rclpy down at once.  rclpy's own handlers would raise
+        # KeyboardInterrupt anywhere, possibly in the middle of writing a record.
+        stop.append(signum)
+        if len(stop) > 1:
+            rclpy.try_shutdown()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     try:
-        rclpy.spin(recorder)
+        while rclpy.ok() and not stop:
+            rclpy.spin_once(recorder, timeout_sec=0.1)
+        recorder.take_remaining(rclpy.spin_once)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -69,6 +69,17 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
             assert offered.reliability == QosReliability.RELIABLE
 
 
+def test_stop_writes_what_was_queued_before_closing(spawn, ros_env, tmp_path):
+    """Stopped right after a 4 kHz burst (faster than it writes), nothing is lost."""
+    bag = tmp_path / 'burst'
+    recorder = start_recorder(spawn, ros_env, bag)
+    report = publish_load(ros_env, 2.0, rate=4000.0)
+    code, log = stop(spawn, recorder)
+    assert code == 0, log
+    run = read_run(bag)
+    assert {t: run.counts[t] for t in DEFAULT_TOPICS} == report['published']
+
+
 def test_sigterm_closes_the_bag_and_reports_counts(spawn, ros_env, tmp_path):
     bag = tmp_path / 'term'
     recorder = start_recorder(spawn, ros_env, bag, storage='sqlite3')
