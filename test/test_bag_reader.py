@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness
 from rosbags.interfaces import QosReliability, QosTime
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 import yaml
 
 DURATION = 3.0
 TICKS = 3000
+JAZZY = get_typestore(Stores.ROS2_JAZZY)
 
 
 @pytest.fixture(scope='module')
@@ -94,6 +95,26 @@ def test_storage_file_and_bag_without_metadata_read_alike(bags, tmp_path):
         run = read_run(where, joints=('joint1', 'joint2'))
         assert run.counts == counts
     assert 'no metadata.yaml' in read_run(bare).recovered
+
+
+@pytest.mark.parametrize('mode', ['message', 'file'])
+def test_bag_compressed_by_its_writer_reads_alike(bags, tmp_path, mode):
+    """rosbag2 compression (--compression-mode message|file) is read through metadata."""
+    source, counts = bags['mcap']
+    target = tmp_path / f'zstd_{mode}'
+    writer = Writer(target, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode[mode.upper()], CompressionFormat.ZSTD)
+    writer.open()
+    with Reader(source) as reader:
+        out = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=JAZZY)
+               for c in reader.connections}
+        for connection, stamp, raw in reader.messages():
+            writer.write(out[connection.id], stamp, raw)
+    writer.set_custom_data('controller', 'cnf_af2')
+    writer.close()
+    run = read_run(target)
+    assert run.counts == counts and run.controller == 'cnf_af2'
+    assert len(run.series()[0]) == TICKS
 
 
 def test_offered_qos_and_custom_data_round_trip(tmp_path):
