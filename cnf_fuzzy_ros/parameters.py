@@ -48,6 +48,7 @@ class ParameterSpec:
     exclusive_minimum: bool = False
     choices: tuple = None
     integer: bool = False
+    read_only: bool = False    # a ROS node refuses changes after start
 
     @property
     def kind(self):
@@ -188,6 +189,22 @@ SCHEMA = (
                   minimum=0.0, exclusive_minimum=True),
     ParameterSpec('simulation.duration', 20.0, 's', 'Length of an offline run', (SIM,),
                   minimum=0.0, exclusive_minimum=True),
+    ParameterSpec('simulation.mode', 'lockstep', '',
+                  'lockstep: the plant advances one period only after the command answering '
+                  'its last state arrived (deterministic); realtime: the plant steps on a '
+                  'wall-clock timer at control_rate', (PLANT, CONTROLLER),
+                  choices=('lockstep', 'realtime'), read_only=True),
+    ParameterSpec('simulation.lockstep_timeout', 1.0, 's',
+                  'lockstep: wall time the plant waits for the answering command before it '
+                  'holds the last command and counts a miss', (PLANT,), minimum=0.0,
+                  exclusive_minimum=True),
+    ParameterSpec('simulation.wait_for_subscribers', 1, '',
+                  'lockstep: before t = 0 the plant waits until /joint_states has this many '
+                  'subscribers and the command topic a publisher', (PLANT,), minimum=1,
+                  integer=True),
+    ParameterSpec('simulation.stop_time', 0.0, 's',
+                  'The plant publishes no state stamped at or after this simulated time '
+                  '(0: runs forever)', (PLANT,), minimum=0.0),
     ParameterSpec('simulation.plant_substeps', 1, '',
                   'RK4 substeps per control period', (PLANT, SIM), minimum=1, integer=True),
     ParameterSpec('simulation.initial_position', [0.0, 0.0], 'rad',

@@ -88,6 +88,14 @@
       control_rate: 1000.0
       # Length of an offline run [s]; rule: > 0, finite
       duration: 20.0
+      # lockstep: the plant advances one period only after the command answering its last state arrived (deterministic); realtime: the plant steps on a wall-clock timer at control_rate; rule: one of lockstep, realtime
+      mode: lockstep
+      # lockstep: wall time the plant waits for the answering command before it holds the last command and counts a miss [s]; rule: > 0, finite
+      lockstep_timeout: 1.0
+      # lockstep: before t = 0 the plant waits until /joint_states has this many subscribers and the command topic a publisher; rule: >= 1
+      wait_for_subscribers: 1
+      # The plant publishes no state stamped at or after this simulated time (0: runs forever) [s]; rule: >= 0, finite
+      stop_time: 0.0
       # RK4 substeps per control period; rule: >= 1
       plant_substeps: 1
       # Plant initial q (errata E8) [rad]; rule: 2 entries, finite
