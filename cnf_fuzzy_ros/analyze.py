@@ -19,6 +19,7 @@ import dataclasses
 import os
 import sys
 import time
+import warnings
 
 from cnf_fuzzy_ros.bag_reader import BagError, read_run, ROLES
 from cnf_fuzzy_ros.controllers import CONTROLLERS
@@ -211,9 +212,15 @@ def run(args):
     for entry, label, series in zip(entries, _labels(entries), all_series):
         entry['label'] = label
         runs.append((label, series, CONTROLLERS[entry['controller']].adaptive_law is not None))
+    if not args.quiet:
+        print(f'{PROG}: drawing the figures and writing the report in {args.out}',
+              file=sys.stderr)
     try:
-        report = write_report(entries, runs, args.out, cfg['control.torque_limit'], args.title,
-                              _bag_table(entries, args.config))
+        with warnings.catch_warnings():
+            # matplotlib warns about empty legends when no run has a compensator
+            warnings.simplefilter('ignore', UserWarning)
+            report = write_report(entries, runs, args.out, cfg['control.torque_limit'],
+                                  args.title, _bag_table(entries, args.config))
     except OSError as error:
         raise AnalysisError(f'cannot write the report to {args.out}: {error}') from None
     document = {'runs': entries}

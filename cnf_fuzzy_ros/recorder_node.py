@@ -246,17 +246,25 @@ def main(args=None):
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    code = 0
     try:
         while rclpy.ok() and not stop:
             rclpy.spin_once(recorder, timeout_sec=0.1)
         recorder.take_remaining(rclpy.spin_once)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except OSError as error:  # disk full, bag directory removed ...
+        print(f'bag_recorder: cannot write {recorder.bag.path}: {error}', file=sys.stderr)
+        code = 1
     finally:
-        recorder.close_bag()
+        try:
+            recorder.close_bag()
+        except OSError as error:
+            print(f'bag_recorder: cannot close {recorder.bag.path}: {error}', file=sys.stderr)
+            code = 1
         recorder.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == '__main__':
