@@ -83,7 +83,7 @@ class BagRecorder(Node):
             raise BagWriteError(f"parameter 'storage' = {storage!r}: must be one of "
                                 + ', '.join(STORAGES))
         output = param('output').value or f'rosbag2_{datetime.now():%Y_%m_%d-%H_%M_%S}'
-        self.topics = list(dict.fromkeys(param('topics').value))
+        self.topics = list(dict.fromkeys('/' + t.lstrip('/') for t in param('topics').value))
         self.depth = param('queue_depth').value
         self.bag = BagWriter(output, storage)
         controller = param('controller').value
