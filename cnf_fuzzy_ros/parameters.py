@@ -182,11 +182,11 @@ SCHEMA = (
                   'Time of the step; before it q_d = offset', (TRAJECTORY, SIM), minimum=0.0),
     ParameterSpec('reference.publish_rate', 1000.0, 'Hz',
                   'Reference publishing rate in the trajectory node', (TRAJECTORY,),
-                  minimum=0.0, exclusive_minimum=True),
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
     # Simulation
     ParameterSpec('simulation.control_rate', 1000.0, 'Hz',
                   'Control rate: plant step period and controller tick', (PLANT, CONTROLLER, SIM),
-                  minimum=0.0, exclusive_minimum=True),
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
     ParameterSpec('simulation.duration', 20.0, 's', 'Length of an offline run', (SIM,),
                   minimum=0.0, exclusive_minimum=True),
     ParameterSpec('simulation.mode', 'lockstep', '',
