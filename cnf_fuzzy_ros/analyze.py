@@ -19,7 +19,6 @@ import dataclasses
 import os
 import sys
 import time
-import warnings
 
 from cnf_fuzzy_ros.bag_reader import BagError, read_run, ROLES
 from cnf_fuzzy_ros.controllers import CONTROLLERS
@@ -216,11 +215,8 @@ def run(args):
         print(f'{PROG}: drawing the figures and writing the report in {args.out}',
               file=sys.stderr)
     try:
-        with warnings.catch_warnings():
-            # matplotlib warns about empty legends when no run has a compensator
-            warnings.simplefilter('ignore', UserWarning)
-            report = write_report(entries, runs, args.out, cfg['control.torque_limit'],
-                                  args.title, _bag_table(entries, args.config))
+        report = write_report(entries, runs, args.out, cfg['control.torque_limit'],
+                              args.title, _bag_table(entries, args.config))
     except OSError as error:
         raise AnalysisError(f'cannot write the report to {args.out}: {error}') from None
     document = {'runs': entries}

@@ -40,6 +40,15 @@ def _joint_axes(title, ylabel):
     return fig, axes
 
 
+def _legend(ax, loc, fontsize, ncol=1):
+    """Draw a legend only when something was labelled (e.g. no compensator: no fhat)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc=loc, fontsize=fontsize, ncol=ncol)
+    else:
+        ax.text(0.5, 0.5, 'no run with a fuzzy compensator', transform=ax.transAxes,
+                ha='center', va='center', color='grey')
+
+
 def _save(fig, out_dir, name):
     path = os.path.join(out_dir, f'{name}.png')
     fig.tight_layout()
@@ -64,14 +73,14 @@ def draw_figures(runs, out_dir, torque_limit=None):
     for i, (label, s, _) in enumerate(runs):
         for j, ax in enumerate(axes):
             ax.plot(s.t, s.q[:, j], color=_color(label, i), lw=1.0, label=label)
-    axes[0].legend(loc='upper right', fontsize=8)
+    _legend(axes[0], 'upper right', 8)
     paths['tracking'] = _save(fig, out_dir, 'tracking')
 
     fig, axes = _joint_axes('Tracking error e = q - q_d', 'e [rad]')
     for i, (label, s, _) in enumerate(runs):
         for j, ax in enumerate(axes):
             ax.plot(s.t, s.error[:, j], color=_color(label, i), lw=0.9, label=label)
-    axes[0].legend(loc='upper right', fontsize=8)
+    _legend(axes[0], 'upper right', 8)
     paths['tracking_error'] = _save(fig, out_dir, 'tracking_error')
 
     fig, axes = _joint_axes('Uncertainty F and its fuzzy estimate M(q) fhat (paper Figs. 2, 5)',
@@ -84,7 +93,7 @@ def draw_figures(runs, out_dir, torque_limit=None):
             ax.plot(s.t, s.uncertainty[:, j], color=color, ls='--', lw=0.9, alpha=0.8,
                     label=f'{label}: true F')
             ax.plot(s.t, s.compensation[:, j], color=color, lw=0.9, label=f'{label}: M fhat')
-    axes[0].legend(loc='upper right', fontsize=7, ncol=2)
+    _legend(axes[0], 'upper right', 7, ncol=2)
     paths['uncertainty_estimate'] = _save(fig, out_dir, 'uncertainty_estimate')
 
     fig, axes = _joint_axes('Compensation error F - M(q) fhat (paper Figs. 3, 6)',
@@ -94,7 +103,7 @@ def draw_figures(runs, out_dir, torque_limit=None):
             for j, ax in enumerate(axes):
                 ax.plot(s.t, s.uncertainty[:, j] - s.compensation[:, j],
                         color=_color(label, i), lw=0.8, label=label)
-    axes[0].legend(loc='upper right', fontsize=8)
+    _legend(axes[0], 'upper right', 8)
     paths['compensation_error'] = _save(fig, out_dir, 'compensation_error')
 
     fig, axes = _joint_axes('Control input (paper Fig. 7)', 'tau [N*m]')
@@ -106,7 +115,7 @@ def draw_figures(runs, out_dir, torque_limit=None):
             for sign in (1, -1):
                 ax.axhline(sign * torque_limit[j], color='grey', ls=':', lw=1.0,
                            label='torque limit' if sign > 0 else None)
-    axes[0].legend(loc='upper right', fontsize=8)
+    _legend(axes[0], 'upper right', 8)
     paths['control_input'] = _save(fig, out_dir, 'control_input')
 
     fig, ax = pyplot.subplots(figsize=(9, 3.8))
@@ -117,6 +126,6 @@ def draw_figures(runs, out_dir, torque_limit=None):
     ax.set_xlabel('time t [s]')
     ax.set_ylabel('||theta-hat||_F [rad/s^2]')
     ax.grid(True, alpha=0.3)
-    ax.legend(loc='upper left', fontsize=8)
+    _legend(ax, 'upper left', 8)
     paths['theta_norm'] = _save(fig, out_dir, 'theta_norm')
     return paths
