@@ -114,6 +114,10 @@ class ArmPlant:
         """Return the simulated time [s] of the current state."""
         return self.time_ns / 1e9
 
+    @time.setter
+    def time(self, seconds):
+        self.time_ns = int(round(seconds * 1e9))
+
     def _diverged(self):
         q1, q2, w1, w2 = self.state
         if not (abs(q1) <= self.divergence_position and abs(q2) <= self.divergence_position):
