@@ -1,0 +1,112 @@
+"""
+run_monitor: the bringup's in-process node that collects what crossed the topics in a run.
+
+Subscribes to /joint_states, /cnf_controller/internals and /plant_sim/uncertainty and
+keeps, per state stamp, the configured joints' q and qdot, the true F and every internals
+row, for topic_contract.series_from_records.  The /joint_states subscription is created
+only after the other two see their publishers: the plant (simulation.wait_for_subscribers
+= 2) does not start t = 0 until this node is listening, so no early message is lost.
+"""
+
+from cnf_fuzzy_ros.topic_contract import CONTROLLER_INTERNALS, INTERNALS_INDEX
+from cnf_fuzzy_ros.topic_contract import JOINT_STATES, PLANT_UNCERTAINTY, series_from_records
+from cnf_fuzzy_ros.topic_contract import stamp_ns
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+#: Deep enough that a busy bringup process drops nothing at 1 kHz (reliable: the
+#: publisher resends anyway, but a deep queue avoids stalling it).
+MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+READY_POLL_PERIOD = 0.01   # [s] wall time
+
+
+class RunMonitor(Node):
+    """Records one run: states and F by stamp [ns], internals rows in arrival order."""
+
+    def __init__(self, joints, last_stamp_ns, name='run_monitor', **node_options):
+        super().__init__(name, **node_options)
+        self.joints = list(joints)
+        self.last_stamp_ns = int(last_stamp_ns)
+        self.states = {}
+        self.uncertainty = {}
+        self.internals = []
+        self.newest_state_ns = None
+        self.newest_internals_ns = None
+        self._index = {}
+        self.internals_subscription = self.create_subscription(
+            Float64MultiArray, CONTROLLER_INTERNALS, self.on_internals, MONITOR_QOS)
+        self.uncertainty_subscription = self.create_subscription(
+            JointState, PLANT_UNCERTAINTY, self.on_uncertainty, MONITOR_QOS)
+        self.state_subscription = None
+        self.ready_timer = self.create_timer(READY_POLL_PERIOD, self.on_ready_poll,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def on_ready_poll(self):
+        """Subscribe to the joint states once the other publishers are matched."""
+        if (self.internals_subscription.get_publisher_count() < 1
+                or self.uncertainty_subscription.get_publisher_count() < 1):
+            return
+        self.destroy_timer(self.ready_timer)
+        self.ready_timer = None
+        self.state_subscription = self.create_subscription(
+            JointState, JOINT_STATES, self.on_joint_state, MONITOR_QOS)
+
+    @property
+    def listening(self):
+        """True once every subscription exists."""
+        return self.state_subscription is not None
+
+    def _where(self, names):
+        names = tuple(names)
+        where = self._index.get(names)
+        if where is None:
+            position = {name: i for i, name in enumerate(names)}
+            where = self._index[names] = tuple(position[j] for j in self.joints)
+        return where
+
+    def on_joint_state(self, msg):
+        key = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if key > self.last_stamp_ns:
+            return
+        try:
+            i, j = self._where(msg.name)
+        except KeyError:
+            return   # not the configured joints: not part of this run
+        p, v = msg.position, msg.velocity
+        self.states[key] = ((p[i], p[j]), (v[i], v[j]))
+        if self.newest_state_ns is None or key > self.newest_state_ns:
+            self.newest_state_ns = key
+
+    def on_uncertainty(self, msg):
+        key = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if key > self.last_stamp_ns:
+            return
+        try:
+            i, j = self._where(msg.name)
+        except KeyError:
+            return
+        self.uncertainty[key] = (msg.effort[i], msg.effort[j])
+
+    def on_internals(self, msg):
+        data = msg.data
+        key = stamp_ns(data[INTERNALS_INDEX['state_stamp_sec']],
+                       data[INTERNALS_INDEX['state_stamp_nanosec']])
+        if key > self.last_stamp_ns:
+            return
+        self.internals.append(data)
+        if self.newest_internals_ns is None or key > self.newest_internals_ns:
+            self.newest_internals_ns = key
+
+    @property
+    def complete(self):
+        """True once the last state of the run, its F and its internals have arrived."""
+        last = self.last_stamp_ns
+        return (last in self.states and last in self.uncertainty
+                and self.newest_internals_ns is not None and self.newest_internals_ns >= last)
+
+    def series(self):
+        """Return (RunSeries, unmatched internals count) of what arrived."""
+        return series_from_records(self.states, self.internals, self.uncertainty)
