@@ -1,6 +1,8 @@
 """
-Run the paper scenario over ROS: plant_sim, trajectory_generator and cnf_controller as
-three processes on one ROS domain, one run per controller, metrics from the topics.
+Run the paper scenario over ROS 2, one run per controller, metrics from the topics.
+
+plant_sim, trajectory_generator and cnf_controller run as three processes on one ROS
+domain.
 
     python -m cnf_fuzzy_ros.bringup                       # all four controllers, lockstep
     python -m cnf_fuzzy_ros.bringup --controller cnf_af2 --mode realtime --duration 5
@@ -30,8 +32,8 @@ import tempfile
 import time
 
 from cnf_fuzzy_ros.controllers import CONTROLLERS
-from cnf_fuzzy_ros.parameters import CONTROLLER, load_config, PLANT, TRAJECTORY
-from cnf_fuzzy_ros.parameters import ConfigError
+from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER, load_config, PLANT
+from cnf_fuzzy_ros.parameters import TRAJECTORY
 from cnf_fuzzy_ros.report import metrics_markdown, write_json, write_report
 from cnf_fuzzy_ros.simulation import run_entry
 
@@ -86,7 +88,7 @@ def node_command(module, config, overrides):
 
 
 def node_specs(config, controller, mode, duration):
-    """The three nodes of one run."""
+    """Return the process specs of the three nodes of one run."""
     return [
         ProcessSpec(PLANT, node_command('plant_node', config, {
             'simulation.mode': mode, 'simulation.stop_time': float(duration),
@@ -102,7 +104,7 @@ def node_specs(config, controller, mode, duration):
 
 def extra_specs(args, controller):
     """
-    Processes started alongside the three nodes of a run (none yet).
+    Return the specs of processes started alongside the three nodes of a run (none yet).
 
     Hook for the bag recording of the next issue: a ``python -m
     cnf_fuzzy_ros.recorder_node`` spec goes here, selected by --bag DIR / --no-bag.
@@ -134,13 +136,20 @@ class NodeProcesses:
         return [p for p in self.procs if p.poll() is not None]
 
     def stop(self):
-        """SIGINT every group, SIGKILL what is left after the grace period, reap all."""
+        """
+        SIGINT every group, SIGKILL what is left after the grace period, reap all.
+
+        Returns the names of the processes that had to be killed.
+        """
         self._signal_all(signal.SIGINT)
+        killed = []
         if not self._wait(STOP_GRACE_S):
+            killed = [p.spec.name for p in self.procs if p.poll() is None]
             self._signal_all(signal.SIGKILL)
             self._wait(KILL_GRACE_S)
         for proc in self.procs:
             proc.wait()
+        return killed
 
     def _signal_all(self, sig):
         for proc in self.procs:
@@ -254,7 +263,10 @@ def run_one(args, controller, label, cfg, env, log_dir):
             progress.show((newest or 0) / 1e9)
         progress.show((newest or 0) / 1e9 + cfg.dt, final=True)
     finally:
-        processes.stop()
+        killed = processes.stop()
+        if killed:
+            print(f'cnf_fuzzy_bringup: {", ".join(killed)} did not stop within '
+                  f'{STOP_GRACE_S:g} s of SIGINT; killed', file=sys.stderr)
         executor.remove_node(monitor)
         monitor.destroy_node()
         executor.shutdown()
@@ -298,7 +310,7 @@ def parse_args(argv):
                         help='write the report (figures, series, metrics.json, report.md) '
                         'and the node logs here')
     parser.add_argument('--domain-id', type=int,
-                        help='ROS_DOMAIN_ID for the run (default: the environment\'s)')
+                        help="ROS_DOMAIN_ID for the run (default: the environment's)")
     return parser.parse_args(argv)
 
 

@@ -24,13 +24,14 @@ import time
 from cnf_fuzzy_ros.controllers import TrackingController
 from cnf_fuzzy_ros.input_validation import JointStateInput, ReferenceInput, RejectedInput
 from cnf_fuzzy_ros.input_validation import RejectionCounter
-from cnf_fuzzy_ros.parameters import CONTROLLER, ConfigError
+from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
 from cnf_fuzzy_ros.topic_contract import EFFORT_COMMANDS, INTERNALS_FIELDS, INTERNALS_LABEL
 from cnf_fuzzy_ros.topic_contract import internals_row, JOINT_REFERENCE, JOINT_STATES
 from cnf_fuzzy_ros.topic_contract import stamp_ns
 import rclpy
-from rclpy.event_handler import PublisherEventCallbacks as _P, SubscriptionEventCallbacks as _S
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -40,8 +41,19 @@ from trajectory_msgs.msg import JointTrajectory
 
 #: ros2_control's QoS for states and commands: reliable, keep last 10, volatile.
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Publishers: the same, with a deeper history, so that a reliable subscriber that
+#: falls behind (a recorder, the bringup's monitor) still gets every sample (history
+#: depth is not part of QoS matching).
+PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Publishers without rclpy's default QoS-event handlers (each is one more wait-set
+#: entry per executor round; the subscriptions keep theirs, which warn about an
+#: incompatible publisher).
+QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 #: Reference points kept for pairing (a few periods of look-ahead are plenty).
 MAX_REFERENCES = 256
+#: [s] wall time.  A subscription sees a publisher before the publisher sees it, so the
+#: plant may send the first state before a command from here could reach it.
+MATCH_POLL_PERIOD = 0.005
 
 
 class ControllerNode(Node):
@@ -61,17 +73,20 @@ class ControllerNode(Node):
         self.pending_state = None    # (stamp_ns, (sec, nanosec), q, qdot) awaiting a step
         self.last_step_ns = None
         self.steps = 0
+        self.command_matched = False   # the command publisher has reached a subscriber
 
         self.command_publisher = self.create_publisher(
-            Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), STATE_QOS, event_callbacks=_P(use_default_callbacks=False))
+            Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
         self.internals_publisher = self.create_publisher(
-            Float64MultiArray, '~/internals', STATE_QOS, event_callbacks=_P(use_default_callbacks=False))
+            Float64MultiArray, '~/internals', PUBLISHER_QOS, event_callbacks=QUIET)
         self.state_subscription = self.create_subscription(
             JointState, JOINT_STATES.lstrip('/'), self.on_joint_state, STATE_QOS)
         self.reference_subscription = self.create_subscription(
             JointTrajectory, JOINT_REFERENCE.lstrip('/'), self.on_reference, STATE_QOS)
         self.command_msg = Float64MultiArray()
         self.command_msg.layout.dim = [MultiArrayDimension(label='joints', size=2, stride=2)]
+        self.match_timer = self.create_timer(
+            MATCH_POLL_PERIOD, self.on_match_poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.internals_msg = Float64MultiArray()
         self.internals_msg.layout.dim = [MultiArrayDimension(
             label=INTERNALS_LABEL, size=len(INTERNALS_FIELDS), stride=len(INTERNALS_FIELDS))]
@@ -92,6 +107,15 @@ class ControllerNode(Node):
             self._set_joints(cfg['joints'])
             self.state_input.last_stamp = last_stamp
         self.controller = controller
+
+    def on_match_poll(self):
+        """Until the command publisher has matched a subscriber, hold the first step."""
+        if self.command_publisher.get_subscription_count() < 1:
+            return
+        self.command_matched = True
+        self.destroy_timer(self.match_timer)
+        self.match_timer = None
+        self.step_if_ready()
 
     def on_joint_state(self, msg):
         """Take the configured joints' q, qdot; step now or when the reference is known."""
@@ -151,7 +175,7 @@ class ControllerNode(Node):
 
     def step_if_ready(self):
         """Run the control step for the pending state once its reference is known."""
-        if self.pending_state is None:
+        if self.pending_state is None or not self.command_matched:
             return
         key, stamp, q, qdot = self.pending_state
         reference = self.reference_at(key)
@@ -197,9 +221,7 @@ def main(args=None):
     except ConfigError as error:
         refuse_start(CONTROLLER, error)
     try:
-        import os
-        from rclpy.experimental import EventsExecutor
-        rclpy.spin(node, EventsExecutor() if os.environ.get('CNF_EXECUTOR') == 'events' else None)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

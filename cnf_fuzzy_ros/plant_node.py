@@ -27,8 +27,8 @@ from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
 from cnf_fuzzy_ros.topic_contract import EFFORT_COMMANDS, JOINT_STATES
 from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
 import rclpy
-from rclpy.event_handler import PublisherEventCallbacks as _P, SubscriptionEventCallbacks as _S
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -38,6 +38,14 @@ from std_msgs.msg import Float64MultiArray
 
 #: ros2_control's QoS for states and commands: reliable, keep last 10, volatile.
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Publishers: the same, with a deeper history, so that a reliable subscriber that
+#: falls behind (a recorder, the bringup's monitor) still gets every sample (history
+#: depth is not part of QoS matching).
+PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Publishers without rclpy's default QoS-event handlers (each is one more wait-set
+#: entry per executor round; the subscriptions keep theirs, which warn about an
+#: incompatible publisher).
+QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 #: Exit status of a plant whose state diverged (the run is over).
 DIVERGED_EXIT = 3
 PEER_POLL_PERIOD = 0.01   # [s] how often the plant looks for its peers before t_0
@@ -66,9 +74,11 @@ class PlantNode(Node):
                       'latencies': []}
 
         self.state_publisher = self.create_publisher(
-            JointState, JOINT_STATES.lstrip('/'), STATE_QOS, event_callbacks=_P(use_default_callbacks=False))
-        self.uncertainty_publisher = self.create_publisher(JointState, '~/uncertainty', STATE_QOS, event_callbacks=_P(use_default_callbacks=False))
-        self.clock_publisher = self.create_publisher(ClockMsg, '/clock', STATE_QOS, event_callbacks=_P(use_default_callbacks=False))
+            JointState, JOINT_STATES.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
+        self.uncertainty_publisher = self.create_publisher(
+            JointState, '~/uncertainty', PUBLISHER_QOS, event_callbacks=QUIET)
+        self.clock_publisher = self.create_publisher(
+            ClockMsg, '/clock', PUBLISHER_QOS, event_callbacks=QUIET)
         self.command_subscription = self.create_subscription(
             Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), self.on_command, STATE_QOS)
         # The plant is the time source: its timers run on wall time whatever use_sim_time says.
@@ -133,7 +143,7 @@ class PlantNode(Node):
             self.stats['rejected_commands'] += 1
             self.get_logger().warn(
                 f'rejected command {list(data)}: need {len(self.joints)} finite entries '
-                f"(joints {self.joints}); holding {list(self.command)} "
+                f'(joints {self.joints}); holding {list(self.command)} '
                 f"({self.stats['rejected_commands']} rejected so far)",
                 throttle_duration_sec=1.0)
             return
@@ -180,7 +190,7 @@ class PlantNode(Node):
         self.publish_state()
 
     def publish_state(self):
-        """Publish /clock, the joint state and the true uncertainty for t_k."""
+        """Publish the joint state for t_k (what the controller waits for), then F and /clock."""
         k = self.step_index
         t = k * self.period
         if self.stop_time > 0.0 and t >= self.stop_time - 0.5 * self.period:
@@ -229,9 +239,7 @@ def main(args=None):
     except ConfigError as error:
         refuse_start(PLANT, error)
     try:
-        import os
-        from rclpy.experimental import EventsExecutor
-        rclpy.spin(node, EventsExecutor() if os.environ.get('CNF_EXECUTOR') == 'events' else None)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -59,7 +59,7 @@ def descriptor(spec, final=True):
 
 
 def _ros_default(spec):
-    """The spec's default with the ROS type its kind declares (floats stay floats)."""
+    """Return the spec's default with the ROS type of its kind (floats stay floats)."""
     if spec.kind == 'float':
         return float(spec.default)
     if spec.kind == 'float[]':

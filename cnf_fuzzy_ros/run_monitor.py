@@ -4,9 +4,14 @@ run_monitor: the bringup's in-process node that collects what crossed the topics
 Subscribes to /joint_states, /cnf_controller/internals and /plant_sim/uncertainty and
 keeps, per state stamp, the configured joints' q and qdot, the true F and every internals
 row, for topic_contract.series_from_records.  The /joint_states subscription is created
-only after the other two see their publishers: the plant (simulation.wait_for_subscribers
-= 2) does not start t = 0 until this node is listening, so no early message is lost.
+only after the other two have seen their publishers for SETTLE_S: the plant
+(simulation.wait_for_subscribers = 2) does not start t = 0 until this node listens, and
+by then the publishers have matched this node too, so no early message is lost.  (A
+subscription sees a publisher before the publisher sees it; messages sent in between
+never reach it.)
 """
+
+import time
 
 from cnf_fuzzy_ros.topic_contract import CONTROLLER_INTERNALS, INTERNALS_INDEX
 from cnf_fuzzy_ros.topic_contract import JOINT_STATES, PLANT_UNCERTAINTY, series_from_records
@@ -21,6 +26,7 @@ from std_msgs.msg import Float64MultiArray
 #: publisher resends anyway, but a deep queue avoids stalling it).
 MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 READY_POLL_PERIOD = 0.01   # [s] wall time
+SETTLE_S = 0.5             # [s] wall time
 
 
 class RunMonitor(Node):
@@ -41,6 +47,7 @@ class RunMonitor(Node):
         self.uncertainty_subscription = self.create_subscription(
             JointState, PLANT_UNCERTAINTY, self.on_uncertainty, MONITOR_QOS)
         self.state_subscription = None
+        self.publishers_seen_at = None
         self.ready_timer = self.create_timer(READY_POLL_PERIOD, self.on_ready_poll,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -48,6 +55,12 @@ class RunMonitor(Node):
         """Subscribe to the joint states once the other publishers are matched."""
         if (self.internals_subscription.get_publisher_count() < 1
                 or self.uncertainty_subscription.get_publisher_count() < 1):
+            self.publishers_seen_at = None
+            return
+        now = time.monotonic()
+        if self.publishers_seen_at is None:
+            self.publishers_seen_at = now
+        if now - self.publishers_seen_at < SETTLE_S:
             return
         self.destroy_timer(self.ready_timer)
         self.ready_timer = None
@@ -56,7 +69,7 @@ class RunMonitor(Node):
 
     @property
     def listening(self):
-        """True once every subscription exists."""
+        """Return True once every subscription exists."""
         return self.state_subscription is not None
 
     def _where(self, names):
@@ -102,7 +115,7 @@ class RunMonitor(Node):
 
     @property
     def complete(self):
-        """True once the last state of the run, its F and its internals have arrived."""
+        """Return True once the last state of the run, its F and its internals arrived."""
         last = self.last_stamp_ns
         return (last in self.states and last in self.uncertainty
                 and self.newest_internals_ns is not None and self.newest_internals_ns >= last)

@@ -1,4 +1,4 @@
-"""
+r"""
 trajectory_generator: stream the reference q_d(t) as single-point JointTrajectory messages.
 
 On /joint_reference, one point per message (positions, velocities, accelerations,
@@ -20,15 +20,20 @@ from cnf_fuzzy_ros.reference import Reference
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
 from cnf_fuzzy_ros.topic_contract import JOINT_REFERENCE
 import rclpy
-from rclpy.event_handler import PublisherEventCallbacks as _P, SubscriptionEventCallbacks as _S
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-#: Same QoS as the states and commands: reliable, keep last 10, volatile.
-REFERENCE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Reliable and volatile as the states and commands; like every publisher of the package
+#: it keeps a deep history, so that a reliable subscriber that falls behind (a recorder,
+#: the bringup's monitor) still gets every sample (depth is not part of QoS matching).
+PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: No default QoS-event handlers on the publisher (each is one more wait-set entry per
+#: executor round; subscribers warn about incompatible QoS on their side).
+QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 #: Grid points published ahead of the clock.
 LOOKAHEAD = 1
 SUBSCRIBER_POLL_PERIOD = 0.05   # [s] wall time
@@ -48,7 +53,7 @@ class TrajectoryNode(Node):
         self.next_index = 0       # grid index of the next point to publish
         self.subscribers = 0
         self.publisher = self.create_publisher(
-            JointTrajectory, JOINT_REFERENCE.lstrip('/'), REFERENCE_QOS, event_callbacks=_P(use_default_callbacks=False))
+            JointTrajectory, JOINT_REFERENCE.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
         self.timer = self.create_timer(self.period, self.on_timer)
         self.subscriber_timer = self.create_timer(
             SUBSCRIBER_POLL_PERIOD, self.on_subscriber_poll,
@@ -106,9 +111,7 @@ def main(args=None):
     except ConfigError as error:
         refuse_start(TRAJECTORY, error)
     try:
-        import os
-        from rclpy.experimental import EventsExecutor
-        rclpy.spin(node, EventsExecutor() if os.environ.get('CNF_EXECUTOR') == 'events' else None)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
