@@ -1,0 +1,324 @@
+"""
+The three nodes as real processes over DDS, on this test run's own ROS domain.
+
+Parameters from --params-file and -p (refused at start with a clear message and a
+non-zero exit, refused at runtime through the set-parameters callback), remapping with
+-r, descriptors, bad inputs and the python -m entry points.
+"""
+
+import math
+import subprocess
+import sys
+import time
+
+from cnf_fuzzy_ros.parameters import CONTROLLER, PLANT, SPECS, TRAJECTORY
+from cnf_fuzzy_ros.topic_contract import INTERNALS_INDEX
+from cnf_fuzzy_ros.topic_contract import stamp_ns
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+pytestmark = pytest.mark.ros
+
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+MODULES = {PLANT: 'plant_node', TRAJECTORY: 'trajectory_node', CONTROLLER: 'controller_node'}
+START_TIMEOUT_S = 30.0
+
+
+def node_argv(module, *ros_args):
+    return [sys.executable, '-m', f'cnf_fuzzy_ros.{module}', '--ros-args', *ros_args]
+
+
+def wait_for_log(spawn, proc, text, timeout=START_TIMEOUT_S):
+    """Wait until ``text`` is in the process log; fail if the process exits first."""
+    deadline = time.monotonic() + timeout
+    while text not in spawn.read_log(proc):
+        assert proc.poll() is None, f'exited with {proc.returncode}:\n{spawn.read_log(proc)}'
+        assert time.monotonic() < deadline, f'no {text!r} in:\n{spawn.read_log(proc)}'
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope='module')
+def ros():
+    """Return an in-process rclpy node and an executor on a private context."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('test_ros_nodes', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def spin_until(executor, condition, timeout, explain=str):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f'timed out; {explain()}'
+        executor.spin_once(timeout_sec=0.05)
+
+
+def call(executor, future, timeout=10.0):
+    spin_until(executor, future.done, timeout)
+    return future.result()
+
+
+def parameter_client(ros, node_name):
+    node, executor = ros
+    client = AsyncParameterClient(node, node_name)
+    assert client.wait_for_services(timeout_sec=START_TIMEOUT_S)
+    return client
+
+
+# -- refused at start -----------------------------------------------------------------
+@pytest.mark.parametrize('module, ros_args, words', [
+    ('controller_node', ['-p', 'control.alpha:=-1.0'], ["'control.alpha'", '> 0']),
+    ('controller_node', ['-p', 'control.controller:=pid'],
+     ["'control.controller'", 'one of cnf, af, cnf_af1, cnf_af2']),
+    ('controller_node', ['-p', 'control.lyapunov_q:=[1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0,'
+                         ' 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]'],
+     ["'control.lyapunov_q'", 'positive definite']),
+    ('controller_node', ['-p', 'control.alpha:=3'], ["'control.alpha'", 'floating-point']),
+    ('controller_node', ['-p', 'fuzzy.centers:=[0.0, 1.0]'], ["'fuzzy.centers'", '5']),
+    ('plant_node', ['-p', 'control.torque_limit:=[100.0, .nan]'],
+     ["'control.torque_limit'", 'finite']),
+    ('plant_node', ['-p', 'simulation.mode:=fast'], ["'simulation.mode'", 'lockstep, realtime']),
+    ('trajectory_node', ['-p', 'reference.mode:=ramp'], ["'reference.mode'", 'sine, step']),
+])
+def test_bad_parameter_is_refused_at_start_with_a_clear_message(ros_env, module, ros_args,
+                                                                 words):
+    proc = subprocess.run(node_argv(module, *ros_args), env=ros_env, capture_output=True,
+                          text=True, timeout=60)
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 2, output
+    assert 'Traceback' not in output, output
+    lines = [line for line in output.splitlines() if 'refusing to start' in line]
+    assert len(lines) == 1, output
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def test_bad_parameter_file_is_refused(ros_env, tmp_path):
+    path = tmp_path / 'bad.yaml'
+    path.write_text('cnf_controller:\n  ros__parameters:\n    fuzzy:\n      gamma: -2.0\n'
+                    '    control:\n      accel_limit: [47.5]\n')
+    proc = subprocess.run(node_argv('controller_node', '--params-file', str(path)),
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 2 and 'Traceback' not in output, output
+    assert "'fuzzy.gamma'" in output and "'control.accel_limit'" in output, output
+
+
+# -- params file, descriptors and runtime changes --------------------------------------
+@pytest.fixture(scope='module')
+def controller_from_file(tmp_path_factory, ros_env):
+    """Run cnf_controller with a params file: '/**' values plus a node section."""
+    path = tmp_path_factory.mktemp('params') / 'custom.yaml'
+    path.write_text(
+        '/**:\n  ros__parameters:\n    control:\n      alpha: 4.0\n      controller: cnf\n'
+        '    joints: [shoulder, elbow]\n'
+        'cnf_controller:\n  ros__parameters:\n    fuzzy:\n      gamma: 35.0\n')
+    from ros_isolation import ProcessSpawner
+    spawner = ProcessSpawner(tmp_path_factory.mktemp('controller_logs'))
+    proc = spawner(node_argv('controller_node', '--params-file', str(path),
+                             '-p', 'control.rho_decay:=[50.0, 40.0]'), ros_env)
+    try:
+        wait_for_log(spawner, proc, '[cnf_controller]: cnf (lockstep)')
+        yield proc
+    finally:
+        spawner.close()
+
+
+def test_params_file_and_command_line_values_are_loaded(ros, controller_from_file):
+    node, executor = ros
+    client = parameter_client(ros, CONTROLLER)
+    names = ['control.alpha', 'control.controller', 'joints', 'fuzzy.gamma',
+             'control.rho_decay', 'fuzzy.width']
+    values = call(executor, client.get_parameters(names)).values
+    got = {n: parameter_value_to_python(v) for n, v in zip(names, values)}
+    assert got['control.alpha'] == 4.0
+    assert got['control.controller'] == 'cnf'
+    assert list(got['joints']) == ['shoulder', 'elbow']
+    assert got['fuzzy.gamma'] == 35.0
+    assert list(got['control.rho_decay']) == [50.0, 40.0]
+    assert got['fuzzy.width'] == pytest.approx(math.pi / 24)
+
+
+def test_parameters_are_declared_with_descriptors_from_the_schema(ros, controller_from_file):
+    node, executor = ros
+    client = parameter_client(ros, CONTROLLER)
+    names = ['control.alpha', 'control.torque_limit', 'simulation.mode']
+    descriptors = call(executor, client.describe_parameters(names)).descriptors
+    alpha, torque, mode = descriptors
+    assert '[1/s]' in alpha.description and 'rule: > 0' in alpha.additional_constraints
+    assert alpha.floating_point_range[0].from_value == 0.0
+    assert math.isinf(alpha.floating_point_range[0].to_value)
+    assert SPECS['control.torque_limit'].description in torque.description
+    assert mode.read_only and 'one of lockstep, realtime' in mode.additional_constraints
+
+
+@pytest.mark.parametrize('name, value, words', [
+    # the descriptor's range is checked first (rclpy's message), then the schema's rule
+    ('control.alpha', -1.0, ['control.alpha', 'out of range']),
+    ('control.alpha', 0.0, ["'control.alpha'", 'must be > 0']),
+    ('control.accel_limit', [47.5, -1.0], ["'control.accel_limit'[1]", 'must be > 0']),
+    ('control.controller', 'lqr', ['one of cnf, af, cnf_af1, cnf_af2']),
+    ('control.lyapunov_q', [1.0] * 16, ['positive definite']),
+    ('simulation.mode', 'realtime', ['read-only']),
+])
+def test_bad_runtime_change_is_refused_with_the_rule(ros, controller_from_file, name, value,
+                                                     words):
+    node, executor = ros
+    client = parameter_client(ros, CONTROLLER)
+    result = call(executor, client.set_parameters([Parameter(name, value=value)])).results[0]
+    assert not result.successful
+    for word in words:
+        assert word in result.reason, result.reason
+
+
+def test_good_runtime_change_is_applied(ros, controller_from_file):
+    node, executor = ros
+    client = parameter_client(ros, CONTROLLER)
+    result = call(executor, client.set_parameters(
+        [Parameter('fuzzy.gamma', value=40.0), Parameter('control.controller',
+                                                         value='cnf_af2')])).results
+    assert all(r.successful for r in result), result
+    values = call(executor, client.get_parameters(['fuzzy.gamma'])).values
+    assert values[0].double_value == 40.0
+
+
+# -- remapping, bad inputs, joints by name ---------------------------------------------
+def test_remapped_closed_loop_tracks_and_leaves_the_default_topics_alone(ros, ros_env, spawn,
+                                                                         tmp_path):
+    """Every topic of the three nodes remapped into /arm; the loop runs there only."""
+    node, executor = ros
+    remaps = ['-r', '/joint_states:=/arm/joint_states',
+              '-r', 'effort_controller/commands:=/arm/effort_controller/commands',
+              '-r', '/joint_reference:=/arm/joint_reference',
+              '-r', '/clock:=/arm_clock', '-r', '~/internals:=/arm/internals',
+              '-r', '~/uncertainty:=/arm/uncertainty']
+    states, defaults, internals = {}, [], []
+    subs = [
+        node.create_subscription(JointState, '/arm/joint_states', lambda m: states.setdefault(
+            stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec), m), QOS),
+        node.create_subscription(JointState, '/joint_states', defaults.append, QOS),
+        node.create_subscription(Float64MultiArray, '/arm/internals',
+                                 lambda m: internals.append(list(m.data)), QOS),
+    ]
+    try:
+        procs = [spawn(node_argv('plant_node', '-p', 'simulation.stop_time:=3.0',
+                                 '-p', 'simulation.wait_for_subscribers:=2', *remaps),
+                       ros_env)]
+        procs += [spawn(node_argv(module, '-p', 'use_sim_time:=true', *remaps), ros_env)
+                  for module in ('trajectory_node', 'controller_node')]
+        spin_until(executor, lambda: len(internals) >= 3000 or any(
+            p.poll() is not None for p in procs), 90)
+        assert all(p.poll() is None for p in procs)
+        assert 'stop time 3 s reached; 3000 periods, 3000 answered, 0 missed' in \
+            spawn.read_log(procs[0])
+    finally:
+        for sub in subs:
+            node.destroy_subscription(sub)
+    assert defaults == []
+    assert len(states) == 3000
+    errors = [(row[INTERNALS_INDEX['e1']], row[INTERNALS_INDEX['e2']]) for row in internals]
+    # closed loop: q follows q_d = sin t; the error shrinks after the transient
+    assert max(max(abs(e1), abs(e2)) for e1, e2 in errors[-500:]) < 0.8
+    assert all(math.isfinite(v) for row in internals for v in row)
+
+
+def test_controller_rejects_bad_inputs_and_picks_joints_by_name(ros, ros_env, spawn):
+    """Shuffled names plus an extra joint work; NaN and short states give no command."""
+    node, executor = ros
+    ns = '/bad_inputs'
+    proc = spawn(node_argv('controller_node', '-p', 'simulation.mode:=realtime',
+                           '-p', 'control.controller:=cnf', '-r', f'__ns:={ns}'), ros_env)
+    wait_for_log(spawn, proc, '(realtime)')
+    commands = []
+    sub = node.create_subscription(Float64MultiArray, f'{ns}/effort_controller/commands',
+                                   lambda m: commands.append(list(m.data)), QOS)
+    state_pub = node.create_publisher(JointState, f'{ns}/joint_states', QOS)
+    reference_pub = node.create_publisher(JointTrajectory, f'{ns}/joint_reference', QOS)
+    try:
+        spin_until(executor, lambda: state_pub.get_subscription_count() > 0
+                   and reference_pub.get_subscription_count() > 0, 30)
+        time.sleep(0.5)
+        reference_pub.publish(JointTrajectory(joint_names=['joint2', 'joint1'], points=[
+            JointTrajectoryPoint(positions=[0.0, 0.0])]))
+        time.sleep(0.5)   # realtime: a state before any reference gets no command
+
+        def state(k, names, position, velocity):
+            msg = JointState(name=names, position=position, velocity=velocity)
+            msg.header.stamp.nanosec = k * 1_000_000
+            state_pub.publish(msg)
+
+        state(1, ['gripper', 'joint2', 'joint1'], [9.0, 0.2, 0.1], [0.0, 0.0, 0.0])
+        spin_until(executor, lambda: len(commands) == 1, 10, lambda: spawn.read_log(proc))
+        state(2, ['joint1', 'joint2'], [float('nan'), 0.0], [0.0, 0.0])
+        state(3, ['joint1', 'joint2'], [0.0], [0.0, 0.0])
+        state(4, ['joint1'], [0.0], [0.0])
+        state(5, ['joint2', 'joint1'], [0.2, 0.1], [0.0, 0.0])
+        spin_until(executor, lambda: len(commands) == 2, 10)
+    finally:
+        node.destroy_subscription(sub)
+        node.destroy_publisher(state_pub)
+        node.destroy_publisher(reference_pub)
+    # the same state, once with an extra joint in another order: the same torque
+    assert commands[0] == commands[1]
+    assert all(math.isfinite(v) for v in commands[0])
+    spawn.stop(proc)
+    proc.wait(timeout=20)
+    log = spawn.read_log(proc)
+    assert 'non_finite=1' in log and 'length_mismatch=1' in log and 'missing_joint=1' in log
+
+
+def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
+    node, executor = ros
+    ns = '/bad_commands'
+    proc = spawn(node_argv('plant_node', '-p', 'simulation.mode:=realtime',
+                           '-r', f'__ns:={ns}'), ros_env)
+    states = []
+    sub = node.create_subscription(JointState, f'{ns}/joint_states', states.append, QOS)
+    command_pub = node.create_publisher(Float64MultiArray, f'{ns}/effort_controller/commands',
+                                        QOS)
+    try:
+        wait_for_log(spawn, proc, 'peers connected')
+        for data in ([5.0, -3.0], [float('nan'), 1.0], [1.0, 2.0, 3.0], [1e9, -1e9]):
+            command_pub.publish(Float64MultiArray(data=data))
+            count = len(states)
+            spin_until(executor, lambda: len(states) > count + 20, 10)
+    finally:
+        node.destroy_subscription(sub)
+        node.destroy_publisher(command_pub)
+    applied = {tuple(s.effort) for s in states}
+    # NaN and the 3-entry command are refused; 1e9 is clamped to the torque limits
+    assert applied <= {(0.0, 0.0), (5.0, -3.0), (100.0, -50.0)}
+    assert (5.0, -3.0) in applied and (100.0, -50.0) in applied
+    spawn.stop(proc)
+    proc.wait(timeout=20)
+    assert '2 rejected commands' in spawn.read_log(proc)
+
+
+# -- entry points -----------------------------------------------------------------------
+@pytest.mark.parametrize('name', [PLANT, TRAJECTORY, CONTROLLER])
+def test_every_node_runs_with_python_m_and_stops_cleanly_on_sigint(ros_env, spawn, name):
+    proc = spawn(node_argv(MODULES[name], '--params-file', 'config/paper.yaml',
+                           '-r', f'__ns:=/entry_{name}'), ros_env,
+                 cwd=str(__import__('pathlib').Path(__file__).resolve().parent.parent))
+    wait_for_log(spawn, proc, f'{name}]:')
+    spawn.stop(proc)
+    assert proc.wait(timeout=20) == 0, spawn.read_log(proc)
+    assert 'Traceback' not in spawn.read_log(proc)
+
+
+def test_bringup_help_runs_with_python_m(ros_env):
+    proc = subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.bringup', '--help'],
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and '--controller' in proc.stdout and '--mode' in proc.stdout
