@@ -7,6 +7,7 @@ non-zero exit, refused at runtime through the set-parameters callback), remappin
 """
 
 import math
+import os
 import subprocess
 import sys
 import time
@@ -20,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_isolation import ProcessSpawner
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -29,6 +31,7 @@ pytestmark = pytest.mark.ros
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 MODULES = {PLANT: 'plant_node', TRAJECTORY: 'trajectory_node', CONTROLLER: 'controller_node'}
 START_TIMEOUT_S = 30.0
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def node_argv(module, *ros_args):
@@ -92,8 +95,8 @@ def parameter_client(ros, node_name):
     ('plant_node', ['-p', 'simulation.mode:=fast'], ["'simulation.mode'", 'lockstep, realtime']),
     ('trajectory_node', ['-p', 'reference.mode:=ramp'], ["'reference.mode'", 'sine, step']),
 ])
-def test_bad_parameter_is_refused_at_start_with_a_clear_message(ros_env, module, ros_args,
-                                                                 words):
+def test_bad_parameter_is_refused_at_start_with_a_clear_message(
+        ros_env, module, ros_args, words):
     proc = subprocess.run(node_argv(module, *ros_args), env=ros_env, capture_output=True,
                           text=True, timeout=60)
     output = proc.stdout + proc.stderr
@@ -125,7 +128,6 @@ def controller_from_file(tmp_path_factory, ros_env):
         '/**:\n  ros__parameters:\n    control:\n      alpha: 4.0\n      controller: cnf\n'
         '    joints: [shoulder, elbow]\n'
         'cnf_controller:\n  ros__parameters:\n    fuzzy:\n      gamma: 35.0\n')
-    from ros_isolation import ProcessSpawner
     spawner = ProcessSpawner(tmp_path_factory.mktemp('controller_logs'))
     proc = spawner(node_argv('controller_node', '--params-file', str(path),
                              '-p', 'control.rho_decay:=[50.0, 40.0]'), ros_env)
@@ -311,7 +313,7 @@ def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
 def test_every_node_runs_with_python_m_and_stops_cleanly_on_sigint(ros_env, spawn, name):
     proc = spawn(node_argv(MODULES[name], '--params-file', 'config/paper.yaml',
                            '-r', f'__ns:=/entry_{name}'), ros_env,
-                 cwd=str(__import__('pathlib').Path(__file__).resolve().parent.parent))
+                 cwd=REPO_ROOT)
     wait_for_log(spawn, proc, f'{name}]:')
     spawn.stop(proc)
     assert proc.wait(timeout=20) == 0, spawn.read_log(proc)
