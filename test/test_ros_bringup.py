@@ -1,6 +1,8 @@
 """
-The bringup over DDS: the paper run of all four controllers in lockstep equals the
-offline simulator, realtime tracks, and Ctrl-C or a dead node stop everything cleanly.
+The bringup over DDS, with the real node processes on this test run's own domain.
+
+The paper run of all four controllers in lockstep equals the offline simulator, realtime
+tracks, and Ctrl-C or a dead node stop everything cleanly.
 """
 
 import json
