@@ -13,30 +13,53 @@ the step waits until that point is known (a reference stamped at or after t_k ar
 which makes the run deterministic; in realtime the controller uses the newest point
 that applies.  dt is the stamp difference of consecutive states when it lies in
 (0, 10 / control_rate], else 1 / control_rate.  Bad inputs are rejected and counted
-(input_validation) with a throttled warning; a command is never NaN.
+(input_validation) with a throttled warning; a command is never NaN or inf and always
+within control.torque_limit (watchdog.limit_output guards every publish).
+
+Real-robot safety (docs/real_robot.md): a watchdog on a steady-clock timer (the
+simulated clock stops with a dead plant) switches to watchdog.safe_output (zero effort
+or gravity hold G(q) at the last good q) when the joint states or the reference are
+older than watchdog.timeout, publishes it at control_rate / 10, and blends back to the
+law over watchdog.resume_ramp_time when fresh data return (the first step after a gap
+uses the nominal dt).  Its state and the rejected-input counts go to /diagnostics
+(diagnostic_msgs/DiagnosticArray, at 1 Hz and on every change).  In lockstep the plant
+waits for the controller, so the watchdog only reports (the run stays deterministic).
+theta-hat is loaded from adaptive.theta_file at start, saved there every
+adaptive.save_period and at shutdown, and reset by the std_srvs/Trigger service
+~/reset_adaptation.  On SIGINT or SIGTERM the node publishes zero effort once, as
+ros2_control's effort controller does on deactivation.
 
     python -m cnf_fuzzy_ros.controller_node --ros-args --params-file config/paper.yaml
 """
 
 import bisect
+import os
+import signal
 import time
 
+from cnf_fuzzy_ros.adaptive_state import AdaptiveStateError, load_theta, save_theta
 from cnf_fuzzy_ros.controllers import TrackingController
 from cnf_fuzzy_ros.input_validation import JointStateInput, ReferenceInput, RejectedInput
 from cnf_fuzzy_ros.input_validation import RejectionCounter
 from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
-from cnf_fuzzy_ros.topic_contract import EFFORT_COMMANDS, INTERNALS_FIELDS, INTERNALS_LABEL
-from cnf_fuzzy_ros.topic_contract import internals_row, JOINT_REFERENCE, JOINT_STATES
-from cnf_fuzzy_ros.topic_contract import stamp_ns
+from cnf_fuzzy_ros.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, INTERNALS_FIELDS
+from cnf_fuzzy_ros.topic_contract import INTERNALS_LABEL, internals_row, JOINT_REFERENCE
+from cnf_fuzzy_ros.topic_contract import JOINT_STATES, stamp_ns
+from cnf_fuzzy_ros.watchdog import diagnostic_status, limit_output, safe_output, Watchdog
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 #: ros2_control's QoS for states and commands: reliable, keep last 10, volatile.
@@ -54,6 +77,16 @@ MAX_REFERENCES = 256
 #: [s] wall time.  A subscription sees a publisher before the publisher sees it, so the
 #: plant may send the first state before a command from here could reach it.
 MATCH_POLL_PERIOD = 0.005
+#: The watchdog checks, and publishes the safe output while engaged, at this fraction of
+#: the control rate (and at least twice per timeout).
+WATCHDOG_RATE_DIVIDER = 10
+#: [s] period of the OK / WARN / ERROR status on /diagnostics (also sent on every change).
+DIAGNOSTICS_PERIOD = 1.0
+#: [s] how long the shutdown waits for the zero-effort command to be acknowledged.
+SHUTDOWN_ACK_TIMEOUT = 0.5
+THETA_FILE = 'adaptive.theta_file'
+#: As diagnostic_updater publishes: reliable, keep last 10.
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class ControllerNode(Node):
@@ -64,10 +97,23 @@ class ControllerNode(Node):
         self.parameters = SchemaParameters(self, CONTROLLER, self._rebuild)
         cfg = self.parameters.declare()
         self.controller = TrackingController.from_config(cfg)
+        self.plausible_limit = cfg['input.plausible_limit']
         self._set_joints(cfg['joints'])
         self.lockstep = cfg['simulation.mode'] == 'lockstep'
         self.nominal_dt = cfg.dt
         self.rejections = RejectionCounter()
+        self.theta_file = cfg['adaptive.theta_file']
+        self._load_theta()
+        self.watchdog = Watchdog(cfg['watchdog.timeout'], cfg['watchdog.resume_ramp_time'])
+        self.safe_kind = cfg['watchdog.safe_output']
+        self.watchdog_acts = not self.lockstep   # lockstep: report only (see module doc)
+        self.torque_limit = tuple(cfg['control.torque_limit'])
+        self.last_command = (0.0, 0.0)   # the command last published
+        self.last_q = None               # q of the last accepted joint state
+        self.counters = {'steps': 0, 'safe_outputs': 0, 'non_finite_torque': 0,
+                         'timeline_restarts': 0, 'theta_saves': 0, 'theta_resets': 0}
+        self.engaged_since = None
+        self.last_save_step = None
         self.reference_stamps = []   # stamp [ns] of each known reference point, ascending
         self.references = []         # (q_d, qdot_d, qddot_d) of each
         self.pending_state = None    # (stamp_ns, (sec, nanosec), q, qdot) awaiting a step
@@ -90,23 +136,85 @@ class ControllerNode(Node):
         self.internals_msg = Float64MultiArray()
         self.internals_msg.layout.dim = [MultiArrayDimension(
             label=INTERNALS_LABEL, size=len(INTERNALS_FIELDS), stride=len(INTERNALS_FIELDS))]
+        self.diagnostics_publisher = self.create_publisher(
+            DiagnosticArray, DIAGNOSTICS.lstrip('/'), DIAGNOSTICS_QOS, event_callbacks=QUIET)
+        self.reset_service = self.create_service(Trigger, '~/reset_adaptation',
+                                                 self.on_reset_adaptation)
+        # Steady time: with use_sim_time the node clock stops when the plant dies.
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watchdog_timer = None
+        self._make_watchdog_timer(cfg)
+        self.diagnostics_timer = self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics,
+                                                   clock=self.steady)
+        self.save_timer = None
+        self._make_save_timer(cfg['adaptive.save_period'])
         self.get_logger().info(
-            f"{cfg['control.controller']} ({cfg['simulation.mode']}), joints {self.joints}")
+            f"{cfg['control.controller']} ({cfg['simulation.mode']}), joints {self.joints}; "
+            f'watchdog {self.watchdog.timeout:g} s -> {self.safe_kind} effort'
+            + ('' if self.watchdog_acts else ' (lockstep: report only)'))
+
+    def _load_theta(self):
+        """Start from the theta file if there is one; an unusable file is a ConfigError."""
+        if not self.theta_file:
+            return
+        if not os.path.exists(self.theta_file):
+            self.get_logger().info(f'no theta file {self.theta_file} yet: starting from '
+                                   'theta(0)')
+            return
+        try:
+            self.controller.theta = load_theta(self.theta_file, self.controller, self.joints)
+        except AdaptiveStateError as error:
+            raise ConfigError(["parameter 'adaptive.theta_file': " + str(error)]) from None
+        self.get_logger().info(f'theta loaded from {self.theta_file} '
+                               f'(norm {np.linalg.norm(self.controller.theta):.4g})')
+
+    def _make_watchdog_timer(self, cfg):
+        period = min(WATCHDOG_RATE_DIVIDER / cfg['simulation.control_rate'],
+                     0.5 * cfg['watchdog.timeout'])
+        if self.watchdog_timer is not None:
+            if abs(self.watchdog_timer.timer_period_ns - period * 1e9) < 1:
+                return
+            self.destroy_timer(self.watchdog_timer)
+        self.watchdog_timer = self.create_timer(period, self.on_watchdog, clock=self.steady)
+
+    def _make_save_timer(self, period):
+        if self.save_timer is not None:
+            self.destroy_timer(self.save_timer)
+            self.save_timer = None
+        if period > 0:
+            self.save_timer = self.create_timer(period, self.on_save_timer, clock=self.steady)
 
     def _set_joints(self, joints):
         self.joints = list(joints)
-        self.state_input = JointStateInput(self.joints)
-        self.reference_input = ReferenceInput(self.joints)
+        self.state_input = JointStateInput(self.joints, self.plausible_limit)
+        self.reference_input = ReferenceInput(self.joints, self.plausible_limit)
 
     def _rebuild(self, cfg):
-        """Apply accepted runtime parameters: a new controller that keeps theta."""
+        """
+        Apply accepted runtime parameters: a new controller that keeps theta.
+
+        Everything is built first and swapped in at the end, between two steps (the
+        executor runs this callback between message callbacks).
+        """
         controller = TrackingController.from_config(cfg)
         controller.theta = self.controller.theta
+        Watchdog(cfg['watchdog.timeout'], cfg['watchdog.resume_ramp_time'])   # validates
         last_stamp = self.state_input.last_stamp
+        self.plausible_limit = cfg['input.plausible_limit']
         if list(cfg['joints']) != self.joints:
             self._set_joints(cfg['joints'])
             self.state_input.last_stamp = last_stamp
+        else:
+            self.state_input.plausible_limit = self.plausible_limit
+            self.reference_input.plausible_limit = self.plausible_limit
         self.controller = controller
+        self.torque_limit = tuple(cfg['control.torque_limit'])
+        self.watchdog.configure(cfg['watchdog.timeout'], cfg['watchdog.resume_ramp_time'])
+        self.safe_kind = cfg['watchdog.safe_output']
+        self.theta_file = cfg['adaptive.theta_file']
+        self._make_watchdog_timer(cfg)
+        if cfg['adaptive.save_period'] != self.parameters.config['adaptive.save_period']:
+            self._make_save_timer(cfg['adaptive.save_period'])
 
     def on_match_poll(self):
         """Until the command publisher has matched a subscriber, hold the first step."""
@@ -122,10 +230,15 @@ class ControllerNode(Node):
         stamp = msg.header.stamp
         key = stamp_ns(stamp.sec, stamp.nanosec)
         try:
-            q, qdot = self.state_input.select(key, msg.name, msg.position, msg.velocity)
+            q, qdot = self.state_input.select(key, msg.name, msg.position, msg.velocity,
+                                              restart=self.watchdog.mode == 'engaged')
         except RejectedInput as error:
             self.reject(JOINT_STATES, error)
             return
+        self.watchdog.observe_state(time.monotonic())
+        self.last_q = q
+        if self.state_input.restarted:
+            self.on_timeline_restart(key)
         if self.pending_state is not None:
             self.reject(JOINT_STATES, RejectedInput(
                 'superseded', f'state at {self.pending_state[0]} ns never got its reference'))
@@ -144,7 +257,23 @@ class ControllerNode(Node):
                 return
             offset = point.time_from_start
             self.add_reference(start + stamp_ns(offset.sec, offset.nanosec), sample)
+        if msg.points:
+            self.watchdog.observe_reference(time.monotonic())
+        else:
+            self.reject(JOINT_REFERENCE, RejectedInput('reference_values',
+                                                       'reference has no points'))
         self.step_if_ready()
+
+    def on_timeline_restart(self, key):
+        """Start over after a gap with older stamps: the driver restarted its clock."""
+        self.counters['timeline_restarts'] += 1
+        self.reference_stamps.clear()
+        self.references.clear()
+        self.pending_state = None
+        self.last_step_ns = None
+        self.get_logger().warn(f'joint state stamps restarted at {key / 1e9:.3f} s after a gap '
+                               '(a restarted driver): reference points dropped, stamps '
+                               'checked from here')
 
     def add_reference(self, key, sample):
         """Insert (or replace) one reference point, keeping the list in stamp order."""
@@ -186,6 +315,13 @@ class ControllerNode(Node):
                     'no_reference', 'no reference received yet; no command computed'))
             return
         self.pending_state = None
+        now = time.monotonic()
+        dog = self.watchdog
+        change = dog.check(now, self.last_command)
+        if change:
+            self.on_watchdog_change(change, now)
+        if self.watchdog_acts and dog.engaged:
+            return   # an input is stale: the watchdog timer publishes the safe output
         dt = self.nominal_dt
         if self.last_step_ns is not None and 0 < key - self.last_step_ns <= round(
                 10.0 * dt * 1e9):
@@ -195,38 +331,161 @@ class ControllerNode(Node):
         try:
             tau = self.controller.step(q, qdot, q_ref, qdot_ref, qddot_ref, dt)
         except FloatingPointError as error:
-            self.reject(JOINT_STATES, RejectedInput('non_finite_torque', str(error)))
+            self.on_non_finite_torque(error)
             return
         compute_us = (time.perf_counter() - started) * 1e6
         self.last_step_ns = key
         self.steps += 1
-        self.command_msg.data = tau
-        self.command_publisher.publish(self.command_msg)
-        self.internals_msg.data = internals_row(stamp, self.controller, tau, compute_us, dt,
-                                                q_ref, qdot_ref)
+        if self.watchdog_acts:
+            tau = dog.shape(now, tau)
+        if not self.publish_command(tau):
+            self.on_non_finite_torque(FloatingPointError(f'torque {tau} is not finite'))
+            return
+        self.internals_msg.data = internals_row(stamp, self.controller, self.last_command,
+                                                compute_us, dt, q_ref, qdot_ref)
         self.internals_publisher.publish(self.internals_msg)
+
+    def publish_command(self, tau):
+        """Publish ``tau`` within the torque limits; return False (nothing sent) if not finite."""
+        command = limit_output(tau, self.torque_limit)
+        if command is None:
+            return False
+        self.command_msg.data = command
+        self.command_publisher.publish(self.command_msg)
+        self.last_command = command
+        return True
+
+    def publish_safe_output(self):
+        """Publish the configured safe output (zero, or G(q) at the last good q)."""
+        self.publish_command(safe_output(self.safe_kind, self.controller, self.last_q))
+        self.counters['safe_outputs'] += 1
+
+    def on_non_finite_torque(self, error):
+        """Count a NaN torque of the law, send the safe output, keep theta finite."""
+        self.counters['non_finite_torque'] += 1
+        self.reject(JOINT_STATES, RejectedInput('non_finite_torque', str(error)))
+        if not np.all(np.isfinite(self.controller.theta)):
+            self.controller.reset()
+            self.get_logger().error('theta became non-finite: reset to theta(0)')
+        self.publish_safe_output()
+
+    def on_watchdog(self):
+        """Steady timer: engage on stale input; while engaged publish the safe output."""
+        now = time.monotonic()
+        change = self.watchdog.check(now, self.last_command)
+        if change:
+            self.on_watchdog_change(change, now)
+        if self.watchdog.mode == 'engaged' and self.watchdog_acts:
+            self.publish_safe_output()
+
+    def on_watchdog_change(self, change, now):
+        """Log the switch, report it on /diagnostics, restart dt after a gap."""
+        dog = self.watchdog
+        if change == 'engaged':
+            self.engaged_since = now
+            self.last_step_ns = None   # the first step after the gap uses the nominal dt
+            action = (f'publishing {self.safe_kind} effort' if self.watchdog_acts
+                      else 'lockstep: output unchanged')
+            self.get_logger().error(f'watchdog engaged: {dog.reason}; {action} '
+                                    f'(engagement {dog.engagements})')
+        else:
+            gap = now - self.engaged_since if self.engaged_since is not None else 0.0
+            self.get_logger().info(f'watchdog released after {gap:.3f} s: inputs fresh again; '
+                                   f'blending to the control law over {dog.ramp_time:g} s')
+        self.publish_diagnostics()
+
+    def publish_diagnostics(self):
+        """Publish the watchdog's status and the rejected-input counts on /diagnostics."""
+        self.counters['steps'] = self.steps
+        level, message, values = diagnostic_status(self.watchdog, self.rejections,
+                                                   self.counters, time.monotonic())
+        status = DiagnosticStatus(level=bytes([level]), name=f'{self.get_name()}: input watchdog',
+                                  message=message, hardware_id=','.join(self.joints),
+                                  values=[KeyValue(key=k, value=v) for k, v in values])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_publisher.publish(array)
+
+    def on_reset_adaptation(self, request, response):
+        """std_srvs/Trigger: theta back to theta(0), between two steps."""
+        before = float(np.linalg.norm(self.controller.theta))
+        self.controller.reset()
+        self.counters['theta_resets'] += 1
+        response.success = True
+        response.message = (f'theta reset to theta(0) (norm {before:.4g} -> '
+                            f'{np.linalg.norm(self.controller.theta):.4g})')
+        self.get_logger().info(response.message)
+        return response
+
+    def on_save_timer(self):
+        """Save theta every adaptive.save_period (a killed node cannot save at shutdown)."""
+        if self.theta_file and self.steps != self.last_save_step:
+            self.save_theta()
+
+    def save_theta(self):
+        """Write theta to adaptive.theta_file; a write error is logged, never raised."""
+        try:
+            save_theta(self.theta_file, self.controller, self.joints,
+                       time=self.last_step_ns / 1e9 if self.last_step_ns else None)
+        except OSError as error:
+            self.get_logger().error(f'cannot save theta to {self.theta_file}: {error}',
+                                    throttle_duration_sec=10.0)
+            return False
+        self.last_save_step = self.steps
+        self.counters['theta_saves'] += 1
+        return True
+
+    def shut_down(self):
+        """Deactivate: zero effort once, save theta, log the counts."""
+        if self.command_publisher.get_subscription_count() > 0:
+            self.command_msg.data = (0.0, 0.0)
+            self.command_publisher.publish(self.command_msg)
+            self.command_publisher.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT))
+        saved = ''
+        if self.theta_file and self.save_theta():
+            saved = f'; theta saved to {self.theta_file}'
+        self.get_logger().info(
+            f'shutdown: zero effort published{saved}; {self.steps} steps, '
+            f"{self.counters['safe_outputs']} safe outputs, {self.watchdog.engagements} "
+            f'watchdog engagements; rejected inputs: {self.rejections.summary()}')
 
     def reject(self, topic, error):
         """Count a refused input and warn (throttled) with the reason and the counts."""
         self.rejections.add(topic, error.reason)
-        self.get_logger().warn(f'rejected {topic} input ({error.reason}): {error}; '
-                               f'rejected so far: {self.rejections.summary()}',
-                               throttle_duration_sec=1.0)
+        log = (self.get_logger().error if error.reason == 'missing_joint'
+               else self.get_logger().warn)
+        log(f'rejected {topic} input ({error.reason}): {error}; '
+            f'rejected so far: {self.rejections.summary()}', throttle_duration_sec=1.0)
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    # Own signal handlers: rclpy's would shut the context down before the zero-effort
+    # command of the shutdown could be published.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+        if len(stop) > 1:
+            rclpy.try_shutdown()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     try:
         node = ControllerNode()
     except ConfigError as error:
         refuse_start(CONTROLLER, error)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while rclpy.ok() and not stop:
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.get_logger().info(f'{node.steps} steps; rejected inputs: '
-                               f'{node.rejections.summary()}')
+        if rclpy.ok():
+            node.shut_down()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 

@@ -19,6 +19,9 @@ import math
 
 REASONS = ('empty', 'length_mismatch', 'missing_joint', 'non_finite', 'implausible',
            'stamp_backwards', 'duplicate', 'reference_joint_names', 'reference_values')
+#: Reasons the controller node adds: a state superseded before its reference came, a
+#: state before any reference (realtime), a torque the law returned as NaN.
+NODE_REASONS = ('superseded', 'no_reference', 'non_finite_torque')
 
 
 class RejectedInput(ValueError):
@@ -43,6 +46,8 @@ class JointStateInput:
         self._names = None
         self._index = None
         self.last_stamp = None
+        self.restarts = 0
+        self.restarted = False
 
     def _indices(self, names):
         names = tuple(names)
@@ -55,8 +60,16 @@ class JointStateInput:
             self._names, self._index = names, tuple(where[j] for j in self.joints)
         return self._index
 
-    def select(self, stamp_ns, names, position, velocity):
-        """Return ((q1, q2), (qd1, qd2)) of the configured joints, or raise RejectedInput."""
+    def select(self, stamp_ns, names, position, velocity, restart=False):
+        """
+        Return ((q1, q2), (qd1, qd2)) of the configured joints, or raise RejectedInput.
+
+        With ``restart`` (the caller saw a gap in the input, e.g. the watchdog is
+        engaged) a stamp older than the last one is taken as a restarted driver or
+        simulation whose clock began again: it is accepted, ``restarts`` counts it and
+        :attr:`restarted` is True until the next call.
+        """
+        self.restarted = False
         if not names:
             raise RejectedInput('empty', 'joint state has no joint names')
         if len(position) != len(names) or len(velocity) != len(names):
@@ -72,11 +85,14 @@ class JointStateInput:
         if not (_finite(q, self.plausible_limit) and _finite(qdot, self.plausible_limit)):
             raise RejectedInput('implausible', f'|q| or |qdot| > {self.plausible_limit:g}: '
                                 f'q={q}, qdot={qdot}')
-        self._check_stamp(stamp_ns)
+        self._check_stamp(stamp_ns, restart)
         return q, qdot
 
-    def _check_stamp(self, stamp_ns):
-        if self.last_stamp is not None:
+    def _check_stamp(self, stamp_ns, restart=False):
+        if restart and self.last_stamp is not None and stamp_ns < self.last_stamp:
+            self.restarts += 1
+            self.restarted = True
+        elif self.last_stamp is not None:
             if stamp_ns < self.last_stamp:
                 raise RejectedInput('stamp_backwards', f'stamp {stamp_ns} ns is older than '
                                     f'the last accepted {self.last_stamp} ns')

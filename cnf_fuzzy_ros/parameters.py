@@ -233,6 +233,10 @@ SCHEMA = (
     ParameterSpec('adaptive.theta_file', '', '',
                   'JSON file to load theta-hat from at start and save it to at shutdown '
                   '(empty: neither)', (CONTROLLER,)),
+    ParameterSpec('adaptive.save_period', 1.0, 's',
+                  'With adaptive.theta_file: also save theta-hat this often while running, so '
+                  'a killed controller restarts from at most this old a theta (0: only at '
+                  'shutdown)', (CONTROLLER,), minimum=0.0),
     # Metrics
     ParameterSpec('metrics.error_window_start', 5.0, 's',
                   'max |e| is taken after this time', (SIM,), minimum=0.0),

@@ -12,6 +12,7 @@ recorder and the bag analysis all agree.  The message types are named as strings
 | /cnf_controller/internals      | std_msgs/msg/Float64MultiArray     | ctrl -> analysis        |
 | /plant_sim/uncertainty         | sensor_msgs/msg/JointState (effort)| plant -> analysis       |
 | /clock                         | rosgraph_msgs/msg/Clock            | plant -> all (sim time) |
+| /diagnostics                   | diagnostic_msgs/msg/DiagnosticArray| ctrl -> operator        |
 """
 
 from cnf_fuzzy_ros.metrics import RunSeries
@@ -32,6 +33,7 @@ TOPIC_TYPES = {
     CONTROLLER_INTERNALS: 'std_msgs/msg/Float64MultiArray',
     PLANT_UNCERTAINTY: 'sensor_msgs/msg/JointState',
     CLOCK: 'rosgraph_msgs/msg/Clock',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 #: Entries of the internals message data, in order (also its layout.dim[0].label).

@@ -6,7 +6,11 @@ States: 'waiting' (no input yet), 'active', 'engaged' (safe output), 'resuming'
 (blending from the last safe output to the controller's torque over ``ramp_time``).
 """
 
+import math
+
 SAFE_OUTPUTS = ('zero', 'gravity')
+#: Diagnostic levels, as diagnostic_msgs/DiagnosticStatus numbers them.
+OK, WARN, ERROR = 0, 1, 2
 
 
 class Watchdog:
@@ -26,10 +30,23 @@ class Watchdog:
         self.engagements = 0
 
     def observe_state(self, now):
+        """Record that a valid joint state arrived at ``now``."""
         self.last_state = now
 
     def observe_reference(self, now):
+        """Record that a valid reference arrived at ``now``."""
         self.last_reference = now
+
+    def configure(self, timeout, ramp_time):
+        """Change the timeout and ramp time (runtime parameters), keeping the mode."""
+        if not timeout > 0:
+            raise ValueError(f'watchdog timeout must be > 0, got {timeout!r}')
+        self.timeout, self.ramp_time = float(timeout), float(ramp_time)
+
+    def ages(self, now):
+        """Return the age [s] of the last joint state and reference (None: never seen)."""
+        return tuple(None if last is None else now - last
+                     for last in (self.last_state, self.last_reference))
 
     def _stale(self, now):
         for name, last in (('joint states', self.last_state), ('reference', self.last_reference)):
@@ -50,6 +67,9 @@ class Watchdog:
             self.mode, self.reason = 'engaged', stale
             self.engagements += 1
             return 'engaged'
+        if stale and self.mode == 'waiting':
+            self.reason = stale
+            return None
         if not stale and self.mode in ('waiting', 'engaged'):
             was_engaged = self.mode == 'engaged'
             self.mode, self.reason = ('resuming', '') if was_engaged else ('active', '')
@@ -78,3 +98,53 @@ def safe_output(kind, controller, last_q):
     if kind == 'gravity' and last_q is not None:
         return controller.gravity_hold(last_q)
     return (0.0, 0.0)
+
+
+def limit_output(tau, torque_limit):
+    """
+    Return ``tau`` clamped to +-``torque_limit``, or None if an entry is not finite.
+
+    The last guard before a command is published: whatever produced ``tau`` (the law,
+    the resume blend, a safe output computed with older limits), the command respects
+    the current limits and is never NaN or inf.
+    """
+    out = []
+    for value, limit in zip(tau, torque_limit):
+        if not math.isfinite(value):
+            return None
+        out.append(min(limit, max(-limit, float(value))))
+    return tuple(out)
+
+
+def diagnostic_status(watchdog, rejections, counters, now):
+    """
+    Return (level, message, [(key, value), ...]) of the controller's input watchdog.
+
+    Level OK while the law drives the output, WARN while waiting for the first inputs or
+    resuming, ERROR while engaged (the message names the stale input).  ``rejections``
+    is an input_validation.RejectionCounter (one key per topic and reason),
+    ``counters`` a dict of further counts (steps, safe outputs, ...).  Values are text,
+    as diagnostic_msgs/KeyValue carries them.
+    """
+    mode = watchdog.mode
+    if mode == 'engaged':
+        level, message = ERROR, f'safe output: {watchdog.reason}'
+    elif mode == 'waiting':
+        level, message = WARN, f'waiting for inputs: {watchdog.reason}'
+    elif mode == 'resuming':
+        level, message = WARN, 'inputs fresh again; blending back to the control law'
+    else:
+        level, message = OK, 'control law active'
+    if rejections.total():
+        message += f'; {rejections.total()} inputs rejected'
+    state_age, reference_age = watchdog.ages(now)
+    values = [('mode', mode), ('reason', watchdog.reason),
+              ('engagements', str(watchdog.engagements)),
+              ('timeout_s', f'{watchdog.timeout:g}'),
+              ('joint_state_age_s', '' if state_age is None else f'{state_age:.4f}'),
+              ('reference_age_s', '' if reference_age is None else f'{reference_age:.4f}')]
+    values += [(name, str(value)) for name, value in counters.items()]
+    values.append(('rejected_total', str(rejections.total())))
+    values += [(f'rejected {topic} {reason}', str(n))
+               for (topic, reason), n in sorted(rejections.items())]
+    return level, message, values

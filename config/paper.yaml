@@ -119,6 +119,8 @@
     adaptive:
       # JSON file to load theta-hat from at start and save it to at shutdown (empty: neither); rule: any
       theta_file: ''
+      # With adaptive.theta_file: also save theta-hat this often while running, so a killed controller restarts from at most this old a theta (0: only at shutdown) [s]; rule: >= 0, finite
+      save_period: 1.0
     metrics:
       # max |e| is taken after this time [s]; rule: >= 0, finite
       error_window_start: 5.0
