@@ -452,10 +452,13 @@ class ControllerNode(Node):
     def reject(self, topic, error):
         """Count a refused input and warn (throttled) with the reason and the counts."""
         self.rejections.add(topic, error.reason)
-        log = (self.get_logger().error if error.reason == 'missing_joint'
-               else self.get_logger().warn)
-        log(f'rejected {topic} input ({error.reason}): {error}; '
-            f'rejected so far: {self.rejections.summary()}', throttle_duration_sec=1.0)
+        text = (f'rejected {topic} input ({error.reason}): {error}; '
+                f'rejected so far: {self.rejections.summary()}')
+        # rclpy keys the throttle by call site, whose severity must not change
+        if error.reason == 'missing_joint':
+            self.get_logger().error(text, throttle_duration_sec=1.0)
+        else:
+            self.get_logger().warn(text, throttle_duration_sec=1.0)
 
 
 def main(args=None):

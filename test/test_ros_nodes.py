@@ -240,8 +240,10 @@ def test_controller_rejects_bad_inputs_and_picks_joints_by_name(ros, ros_env, sp
     """Shuffled names plus an extra joint work; NaN and short states give no command."""
     node, executor = ros
     ns = '/bad_inputs'
+    # hand-made messages seconds apart: a watchdog timeout longer than the test
     proc = spawn(node_argv('controller_node', '-p', 'simulation.mode:=realtime',
-                           '-p', 'control.controller:=cnf', '-r', f'__ns:={ns}'), ros_env)
+                           '-p', 'control.controller:=cnf', '-p', 'watchdog.timeout:=60.0',
+                           '-r', f'__ns:={ns}'), ros_env)
     wait_for_log(spawn, proc, '(realtime)')
     commands = []
     sub = node.create_subscription(Float64MultiArray, f'{ns}/effort_controller/commands',
