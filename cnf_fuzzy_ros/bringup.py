@@ -221,13 +221,13 @@ class Progress:
 def run_one(args, controller, label, cfg, env, log_dir):
     """Run the scenario for one controller; return (entry, series) or raise RunFailed."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
+    from cnf_fuzzy_ros.ros_executor import make_executor
     from cnf_fuzzy_ros.run_monitor import RunMonitor
     period_ns = int(round(1e9 * cfg.dt))
     last_index = int(round(args.duration / cfg.dt)) - 1
     monitor = RunMonitor(cfg['joints'], last_index * period_ns)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(monitor)
     specs = node_specs(args.config, controller, args.mode, args.duration) \
         + extra_specs(args, controller)
@@ -279,8 +279,11 @@ def run_one(args, controller, label, cfg, env, log_dir):
     else:
         entry = run_entry(controller, series, cfg)
     entry['label'] = label
+    wall = (monitor.last_state_at or 0.0) - (monitor.first_state_at or 0.0)
     entry['transport'] = {'mode': args.mode, 'states': len(monitor.states),
-                          'steps': len(series), 'unmatched_internals': unmatched}
+                          'steps': len(series), 'unmatched_internals': unmatched,
+                          'wall_s': round(wall, 3),
+                          'steps_per_s': round(len(monitor.states) / wall, 1) if wall else None}
     return entry, series
 
 

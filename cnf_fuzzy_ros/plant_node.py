@@ -23,6 +23,7 @@ from builtin_interfaces.msg import Time
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.parameters import ConfigError, PLANT
 from cnf_fuzzy_ros.plant import ArmPlant, Diverged
+from cnf_fuzzy_ros.ros_executor import spin
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
 from cnf_fuzzy_ros.topic_contract import EFFORT_COMMANDS, JOINT_STATES
 from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
@@ -85,7 +86,8 @@ class PlantNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.start_timer = self.create_timer(PEER_POLL_PERIOD, self.on_start_poll,
                                              clock=self.steady)
-        self.step_timer = None
+        self.step_timer = self.create_timer(self.period, self.on_tick, clock=self.steady,
+                                            autostart=False)   # realtime; started at t_0
         self.timeout_timer = None
         self._make_timeout_timer(cfg['simulation.lockstep_timeout'])
         self.state_msg = JointState(name=self.joints)
@@ -133,7 +135,7 @@ class PlantNode(Node):
         self.start_timer = None
         self.get_logger().info('peers connected; t = 0')
         if self.mode == 'realtime':
-            self.step_timer = self.create_timer(self.period, self.on_tick, clock=self.steady)
+            self.step_timer.reset()
         self.publish_state()
 
     def on_command(self, msg):
@@ -220,9 +222,9 @@ class PlantNode(Node):
         """simulation.stop_time reached: publish nothing more, keep answering services."""
         self.finished = True
         self.awaiting = False
-        for timer in (self.step_timer, self.timeout_timer):
-            if timer is not None:
-                timer.cancel()
+        self.step_timer.cancel()
+        if self.timeout_timer is not None:
+            self.timeout_timer.cancel()
         self.get_logger().info(f'stop time {self.stop_time:g} s reached; {self.summary()}')
 
     def summary(self):
@@ -239,7 +241,7 @@ def main(args=None):
     except ConfigError as error:
         refuse_start(PLANT, error)
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

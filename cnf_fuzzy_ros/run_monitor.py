@@ -26,7 +26,7 @@ from std_msgs.msg import Float64MultiArray
 #: publisher resends anyway, but a deep queue avoids stalling it).
 MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 READY_POLL_PERIOD = 0.01   # [s] wall time
-SETTLE_S = 0.5             # [s] wall time
+SETTLE_S = 1.0             # [s] wall time
 
 
 class RunMonitor(Node):
@@ -41,6 +41,7 @@ class RunMonitor(Node):
         self.internals = []
         self.newest_state_ns = None
         self.newest_internals_ns = None
+        self.first_state_at = self.last_state_at = None   # perf_counter() [s]
         self._index = {}
         self.internals_subscription = self.create_subscription(
             Float64MultiArray, CONTROLLER_INTERNALS, self.on_internals, MONITOR_QOS)
@@ -92,6 +93,9 @@ class RunMonitor(Node):
         self.states[key] = ((p[i], p[j]), (v[i], v[j]))
         if self.newest_state_ns is None or key > self.newest_state_ns:
             self.newest_state_ns = key
+        self.last_state_at = time.perf_counter()
+        if self.first_state_at is None:
+            self.first_state_at = self.last_state_at
 
     def on_uncertainty(self, msg):
         key = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)

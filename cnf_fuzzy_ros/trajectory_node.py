@@ -17,6 +17,7 @@ late or restarts) the current points are sent again.  reference.mode selects the
 from builtin_interfaces.msg import Time
 from cnf_fuzzy_ros.parameters import ConfigError, TRAJECTORY
 from cnf_fuzzy_ros.reference import Reference
+from cnf_fuzzy_ros.ros_executor import spin
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
 from cnf_fuzzy_ros.topic_contract import JOINT_REFERENCE
 import rclpy
@@ -111,7 +112,7 @@ def main(args=None):
     except ConfigError as error:
         refuse_start(TRAJECTORY, error)
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
