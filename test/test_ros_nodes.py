@@ -14,6 +14,7 @@ import time
 
 from cnf_fuzzy_ros.parameters import CONTROLLER, PLANT, SPECS, TRAJECTORY
 from cnf_fuzzy_ros.ros_executor import make_executor
+from cnf_fuzzy_ros.ros_parameters import parameters_markdown
 from cnf_fuzzy_ros.topic_contract import INTERNALS_INDEX
 from cnf_fuzzy_ros.topic_contract import stamp_ns
 import pytest
@@ -347,3 +348,10 @@ def test_bringup_help_runs_with_python_m(ros_env):
     proc = subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.bringup', '--help'],
                           env=ros_env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and '--controller' in proc.stdout and '--mode' in proc.stdout
+
+
+def test_the_parameter_table_of_the_docs_is_generated_from_the_schema():
+    with open(os.path.join(REPO_ROOT, 'docs', 'ros_interface.md'), encoding='utf-8') as stream:
+        text = stream.read()
+    assert parameters_markdown() in text, \
+        'regenerate: python -m cnf_fuzzy_ros.ros_parameters --doc docs/ros_interface.md'
