@@ -92,8 +92,8 @@ def node_specs(config, controller, mode, duration):
     return [
         ProcessSpec(PLANT, node_command('plant_node', config, {
             'simulation.mode': mode, 'simulation.stop_time': float(duration),
-            # the controller and the run monitor
-            'simulation.wait_for_subscribers': 2})),
+            # the bringup releases it once its monitor listens (see run_one)
+            'simulation.paused': True, 'simulation.wait_for_subscribers': 2})),
         ProcessSpec(TRAJECTORY, node_command('trajectory_node', config, {
             'use_sim_time': True})),
         ProcessSpec(CONTROLLER, node_command('controller_node', config, {
@@ -221,6 +221,8 @@ class Progress:
 def run_one(args, controller, label, cfg, env, log_dir):
     """Run the scenario for one controller; return (entry, series) or raise RunFailed."""
     import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
 
     from cnf_fuzzy_ros.ros_executor import make_executor
     from cnf_fuzzy_ros.run_monitor import RunMonitor
@@ -234,6 +236,8 @@ def run_one(args, controller, label, cfg, env, log_dir):
     processes = NodeProcesses(specs, env, log_dir)
     progress = Progress(label, args.duration)
     diverged = None
+    plant_parameters = AsyncParameterClient(monitor, f'/{PLANT}')
+    release = None   # the request that unpauses the plant
     try:
         processes.start()
         started = last_seen = time.monotonic()
@@ -242,6 +246,13 @@ def run_one(args, controller, label, cfg, env, log_dir):
         while rclpy.ok() and not monitor.complete:
             executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
+            if release is None and monitor.ready and plant_parameters.services_are_ready():
+                release = plant_parameters.set_parameters(
+                    [Parameter('simulation.paused', value=False)])
+            if release is not None and release.done():
+                result = release.result().results[0]
+                if not result.successful:
+                    raise RunFailed(f'cannot start the plant: {result.reason}')
             if monitor.newest_state_ns != newest:
                 newest, last_seen = monitor.newest_state_ns, now
                 if newest == monitor.last_stamp_ns:

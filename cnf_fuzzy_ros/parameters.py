@@ -202,6 +202,9 @@ SCHEMA = (
                   'lockstep: before t = 0 the plant waits until /joint_states has this many '
                   'subscribers and the command topic a publisher', (PLANT,), minimum=1,
                   integer=True),
+    ParameterSpec('simulation.paused', False, '',
+                  'The plant does not advance while true (it also holds t = 0 until false)',
+                  (PLANT,)),
     ParameterSpec('simulation.stop_time', 0.0, 's',
                   'The plant publishes no state stamped at or after this simulated time '
                   '(0: runs forever)', (PLANT,), minimum=0.0),

@@ -12,6 +12,7 @@ period only when the command answering it arrives (after simulation.lockstep_tim
 holds the last command and counts a miss).  realtime: the plant steps on a wall-clock
 timer at simulation.control_rate and counts the periods whose command came too late.
 In both modes the stamps and /clock are the simulated time t_k = k / control_rate.
+While simulation.paused is true the plant does not advance (nor start t_0).
 
     python -m cnf_fuzzy_ros.plant_node --ros-args --params-file config/paper.yaml
 """
@@ -66,6 +67,8 @@ class PlantNode(Node):
         self.period_ns = int(round(1e9 * self.period))
         self.stop_time = cfg['simulation.stop_time']
         self.wait_for_subscribers = cfg['simulation.wait_for_subscribers']
+        self.paused = cfg['simulation.paused']
+        self.answered_while_paused = False   # lockstep: advance on resume
         self.step_index = 0          # k of the last published state t_k
         self.command = (0.0, 0.0)    # last good command, held until the next one
         self.awaiting = False        # the last published state has no answer yet
@@ -120,6 +123,13 @@ class PlantNode(Node):
         self.uncertainty_msg.name = self.joints
         self.stop_time = cfg['simulation.stop_time']
         self.wait_for_subscribers = cfg['simulation.wait_for_subscribers']
+        if cfg['simulation.paused'] != self.paused:
+            self.paused = cfg['simulation.paused']
+            self.get_logger().info(('paused' if self.paused else 'resumed')
+                                   + f' at t = {self.step_index * self.period:.4f} s')
+            if not self.paused and self.answered_while_paused:
+                self.answered_while_paused = False
+                self.advance()
         if cfg['simulation.lockstep_timeout'] != self.parameters.config[
                 'simulation.lockstep_timeout']:
             self._make_timeout_timer(cfg['simulation.lockstep_timeout'])
@@ -127,8 +137,9 @@ class PlantNode(Node):
                 self.timeout_timer.reset()
 
     def on_start_poll(self):
-        """Before t_0: start once the controller side is connected."""
-        if (self.state_publisher.get_subscription_count() < self.wait_for_subscribers
+        """Before t_0: start once the controller side is connected (and not paused)."""
+        if (self.paused or self.state_publisher.get_subscription_count()
+                < self.wait_for_subscribers
                 or self.command_subscription.get_publisher_count() < 1):
             return
         self.destroy_timer(self.start_timer)
@@ -156,11 +167,14 @@ class PlantNode(Node):
         self.stats['answered'] += 1
         self.stats['latencies'].append(time.perf_counter() - self.published_at)
         if self.mode == 'lockstep':
-            self.advance()
+            if self.paused:
+                self.answered_while_paused = True
+            else:
+                self.advance()
 
     def on_timeout(self):
         """Lockstep: no answer within the timeout; hold the last command and go on."""
-        if not self.awaiting:
+        if not self.awaiting or self.paused:
             return
         self.stats['missed'] += 1
         self.get_logger().warn(
@@ -172,6 +186,8 @@ class PlantNode(Node):
 
     def on_tick(self):
         """Realtime: one period of wall time has passed; step with what arrived."""
+        if self.paused:
+            return
         if self.awaiting:
             self.stats['missed'] += 1
             self.awaiting = False

@@ -3,12 +3,10 @@ run_monitor: the bringup's in-process node that collects what crossed the topics
 
 Subscribes to /joint_states, /cnf_controller/internals and /plant_sim/uncertainty and
 keeps, per state stamp, the configured joints' q and qdot, the true F and every internals
-row, for topic_contract.series_from_records.  The /joint_states subscription is created
-only after the other two have seen their publishers for SETTLE_S: the plant
-(simulation.wait_for_subscribers = 2) does not start t = 0 until this node listens, and
-by then the publishers have matched this node too, so no early message is lost.  (A
-subscription sees a publisher before the publisher sees it; messages sent in between
-never reach it.)
+row, for topic_contract.series_from_records.  :attr:`ready` turns true once all three
+subscriptions have seen their publishers for SETTLE_S; the bringup starts the plant
+(simulation.paused := false) only then, so no early message is lost.  (A subscription
+sees a publisher before the publisher sees it; messages sent in between never reach it.)
 """
 
 import time
@@ -43,19 +41,21 @@ class RunMonitor(Node):
         self.newest_internals_ns = None
         self.first_state_at = self.last_state_at = None   # perf_counter() [s]
         self._index = {}
-        self.internals_subscription = self.create_subscription(
-            Float64MultiArray, CONTROLLER_INTERNALS, self.on_internals, MONITOR_QOS)
-        self.uncertainty_subscription = self.create_subscription(
-            JointState, PLANT_UNCERTAINTY, self.on_uncertainty, MONITOR_QOS)
-        self.state_subscription = None
+        self.subscriptions_of_run = [
+            self.create_subscription(Float64MultiArray, CONTROLLER_INTERNALS,
+                                     self.on_internals, MONITOR_QOS),
+            self.create_subscription(JointState, PLANT_UNCERTAINTY, self.on_uncertainty,
+                                     MONITOR_QOS),
+            self.create_subscription(JointState, JOINT_STATES, self.on_joint_state,
+                                     MONITOR_QOS)]
+        self.ready = False
         self.publishers_seen_at = None
         self.ready_timer = self.create_timer(READY_POLL_PERIOD, self.on_ready_poll,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def on_ready_poll(self):
-        """Subscribe to the joint states once the other publishers are matched."""
-        if (self.internals_subscription.get_publisher_count() < 1
-                or self.uncertainty_subscription.get_publisher_count() < 1):
+        """Become ready SETTLE_S after every subscription has seen its publisher."""
+        if any(sub.get_publisher_count() < 1 for sub in self.subscriptions_of_run):
             self.publishers_seen_at = None
             return
         now = time.monotonic()
@@ -65,13 +65,7 @@ class RunMonitor(Node):
             return
         self.destroy_timer(self.ready_timer)
         self.ready_timer = None
-        self.state_subscription = self.create_subscription(
-            JointState, JOINT_STATES, self.on_joint_state, MONITOR_QOS)
-
-    @property
-    def listening(self):
-        """Return True once every subscription exists."""
-        return self.state_subscription is not None
+        self.ready = True
 
     def _where(self, names):
         names = tuple(names)

@@ -94,6 +94,8 @@
       lockstep_timeout: 1.0
       # lockstep: before t = 0 the plant waits until /joint_states has this many subscribers and the command topic a publisher; rule: >= 1
       wait_for_subscribers: 1
+      # The plant does not advance while true (it also holds t = 0 until false); rule: any
+      paused: false
       # The plant publishes no state stamped at or after this simulated time (0: runs forever) [s]; rule: >= 0, finite
       stop_time: 0.0
       # RK4 substeps per control period; rule: >= 1
