@@ -14,8 +14,10 @@ localhost discovery.  Measured:
   whose command arrived before the next plant step, the latency state -> command (at
   the plant) and state -> internals (matched by stamp, an upper bound), and the timer's
   period jitter;
+* ``controller_on_events_executor``: lockstep and realtime again with cnf_controller on
+  the events executor too (its main() as written spins a SingleThreadedExecutor);
 * ``ping_pong``: the floor, a bare JointState -> Float64MultiArray round trip between two
-  rclpy processes with the same executor.
+  rclpy processes on the SingleThreadedExecutor.
 """
 
 import json
@@ -29,9 +31,9 @@ import time
 from cnf_fuzzy_ros.bringup import default_config, node_command, NodeProcesses, ProcessSpec
 from cnf_fuzzy_ros.parameters import CONTROLLER, TRAJECTORY
 from cnf_fuzzy_ros.plant_node import PlantNode
+from cnf_fuzzy_ros.ros_executor import executor_name, make_executor
 from cnf_fuzzy_ros.topic_contract import CONTROLLER_INTERNALS, INTERNALS_INDEX, stamp_ns
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
@@ -60,12 +62,24 @@ def _environment():
     return env
 
 
-def _peer_specs(config, mode):
+#: Runs cnf_controller with its executor replaced by ros_executor.make_executor() (the
+#: events executor), for the comparison in ``controller_on_events_executor``.
+EVENTS_CONTROLLER = (
+    'from cnf_fuzzy_ros import controller_node\n'
+    'from cnf_fuzzy_ros.ros_executor import make_executor\n'
+    'assert hasattr(controller_node, "SingleThreadedExecutor"), "main() changed"\n'
+    'controller_node.SingleThreadedExecutor = make_executor\n'
+    'controller_node.main()\n')
+
+
+def _peer_specs(config, mode, events_controller=False):
+    controller = node_command('controller_node', config, {
+        'control.controller': CONTROLLER_NAME, 'simulation.mode': mode, 'use_sim_time': True})
+    if events_controller:
+        controller[1:3] = ['-c', EVENTS_CONTROLLER]
     return [ProcessSpec(TRAJECTORY, node_command('trajectory_node', config,
                                                  {'use_sim_time': True})),
-            ProcessSpec(CONTROLLER, node_command('controller_node', config, {
-                'control.controller': CONTROLLER_NAME, 'simulation.mode': mode,
-                'use_sim_time': True}))]
+            ProcessSpec(CONTROLLER, controller)]
 
 
 class TimedPlant(PlantNode):
@@ -87,13 +101,13 @@ class TimedPlant(PlantNode):
         super().on_tick()
 
 
-def _run_plant(config, mode, duration, env, log_dir):
+def _run_plant(config, mode, duration, env, log_dir, events_controller=False):
     """Run a PlantNode here against controller and trajectory processes; return stats."""
     os.environ.update(env)
     os.makedirs(log_dir, exist_ok=True)
     context = rclpy.Context()
     rclpy.init(context=context)
-    processes = NodeProcesses(_peer_specs(config, mode), env, log_dir)
+    processes = NodeProcesses(_peer_specs(config, mode, events_controller), env, log_dir)
     try:
         plant = TimedPlant(context=context, cli_args=['--ros-args', '--params-file', config],
                            parameter_overrides=[
@@ -110,7 +124,7 @@ def _run_plant(config, mode, duration, env, log_dir):
         probe.create_subscription(Float64MultiArray, CONTROLLER_INTERNALS, on_internals,
                                   QoSProfile(depth=1000,
                                              reliability=ReliabilityPolicy.RELIABLE))
-        executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(context)
         executor.add_node(plant)
         executor.add_node(probe)
         processes.start()
@@ -239,6 +253,12 @@ def run(quick=False):
         report['bringup_lockstep'] = bench_bringup(config, env, 5.0 if quick else 20.0)
         report['realtime'] = _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
                                         os.path.join(logs, 'realtime'))
+        # the same two runs with cnf_controller on the events executor as well
+        report['controller_on_events_executor'] = {
+            'lockstep': _run_plant(config, 'lockstep', 5.0 if quick else 20.0, env,
+                                   os.path.join(logs, 'lockstep_events'), True),
+            'realtime': _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
+                                   os.path.join(logs, 'realtime_events'), True)}
     lockstep, realtime = report['lockstep'], report['realtime']
     report['summary'] = {
         'lockstep_steps_per_s': lockstep['steps_per_s'],
@@ -258,6 +278,9 @@ def run(quick=False):
                 (realtime['state_to_command_ms']['p99'] or 1e9) <= TARGETS['latency_p99_ms'],
         },
         'cpus': os.cpu_count(),
+        'executors': {'plant (this process), trajectory, bringup monitor': executor_name(),
+                      'cnf_controller': 'its own (SingleThreadedExecutor as written)'},
+        'load_average_at_end': [round(v, 2) for v in os.getloadavg()],
     }
     return report
 

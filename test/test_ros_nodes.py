@@ -332,6 +332,32 @@ def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
     assert '2 rejected commands' in spawn.read_log(proc)
 
 
+def test_trajectory_streams_single_points_and_has_a_step_mode(ros, ros_env, spawn):
+    """One point per message, stamped on the publish-rate grid; step mode holds the target."""
+    node, executor = ros
+    ns = '/step_reference'
+    received = []
+    sub = node.create_subscription(JointTrajectory, f'{ns}/joint_reference', received.append,
+                                   QOS)
+    try:
+        spawn(node_argv('trajectory_node', '-r', f'__ns:={ns}', '-p', 'reference.mode:=step',
+                        '-p', 'reference.step_target:=[0.5, -0.25]',
+                        '-p', 'reference.publish_rate:=200.0'), ros_env)
+        spin_until(executor, lambda: len(received) >= 20, 30)
+    finally:
+        node.destroy_subscription(sub)
+    for msg in received:
+        (point,) = msg.points
+        assert list(msg.joint_names) == ['joint1', 'joint2']
+        assert list(point.positions) == [0.5, -0.25]
+        assert list(point.velocities) == [0.0, 0.0] and list(point.accelerations) == [0.0, 0.0]
+        assert point.time_from_start.sec == 0 and point.time_from_start.nanosec == 0
+        assert msg.header.stamp.nanosec % 5_000_000 == 0   # t_j = j / 200 Hz
+    stamps = [stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec) for m in received]
+    # (a point may come twice: the node resends the current ones to a new subscriber)
+    assert stamps[0] > 0 and stamps[-1] > stamps[0]
+
+
 # -- entry points -----------------------------------------------------------------------
 @pytest.mark.parametrize('name', [PLANT, TRAJECTORY, CONTROLLER])
 def test_every_node_runs_with_python_m_and_stops_cleanly_on_sigint(ros_env, spawn, name):
