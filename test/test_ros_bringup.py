@@ -114,6 +114,25 @@ def test_bad_arguments_and_config_are_refused_before_any_node_starts(ros_env, tm
         assert words in proc.stderr and 'Traceback' not in proc.stderr
 
 
+def test_a_diverging_arm_is_reported_as_offline_does(ros_env, tmp_path):
+    """The plant exits on divergence; the run is 'diverged' at the offline time."""
+    config = tmp_path / 'tight.yaml'
+    config.write_text('/**:\n  ros__parameters:\n    simulation:\n'
+                      '      divergence_position: 0.5\n')
+    path = tmp_path / 'diverged.json'
+    proc = subprocess.run(BRINGUP + ['--controller', 'cnf', '--duration', '3', '--config',
+                                     str(config), '--json', str(path)],
+                          env=ros_env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (entry,) = json.loads(path.read_text())['runs']
+    cfg = make_config({'simulation.divergence_position': 0.5})
+    offline = simulate(cfg, 'cnf', duration=3.0)
+    assert offline.status == entry['status'] == 'diverged'
+    assert entry['diverged_at'] == pytest.approx(offline.diverged_at, abs=1e-9)
+    assert '|q| > 0.5 rad' in entry['reason']
+    assert entry['metrics']['samples'] == len(offline.series)
+
+
 def _children(pid):
     """Return the pids whose parent is ``pid``."""
     found = []
