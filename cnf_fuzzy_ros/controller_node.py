@@ -21,7 +21,7 @@ simulated clock stops with a dead plant) switches to watchdog.safe_output (zero 
 or gravity hold G(q) at the last good q) when the joint states or the reference are
 older than watchdog.timeout, publishes it at control_rate / 10, and blends back to the
 law over watchdog.resume_ramp_time when fresh data return (the first step after a gap
-uses the nominal dt).  Its state and the rejected-input counts go to /diagnostics
+uses the nominal dt; theta is held during the blend).  Its state and the rejected-input counts go to /diagnostics
 (diagnostic_msgs/DiagnosticArray, at 1 Hz and on every change).  In lockstep the plant
 waits for the controller, so the watchdog only reports (the run stays deterministic).
 theta-hat is loaded from adaptive.theta_file at start, saved there every
@@ -181,7 +181,7 @@ class ControllerNode(Node):
         if self.save_timer is not None:
             self.destroy_timer(self.save_timer)
             self.save_timer = None
-        if period > 0:
+        if period > 0 and self.theta_file:
             self.save_timer = self.create_timer(period, self.on_save_timer, clock=self.steady)
 
     def _set_joints(self, joints):
@@ -211,9 +211,11 @@ class ControllerNode(Node):
         self.torque_limit = tuple(cfg['control.torque_limit'])
         self.watchdog.configure(cfg['watchdog.timeout'], cfg['watchdog.resume_ramp_time'])
         self.safe_kind = cfg['watchdog.safe_output']
+        old = self.parameters.config
         self.theta_file = cfg['adaptive.theta_file']
         self._make_watchdog_timer(cfg)
-        if cfg['adaptive.save_period'] != self.parameters.config['adaptive.save_period']:
+        if (cfg['adaptive.save_period'], self.theta_file) != (old['adaptive.save_period'],
+                                                              old['adaptive.theta_file']):
             self._make_save_timer(cfg['adaptive.save_period'])
 
     def on_match_poll(self):
@@ -327,15 +329,20 @@ class ControllerNode(Node):
                 10.0 * dt * 1e9):
             dt = (key - self.last_step_ns) / 1e9
         q_ref, qdot_ref, qddot_ref = reference
+        # While resuming, the plant gets a blend, not the law's torque: its error says
+        # nothing about theta, so theta is held (dt only enters the adaptive update).
+        adapt_dt = 0.0 if self.watchdog_acts and dog.mode == 'resuming' else dt
         started = time.perf_counter()
         try:
-            tau = self.controller.step(q, qdot, q_ref, qdot_ref, qddot_ref, dt)
+            tau = self.controller.step(q, qdot, q_ref, qdot_ref, qddot_ref, adapt_dt)
         except FloatingPointError as error:
             self.on_non_finite_torque(error)
             return
         compute_us = (time.perf_counter() - started) * 1e6
         self.last_step_ns = key
         self.steps += 1
+        if self.steps == 1:
+            self.get_logger().info(f'first command, for the joint state at {key / 1e9:.3f} s')
         if self.watchdog_acts:
             tau = dog.shape(now, tau)
         if not self.publish_command(tau):

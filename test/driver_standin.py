@@ -51,6 +51,8 @@ class DriverStandIn(Node):
         if len(msg.data) == 2:
             self.command = (msg.data[0], msg.data[1])
             self.commands += 1
+            if self.commands == 1:
+                self.get_logger().info('first command received')
 
     def on_tick(self):
         q1, q2, w1, w2 = self.plant.state

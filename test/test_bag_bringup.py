@@ -95,9 +95,10 @@ def test_lockstep_bag_holds_one_joint_state_and_one_command_per_period(recorded_
     assert len(np.unique(stamps)) == len(stamps), 'a joint state was published twice'
     assert np.all(np.diff(stamps) == int(round(cfg.dt * 1e9))), 'a control period is missing'
     assert abs(len(stamps) - periods) <= 1
-    # every state is answered by one command, except possibly the last one
-    assert len(stamps) - 1 <= commands <= len(stamps)
-    assert internals == commands
+    # every state is answered by one command (one internals row per step), except
+    # possibly the last one; at shutdown the controller publishes zero effort once
+    assert len(stamps) - 1 <= internals <= len(stamps)
+    assert internals <= commands <= internals + 1
 
 
 def test_metrics_from_the_bag_equal_the_bringup_metrics(recorded_run, tmp_path):
