@@ -21,8 +21,9 @@ simulated clock stops with a dead plant) switches to watchdog.safe_output (zero 
 or gravity hold G(q) at the last good q) when the joint states or the reference are
 older than watchdog.timeout, publishes it at control_rate / 10, and blends back to the
 law over watchdog.resume_ramp_time when fresh data return (the first step after a gap
-uses the nominal dt; theta is held during the blend).  Its state and the rejected-input counts go to /diagnostics
-(diagnostic_msgs/DiagnosticArray, at 1 Hz and on every change).  In lockstep the plant
+uses the nominal dt; theta is held during the blend).  Its state and the rejected-input
+counts go to /diagnostics (diagnostic_msgs/DiagnosticArray, at 1 Hz and on every
+change).  In lockstep the plant
 waits for the controller, so the watchdog only reports (the run stays deterministic).
 theta-hat is loaded from adaptive.theta_file at start, saved there every
 adaptive.save_period and at shutdown, and reset by the std_srvs/Trigger service
