@@ -34,6 +34,7 @@ import time
 from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER, load_config, PLANT
 from cnf_fuzzy_ros.parameters import TRAJECTORY
+from cnf_fuzzy_ros.plant_node import DIVERGED_EXIT
 from cnf_fuzzy_ros.report import metrics_markdown, write_json, write_report
 from cnf_fuzzy_ros.simulation import run_entry
 
@@ -44,6 +45,7 @@ KILL_GRACE_S = 5.0
 START_TIMEOUT_S = 60.0   # from process start to the first joint state
 STALL_TIMEOUT_S = 20.0   # no new joint state for this long: the run is stuck
 REALTIME_TAIL_S = 1.0    # realtime: wait this long for the last internals after the last state
+DRAIN_S = 0.5            # an incomplete run (diverged, realtime): last look at the queues
 PROGRESS_PERIOD_S = 1.0
 
 
@@ -258,7 +260,7 @@ def run_one(args, controller, label, cfg, env, log_dir):
                 if newest == monitor.last_stamp_ns:
                     last_state_at = now
             for proc in processes.exited():
-                if proc.spec.name == PLANT and proc.returncode == 3:
+                if proc.spec.name == PLANT and proc.returncode == DIVERGED_EXIT:
                     diverged = proc
                     break
                 raise RunFailed(f'{proc.spec.name} exited with status {proc.returncode}:\n'
@@ -272,6 +274,12 @@ def run_one(args, controller, label, cfg, env, log_dir):
             if newest is not None and now - last_seen > STALL_TIMEOUT_S:
                 raise RunFailed(f'no new joint state for {STALL_TIMEOUT_S:g} s')
             progress.show((newest or 0) / 1e9)
+        if not monitor.complete:
+            # take what is still queued (the answer to the last state, or to the state
+            # the arm diverged after)
+            drain_until = time.monotonic() + DRAIN_S
+            while rclpy.ok() and time.monotonic() < drain_until:
+                executor.spin_once(timeout_sec=0.02)
         progress.show((newest or 0) / 1e9 + cfg.dt, final=True)
     finally:
         killed = processes.stop()
