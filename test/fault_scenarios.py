@@ -357,8 +357,8 @@ def run_restarts(spawn, env, workdir, phase=4.0, outage=1.0, recovery=5.0):
     loop.event('plant killed')
     loop.plant.wait()
     time.sleep(outage)
+    loop.event('plant restarted')   # the new process is started now; it takes ~1 s to come up
     loop.start_plant()
-    loop.event('plant restarted')
     time.sleep(recovery)
     spawn.stop(first, signal.SIGKILL)
     loop.event('controller killed')
@@ -423,6 +423,7 @@ def restart_summary(loop, saved, logs):
                         for t, level, text, _ in timeline],
         'bag': str(loop.bag), 'logs': logs,
         'internals': internals, 'timeline': timeline, 'events': loop.events,
+        'command_series': np.array([(t, *c) for t, c in commands], dtype=float).reshape(-1, 3),
     })
     return result
 
@@ -596,7 +597,8 @@ def restart_table(r):
         f"{fmt(r['rms_last_2s_of_each_phase'][2])} |",
         '',
         f"Watchdog engaged {r['engaged_after_kill_s']:.3f} s after the plant was killed and "
-        f"released {r['released_after_restart_s']:.3f} s after the restarted plant came up; "
+        f"released {r['released_after_restart_s']:.3f} s after the new plant process was "
+        'started (Python start-up and DDS discovery included); '
         f"{r['outage_commands']} safe-output commands in between, all zero: "
         f"{r['outage_commands_zero']}.  theta-hat norm: "
         f"{r['theta_norm_before_controller_kill']:.4g} at the controller's last step, "
@@ -606,6 +608,22 @@ def restart_table(r):
         f"{r['non_finite']}, over the limit {r['over_limit']}."])
 
 
+def _break_gaps(rows, gap_ns=50e6):
+    """Insert a NaN row wherever the receive time (column 0) jumps by more than gap_ns."""
+    if len(rows) < 2:
+        return rows
+    cut = np.nonzero(np.diff(rows[:, 0]) > gap_ns)[0] + 1
+    filler = np.full((1, rows.shape[1]), np.nan)
+    parts = np.split(rows, cut)
+    out = []
+    for part in parts:
+        if out:
+            filler[0, 0] = part[0, 0]
+            out.append(filler.copy())
+        out.append(part)
+    return np.vstack(out)
+
+
 def draw_restarts(r, path):
     """Plot error, torque, theta norm and watchdog level of the restart run against time."""
     import matplotlib
@@ -613,14 +631,15 @@ def draw_restarts(r, path):
     import matplotlib.pyplot as plt
 
     start = dict(r['events'])['start']
-    x = r['internals']
+    x = _break_gaps(r['internals'])
     t = (x[:, 0] - start) / 1e9
+    c = _break_gaps(r['command_series'])
     fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
     axes[0].plot(t, x[:, 1], label='e1')
     axes[0].plot(t, x[:, 2], label='e2')
     axes[0].set_ylabel('e [rad]')
-    axes[1].plot(t, x[:, 4], label='tau1')
-    axes[1].plot(t, x[:, 5], label='tau2')
+    axes[1].plot((c[:, 0] - start) / 1e9, c[:, 1], label='tau1 published')
+    axes[1].plot((c[:, 0] - start) / 1e9, c[:, 2], label='tau2 published')
     axes[1].set_ylabel('tau [N*m]')
     axes[2].plot(t, x[:, 3], color='k')
     axes[2].set_ylabel('||theta||')
@@ -651,7 +670,8 @@ def jsonable(results):
     out = {}
     for name, r in results.items():
         out[name] = {k: v for k, v in r.items()
-                     if k not in ('internals', 'timeline', 'events', 'logs', 'series')}
+                     if k not in ('internals', 'timeline', 'events', 'logs', 'series',
+                                  'command_series')}
         if 'diagnostics' in out[name]:
             out[name]['diagnostics'] = [list(d) for d in out[name]['diagnostics']][:60]
     return out
