@@ -31,6 +31,7 @@ import sys
 import tempfile
 import time
 
+from cnf_fuzzy_ros.bag_recording import recorder_command, run_bag_dir
 from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER, load_config, PLANT
 from cnf_fuzzy_ros.parameters import TRAJECTORY
@@ -39,6 +40,9 @@ from cnf_fuzzy_ros.report import metrics_markdown, write_json, write_report
 from cnf_fuzzy_ros.simulation import run_entry
 
 PACKAGE = 'cnf_fuzzy_ros'
+RECORDER = 'bag_recorder'
+RECORDER_READY = b'recording '   # the recorder's log line once it has subscribed
+RECORDER_SETTLE_S = 1.0          # then let discovery finish before the plant starts
 MODES = ('lockstep', 'realtime')
 STOP_GRACE_S = 5.0       # SIGINT -> SIGKILL
 KILL_GRACE_S = 5.0
@@ -89,13 +93,15 @@ def node_command(module, config, overrides):
     return argv
 
 
-def node_specs(config, controller, mode, duration):
+def node_specs(config, controller, mode, duration, recording=False):
     """Return the process specs of the three nodes of one run."""
+    # the plant waits for the controller and the monitor, plus the recorder when recording
+    listeners = 3 if recording else 2
     return [
         ProcessSpec(PLANT, node_command('plant_node', config, {
             'simulation.mode': mode, 'simulation.stop_time': float(duration),
             # the bringup releases it once its monitor listens (see run_one)
-            'simulation.paused': True, 'simulation.wait_for_subscribers': 2})),
+            'simulation.paused': True, 'simulation.wait_for_subscribers': listeners})),
         ProcessSpec(TRAJECTORY, node_command('trajectory_node', config, {
             'use_sim_time': True})),
         ProcessSpec(CONTROLLER, node_command('controller_node', config, {
@@ -104,14 +110,15 @@ def node_specs(config, controller, mode, duration):
     ]
 
 
-def extra_specs(args, controller):
+def extra_specs(controller, bag_dir):
     """
-    Return the specs of processes started alongside the three nodes of a run (none yet).
+    Return the specs of processes started alongside the three nodes of a run.
 
-    Hook for the bag recording of the next issue: a ``python -m
-    cnf_fuzzy_ros.recorder_node`` spec goes here, selected by --bag DIR / --no-bag.
+    The bag recorder, writing to ``bag_dir`` (None: --no-bag, nothing).
     """
-    return []
+    if bag_dir is None:
+        return []
+    return [ProcessSpec(RECORDER, recorder_command(bag_dir, controller=controller))]
 
 
 class NodeProcesses:
@@ -233,13 +240,16 @@ def run_one(args, controller, label, cfg, env, log_dir):
     monitor = RunMonitor(cfg['joints'], last_index * period_ns)
     executor = make_executor()
     executor.add_node(monitor)
-    specs = node_specs(args.config, controller, args.mode, args.duration) \
-        + extra_specs(args, controller)
+    bag_dir = None if args.no_bag else run_bag_dir(args.bag, controller)
+    extra = extra_specs(controller, bag_dir)
+    specs = node_specs(args.config, controller, args.mode, args.duration,
+                       recording=bool(extra)) + extra
     processes = NodeProcesses(specs, env, log_dir)
     progress = Progress(label, args.duration)
     diverged = None
     plant_parameters = AsyncParameterClient(monitor, f'/{PLANT}')
     release = None   # the request that unpauses the plant
+    recorder_ready_at = None if extra else 0.0
     try:
         processes.start()
         started = last_seen = time.monotonic()
@@ -248,7 +258,11 @@ def run_one(args, controller, label, cfg, env, log_dir):
         while rclpy.ok() and not monitor.complete:
             executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
-            if release is None and monitor.ready and plant_parameters.services_are_ready():
+            if recorder_ready_at is None and _recorder_started(processes):
+                recorder_ready_at = now
+            if (release is None and monitor.ready and plant_parameters.services_are_ready()
+                    and recorder_ready_at is not None
+                    and now - recorder_ready_at >= RECORDER_SETTLE_S):
                 release = plant_parameters.set_parameters(
                     [Parameter('simulation.paused', value=False)])
             if release is not None and release.done():
@@ -298,12 +312,26 @@ def run_one(args, controller, label, cfg, env, log_dir):
     else:
         entry = run_entry(controller, series, cfg)
     entry['label'] = label
+    if bag_dir is not None:
+        entry['bag'] = bag_dir
     wall = (monitor.last_state_at or 0.0) - (monitor.first_state_at or 0.0)
     entry['transport'] = {'mode': args.mode, 'states': len(monitor.states),
                           'steps': len(series), 'unmatched_internals': unmatched,
                           'wall_s': round(wall, 3),
                           'steps_per_s': round(len(monitor.states) / wall, 1) if wall else None}
     return entry, series
+
+
+def _recorder_started(processes):
+    """Return True once the recorder's log says it has subscribed and opened its bag."""
+    for proc in processes.procs:
+        if proc.spec.name == RECORDER:
+            try:
+                with open(proc.log_path, 'rb') as stream:
+                    return RECORDER_READY in stream.read()
+            except OSError:
+                return False
+    return True
 
 
 def _diverged_reason(log_path):
@@ -328,9 +356,13 @@ def parse_args(argv):
     parser.add_argument('--config', help='ROS 2 parameter file (default: config/paper.yaml)')
     parser.add_argument('--json', metavar='PATH',
                         help='write the metrics JSON here (schema of cnf_fuzzy_sim --json)')
-    parser.add_argument('--out', metavar='DIR',
+    parser.add_argument('--out', metavar='DIR', default=os.path.join('out', 'bringup'),
                         help='write the report (figures, series, metrics.json, report.md) '
-                        'and the node logs here')
+                        'and the node logs here (default: out/bringup)')
+    parser.add_argument('--bag', metavar='DIR',
+                        help='record each run to a rosbag2 bag under DIR (default: '
+                        '<--out>/bags), one <stamp>_<controller> bag per run')
+    parser.add_argument('--no-bag', action='store_true', help='do not record bags')
     parser.add_argument('--domain-id', type=int,
                         help="ROS_DOMAIN_ID for the run (default: the environment's)")
     return parser.parse_args(argv)
@@ -346,6 +378,8 @@ def check_args(args):
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ConfigError([f'--domain-id {args.domain_id}: must be in 0..232'])
     args.config = os.path.abspath(args.config) if args.config else default_config()
+    if args.bag is None:
+        args.bag = os.path.join(args.out, 'bags')
     for node in (PLANT, TRAJECTORY, CONTROLLER):
         load_config(args.config, node)
     return load_config(args.config, 'sim')

@@ -86,7 +86,8 @@ def test_closed_loop_tracks_the_reference_over_dds(lockstep_run):
 def test_realtime_run_tracks_like_lockstep(ros_env, tmp_path, offline):
     path = tmp_path / 'realtime.json'
     proc = subprocess.run(BRINGUP + ['--mode', 'realtime', '--controller', 'cnf_af2',
-                                     '--duration', '3', '--json', str(path)],
+                                     '--duration', '3', '--json', str(path), '--no-bag',
+                                     '--out', str(tmp_path / 'out')],
                           env=ros_env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (entry,) = json.loads(path.read_text())['runs']
@@ -121,7 +122,8 @@ def test_a_diverging_arm_is_reported_as_offline_does(ros_env, tmp_path):
                       '      divergence_position: 0.5\n')
     path = tmp_path / 'diverged.json'
     proc = subprocess.run(BRINGUP + ['--controller', 'cnf', '--duration', '3', '--config',
-                                     str(config), '--json', str(path)],
+                                     str(config), '--json', str(path), '--no-bag',
+                                     '--out', str(tmp_path / 'out')],
                           env=ros_env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (entry,) = json.loads(path.read_text())['runs']
@@ -157,10 +159,12 @@ def _alive(pid):
         return False
 
 
-def _start_bringup(spawn, ros_env):
-    proc = spawn(BRINGUP + ['--controller', 'cnf', '--duration', '20'], ros_env)
+def _start_bringup(spawn, ros_env, out):
+    # records a bag too (the default), so the recorder must stop cleanly as well
+    proc = spawn(BRINGUP + ['--controller', 'cnf', '--duration', '20', '--out', str(out)],
+                 ros_env)
     deadline = time.monotonic() + 60
-    while len(_children(proc.pid)) < 3 or 't = ' not in spawn.read_log(proc):
+    while len(_children(proc.pid)) < 4 or 't = ' not in spawn.read_log(proc):
         assert proc.poll() is None, spawn.read_log(proc)
         assert time.monotonic() < deadline, spawn.read_log(proc)
         time.sleep(0.1)
@@ -168,8 +172,8 @@ def _start_bringup(spawn, ros_env):
     return proc, _children(proc.pid)
 
 
-def test_ctrl_c_stops_every_node_and_leaves_no_orphan(ros_env, spawn):
-    proc, children = _start_bringup(spawn, ros_env)
+def test_ctrl_c_stops_every_node_and_leaves_no_orphan(ros_env, spawn, tmp_path):
+    proc, children = _start_bringup(spawn, ros_env, tmp_path)
     os.kill(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=30) == 130, spawn.read_log(proc)
     assert not [pid for pid in children if _alive(pid)]
@@ -178,8 +182,8 @@ def test_ctrl_c_stops_every_node_and_leaves_no_orphan(ros_env, spawn):
     assert 'killed' not in log, log
 
 
-def test_a_node_that_dies_fails_the_run(ros_env, spawn):
-    proc, children = _start_bringup(spawn, ros_env)
+def test_a_node_that_dies_fails_the_run(ros_env, spawn, tmp_path):
+    proc, children = _start_bringup(spawn, ros_env, tmp_path)
     names = {pid: open(f'/proc/{pid}/cmdline').read() for pid in children}
     (controller,) = [pid for pid, cmd in names.items() if 'controller_node' in cmd]
     os.kill(controller, signal.SIGKILL)
