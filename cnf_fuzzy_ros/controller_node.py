@@ -137,8 +137,9 @@ class ControllerNode(Node):
         self.internals_msg = Float64MultiArray()
         self.internals_msg.layout.dim = [MultiArrayDimension(
             label=INTERNALS_LABEL, size=len(INTERNALS_FIELDS), stride=len(INTERNALS_FIELDS))]
+        # absolute, as diagnostic_updater publishes it: aggregators listen on /diagnostics
         self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, DIAGNOSTICS.lstrip('/'), DIAGNOSTICS_QOS, event_callbacks=QUIET)
+            DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS, event_callbacks=QUIET)
         self.reset_service = self.create_service(Trigger, '~/reset_adaptation',
                                                  self.on_reset_adaptation)
         # Steady time: with use_sim_time the node clock stops when the plant dies.

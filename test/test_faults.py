@@ -8,6 +8,7 @@ checks every effort command it saw: finite and within control.torque_limit.
 """
 
 import json
+import re
 
 import fault_scenarios as fs
 import numpy as np
@@ -113,9 +114,13 @@ def test_restarts_engage_and_release_the_watchdog_and_tracking_recovers(ros_env,
     assert r['released_after_restart_s'] is not None and r['released_after_restart_s'] < 2.0
     assert r['outage_commands'] > 0 and r['outage_commands_zero']
     # the controller restarted from the theta it saved (not from theta(0))
-    assert 'theta loaded' in r['logs']['second_controller']
+    loaded = re.search(r'theta loaded from .* \(norm ([0-9.e+]+)\)',
+                       r['logs']['second_controller'])
+    assert loaded, r['logs']['second_controller']
+    assert float(loaded.group(1)) == pytest.approx(r['theta_norm_saved'], rel=1e-3)
+    # its first step (theta after one update, with the error the outage left) is close
     assert abs(r['theta_norm_after_restart'] - r['theta_norm_saved']) < \
-        0.02 * r['theta_norm_saved']
+        0.15 * r['theta_norm_saved']
     assert abs(r['theta_norm_saved'] - r['theta0_norm']) > 1.0
     # tracking recovers: over the last 2 s of the 5 s after each restart the error is
     # back within the band of a running loop (the restarted plant starts at rest and

@@ -118,3 +118,54 @@ def test_theta_round_trips_and_refuses_other_fuzzy_systems(tmp_path):
         load_theta(str(path), other, ['joint1', 'joint2'])
     with pytest.raises(AdaptiveStateError, match='cannot read'):
         load_theta(str(tmp_path / 'none.json'), other, ['joint1', 'joint2'])
+
+
+def test_a_restart_after_a_gap_accepts_older_stamps_once():
+    selector = JointStateInput(['a', 'b'])
+    selector.select(5_000, ['a', 'b'], [0, 0], [0, 0])
+    with pytest.raises(RejectedInput):
+        selector.select(10, ['a', 'b'], [0, 0], [0, 0])
+    selector.select(10, ['a', 'b'], [0, 0], [0, 0], restart=True)
+    assert selector.restarted and selector.restarts == 1
+    selector.select(11, ['a', 'b'], [0, 0], [0, 0], restart=True)   # newer: no restart
+    assert not selector.restarted and selector.restarts == 1
+
+
+def test_limit_output_clamps_and_refuses_non_finite():
+    from cnf_fuzzy_ros.watchdog import limit_output
+    assert limit_output((150.0, -80.0), (100.0, 50.0)) == (100.0, -50.0)
+    assert limit_output((1.5, -2.5), (100.0, 50.0)) == (1.5, -2.5)
+    assert limit_output((NAN, 0.0), (100.0, 50.0)) is None
+    assert limit_output((0.0, math.inf), (100.0, 50.0)) is None
+
+
+def test_diagnostic_status_levels_and_rejection_counts():
+    from cnf_fuzzy_ros.watchdog import diagnostic_status, ERROR, OK, WARN
+    dog = Watchdog(timeout=0.05)
+    counter = RejectionCounter()
+    level, message, _ = diagnostic_status(dog, counter, {}, 0.0)
+    assert level == WARN and 'waiting' in message
+    dog.observe_state(0.0)
+    dog.observe_reference(0.0)
+    dog.check(0.01)
+    counter.add('/joint_states', 'non_finite')
+    level, message, values = diagnostic_status(dog, counter, {'steps': 7}, 0.01)
+    values = dict(values)
+    assert level == OK and '1 inputs rejected' in message
+    assert values['rejected /joint_states non_finite'] == '1' and values['steps'] == '7'
+    assert values['rejected_total'] == '1' and values['mode'] == 'active'
+    dog.check(0.2)
+    level, message, values = diagnostic_status(dog, counter, {}, 0.2)
+    assert level == ERROR and 'joint states older than' in message
+    assert float(dict(values)['joint_state_age_s']) == pytest.approx(0.2)
+
+
+def test_watchdog_configure_keeps_the_mode_and_checks_the_timeout():
+    dog = Watchdog(timeout=0.05)
+    dog.observe_state(0.0)
+    dog.observe_reference(0.0)
+    dog.check(0.01)
+    dog.configure(0.5, 0.1)
+    assert dog.mode == 'active' and dog.check(0.2) is None    # 0.2 s < the new timeout
+    with pytest.raises(ValueError):
+        dog.configure(0.0, 0.1)
