@@ -358,7 +358,10 @@ def run_restarts(spawn, env, workdir, phase=4.0, outage=1.0, recovery=5.0):
     loop.plant.wait()
     time.sleep(outage)
     loop.event('plant restarted')   # the new process is started now; it takes ~1 s to come up
-    loop.start_plant()
+    second_plant = loop.start_plant()
+    found = re.search(r'\[(\d+\.\d+)\] \[plant_sim\]: peers connected',
+                      spawn.read_log(second_plant))
+    loop.events.append(('plant up', int(round(float(found.group(1)) * 1e9))))
     time.sleep(recovery)
     spawn.stop(first, signal.SIGKILL)
     loop.event('controller killed')
@@ -406,6 +409,8 @@ def restart_summary(loop, saved, logs):
         'events_s': {label: (t - events['start']) / 1e9 for label, t in loop.events},
         'engaged_after_kill_s': (engaged[0] - kill) / 1e9 if engaged else None,
         'released_after_restart_s': (released[0] - back) / 1e9 if released else None,
+        'released_after_plant_up_s': (released[0] - events['plant up']) / 1e9 if released
+        else None,
         'outage_commands': len(outage_commands),
         'outage_commands_zero': all(c == (0.0, 0.0) for c in outage_commands),
         'rms_first_phase': rms(window('start', 'plant killed')[:, 1:3]),
@@ -598,7 +603,7 @@ def restart_table(r):
         '',
         f"Watchdog engaged {r['engaged_after_kill_s']:.3f} s after the plant was killed and "
         f"released {r['released_after_restart_s']:.3f} s after the new plant process was "
-        'started (Python start-up and DDS discovery included); '
+        f"started, {r['released_after_plant_up_s']:.3f} s after it set t = 0; "
         f"{r['outage_commands']} safe-output commands in between, all zero: "
         f"{r['outage_commands_zero']}.  theta-hat norm: "
         f"{r['theta_norm_before_controller_kill']:.4g} at the controller's last step, "

@@ -111,7 +111,10 @@ def test_restarts_engage_and_release_the_watchdog_and_tracking_recovers(ros_env,
     # plant killed: the watchdog engages within its timeout (plus a check period and
     # delivery), sends zero effort, and releases once the restarted plant publishes
     assert r['engaged_after_kill_s'] is not None and r['engaged_after_kill_s'] < 0.3
-    assert r['released_after_restart_s'] is not None and r['released_after_restart_s'] < 2.0
+    # ... and releases once states and the reference flow again: a second or so after
+    # the new plant process set t = 0 (the reference follows the plant's /clock)
+    assert r['released_after_plant_up_s'] is not None
+    assert 0.0 < r['released_after_plant_up_s'] < 3.0
     assert r['outage_commands'] > 0 and r['outage_commands_zero']
     # the controller restarted from the theta it saved (not from theta(0))
     loaded = re.search(r'theta loaded from .* \(norm ([0-9.e+]+)\)',
