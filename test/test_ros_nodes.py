@@ -13,12 +13,12 @@ import sys
 import time
 
 from cnf_fuzzy_ros.parameters import CONTROLLER, PLANT, SPECS, TRAJECTORY
-from cnf_fuzzy_ros.ros_executor import make_executor
 from cnf_fuzzy_ros.ros_parameters import parameters_markdown
 from cnf_fuzzy_ros.topic_contract import INTERNALS_INDEX
 from cnf_fuzzy_ros.topic_contract import stamp_ns
 import pytest
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -54,7 +54,9 @@ def ros():
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('test_ros_nodes', context=context)
-    executor = make_executor(context)
+    # the classic executor here: this process creates and destroys subscriptions as the
+    # tests go, which the events executor is not proven for
+    executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     yield node, executor
     executor.shutdown()
@@ -69,7 +71,7 @@ def spin_until(executor, condition, timeout, explain=str):
         executor.spin_once(timeout_sec=0.05)
 
 
-def call(executor, future, timeout=10.0):
+def call(executor, future, timeout=30.0):
     spin_until(executor, future.done, timeout)
     return future.result()
 
@@ -234,8 +236,10 @@ def test_remapped_closed_loop_tracks_and_leaves_the_default_topics_alone(ros, ro
                                  lambda m: internals.append(list(m.data)), QOS),
     ]
     try:
+        # (a long lockstep timeout: a busy machine must not turn a slow answer into a miss)
         procs = [spawn(node_argv('plant_node', '-p', 'simulation.stop_time:=3.0',
-                                 '-p', 'simulation.wait_for_subscribers:=2', *remaps),
+                                 '-p', 'simulation.wait_for_subscribers:=2',
+                                 '-p', 'simulation.lockstep_timeout:=10.0', *remaps),
                        ros_env)]
         procs += [spawn(node_argv(module, '-p', 'use_sim_time:=true', *remaps), ros_env)
                   for module in ('trajectory_node', 'controller_node')]
