@@ -49,6 +49,7 @@ KILL_GRACE_S = 5.0
 START_TIMEOUT_S = 60.0   # from process start to the first joint state
 STALL_TIMEOUT_S = 20.0   # no new joint state for this long: the run is stuck
 REALTIME_TAIL_S = 1.0    # realtime: wait this long for the last internals after the last state
+LOCKSTEP_TIMEOUT_S = 5.0
 DRAIN_S = 0.5            # an incomplete run (diverged, realtime): last look at the queues
 PROGRESS_PERIOD_S = 1.0
 
@@ -101,7 +102,10 @@ def node_specs(config, controller, mode, duration, recording=False):
         ProcessSpec(PLANT, node_command('plant_node', config, {
             'simulation.mode': mode, 'simulation.stop_time': float(duration),
             # the bringup releases it once its monitor listens (see run_one)
-            'simulation.paused': True, 'simulation.wait_for_subscribers': listeners})),
+            'simulation.paused': True, 'simulation.wait_for_subscribers': listeners,
+            # a slow answer on a busy machine must not become a miss (a dead node ends
+            # the run anyway)
+            'simulation.lockstep_timeout': LOCKSTEP_TIMEOUT_S})),
         ProcessSpec(TRAJECTORY, node_command('trajectory_node', config, {
             'use_sim_time': True})),
         ProcessSpec(CONTROLLER, node_command('controller_node', config, {
