@@ -419,6 +419,9 @@ def restart_summary(loop, saved, logs):
         'rms_last_2s_of_each_phase': [
             rms(w[w[:, 0] >= w[-1, 0] - 2e9][:, 1:3]) if len(w) else [None, None]
             for w in (window('start', 'plant killed'), after_plant, after_controller)],
+        'steps_last_2s_of_each_phase': [
+            int((w[:, 0] >= w[-1, 0] - 2e9).sum()) if len(w) else 0
+            for w in (window('start', 'plant killed'), after_plant, after_controller)],
         'theta_norm_before_controller_kill': float(after_plant[-1, 3]) if len(
             after_plant) else None,
         'theta_norm_saved': saved_norm,
