@@ -150,31 +150,37 @@ class NodeProcesses:
 
     def stop(self):
         """
-        SIGINT every group, SIGKILL what is left after the grace period, reap all.
+        Stop every process: SIGINT, then SIGKILL what is left after the grace period.
 
-        Returns the names of the processes that had to be killed.
+        The recorder is stopped last, once the nodes have exited, so that it writes every
+        message they sent.  Returns the names of the processes that had to be killed.
         """
-        self._signal_all(signal.SIGINT)
+        nodes = [p for p in self.procs if p.spec.name != RECORDER]
+        recorders = [p for p in self.procs if p.spec.name == RECORDER]
         killed = []
-        if not self._wait(STOP_GRACE_S):
-            killed = [p.spec.name for p in self.procs if p.poll() is None]
-            self._signal_all(signal.SIGKILL)
-            self._wait(KILL_GRACE_S)
+        for group in (nodes, recorders):
+            self._signal_all(group, signal.SIGINT)
+            if not self._wait(group, STOP_GRACE_S):
+                killed += [p.spec.name for p in group if p.poll() is None]
+                self._signal_all(group, signal.SIGKILL)
+                self._wait(group, KILL_GRACE_S)
         for proc in self.procs:
             proc.wait()
         return killed
 
-    def _signal_all(self, sig):
-        for proc in self.procs:
+    @staticmethod
+    def _signal_all(procs, sig):
+        for proc in procs:
             try:
                 os.killpg(proc.pid, sig)
             except ProcessLookupError:
                 pass
 
-    def _wait(self, grace):
+    @staticmethod
+    def _wait(procs, grace):
         deadline = time.monotonic() + grace
         while time.monotonic() < deadline:
-            if all(p.poll() is not None and not _group_alive(p.pid) for p in self.procs):
+            if all(p.poll() is not None and not _group_alive(p.pid) for p in procs):
                 return True
             time.sleep(0.05)
         return False

@@ -68,7 +68,7 @@ STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: Publishers: the same, with a deeper history, so that a reliable subscriber that
 #: falls behind (a recorder, the bringup's monitor) still gets every sample (history
 #: depth is not part of QoS matching).
-PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+PUBLISHER_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 #: Publishers without rclpy's default QoS-event handlers (each is one more wait-set
 #: entry per executor round; the subscriptions keep theirs, which warn about an
 #: incompatible publisher).

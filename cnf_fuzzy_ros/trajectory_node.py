@@ -31,7 +31,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 #: Reliable and volatile as the states and commands; like every publisher of the package
 #: it keeps a deep history, so that a reliable subscriber that falls behind (a recorder,
 #: the bringup's monitor) still gets every sample (depth is not part of QoS matching).
-PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+PUBLISHER_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 #: No default QoS-event handlers on the publisher (each is one more wait-set entry per
 #: executor round; subscribers warn about incompatible QoS on their side).
 QUIET = PublisherEventCallbacks(use_default_callbacks=False)
