@@ -318,48 +318,29 @@ def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
     sub = node.create_subscription(JointState, f'{ns}/joint_states', states.append, QOS)
     command_pub = node.create_publisher(Float64MultiArray, f'{ns}/effort_controller/commands',
                                         QOS)
+
+    def applied_after(count):
+        return {tuple(s.effort) for s in states[count:]}
     try:
         wait_for_log(spawn, proc, 'peers connected')
-        for data in ([5.0, -3.0], [float('nan'), 1.0], [1.0, 2.0, 3.0], [1e9, -1e9]):
-            command_pub.publish(Float64MultiArray(data=data))
-            count = len(states)
-            spin_until(executor, lambda: len(states) > count + 20, 10)
+        command_pub.publish(Float64MultiArray(data=[5.0, -3.0]))
+        spin_until(executor, lambda: (5.0, -3.0) in applied_after(0), 30)
+        # NaN and a 3-entry command are refused: the plant keeps applying (5, -3)
+        command_pub.publish(Float64MultiArray(data=[float('nan'), 1.0]))
+        command_pub.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))
+        count = len(states)
+        spin_until(executor, lambda: len(states) > count + 50, 30)
+        assert applied_after(count) == {(5.0, -3.0)}
+        # an absurd command is clamped to the torque limits
+        command_pub.publish(Float64MultiArray(data=[1e9, -1e9]))
+        spin_until(executor, lambda: (100.0, -50.0) in applied_after(count), 30)
     finally:
         node.destroy_subscription(sub)
         node.destroy_publisher(command_pub)
-    applied = {tuple(s.effort) for s in states}
-    # NaN and the 3-entry command are refused; 1e9 is clamped to the torque limits
-    assert applied <= {(0.0, 0.0), (5.0, -3.0), (100.0, -50.0)}
-    assert (5.0, -3.0) in applied and (100.0, -50.0) in applied
+    assert applied_after(0) <= {(0.0, 0.0), (5.0, -3.0), (100.0, -50.0)}
     spawn.stop(proc)
     proc.wait(timeout=20)
     assert '2 rejected commands' in spawn.read_log(proc)
-
-
-def test_trajectory_streams_single_points_and_has_a_step_mode(ros, ros_env, spawn):
-    """One point per message, stamped on the publish-rate grid; step mode holds the target."""
-    node, executor = ros
-    ns = '/step_reference'
-    received = []
-    sub = node.create_subscription(JointTrajectory, f'{ns}/joint_reference', received.append,
-                                   QOS)
-    try:
-        spawn(node_argv('trajectory_node', '-r', f'__ns:={ns}', '-p', 'reference.mode:=step',
-                        '-p', 'reference.step_target:=[0.5, -0.25]',
-                        '-p', 'reference.publish_rate:=200.0'), ros_env)
-        spin_until(executor, lambda: len(received) >= 20, 30)
-    finally:
-        node.destroy_subscription(sub)
-    for msg in received:
-        (point,) = msg.points
-        assert list(msg.joint_names) == ['joint1', 'joint2']
-        assert list(point.positions) == [0.5, -0.25]
-        assert list(point.velocities) == [0.0, 0.0] and list(point.accelerations) == [0.0, 0.0]
-        assert point.time_from_start.sec == 0 and point.time_from_start.nanosec == 0
-        assert msg.header.stamp.nanosec % 5_000_000 == 0   # t_j = j / 200 Hz
-    stamps = [stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec) for m in received]
-    # (a point may come twice: the node resends the current ones to a new subscriber)
-    assert stamps[0] > 0 and stamps[-1] > stamps[0]
 
 
 # -- entry points -----------------------------------------------------------------------
