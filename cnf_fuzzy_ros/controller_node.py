@@ -399,8 +399,10 @@ class ControllerNode(Node):
                                     f'(engagement {dog.engagements})')
         else:
             gap = now - self.engaged_since if self.engaged_since is not None else 0.0
+            then = (f'blending to the control law over {dog.ramp_time:g} s' if self.watchdog_acts
+                    else 'lockstep: output was unchanged')
             self.get_logger().info(f'watchdog released after {gap:.3f} s: inputs fresh again; '
-                                   f'blending to the control law over {dog.ramp_time:g} s')
+                                   f'{then}')
         self.publish_diagnostics()
 
     def publish_diagnostics(self):
