@@ -50,6 +50,7 @@ START_TIMEOUT_S = 60.0   # from process start to the first joint state
 STALL_TIMEOUT_S = 20.0   # no new joint state for this long: the run is stuck
 REALTIME_TAIL_S = 1.0    # realtime: wait this long for the last internals after the last state
 LOCKSTEP_TIMEOUT_S = 5.0
+SPIN_SLICE_S = 0.05      # [s] of message handling between two looks at the processes
 DRAIN_S = 0.5            # an incomplete run (diverged, realtime): last look at the queues
 PROGRESS_PERIOD_S = 1.0
 
@@ -266,7 +267,11 @@ def run_one(args, controller, label, cfg, env, log_dir):
         newest = None
         last_state_at = None
         while rclpy.ok() and not monitor.complete:
-            executor.spin_once(timeout_sec=0.05)
+            # take messages for a while before the housekeeping below: at 1 kHz three
+            # topics arrive, and a process poll per message would slow the monitor down
+            slice_end = time.monotonic() + SPIN_SLICE_S
+            while not monitor.complete and time.monotonic() < slice_end:
+                executor.spin_once(timeout_sec=SPIN_SLICE_S)
             now = time.monotonic()
             if recorder_ready_at is None and _recorder_started(processes):
                 recorder_ready_at = now

@@ -20,9 +20,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-#: Deep enough that a busy bringup process drops nothing at 1 kHz (reliable: the
-#: publisher resends anyway, but a deep queue avoids stalling it).
-MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Reliable, with a reader history that holds 10 s of a 1 kHz run: DDS acknowledges what
+#: sits in this history, so a bringup process that falls behind for a while (a busy
+#: machine) loses nothing, whatever the publishers' own history depth.
+MONITOR_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 READY_POLL_PERIOD = 0.01   # [s] wall time
 SETTLE_S = 1.0             # [s] wall time
 
