@@ -35,8 +35,9 @@ def lockstep_run(tmp_path_factory, ros_env):
     """All four controllers, 20 s each, lockstep (the bringup's defaults)."""
     out = tmp_path_factory.mktemp('bringup')
     started = time.monotonic()
+    # (no bag: test_bag_bringup covers recording; this one is about the run itself)
     proc = subprocess.run(BRINGUP + ['--json', str(out / 'bringup.json'), '--out',
-                                     str(out / 'report')],
+                                     str(out / 'report'), '--no-bag'],
                           env=ros_env, capture_output=True, text=True, timeout=900)
     wall = time.monotonic() - started
     assert proc.returncode == 0, proc.stdout + proc.stderr
