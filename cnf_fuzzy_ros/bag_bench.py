@@ -89,7 +89,9 @@ def publish_load(duration, rate, wait_for_subscribers=1, timeout=30.0):
              topic_contract.CONTROLLER_INTERNALS: Float64MultiArray,
              topic_contract.PLANT_UNCERTAINTY: JointState,
              topic_contract.CLOCK: Clock}
-    publishers = {topic: node.create_publisher(kind, topic, 10) for topic, kind in kinds.items()}
+    # as deep as the nodes' publishers: a recorder that lags for a moment still gets all
+    publishers = {topic: node.create_publisher(kind, topic, 10000)
+                  for topic, kind in kinds.items()}
     deadline = time.monotonic() + timeout
     while any(p.get_subscription_count() < wait_for_subscribers for p in publishers.values()):
         if time.monotonic() > deadline:

@@ -248,7 +248,9 @@ def test_remapped_closed_loop_tracks_and_leaves_the_default_topics_alone(ros, ro
         assert all(p.poll() is None for p in procs)
         # the plant saw every state answered; this process may drop some while it catches up
         assert '3000 periods, 3000 answered, 0 missed' in spawn.read_log(procs[0])
-        spin_until(executor, lambda: max(states, default=0) == 2_999_000_000, 10)
+        last = 2_999_000_000
+        spin_until(executor, lambda: max(states, default=0) == last and internals and stamp_ns(
+            internals[-1][0], internals[-1][1]) == last, 20)
     finally:
         for sub in subs:
             node.destroy_subscription(sub)
