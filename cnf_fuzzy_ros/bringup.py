@@ -49,6 +49,7 @@ KILL_GRACE_S = 5.0
 START_TIMEOUT_S = 60.0   # from process start to the first joint state
 STALL_TIMEOUT_S = 20.0   # no new joint state for this long: the run is stuck
 REALTIME_TAIL_S = 1.0    # realtime: wait this long for the last internals after the last state
+LOCKSTEP_TAIL_S = 10.0   # lockstep: the answer to the last state comes, maybe late when busy
 LOCKSTEP_TIMEOUT_S = 5.0
 SPIN_SLICE_S = 0.05      # [s] of message handling between two looks at the processes
 DRAIN_S = 0.5            # an incomplete run (diverged, realtime): last look at the queues
@@ -296,8 +297,9 @@ def run_one(args, controller, label, cfg, env, log_dir):
                                 + log_tail(proc.log_path))
             if diverged is not None:
                 break
-            if last_state_at is not None and now - last_state_at > REALTIME_TAIL_S:
-                break   # realtime: the answer to the last state never came
+            tail = REALTIME_TAIL_S if args.mode == 'realtime' else LOCKSTEP_TAIL_S
+            if last_state_at is not None and now - last_state_at > tail:
+                break   # the answer to the last state never came
             if newest is None and now - started > START_TIMEOUT_S:
                 raise RunFailed(f'no joint state within {START_TIMEOUT_S:g} s of the start')
             if newest is not None and now - last_seen > STALL_TIMEOUT_S:
