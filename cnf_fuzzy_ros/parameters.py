@@ -198,6 +198,11 @@ SCHEMA = (
                   'lockstep: wall time the plant waits for the answering command before it '
                   'holds the last command and counts a miss', (PLANT,), minimum=0.0,
                   exclusive_minimum=True),
+    ParameterSpec('simulation.command_timeout', 0.1, 's',
+                  'realtime: after this much simulated time without a good command the '
+                  'plant applies zero effort (torque off, as a drive watchdog does) until '
+                  'the next command; 0 holds the last command forever', (PLANT,),
+                  minimum=0.0),
     ParameterSpec('simulation.wait_for_subscribers', 1, '',
                   'lockstep: before t = 0 the plant waits until /joint_states has this many '
                   'subscribers and the command topic a publisher', (PLANT,), minimum=1,

@@ -10,7 +10,9 @@ A non-finite or wrong-length command is rejected and counted; the last good one 
 simulation.mode = lockstep: the state for t_k is published, and the plant advances one
 period only when the command answering it arrives (after simulation.lockstep_timeout it
 holds the last command and counts a miss).  realtime: the plant steps on a wall-clock
-timer at simulation.control_rate and counts the periods whose command came too late.
+timer at simulation.control_rate and counts the periods whose command came too late;
+after simulation.command_timeout without a good command it applies zero effort (torque
+off, as a drive's watchdog does) until commands come again.
 In both modes the stamps and /clock are the simulated time t_k = k / control_rate.
 While simulation.paused is true the plant does not advance (nor start t_0).
 
@@ -71,11 +73,14 @@ class PlantNode(Node):
         self.answered_while_paused = False   # lockstep: advance on resume
         self.step_index = 0          # k of the last published state t_k
         self.command = (0.0, 0.0)    # last good command, held until the next one
+        self.command_step = 0        # k when it arrived (realtime command timeout)
+        self.command_timeout_steps = self._timeout_steps(cfg)
+        self.torque_off = False      # realtime: commands timed out; zero effort applied
         self.awaiting = False        # the last published state has no answer yet
         self.published_at = 0.0      # perf_counter() when it was published
         self.finished = False
         self.stats = {'periods': 0, 'answered': 0, 'missed': 0, 'rejected_commands': 0,
-                      'latencies': []}
+                      'command_timeouts': 0, 'latencies': []}
 
         self.state_publisher = self.create_publisher(
             JointState, JOINT_STATES.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
@@ -104,6 +109,11 @@ class PlantNode(Node):
         model = TwoLinkArm.from_config(cfg)
         return ArmPlant.from_config(cfg, model, FrictionDisturbance.from_config(cfg))
 
+    def _timeout_steps(self, cfg):
+        """simulation.command_timeout in periods (0: never)."""
+        timeout = cfg['simulation.command_timeout']
+        return max(1, int(math.ceil(timeout / self.period - 1e-9))) if timeout > 0.0 else 0
+
     def _make_timeout_timer(self, timeout):
         if self.timeout_timer is not None:
             self.destroy_timer(self.timeout_timer)
@@ -123,6 +133,7 @@ class PlantNode(Node):
         self.uncertainty_msg.name = self.joints
         self.stop_time = cfg['simulation.stop_time']
         self.wait_for_subscribers = cfg['simulation.wait_for_subscribers']
+        self.command_timeout_steps = self._timeout_steps(cfg)
         if cfg['simulation.paused'] != self.paused:
             self.paused = cfg['simulation.paused']
             self.get_logger().info(('paused' if self.paused else 'resumed')
@@ -161,6 +172,11 @@ class PlantNode(Node):
                 throttle_duration_sec=1.0)
             return
         self.command = (data[0], data[1])
+        self.command_step = self.step_index
+        if self.torque_off:
+            self.torque_off = False
+            self.get_logger().info(
+                f'commands again at t = {self.step_index * self.period:.4f} s; applying them')
         if not self.awaiting:
             return
         self.awaiting = False
@@ -191,6 +207,14 @@ class PlantNode(Node):
         if self.awaiting:
             self.stats['missed'] += 1
             self.awaiting = False
+        if (self.command_timeout_steps and not self.torque_off
+                and self.step_index - self.command_step >= self.command_timeout_steps):
+            self.torque_off = True
+            self.stats['command_timeouts'] += 1
+            self.get_logger().warn(
+                f'no command since t = {self.command_step * self.period:.4f} s '
+                f'(simulation.command_timeout); applying zero effort until the next one')
+            self.command = (0.0, 0.0)
         self.advance()
 
     def advance(self):
@@ -247,7 +271,8 @@ class PlantNode(Node):
         """One line of counts: periods, answered, missed and rejected commands."""
         s = self.stats
         return (f"{s['periods']} periods, {s['answered']} answered, {s['missed']} missed, "
-                f"{s['rejected_commands']} rejected commands")
+                f"{s['rejected_commands']} rejected commands, "
+                f"{s['command_timeouts']} command timeouts")
 
 
 def main(args=None):

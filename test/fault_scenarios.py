@@ -376,6 +376,7 @@ def run_restarts(spawn, env, workdir, phase=4.0, outage=1.0, recovery=5.0):
     logs = loop.finish()
     logs['first_controller'] = spawn.read_log(first)
     logs['second_controller'] = spawn.read_log(second)
+    logs['second_plant'] = spawn.read_log(second_plant)
     return restart_summary(loop, saved, logs)
 
 

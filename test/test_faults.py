@@ -141,9 +141,15 @@ def test_restarts_engage_and_release_the_watchdog_and_tracking_recovers(ros_env,
     assert abs(r['theta_norm_after_restart'] - r['theta_norm_saved']) < \
         0.15 * r['theta_norm_saved']
     assert abs(r['theta_norm_saved'] - r['theta0_norm']) > 1.0
+    # controller killed: the plant's command timeout turns the torque off (instead of
+    # holding the dead controller's last command), and the new controller's commands
+    # are applied again
+    plant_log = r['logs']['second_plant']
+    assert 'applying zero effort until the next one' in plant_log, plant_log
+    assert 'commands again at t =' in plant_log, plant_log
     # tracking recovers: over the last 2 s of the 5 s after each restart the error is
-    # back within the band of a running loop (the restarted plant starts at rest and
-    # falls while the reference catches up; the dead controller's last command is held)
+    # back within the band of a running loop (the restarted plant starts at rest, the
+    # torque-off arm falls; each time the controller brings it back to the reference)
     for log in r['logs'].values():
         assert 'Traceback' not in log
     phases = r['rms_last_2s_of_each_phase']
