@@ -245,7 +245,7 @@ def run_one(args, controller, label, cfg, env, log_dir):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    from cnf_fuzzy_ros.ros_executor import make_executor
+    from cnf_fuzzy_ros.ros_transport import make_executor
     from cnf_fuzzy_ros.run_monitor import RunMonitor
     period_ns = int(round(1e9 * cfg.dt))
     last_index = int(round(args.duration / cfg.dt)) - 1

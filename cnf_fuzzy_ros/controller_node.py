@@ -44,6 +44,8 @@ from cnf_fuzzy_ros.input_validation import JointStateInput, ReferenceInput, Reje
 from cnf_fuzzy_ros.input_validation import RejectionCounter
 from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
+from cnf_fuzzy_ros.ros_transport import make_executor, PUBLISHER_QOS, QUIET
+from cnf_fuzzy_ros.ros_transport import SPIN_TIMEOUT_S, STATE_QOS
 from cnf_fuzzy_ros.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, INTERNALS_FIELDS
 from cnf_fuzzy_ros.topic_contract import INTERNALS_LABEL, internals_row, JOINT_REFERENCE
 from cnf_fuzzy_ros.topic_contract import JOINT_STATES, stamp_ns
@@ -53,26 +55,14 @@ import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-#: ros2_control's QoS for states and commands: reliable, keep last 10, volatile.
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: Publishers: the same, with a deeper history, so that a reliable subscriber that
-#: falls behind (a recorder, the bringup's monitor) still gets every sample (history
-#: depth is not part of QoS matching).
-PUBLISHER_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
-#: Publishers without rclpy's default QoS-event handlers (each is one more wait-set
-#: entry per executor round; the subscriptions keep theirs, which warn about an
-#: incompatible publisher).
-QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 #: Reference points kept for pairing (a few periods of look-ahead are plenty).
 MAX_REFERENCES = 256
 #: [s] wall time.  A subscription sees a publisher before the publisher sees it, so the
@@ -87,7 +77,7 @@ DIAGNOSTICS_PERIOD = 1.0
 SHUTDOWN_ACK_TIMEOUT = 0.5
 THETA_FILE = 'adaptive.theta_file'
 #: As diagnostic_updater publishes: reliable, keep last 10.
-DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_QOS = STATE_QOS
 
 
 class ControllerNode(Node):
@@ -489,11 +479,11 @@ def main(args=None):
         node = ControllerNode()
     except ConfigError as error:
         refuse_start(CONTROLLER, error)
-    executor = SingleThreadedExecutor()
+    executor = make_executor(node.context)
     executor.add_node(node)
     try:
         while rclpy.ok() and not stop:
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -24,32 +24,18 @@ import time
 
 from builtin_interfaces.msg import Time
 from cnf_fuzzy_ros.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.parameters import ConfigError, PLANT
+from cnf_fuzzy_ros.parameters import PLANT
 from cnf_fuzzy_ros.plant import ArmPlant, Diverged
-from cnf_fuzzy_ros.ros_executor import spin
-from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
+from cnf_fuzzy_ros.ros_parameters import SchemaParameters
+from cnf_fuzzy_ros.ros_transport import PUBLISHER_QOS, QUIET, run_node, STATE_QOS
 from cnf_fuzzy_ros.topic_contract import EFFORT_COMMANDS, JOINT_STATES
 from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-#: ros2_control's QoS for states and commands: reliable, keep last 10, volatile.
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: Publishers: the same, with a deeper history, so that a reliable subscriber that
-#: falls behind (a recorder, the bringup's monitor) still gets every sample (history
-#: depth is not part of QoS matching).
-PUBLISHER_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
-#: Publishers without rclpy's default QoS-event handlers (each is one more wait-set
-#: entry per executor round; the subscriptions keep theirs, which warn about an
-#: incompatible publisher).
-QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 #: Exit status of a plant whose state diverged (the run is over).
 DIVERGED_EXIT = 3
 PEER_POLL_PERIOD = 0.01   # [s] how often the plant looks for its peers before t_0
@@ -275,21 +261,13 @@ class PlantNode(Node):
                 f"{s['command_timeouts']} command timeouts")
 
 
+def _log_summary(node):
+    if not node.finished:
+        node.get_logger().info(node.summary())
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = PlantNode()
-    except ConfigError as error:
-        refuse_start(PLANT, error)
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if not node.finished:
-            node.get_logger().info(node.summary())
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlantNode, PLANT, args, on_exit=_log_summary)
 
 
 if __name__ == '__main__':

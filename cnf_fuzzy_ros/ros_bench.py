@@ -14,8 +14,9 @@ localhost discovery.  Measured:
   whose command arrived before the next plant step, the latency state -> command (at
   the plant) and state -> internals (matched by stamp, an upper bound), and the timer's
   period jitter;
-* ``controller_on_events_executor``: lockstep and realtime again with cnf_controller on
-  the events executor too (its main() as written spins a SingleThreadedExecutor);
+* ``single_threaded_executor``: lockstep and realtime again with every node on rclpy's
+  SingleThreadedExecutor (``CNF_FUZZY_EXECUTOR=single``) instead of the events executor
+  the nodes spin on by default;
 * ``ping_pong``: the floor, a bare JointState -> Float64MultiArray round trip between two
   rclpy processes on the SingleThreadedExecutor.
 """
@@ -31,7 +32,7 @@ import time
 from cnf_fuzzy_ros.bringup import default_config, node_command, NodeProcesses, ProcessSpec
 from cnf_fuzzy_ros.parameters import CONTROLLER, TRAJECTORY
 from cnf_fuzzy_ros.plant_node import PlantNode
-from cnf_fuzzy_ros.ros_executor import executor_name, make_executor
+from cnf_fuzzy_ros.ros_transport import executor_name, EXECUTOR_VARIABLE, make_executor
 from cnf_fuzzy_ros.topic_contract import CONTROLLER_INTERNALS, INTERNALS_INDEX, stamp_ns
 import rclpy
 from rclpy.parameter import Parameter
@@ -62,21 +63,9 @@ def _environment():
     return env
 
 
-#: Runs cnf_controller with its executor replaced by ros_executor.make_executor() (the
-#: events executor), for the comparison in ``controller_on_events_executor``.
-EVENTS_CONTROLLER = (
-    'from cnf_fuzzy_ros import controller_node\n'
-    'from cnf_fuzzy_ros.ros_executor import make_executor\n'
-    'assert hasattr(controller_node, "SingleThreadedExecutor"), "main() changed"\n'
-    'controller_node.SingleThreadedExecutor = make_executor\n'
-    'controller_node.main()\n')
-
-
-def _peer_specs(config, mode, events_controller=False):
+def _peer_specs(config, mode):
     controller = node_command('controller_node', config, {
         'control.controller': CONTROLLER_NAME, 'simulation.mode': mode, 'use_sim_time': True})
-    if events_controller:
-        controller[1:3] = ['-c', EVENTS_CONTROLLER]
     return [ProcessSpec(TRAJECTORY, node_command('trajectory_node', config,
                                                  {'use_sim_time': True})),
             ProcessSpec(CONTROLLER, controller)]
@@ -101,13 +90,20 @@ class TimedPlant(PlantNode):
         super().on_tick()
 
 
-def _run_plant(config, mode, duration, env, log_dir, events_controller=False):
-    """Run a PlantNode here against controller and trajectory processes; return stats."""
+def _run_plant(config, mode, duration, env, log_dir, executor=None):
+    """
+    Run a PlantNode here against controller and trajectory processes; return stats.
+
+    ``executor`` ('events' or 'single', default executor_name()) is the one every node
+    spins on, this process included.
+    """
+    executor = executor or executor_name(env)
+    env = dict(env, **{EXECUTOR_VARIABLE: executor})
     os.environ.update(env)
     os.makedirs(log_dir, exist_ok=True)
     context = rclpy.Context()
     rclpy.init(context=context)
-    processes = NodeProcesses(_peer_specs(config, mode, events_controller), env, log_dir)
+    processes = NodeProcesses(_peer_specs(config, mode), env, log_dir)
     try:
         plant = TimedPlant(context=context, cli_args=['--ros-args', '--params-file', config],
                            parameter_overrides=[
@@ -124,13 +120,13 @@ def _run_plant(config, mode, duration, env, log_dir, events_controller=False):
         probe.create_subscription(Float64MultiArray, CONTROLLER_INTERNALS, on_internals,
                                   QoSProfile(depth=1000,
                                              reliability=ReliabilityPolicy.RELIABLE))
-        executor = make_executor(context)
-        executor.add_node(plant)
-        executor.add_node(probe)
+        spinner = make_executor(context, executor)
+        spinner.add_node(plant)
+        spinner.add_node(probe)
         processes.start()
         deadline = time.monotonic() + duration * 20 + 120
         while not plant.finished:
-            executor.spin_once(timeout_sec=0.1)
+            spinner.spin_once(timeout_sec=0.1)
             if processes.exited() or time.monotonic() > deadline:
                 raise RuntimeError('a peer exited or the run did not finish; logs in '
                                    + log_dir)
@@ -138,15 +134,17 @@ def _run_plant(config, mode, duration, env, log_dir, events_controller=False):
         # let the last internals arrive
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+            spinner.spin_once(timeout_sec=0.05)
     finally:
         processes.stop()
         rclpy.try_shutdown(context=context)
+        os.environ.pop(EXECUTOR_VARIABLE, None)
     started_at = plant.published[0]
     stats = plant.stats
     matched = [arrivals[k] - t for k, t in plant.published.items() if k in arrivals]
     periods = [b - a for a, b in zip(plant.ticks, plant.ticks[1:])]
     return {
+        'executor': executor,
         'periods': stats['periods'], 'answered': stats['answered'], 'missed': stats['missed'],
         'rejected_commands': stats['rejected_commands'],
         'wall_s': round(finished_at - started_at, 3),
@@ -253,12 +251,12 @@ def run(quick=False):
         report['bringup_lockstep'] = bench_bringup(config, env, 5.0 if quick else 20.0)
         report['realtime'] = _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
                                         os.path.join(logs, 'realtime'))
-        # the same two runs with cnf_controller on the events executor as well
-        report['controller_on_events_executor'] = {
+        # the same two runs with every node on the SingleThreadedExecutor
+        report['single_threaded_executor'] = {
             'lockstep': _run_plant(config, 'lockstep', 5.0 if quick else 20.0, env,
-                                   os.path.join(logs, 'lockstep_events'), True),
+                                   os.path.join(logs, 'lockstep_single'), 'single'),
             'realtime': _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
-                                   os.path.join(logs, 'realtime_events'), True)}
+                                   os.path.join(logs, 'realtime_single'), 'single')}
     lockstep, realtime = report['lockstep'], report['realtime']
     report['summary'] = {
         'lockstep_steps_per_s': lockstep['steps_per_s'],
@@ -278,8 +276,7 @@ def run(quick=False):
                 (realtime['state_to_command_ms']['p99'] or 1e9) <= TARGETS['latency_p99_ms'],
         },
         'cpus': os.cpu_count(),
-        'executors': {'plant (this process), trajectory, bringup monitor': executor_name(),
-                      'cnf_controller': 'its own (SingleThreadedExecutor as written)'},
+        'executor': lockstep['executor'],
         'load_average_at_end': [round(v, 2) for v in os.getloadavg()],
     }
     return report

@@ -15,26 +15,15 @@ late or restarts) the current points are sent again.  reference.mode selects the
 """
 
 from builtin_interfaces.msg import Time
-from cnf_fuzzy_ros.parameters import ConfigError, TRAJECTORY
+from cnf_fuzzy_ros.parameters import TRAJECTORY
 from cnf_fuzzy_ros.reference import Reference
-from cnf_fuzzy_ros.ros_executor import spin
-from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
+from cnf_fuzzy_ros.ros_parameters import SchemaParameters
+from cnf_fuzzy_ros.ros_transport import PUBLISHER_QOS, QUIET, run_node
 from cnf_fuzzy_ros.topic_contract import JOINT_REFERENCE
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-#: Reliable and volatile as the states and commands; like every publisher of the package
-#: it keeps a deep history, so that a reliable subscriber that falls behind (a recorder,
-#: the bringup's monitor) still gets every sample (depth is not part of QoS matching).
-PUBLISHER_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
-#: No default QoS-event handlers on the publisher (each is one more wait-set entry per
-#: executor round; subscribers warn about incompatible QoS on their side).
-QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 #: Grid points published ahead of the clock.
 LOOKAHEAD = 1
 SUBSCRIBER_POLL_PERIOD = 0.05   # [s] wall time
@@ -106,18 +95,7 @@ class TrajectoryNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = TrajectoryNode()
-    except ConfigError as error:
-        refuse_start(TRAJECTORY, error)
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(TrajectoryNode, TRAJECTORY, args)
 
 
 if __name__ == '__main__':

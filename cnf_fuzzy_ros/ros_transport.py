@@ -1,0 +1,88 @@
+"""
+How the package's nodes talk and spin: their QoS profiles and their executor.
+
+QoS: states and commands are reliable, volatile, keep last 10, as ros2_control has them
+(:data:`STATE_QOS`, used by the subscriptions).  The publishers keep a deeper history
+(:data:`PUBLISHER_QOS`) so that a reliable subscriber that falls behind (a recorder, the
+bringup's monitor) still gets every sample; history depth is not part of QoS matching.
+They go without rclpy's default QoS-event handlers (:data:`QUIET`): each is one more
+entry per executor round, and the subscriptions keep theirs, which warn about an
+incompatible publisher.
+
+Executor: rclpy's EventsExecutor (C++, in Jazzy since rclpy 7.1.4, still under
+``rclpy.experimental``) spends a fraction of the SingleThreadedExecutor's CPU per
+callback; ros_bench compares the two.  With rclpy 7.1.5 its spin() and spin_once()
+without a timeout never run a callback, so :func:`spin` loops on spin_once with a
+timeout.  ``CNF_FUZZY_EXECUTOR=single`` selects the SingleThreadedExecutor (for
+comparison, or should the events executor misbehave).
+"""
+
+import os
+
+from cnf_fuzzy_ros.parameters import ConfigError
+from cnf_fuzzy_ros.ros_parameters import refuse_start
+import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+PUBLISHER_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+QUIET = PublisherEventCallbacks(use_default_callbacks=False)
+EXECUTOR_VARIABLE = 'CNF_FUZZY_EXECUTOR'
+SPIN_TIMEOUT_S = 0.1
+
+
+def executor_name(environ=None):
+    """Return 'events' or 'single': the executor make_executor builds here."""
+    environ = os.environ if environ is None else environ
+    if environ.get(EXECUTOR_VARIABLE, 'events') == 'single':
+        return 'single'
+    try:
+        from rclpy.experimental import EventsExecutor  # noqa: F401
+    except ImportError:
+        return 'single'
+    return 'events'
+
+
+def make_executor(context=None, name=None):
+    """Return a new executor of the kind ``name`` (default: executor_name()) names."""
+    if (name or executor_name()) == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def spin(node, executor=None):
+    """Run ``node``'s callbacks until its context shuts down, as rclpy.spin does."""
+    executor = executor or make_executor(node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    finally:
+        executor.remove_node(node)
+
+
+def run_node(make_node, node_name, args=None, on_exit=None):
+    """
+    Run one node as its executable's main() does, until Ctrl-C or shutdown.
+
+    ``make_node()`` builds the node; a ConfigError it raises ends the process with the
+    message and status 2 (ros_parameters.refuse_start).  ``on_exit(node)`` runs before
+    the node is destroyed, also after Ctrl-C.
+    """
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except ConfigError as error:
+        refuse_start(node_name, error)
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if on_exit is not None:
+            on_exit(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
