@@ -7,6 +7,7 @@ reference at t_k and returns tau_k, which the plant holds over [t_k, t_k + dt]
 """
 
 from dataclasses import dataclass
+import gc
 import time
 
 from cnf_fuzzy_ros.controllers import CONTROLLERS, TrackingController
@@ -97,6 +98,10 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
     status, diverged_at, reason = 'ok', None, ''
     step = ctrl.step
     advance = plant.step
+    # The loop allocates only short-lived tuples; cyclic GC passes over the growing log
+    # cost about 7 % of the run, so the collector pauses for the loop (as timeit does).
+    collecting = gc.isenabled()
+    gc.disable()
     start = time.perf_counter()
     q1, q2, w1, w2 = plant.state
     try:
@@ -110,6 +115,9 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
             q1, q2, w1, w2 = advance(tau, dt)
     except Diverged as error:
         status, diverged_at, reason = 'diverged', error.time, error.reason
-    wall = time.perf_counter() - start
+    finally:
+        wall = time.perf_counter() - start
+        if collecting:
+            gc.enable()
     series = build_series(uncertainty, rows)
     return SimulationResult(name, series, status, diverged_at, reason, wall)
