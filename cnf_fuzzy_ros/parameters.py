@@ -199,9 +199,9 @@ SCHEMA = (
                   'holds the last command and counts a miss', (PLANT,), minimum=0.0,
                   exclusive_minimum=True),
     ParameterSpec('simulation.command_timeout', 0.1, 's',
-                  'realtime: after this much simulated time without a good command the '
-                  'plant applies zero effort (torque off, as a drive watchdog does) until '
-                  'the next command; 0 holds the last command forever', (PLANT,),
+                  'realtime: once commands came, after this much simulated time without a '
+                  'good one the plant applies zero effort (torque off, as a drive watchdog '
+                  'does) until the next command; 0 holds the last command forever', (PLANT,),
                   minimum=0.0),
     ParameterSpec('simulation.wait_for_subscribers', 1, '',
                   'lockstep: before t = 0 the plant waits until /joint_states has this many '

@@ -59,7 +59,7 @@ class PlantNode(Node):
         self.answered_while_paused = False   # lockstep: advance on resume
         self.step_index = 0          # k of the last published state t_k
         self.command = (0.0, 0.0)    # last good command, held until the next one
-        self.command_step = 0        # k when it arrived (realtime command timeout)
+        self.command_step = None     # k when it arrived; the command timeout arms then
         self.command_timeout_steps = self._timeout_steps(cfg)
         self.torque_off = False      # realtime: commands timed out; zero effort applied
         self.awaiting = False        # the last published state has no answer yet
@@ -193,7 +193,7 @@ class PlantNode(Node):
         if self.awaiting:
             self.stats['missed'] += 1
             self.awaiting = False
-        if (self.command_timeout_steps and not self.torque_off
+        if (self.command_timeout_steps and not self.torque_off and self.command_step is not None
                 and self.step_index - self.command_step >= self.command_timeout_steps):
             self.torque_off = True
             self.stats['command_timeouts'] += 1

@@ -92,7 +92,7 @@
       mode: lockstep
       # lockstep: wall time the plant waits for the answering command before it holds the last command and counts a miss [s]; rule: > 0, finite
       lockstep_timeout: 1.0
-      # realtime: after this much simulated time without a good command the plant applies zero effort (torque off, as a drive watchdog does) until the next command; 0 holds the last command forever [s]; rule: >= 0, finite
+      # realtime: once commands came, after this much simulated time without a good one the plant applies zero effort (torque off, as a drive watchdog does) until the next command; 0 holds the last command forever [s]; rule: >= 0, finite
       command_timeout: 0.1
       # lockstep: before t = 0 the plant waits until /joint_states has this many subscribers and the command topic a publisher; rule: >= 1
       wait_for_subscribers: 1

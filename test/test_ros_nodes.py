@@ -314,7 +314,9 @@ def test_controller_rejects_bad_inputs_and_picks_joints_by_name(ros, ros_env, sp
 def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
     node, executor = ros
     ns = '/bad_commands'
+    # command_timeout 0: hold the last good command however long no other comes
     proc = spawn(node_argv('plant_node', '-p', 'simulation.mode:=realtime',
+                           '-p', 'simulation.command_timeout:=0.0',
                            '-r', f'__ns:={ns}'), ros_env)
     states = []
     sub = node.create_subscription(JointState, f'{ns}/joint_states', states.append, QOS)
@@ -343,6 +345,42 @@ def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
     spawn.stop(proc)
     proc.wait(timeout=20)
     assert '2 rejected commands' in spawn.read_log(proc)
+
+
+def test_plant_turns_the_torque_off_when_commands_stop(ros, ros_env, spawn):
+    node, executor = ros
+    ns = '/command_timeout'
+    proc = spawn(node_argv('plant_node', '-p', 'simulation.mode:=realtime',
+                           '-p', 'simulation.command_timeout:=0.05',
+                           '-r', f'__ns:={ns}'), ros_env)
+    states = []
+    sub = node.create_subscription(JointState, f'{ns}/joint_states', states.append, QOS)
+    command_pub = node.create_publisher(Float64MultiArray, f'{ns}/effort_controller/commands',
+                                        QOS)
+
+    def stamp(s):
+        return s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec
+    try:
+        wait_for_log(spawn, proc, 'peers connected')
+        for command in ([5.0, -3.0], [2.0, 1.0]):
+            command_pub.publish(Float64MultiArray(data=command))
+            spin_until(executor, lambda: any(tuple(s.effort) == tuple(command)
+                                             for s in states), 30)
+            # no further command: zero effort from 0.05 s (50 periods) after this one
+            applied = [i for i, s in enumerate(states) if tuple(s.effort) == tuple(command)]
+            spin_until(executor, lambda: len(states) > applied[-1] + 80, 30)
+            applied = [i for i, s in enumerate(states) if tuple(s.effort) == tuple(command)]
+            held = stamp(states[applied[-1]]) - stamp(states[applied[0]])
+            assert 0.04 <= held <= 0.06, held
+            assert all(tuple(s.effort) == (0.0, 0.0) for s in states[applied[-1] + 1:])
+    finally:
+        node.destroy_subscription(sub)
+        node.destroy_publisher(command_pub)
+    spawn.stop(proc)
+    proc.wait(timeout=20)
+    log = spawn.read_log(proc)
+    assert log.count('applying zero effort until the next one') == 2, log
+    assert 'commands again at t =' in log and '2 command timeouts' in log, log
 
 
 # -- entry points -----------------------------------------------------------------------
