@@ -17,8 +17,9 @@ localhost discovery.  Measured:
 * ``single_threaded_executor``: lockstep and realtime again with every node on rclpy's
   SingleThreadedExecutor (``CNF_FUZZY_EXECUTOR=single``) instead of the events executor
   the nodes spin on by default;
-* ``ping_pong``: the floor, a bare JointState -> Float64MultiArray round trip between two
-  rclpy processes on the SingleThreadedExecutor.
+* ``ping_pong`` and ``ping_pong_single``: the floor, a bare JointState ->
+  Float64MultiArray round trip between two rclpy processes, on the events executor and
+  on the SingleThreadedExecutor.
 """
 
 import json
@@ -182,18 +183,22 @@ PING_PONG = textwrap.dedent("""
     import sys, time
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from cnf_fuzzy_ros.ros_transport import make_executor
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     role, count = sys.argv[1], int(sys.argv[2])
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     rclpy.init()
     node = rclpy.create_node('ping_pong_' + role)
+    executor = make_executor()
+    executor.add_node(node)
     if role == 'echo':
         pub = node.create_publisher(Float64MultiArray, 'ping_pong_reply', qos)
         node.create_subscription(JointState, 'ping_pong_request',
                                  lambda m: pub.publish(Float64MultiArray(data=[1.0, 2.0])), qos)
         try:
-            rclpy.spin(node)
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
         except KeyboardInterrupt:
             pass
     else:
@@ -212,14 +217,18 @@ PING_PONG = textwrap.dedent("""
         time.sleep(0.5)
         send()
         while len(times) < count:
-            rclpy.spin_once(node, timeout_sec=1.0)
+            executor.spin_once(timeout_sec=1.0)
         print(' '.join(repr(t) for t in times))
     rclpy.try_shutdown()
 """)
 
 
 def bench_ping_pong(env, count=5000):
-    """Round trip of a bare rclpy JointState -> Float64MultiArray echo (the floor)."""
+    """
+    Round trip of a bare rclpy JointState -> Float64MultiArray echo (the floor).
+
+    Both processes spin the executor ``env`` selects (CNF_FUZZY_EXECUTOR).
+    """
     echo = subprocess.Popen([sys.executable, '-c', PING_PONG, 'echo', '0'], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
@@ -234,7 +243,10 @@ def bench_ping_pong(env, count=5000):
             os.killpg(echo.pid, 9)
             echo.wait()
     times = [float(v) for v in ping.stdout.split()]
-    return {'round_trips': len(times), 'round_trip_ms': percentiles(times),
+    late = sum(1 for t in times if t > 1e-3)
+    return {'executor': executor_name(env),
+            'round_trips': len(times), 'round_trip_ms': percentiles(times),
+            'fraction_over_1ms': round(late / len(times), 6) if times else None,
             'round_trips_per_s': round(len(times) / sum(times), 1) if times else None}
 
 
@@ -245,7 +257,9 @@ def run(quick=False):
     report = {'targets': TARGETS, 'ros_domain_id': int(env['ROS_DOMAIN_ID']),
               'controller': CONTROLLER_NAME}
     with tempfile.TemporaryDirectory(prefix='ros_bench_') as logs:
-        report['ping_pong'] = bench_ping_pong(env, 1000 if quick else 5000)
+        report['ping_pong'] = bench_ping_pong(env, 2000 if quick else 20000)
+        report['ping_pong_single'] = bench_ping_pong(dict(env, **{EXECUTOR_VARIABLE: 'single'}),
+                                                     2000 if quick else 20000)
         report['lockstep'] = _run_plant(config, 'lockstep', 5.0 if quick else 20.0, env,
                                         os.path.join(logs, 'lockstep'))
         report['bringup_lockstep'] = bench_bringup(config, env, 5.0 if quick else 20.0)
