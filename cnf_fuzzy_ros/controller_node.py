@@ -44,7 +44,8 @@ from cnf_fuzzy_ros.input_validation import JointStateInput, ReferenceInput, Reje
 from cnf_fuzzy_ros.input_validation import RejectionCounter
 from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
-from cnf_fuzzy_ros.ros_transport import make_executor, PUBLISHER_QOS, QUIET
+from cnf_fuzzy_ros.ros_transport import apply_thread_priority, make_executor, PUBLISHER_QOS
+from cnf_fuzzy_ros.ros_transport import QUIET
 from cnf_fuzzy_ros.ros_transport import SPIN_TIMEOUT_S, STATE_QOS
 from cnf_fuzzy_ros.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, INTERNALS_FIELDS
 from cnf_fuzzy_ros.topic_contract import INTERNALS_LABEL, internals_row, JOINT_REFERENCE
@@ -87,6 +88,7 @@ class ControllerNode(Node):
         super().__init__(CONTROLLER, **node_options)
         self.parameters = SchemaParameters(self, CONTROLLER, self._rebuild)
         cfg = self.parameters.declare()
+        apply_thread_priority(self, cfg['thread_priority'])
         self.controller = TrackingController.from_config(cfg)
         self.plausible_limit = cfg['input.plausible_limit']
         self._set_joints(cfg['joints'])

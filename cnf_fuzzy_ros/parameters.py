@@ -88,6 +88,12 @@ SCHEMA = (
     ParameterSpec('joints', ['joint1', 'joint2'], '',
                   'Joint names, in the order of every array below and of the effort command',
                   ALL, length=2),
+    ParameterSpec('thread_priority', 0, '',
+                  "SCHED_FIFO priority (1-99) of the node's threads, as ros2_control's "
+                  'controller_manager sets for its update loop; 0 keeps normal scheduling.  '
+                  'Needs CAP_SYS_NICE or an rtprio limit; without, a warning and normal '
+                  'scheduling', (PLANT, CONTROLLER), minimum=0, maximum=99, integer=True,
+                  read_only=True),
     # Manipulator model, Section 3.1 (shared by the plant and the controller's nominal model)
     ParameterSpec('model.inertia_a1', 3.46, 'kg*m^2',
                   'M11 = a1 + 2 a3 cos(q2)', MODEL_USERS, minimum=0.0, exclusive_minimum=True),

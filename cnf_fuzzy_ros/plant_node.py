@@ -27,7 +27,8 @@ from cnf_fuzzy_ros.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.parameters import PLANT
 from cnf_fuzzy_ros.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.ros_parameters import SchemaParameters
-from cnf_fuzzy_ros.ros_transport import PUBLISHER_QOS, QUIET, run_node, STATE_QOS
+from cnf_fuzzy_ros.ros_transport import apply_thread_priority, PUBLISHER_QOS, QUIET
+from cnf_fuzzy_ros.ros_transport import run_node, STATE_QOS
 from cnf_fuzzy_ros.topic_contract import EFFORT_COMMANDS, JOINT_STATES
 from cnf_fuzzy_ros.uncertainty import FrictionDisturbance
 from rclpy.clock import Clock, ClockType
@@ -48,6 +49,7 @@ class PlantNode(Node):
         super().__init__(PLANT, **node_options)
         self.parameters = SchemaParameters(self, PLANT, self._rebuild)
         cfg = self.parameters.declare()
+        apply_thread_priority(self, cfg['thread_priority'])
         self.plant = self._make_plant(cfg)
         self.joints = list(cfg['joints'])
         self.mode = cfg['simulation.mode']

@@ -18,6 +18,7 @@ comparison, or should the events executor misbehave).
 """
 
 import os
+import sys
 
 from cnf_fuzzy_ros.parameters import ConfigError
 from cnf_fuzzy_ros.ros_parameters import refuse_start
@@ -51,6 +52,40 @@ def make_executor(context=None, name=None):
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
+
+
+def set_thread_priority(priority):
+    """
+    Give every thread of this process SCHED_FIFO at ``priority`` (1-99), as chrt -f does.
+
+    Threads started later inherit it.  Returns None, or why the kernel refused
+    (no CAP_SYS_NICE or rtprio limit) as a sentence.
+    """
+    if not sys.platform.startswith('linux'):
+        return 'SCHED_FIFO is only set on Linux'
+    param = os.sched_param(priority)
+    try:
+        for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            except ProcessLookupError:
+                pass   # the thread ended meanwhile
+    except PermissionError:
+        return ('the kernel refused SCHED_FIFO (needs CAP_SYS_NICE or an rtprio limit, '
+                'e.g. in /etc/security/limits.conf)')
+    return None
+
+
+def apply_thread_priority(node, priority):
+    """Apply the node's ``thread_priority`` parameter and log the outcome."""
+    if priority <= 0:
+        return
+    refused = set_thread_priority(priority)
+    if refused:
+        node.get_logger().warn(f'thread_priority {priority} not applied: {refused}; '
+                               'running with normal scheduling')
+    else:
+        node.get_logger().info(f'threads run with SCHED_FIFO priority {priority}')
 
 
 def spin(node, executor=None):

@@ -6,6 +6,8 @@
   ros__parameters:
     # Joint names, in the order of every array below and of the effort command; rule: 2 entries
     joints: [joint1, joint2]
+    # SCHED_FIFO priority (1-99) of the node's threads, as ros2_control's controller_manager sets for its update loop; 0 keeps normal scheduling.  Needs CAP_SYS_NICE or an rtprio limit; without, a warning and normal scheduling; rule: >= 0, <= 99
+    thread_priority: 0
     model:
       # M11 = a1 + 2 a3 cos(q2) [kg*m^2]; rule: > 0, finite
       inertia_a1: 3.46

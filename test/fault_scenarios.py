@@ -95,14 +95,8 @@ def node_argv(module, *ros_args):
 
 
 def wait_for_log(spawn, proc, text, timeout=START_TIMEOUT_S):
-    """Wait until ``text`` is in the process log; raise if the process exits first."""
-    deadline = time.monotonic() + timeout
-    while text not in spawn.read_log(proc):
-        if proc.poll() is not None:
-            raise RuntimeError(f'exited with {proc.returncode}:\n{spawn.read_log(proc)}')
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'no {text!r} within {timeout} s in:\n{spawn.read_log(proc)}')
-        time.sleep(0.02)
+    """Wait until ``text`` is in the process log (ros_isolation.wait_for_log)."""
+    ros_isolation.wait_for_log(spawn, proc, text, timeout)
 
 
 def stop(spawn, proc, timeout=20.0):

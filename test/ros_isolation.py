@@ -205,6 +205,16 @@ class ProcessSpawner:
                 time.sleep(0.05)
 
 
+def wait_for_log(spawn, proc, text, timeout=30.0):
+    """Wait until ``text`` is in the log of ``proc``; fail if it exits or time runs out."""
+    deadline = time.monotonic() + timeout
+    while text not in spawn.read_log(proc):
+        assert proc.poll() is None, f'exited with {proc.returncode}:\n{spawn.read_log(proc)}'
+        assert time.monotonic() < deadline, \
+            f'no {text!r} within {timeout:g} s in:\n{spawn.read_log(proc)}'
+        time.sleep(0.02)
+
+
 def rclpy_import_error():
     """Return why rclpy cannot be used here, or ``None`` when it imports."""
     try:

@@ -22,6 +22,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_isolation import wait_for_log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -36,14 +37,6 @@ THETA0_NORM = math.sqrt(20.0)
 def controller_argv(*ros_args):
     return [sys.executable, '-m', 'cnf_fuzzy_ros.controller_node', '--ros-args',
             '-p', 'simulation.mode:=realtime', *ros_args]
-
-
-def wait_for_log(spawn, proc, text, timeout=30.0):
-    deadline = time.monotonic() + timeout
-    while text not in spawn.read_log(proc):
-        assert proc.poll() is None, spawn.read_log(proc)
-        assert time.monotonic() < deadline, spawn.read_log(proc)
-        time.sleep(0.05)
 
 
 @pytest.mark.parametrize('content, words', [

@@ -22,7 +22,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import ProcessSpawner
+from ros_isolation import ProcessSpawner, wait_for_log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -37,15 +37,6 @@ REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def node_argv(module, *ros_args):
     return [sys.executable, '-m', f'cnf_fuzzy_ros.{module}', '--ros-args', *ros_args]
-
-
-def wait_for_log(spawn, proc, text, timeout=START_TIMEOUT_S):
-    """Wait until ``text`` is in the process log; fail if the process exits first."""
-    deadline = time.monotonic() + timeout
-    while text not in spawn.read_log(proc):
-        assert proc.poll() is None, f'exited with {proc.returncode}:\n{spawn.read_log(proc)}'
-        assert time.monotonic() < deadline, f'no {text!r} in:\n{spawn.read_log(proc)}'
-        time.sleep(0.05)
 
 
 @pytest.fixture(scope='module')
@@ -97,6 +88,7 @@ def parameter_client(ros, node_name):
      ["'control.torque_limit'", 'finite']),
     ('plant_node', ['-p', 'simulation.mode:=fast'], ["'simulation.mode'", 'lockstep, realtime']),
     ('trajectory_node', ['-p', 'reference.mode:=ramp'], ["'reference.mode'", 'sine, step']),
+    ('plant_node', ['-p', 'thread_priority:=100'], ["'thread_priority'", '<= 99']),
 ])
 def test_bad_parameter_is_refused_at_start_with_a_clear_message(
         ros_env, module, ros_args, words):
@@ -393,6 +385,24 @@ def test_every_node_runs_with_python_m_and_stops_cleanly_on_sigint(ros_env, spaw
     spawn.stop(proc)
     assert proc.wait(timeout=20) == 0, spawn.read_log(proc)
     assert 'Traceback' not in spawn.read_log(proc)
+
+
+@pytest.mark.parametrize('module', ['plant_node', 'controller_node'])
+def test_thread_priority_gives_the_node_sched_fifo_or_a_warning(ros_env, spawn, module):
+    proc = spawn(node_argv(module, '-p', 'thread_priority:=5',
+                           '-r', f'__ns:=/priority_{module}'), ros_env, cwd=REPO_ROOT)
+    wait_for_log(spawn, proc, 'priority 5')   # in the info line and in the warning
+    log = spawn.read_log(proc)
+    if 'threads run with SCHED_FIFO priority 5' in log:
+        threads = os.listdir(f'/proc/{proc.pid}/task')
+        assert threads and all(os.sched_getscheduler(int(tid)) == os.SCHED_FIFO
+                               for tid in threads)
+        assert os.sched_getparam(proc.pid).sched_priority == 5
+    else:   # not permitted here: a warning, and the node runs on
+        assert 'thread_priority 5 not applied' in log, log
+        assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
+    spawn.stop(proc)
+    assert proc.wait(timeout=20) == 0, spawn.read_log(proc)
 
 
 def test_bringup_help_runs_with_python_m(ros_env):
