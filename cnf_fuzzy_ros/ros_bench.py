@@ -14,6 +14,8 @@ localhost discovery.  Measured:
   whose command arrived before the next plant step, the latency state -> command (at
   the plant) and state -> internals (matched by stamp, an upper bound), and the timer's
   period jitter;
+* ``realtime_sched_fifo``: realtime again with the plant and the controller at
+  thread_priority 50 (SCHED_FIFO, controller_manager's default), where permitted;
 * ``single_threaded_executor``: lockstep and realtime again with every node on rclpy's
   SingleThreadedExecutor (``CNF_FUZZY_EXECUTOR=single``) instead of the events executor
   the nodes spin on by default;
@@ -34,6 +36,7 @@ from cnf_fuzzy_ros.bringup import default_config, node_command, NodeProcesses, P
 from cnf_fuzzy_ros.parameters import CONTROLLER, TRAJECTORY
 from cnf_fuzzy_ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros_transport import executor_name, EXECUTOR_VARIABLE, make_executor
+from cnf_fuzzy_ros.ros_transport import set_thread_priority
 from cnf_fuzzy_ros.topic_contract import CONTROLLER_INTERNALS, INTERNALS_INDEX, stamp_ns
 import rclpy
 from rclpy.parameter import Parameter
@@ -43,6 +46,7 @@ from std_msgs.msg import Float64MultiArray
 TARGETS = {'lockstep_steps_per_s': 2000.0, 'realtime_on_time_fraction': 0.999,
            'latency_p50_ms': 0.5, 'latency_p99_ms': 2.0}
 CONTROLLER_NAME = 'cnf_af2'
+FIFO_PRIORITY = 50
 
 
 def percentiles(values, points=(50, 90, 99, 99.9)):
@@ -64,9 +68,10 @@ def _environment():
     return env
 
 
-def _peer_specs(config, mode):
+def _peer_specs(config, mode, priority=0):
     controller = node_command('controller_node', config, {
-        'control.controller': CONTROLLER_NAME, 'simulation.mode': mode, 'use_sim_time': True})
+        'control.controller': CONTROLLER_NAME, 'simulation.mode': mode, 'use_sim_time': True,
+        'thread_priority': priority})
     return [ProcessSpec(TRAJECTORY, node_command('trajectory_node', config,
                                                  {'use_sim_time': True})),
             ProcessSpec(CONTROLLER, controller)]
@@ -91,12 +96,13 @@ class TimedPlant(PlantNode):
         super().on_tick()
 
 
-def _run_plant(config, mode, duration, env, log_dir, executor=None):
+def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0):
     """
     Run a PlantNode here against controller and trajectory processes; return stats.
 
     ``executor`` ('events' or 'single', default executor_name()) is the one every node
-    spins on, this process included.
+    spins on, this process included.  ``priority`` > 0 is the thread_priority
+    (SCHED_FIFO) of the plant and the controller.
     """
     executor = executor or executor_name(env)
     env = dict(env, **{EXECUTOR_VARIABLE: executor})
@@ -104,12 +110,14 @@ def _run_plant(config, mode, duration, env, log_dir, executor=None):
     os.makedirs(log_dir, exist_ok=True)
     context = rclpy.Context()
     rclpy.init(context=context)
-    processes = NodeProcesses(_peer_specs(config, mode), env, log_dir)
+    processes = NodeProcesses(_peer_specs(config, mode, priority), env, log_dir)
     try:
         plant = TimedPlant(context=context, cli_args=['--ros-args', '--params-file', config],
                            parameter_overrides=[
                                Parameter('simulation.mode', value=mode),
+                               Parameter('thread_priority', value=priority),
                                Parameter('simulation.stop_time', value=float(duration))])
+        fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
         arrivals = {}
         probe = rclpy.create_node('ros_bench_probe', context=context)
 
@@ -140,12 +148,16 @@ def _run_plant(config, mode, duration, env, log_dir, executor=None):
         processes.stop()
         rclpy.try_shutdown(context=context)
         os.environ.pop(EXECUTOR_VARIABLE, None)
+        if priority:
+            set_thread_priority(0)
     started_at = plant.published[0]
     stats = plant.stats
     matched = [arrivals[k] - t for k, t in plant.published.items() if k in arrivals]
     periods = [b - a for a, b in zip(plant.ticks, plant.ticks[1:])]
     return {
         'executor': executor,
+        'thread_priority': priority,
+        'sched_fifo': fifo,
         'periods': stats['periods'], 'answered': stats['answered'], 'missed': stats['missed'],
         'rejected_commands': stats['rejected_commands'],
         'wall_s': round(finished_at - started_at, 3),
@@ -265,6 +277,11 @@ def run(quick=False):
         report['bringup_lockstep'] = bench_bringup(config, env, 5.0 if quick else 20.0)
         report['realtime'] = _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
                                         os.path.join(logs, 'realtime'))
+        # realtime again with SCHED_FIFO 50 (controller_manager's default) for the plant
+        # and the controller
+        report['realtime_sched_fifo'] = _run_plant(
+            config, 'realtime', 10.0 if quick else 60.0, env,
+            os.path.join(logs, 'realtime_fifo'), priority=FIFO_PRIORITY)
         # the same two runs with every node on the SingleThreadedExecutor
         report['single_threaded_executor'] = {
             'lockstep': _run_plant(config, 'lockstep', 5.0 if quick else 20.0, env,
@@ -276,6 +293,8 @@ def run(quick=False):
         'lockstep_steps_per_s': lockstep['steps_per_s'],
         'bringup_lockstep_steps_per_s': report['bringup_lockstep'].get('steps_per_s'),
         'realtime_on_time_fraction': realtime['on_time_fraction'],
+        'realtime_sched_fifo_on_time_fraction':
+            report['realtime_sched_fifo']['on_time_fraction'],
         'latency_p50_ms': realtime['state_to_command_ms']['p50'],
         'latency_p99_ms': realtime['state_to_command_ms']['p99'],
         'lockstep_latency_p50_ms': lockstep['state_to_command_ms']['p50'],

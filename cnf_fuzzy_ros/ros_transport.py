@@ -58,16 +58,17 @@ def set_thread_priority(priority):
     """
     Give every thread of this process SCHED_FIFO at ``priority`` (1-99), as chrt -f does.
 
-    Threads started later inherit it.  Returns None, or why the kernel refused
-    (no CAP_SYS_NICE or rtprio limit) as a sentence.
+    Threads started later inherit it; 0 returns them to normal scheduling.  Returns
+    None, or why the kernel refused (no CAP_SYS_NICE or rtprio limit) as a sentence.
     """
     if not sys.platform.startswith('linux'):
         return 'SCHED_FIFO is only set on Linux'
+    policy = os.SCHED_FIFO if priority > 0 else os.SCHED_OTHER
     param = os.sched_param(priority)
     try:
         for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
             try:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+                os.sched_setscheduler(tid, policy, param)
             except ProcessLookupError:
                 pass   # the thread ended meanwhile
     except PermissionError:
