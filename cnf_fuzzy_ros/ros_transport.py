@@ -105,14 +105,18 @@ def run_node(make_node, node_name, args=None, on_exit=None):
     Run one node as its executable's main() does, until Ctrl-C or shutdown.
 
     ``make_node()`` builds the node; a ConfigError it raises ends the process with the
-    message and status 2 (ros_parameters.refuse_start).  ``on_exit(node)`` runs before
-    the node is destroyed, also after Ctrl-C.
+    message and status 2 (ros_parameters.refuse_start); Ctrl-C while it builds ends the
+    process quietly.  ``on_exit(node)`` runs before the node is destroyed, also after
+    Ctrl-C.
     """
     rclpy.init(args=args)
     try:
         node = make_node()
     except ConfigError as error:
         refuse_start(node_name, error)
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return
     try:
         spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -205,6 +205,26 @@ class ProcessSpawner:
                 time.sleep(0.05)
 
 
+def in_process_node(name):
+    """
+    Yield (node, executor): an rclpy node of this process on a private context.
+
+    The classic executor: the tests create and destroy subscriptions as they go, which
+    the events executor is not proven for.  For ``yield from`` in a fixture.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
 def wait_for_log(spawn, proc, text, timeout=30.0):
     """Wait until ``text`` is in the log of ``proc``; fail if it exits or time runs out."""
     deadline = time.monotonic() + timeout

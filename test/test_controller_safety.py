@@ -17,12 +17,10 @@ from cnf_fuzzy_ros.topic_contract import INTERNALS_INDEX
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import wait_for_log
+from ros_isolation import in_process_node, wait_for_log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -60,15 +58,7 @@ def test_an_unusable_theta_file_refuses_the_start_without_a_traceback(ros_env, s
 
 @pytest.fixture
 def ros():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('test_controller_safety', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+    yield from in_process_node('test_controller_safety')
 
 
 def spin_until(executor, condition, timeout):

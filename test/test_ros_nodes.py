@@ -6,6 +6,7 @@ non-zero exit, refused at runtime through the set-parameters callback), remappin
 -r, descriptors, bad inputs and the python -m entry points.
 """
 
+import contextlib
 import math
 import os
 import subprocess
@@ -17,12 +18,10 @@ from cnf_fuzzy_ros.ros_parameters import parameters_markdown
 from cnf_fuzzy_ros.topic_contract import INTERNALS_INDEX
 from cnf_fuzzy_ros.topic_contract import stamp_ns
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import ProcessSpawner, wait_for_log
+from ros_isolation import in_process_node, ProcessSpawner, wait_for_log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -42,17 +41,7 @@ def node_argv(module, *ros_args):
 @pytest.fixture(scope='module')
 def ros():
     """Return an in-process rclpy node and an executor on a private context."""
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('test_ros_nodes', context=context)
-    # the classic executor here: this process creates and destroys subscriptions as the
-    # tests go, which the events executor is not proven for
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+    yield from in_process_node('test_ros_nodes')
 
 
 def spin_until(executor, condition, timeout, explain=str):
@@ -303,22 +292,35 @@ def test_controller_rejects_bad_inputs_and_picks_joints_by_name(ros, ros_env, sp
     assert 'non_finite=1' in log and 'length_mismatch=1' in log and 'missing_joint=1' in log
 
 
-def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
-    node, executor = ros
-    ns = '/bad_commands'
-    # command_timeout 0: hold the last good command however long no other comes
+@contextlib.contextmanager
+def realtime_plant(ros, ros_env, spawn, ns, command_timeout):
+    """Yield (plant process, received states, command publisher) for a realtime plant."""
+    node, _ = ros
     proc = spawn(node_argv('plant_node', '-p', 'simulation.mode:=realtime',
-                           '-p', 'simulation.command_timeout:=0.0',
+                           '-p', f'simulation.command_timeout:={command_timeout!r}',
                            '-r', f'__ns:={ns}'), ros_env)
     states = []
     sub = node.create_subscription(JointState, f'{ns}/joint_states', states.append, QOS)
     command_pub = node.create_publisher(Float64MultiArray, f'{ns}/effort_controller/commands',
                                         QOS)
+    try:
+        wait_for_log(spawn, proc, 'peers connected')
+        yield proc, states, command_pub
+    finally:
+        node.destroy_subscription(sub)
+        node.destroy_publisher(command_pub)
+    spawn.stop(proc)
+    proc.wait(timeout=20)
+
+
+def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
+    _, executor = ros
 
     def applied_after(count):
         return {tuple(s.effort) for s in states[count:]}
-    try:
-        wait_for_log(spawn, proc, 'peers connected')
+    # command_timeout 0: hold the last good command however long no other comes
+    plant = realtime_plant(ros, ros_env, spawn, '/bad_commands', 0.0)
+    with plant as (proc, states, command_pub):
         command_pub.publish(Float64MultiArray(data=[5.0, -3.0]))
         spin_until(executor, lambda: (5.0, -3.0) in applied_after(0), 30)
         # NaN and a 3-entry command are refused: the plant keeps applying (5, -3)
@@ -330,30 +332,17 @@ def test_plant_holds_the_last_good_command(ros, ros_env, spawn):
         # an absurd command is clamped to the torque limits
         command_pub.publish(Float64MultiArray(data=[1e9, -1e9]))
         spin_until(executor, lambda: (100.0, -50.0) in applied_after(count), 30)
-    finally:
-        node.destroy_subscription(sub)
-        node.destroy_publisher(command_pub)
     assert applied_after(0) <= {(0.0, 0.0), (5.0, -3.0), (100.0, -50.0)}
-    spawn.stop(proc)
-    proc.wait(timeout=20)
     assert '2 rejected commands' in spawn.read_log(proc)
 
 
 def test_plant_turns_the_torque_off_when_commands_stop(ros, ros_env, spawn):
-    node, executor = ros
-    ns = '/command_timeout'
-    proc = spawn(node_argv('plant_node', '-p', 'simulation.mode:=realtime',
-                           '-p', 'simulation.command_timeout:=0.05',
-                           '-r', f'__ns:={ns}'), ros_env)
-    states = []
-    sub = node.create_subscription(JointState, f'{ns}/joint_states', states.append, QOS)
-    command_pub = node.create_publisher(Float64MultiArray, f'{ns}/effort_controller/commands',
-                                        QOS)
+    _, executor = ros
 
     def stamp(s):
         return s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec
-    try:
-        wait_for_log(spawn, proc, 'peers connected')
+    plant = realtime_plant(ros, ros_env, spawn, '/command_timeout', 0.05)
+    with plant as (proc, states, command_pub):
         for command in ([5.0, -3.0], [2.0, 1.0]):
             command_pub.publish(Float64MultiArray(data=command))
             spin_until(executor, lambda: any(tuple(s.effort) == tuple(command)
@@ -365,11 +354,6 @@ def test_plant_turns_the_torque_off_when_commands_stop(ros, ros_env, spawn):
             held = stamp(states[applied[-1]]) - stamp(states[applied[0]])
             assert 0.04 <= held <= 0.06, held
             assert all(tuple(s.effort) == (0.0, 0.0) for s in states[applied[-1] + 1:])
-    finally:
-        node.destroy_subscription(sub)
-        node.destroy_publisher(command_pub)
-    spawn.stop(proc)
-    proc.wait(timeout=20)
     log = spawn.read_log(proc)
     assert log.count('applying zero effort until the next one') == 2, log
     assert 'commands again at t =' in log and '2 command timeouts' in log, log
@@ -391,7 +375,8 @@ def test_every_node_runs_with_python_m_and_stops_cleanly_on_sigint(ros_env, spaw
 def test_thread_priority_gives_the_node_sched_fifo_or_a_warning(ros_env, spawn, module):
     proc = spawn(node_argv(module, '-p', 'thread_priority:=5',
                            '-r', f'__ns:=/priority_{module}'), ros_env, cwd=REPO_ROOT)
-    wait_for_log(spawn, proc, 'priority 5')   # in the info line and in the warning
+    # the last line of each node's start: the priority was set (or refused) before it
+    wait_for_log(spawn, proc, {'plant_node': 'waiting for', 'controller_node': 'watchdog'}[module])
     log = spawn.read_log(proc)
     if 'threads run with SCHED_FIFO priority 5' in log:
         threads = os.listdir(f'/proc/{proc.pid}/task')
