@@ -35,7 +35,6 @@ ros2_control's effort controller does on deactivation.
 
 import bisect
 import os
-import signal
 import time
 
 from cnf_fuzzy_ros.adaptive_state import AdaptiveStateError, load_theta, save_theta
@@ -46,7 +45,7 @@ from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER
 from cnf_fuzzy_ros.ros_parameters import refuse_start, SchemaParameters
 from cnf_fuzzy_ros.ros_transport import apply_thread_priority, make_executor, PUBLISHER_QOS
 from cnf_fuzzy_ros.ros_transport import QUIET
-from cnf_fuzzy_ros.ros_transport import SPIN_TIMEOUT_S, STATE_QOS
+from cnf_fuzzy_ros.ros_transport import SPIN_TIMEOUT_S, STATE_QOS, stop_requests
 from cnf_fuzzy_ros.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, INTERNALS_FIELDS
 from cnf_fuzzy_ros.topic_contract import INTERNALS_LABEL, internals_row, JOINT_REFERENCE
 from cnf_fuzzy_ros.topic_contract import JOINT_STATES, stamp_ns
@@ -468,15 +467,7 @@ def main(args=None):
     # Own signal handlers: rclpy's would shut the context down before the zero-effort
     # command of the shutdown could be published.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-
-    def on_signal(signum, frame):
-        stop.append(signum)
-        if len(stop) > 1:
-            rclpy.try_shutdown()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_requests()
     try:
         node = ControllerNode()
     except ConfigError as error:

@@ -17,12 +17,12 @@ closes the bag and reports the message counts per topic.
 from datetime import datetime
 import functools
 import importlib
-import signal
 import sys
 import time
 
 from cnf_fuzzy_ros.bag_recording import BagWriteError, BagWriter, CONTROLLER_KEY
 from cnf_fuzzy_ros.bag_recording import DEFAULT_TOPICS, JOINTS_KEY, qos_from_profile, STORAGES
+from cnf_fuzzy_ros.ros_transport import stop_requests
 from cnf_fuzzy_ros.topic_contract import TOPIC_TYPES
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
@@ -234,18 +234,8 @@ def main(args=None):
         print(f'bag_recorder: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    stop = []
-
-    def on_signal(signum, frame):
-        # First SIGINT/SIGTERM: stop after writing what DDS already delivered; a second
-        # one: shut rclpy down at once.  rclpy's own handlers would raise
-        # KeyboardInterrupt anywhere, possibly in the middle of writing a record.
-        stop.append(signum)
-        if len(stop) > 1:
-            rclpy.try_shutdown()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    # first SIGINT/SIGTERM: stop after writing what DDS already delivered
+    stop = stop_requests()
     code = 0
     try:
         while rclpy.ok() and not stop:

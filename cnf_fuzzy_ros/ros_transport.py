@@ -18,6 +18,7 @@ comparison, or should the events executor misbehave).
 """
 
 import os
+import signal
 import sys
 
 from cnf_fuzzy_ros.parameters import ConfigError
@@ -98,6 +99,26 @@ def spin(node, executor=None):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     finally:
         executor.remove_node(node)
+
+
+def stop_requests():
+    """
+    Handle SIGINT and SIGTERM for a node that must finish its work before it stops.
+
+    Returns a list that the first signal appends to (the spin loop checks it and ends
+    cleanly); a second signal shuts rclpy down at once.  rclpy's own handlers (turn them
+    off in rclpy.init) would raise KeyboardInterrupt anywhere, for example between a
+    record and its flush, or shut the context down before a last message is sent.
+    """
+    stop = []
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+        if len(stop) > 1:
+            rclpy.try_shutdown()
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return stop
 
 
 def run_node(make_node, node_name, args=None, on_exit=None):
