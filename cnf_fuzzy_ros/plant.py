@@ -41,6 +41,7 @@ class ArmPlant:
         self.state = (float(initial_position[0]), float(initial_position[1]),
                       float(initial_velocity[0]), float(initial_velocity[1]))
         self.applied = (0.0, 0.0)
+        self._period, self._period_ns = 0.0, 0    # the last step's period, in ns
         if type(model) is TwoLinkArm and type(uncertainty) is FrictionDisturbance:
             self._acceleration = paper_arm_acceleration(model, uncertainty)
 
@@ -80,28 +81,29 @@ class ArmPlant:
         tau1, tau2 = self.clamp(tau)
         self.applied = (tau1, tau2)
         acc = self._acceleration
-        h = period / self.substeps
-        start = self.time
+        substeps = self.substeps
+        h = period / substeps
+        hh = 0.5 * h
+        h6 = h / 6.0
+        start = self.time_ns / 1e9
         q1, q2, w1, w2 = self.state
-        for i in range(self.substeps):
+        for i in range(substeps):
             t = start + i * h
+            th = t + hh
             a1, a2 = acc(t, q1, q2, w1, w2, tau1, tau2)
-            hh = 0.5 * h
-            b1, b2 = acc(t + hh, q1 + hh * w1, q2 + hh * w2, w1 + hh * a1, w2 + hh * a2,
-                         tau1, tau2)
             k2q1, k2q2 = w1 + hh * a1, w2 + hh * a2
-            c1, c2 = acc(t + hh, q1 + hh * k2q1, q2 + hh * k2q2, w1 + hh * b1, w2 + hh * b2,
-                         tau1, tau2)
+            b1, b2 = acc(th, q1 + hh * w1, q2 + hh * w2, k2q1, k2q2, tau1, tau2)
             k3q1, k3q2 = w1 + hh * b1, w2 + hh * b2
-            d1, d2 = acc(t + h, q1 + h * k3q1, q2 + h * k3q2, w1 + h * c1, w2 + h * c2,
-                         tau1, tau2)
+            c1, c2 = acc(th, q1 + hh * k2q1, q2 + hh * k2q2, k3q1, k3q2, tau1, tau2)
             k4q1, k4q2 = w1 + h * c1, w2 + h * c2
-            h6 = h / 6.0
+            d1, d2 = acc(t + h, q1 + h * k3q1, q2 + h * k3q2, k4q1, k4q2, tau1, tau2)
             q1 += h6 * (w1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1)
             q2 += h6 * (w2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2)
             w1 += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             w2 += h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        self.time_ns += int(round(period * 1e9))
+        if period != self._period:
+            self._period, self._period_ns = period, int(round(period * 1e9))
+        self.time_ns += self._period_ns
         self.state = (q1, q2, w1, w2)
         pmax, vmax = self.divergence_position, self.divergence_velocity
         if not (-pmax <= q1 <= pmax and -pmax <= q2 <= pmax and -vmax <= w1 <= vmax
