@@ -76,14 +76,21 @@ class RunMonitor(Node):
             where = self._index[names] = tuple(position[j] for j in self.joints)
         return where
 
-    def on_joint_state(self, msg):
+    def _of_this_run(self, msg):
+        """Return (stamp [ns], index of joint 1, of joint 2), or None for another run's."""
         key = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
         if key > self.last_stamp_ns:
-            return
+            return None
         try:
-            i, j = self._where(msg.name)
+            return (key, *self._where(msg.name))
         except KeyError:
-            return   # not the configured joints: not part of this run
+            return None   # not the configured joints: not part of this run
+
+    def on_joint_state(self, msg):
+        found = self._of_this_run(msg)
+        if found is None:
+            return
+        key, i, j = found
         p, v = msg.position, msg.velocity
         self.states[key] = ((p[i], p[j]), (v[i], v[j]))
         if self.newest_state_ns is None or key > self.newest_state_ns:
@@ -93,14 +100,10 @@ class RunMonitor(Node):
             self.first_state_at = self.last_state_at
 
     def on_uncertainty(self, msg):
-        key = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if key > self.last_stamp_ns:
-            return
-        try:
-            i, j = self._where(msg.name)
-        except KeyError:
-            return
-        self.uncertainty[key] = (msg.effort[i], msg.effort[j])
+        found = self._of_this_run(msg)
+        if found is not None:
+            key, i, j = found
+            self.uncertainty[key] = (msg.effort[i], msg.effort[j])
 
     def on_internals(self, msg):
         data = msg.data
