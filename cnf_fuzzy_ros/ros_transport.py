@@ -97,8 +97,15 @@ def spin(node, executor=None):
     try:
         while node.context.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except Exception:
+        # Ctrl-C shuts the context down under a waiting executor, which then fails
+        # (RuntimeError from the events executor, RCLError 'failed to initialize wait
+        # set'); that is the end of the run, not an error.
+        if node.context.ok():
+            raise
     finally:
-        executor.remove_node(node)
+        if node.context.ok():
+            executor.remove_node(node)
 
 
 def stop_requests():

@@ -4,11 +4,13 @@ trajectory_generator: stream the reference q_d(t) as single-point JointTrajector
 On /joint_reference, one point per message (positions, velocities, accelerations,
 time_from_start = 0) with header.stamp = the time t_j = j / reference.publish_rate the
 point is for, as MoveIt Servo streams to a trajectory controller.  The grid points are
-published on a timer of the node's clock (the simulated clock with use_sim_time), one
-period ahead of the clock, so in lockstep the controller already holds the point for the
-next state before it arrives.  When a new subscriber appears (a controller that starts
-late or restarts) the current points are sent again.  reference.mode selects the sine
-(default, q_d = sin t) or the step task.
+published one period ahead of the clock, so in lockstep the controller already holds
+the point for the next state before it arrives.  With use_sim_time every /clock message
+publishes the points up to one period past it (a reliable subscription of its own: a
+sim-time timer of the events executor was seen to skip a clock step now and then, which
+stalls a lockstep run); on wall time a timer at the publish rate does.  When a new
+subscriber appears (a controller that starts late or restarts) the current points are
+sent again.  reference.mode selects the sine (default, q_d = sin t) or the step task.
 
     python -m cnf_fuzzy_ros.trajectory_node --ros-args --params-file config/paper.yaml \\
         -p use_sim_time:=true
@@ -19,14 +21,18 @@ from cnf_fuzzy_ros.parameters import TRAJECTORY
 from cnf_fuzzy_ros.reference import Reference
 from cnf_fuzzy_ros.ros_parameters import SchemaParameters
 from cnf_fuzzy_ros.ros_transport import PUBLISHER_QOS, QUIET, run_node
-from cnf_fuzzy_ros.topic_contract import JOINT_REFERENCE
+from cnf_fuzzy_ros.topic_contract import CLOCK, JOINT_REFERENCE
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 #: Grid points published ahead of the clock.
 LOOKAHEAD = 1
 SUBSCRIBER_POLL_PERIOD = 0.05   # [s] wall time
+#: Every clock step counts (the plant publishes one per period).
+CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class TrajectoryNode(Node):
@@ -44,7 +50,13 @@ class TrajectoryNode(Node):
         self.subscribers = 0
         self.publisher = self.create_publisher(
             JointTrajectory, JOINT_REFERENCE.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
-        self.timer = self.create_timer(self.period, self.on_timer)
+        self.clock_ns = None      # the newest /clock (sim time) or None (wall time)
+        if self.get_parameter('use_sim_time').value:
+            self.timer = None
+            self.clock_subscription = self.create_subscription(
+                ClockMsg, CLOCK, self.on_clock, CLOCK_QOS)
+        else:
+            self.timer = self.create_timer(self.period, self.on_timer)
         self.subscriber_timer = self.create_timer(
             SUBSCRIBER_POLL_PERIOD, self.on_subscriber_poll,
             clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -60,7 +72,14 @@ class TrajectoryNode(Node):
 
     def now_index(self):
         """Grid index of the newest point at or before the node's clock."""
-        return self.get_clock().now().nanoseconds // self.period_ns
+        now_ns = self.clock_ns if self.clock_ns is not None else \
+            self.get_clock().now().nanoseconds
+        return now_ns // self.period_ns
+
+    def on_clock(self, msg):
+        """Sim time: a clock step; publish what is due."""
+        self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        self.on_timer()
 
     def on_timer(self):
         """Publish the grid points up to LOOKAHEAD periods past the clock."""

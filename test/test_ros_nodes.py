@@ -22,6 +22,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_isolation import in_process_node, ProcessSpawner, wait_for_log
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -357,6 +358,48 @@ def test_plant_turns_the_torque_off_when_commands_stop(ros, ros_env, spawn):
     log = spawn.read_log(proc)
     assert log.count('applying zero effort until the next one') == 2, log
     assert 'commands again at t =' in log and '2 command timeouts' in log, log
+
+
+def test_trajectory_publishes_every_point_once_for_each_clock_step(ros, ros_env, spawn):
+    """
+    Sim time: each /clock step sends the points up to one period past it.
+
+    After a jump of several periods the points already in the past are skipped (the
+    controller uses the newest point that applies); the clock going back (a restarted
+    plant) starts over.
+    """
+    node, executor = ros
+    ns = '/trajectory_clock'
+    proc = spawn(node_argv('trajectory_node', '-p', 'use_sim_time:=true',
+                           '-p', 'reference.publish_rate:=1000.0', '-r', f'__ns:={ns}',
+                           '-r', f'/clock:={ns}/clock'), ros_env)
+    points = []
+    sub = node.create_subscription(
+        JointTrajectory, f'{ns}/joint_reference',
+        lambda m: points.append(stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)), QOS)
+    clock_pub = node.create_publisher(ClockMsg, f'{ns}/clock', QOS)
+
+    def clock(ms):
+        msg = ClockMsg()
+        msg.clock.sec, msg.clock.nanosec = divmod(ms * 1_000_000, 1_000_000_000)
+        clock_pub.publish(msg)
+    try:
+        wait_for_log(spawn, proc, 'reference for')
+        spin_until(executor, lambda: sub.get_publisher_count() > 0
+                   and clock_pub.get_subscription_count() > 0, 30)
+        for ms in (1, 2, 3, 7, 8):   # 3 -> 7 skips three clock steps
+            clock(ms)
+            spin_until(executor, lambda: points and points[-1] == (ms + 1) * 1_000_000, 30)
+        clock(2)                     # the clock went back
+        spin_until(executor, lambda: points[-1] == 3_000_000, 30)
+    finally:
+        node.destroy_subscription(sub)
+        node.destroy_publisher(clock_pub)
+    late = [p // 1_000_000 for p in points if p >= 2_000_000]
+    # (points 0-1 come with the first clock step or the new-subscriber resend)
+    assert late == [2, 3, 4, 7, 8, 9, 2, 3], points
+    spawn.stop(proc)
+    assert proc.wait(timeout=20) == 0, spawn.read_log(proc)
 
 
 # -- entry points -----------------------------------------------------------------------
