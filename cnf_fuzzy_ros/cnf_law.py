@@ -27,11 +27,6 @@ def error_system_matrix(kp, kv):
     return np.block([[np.zeros((n, n)), np.eye(n)], [-kp, -kv]])
 
 
-def input_matrix(n_joints=2):
-    """Return B = [0; I] of Eq. (2)."""
-    return np.vstack([np.zeros((n_joints, n_joints)), np.eye(n_joints)])
-
-
 def lyapunov_p(a, q):
     """
     Solve the Lyapunov equation of Section 2,  A^T P + P A = -Q,  for P.
@@ -86,9 +81,3 @@ def clip(value, limit):
     if value < -limit:
         return -limit, True
     return value, False
-
-
-def ellipsoid_level(p, x):
-    """Return x^T P x, the level of the invariant set L_v(c) of Section 2 that x lies on."""
-    x = np.asarray(x, dtype=float)
-    return float(x @ p @ x)

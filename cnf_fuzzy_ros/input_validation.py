@@ -100,10 +100,6 @@ class JointStateInput:
                 raise RejectedInput('duplicate', f'stamp {stamp_ns} ns was already used')
         self.last_stamp = stamp_ns
 
-    def reset_stamp(self):
-        """Forget the last stamp (a restarted driver may start its clock again)."""
-        self.last_stamp = None
-
 
 class ReferenceInput:
     """Maps one JointTrajectory point onto the configured joints and checks it."""

@@ -195,22 +195,19 @@ PING_PONG = textwrap.dedent("""
     import sys, time
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from cnf_fuzzy_ros.ros_transport import make_executor
+    from cnf_fuzzy_ros.ros_transport import make_executor, spin
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     role, count = sys.argv[1], int(sys.argv[2])
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     rclpy.init()
     node = rclpy.create_node('ping_pong_' + role)
-    executor = make_executor()
-    executor.add_node(node)
     if role == 'echo':
         pub = node.create_publisher(Float64MultiArray, 'ping_pong_reply', qos)
         node.create_subscription(JointState, 'ping_pong_request',
                                  lambda m: pub.publish(Float64MultiArray(data=[1.0, 2.0])), qos)
         try:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
+            spin(node)
         except KeyboardInterrupt:
             pass
     else:
@@ -224,6 +221,8 @@ PING_PONG = textwrap.dedent("""
             if len(times) < count:
                 send()
         sub = node.create_subscription(Float64MultiArray, 'ping_pong_reply', reply, qos)
+        executor = make_executor()
+        executor.add_node(node)
         while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
             time.sleep(0.01)
         time.sleep(0.5)
