@@ -23,7 +23,7 @@ import time
 from cnf_fuzzy_ros.bag_reader import BagError, read_run, ROLES
 from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, load_config
-from cnf_fuzzy_ros.report import write_json, write_report
+from cnf_fuzzy_ros.report import output_problems, write_json, write_report
 from cnf_fuzzy_ros.simulation import run_entry
 import numpy as np
 
@@ -189,6 +189,9 @@ def run(args):
         raise AnalysisError(f'{len(args.controller)} --controller given for '
                             f'{len(args.bags)} bags: give one per bag, in order, or none')
     cfg = load_config(args.config, node='sim')
+    problems = output_problems(args.json, args.out)
+    if problems:
+        raise AnalysisError('; '.join(problems))
     joints = list(cfg['joints']) if args.config else None
     topics = {role.key: getattr(args, f'topic_{role.key}') for role in ROLES}
     entries, all_series = [], []

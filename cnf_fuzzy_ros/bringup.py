@@ -36,7 +36,8 @@ from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER, load_config, PLANT
 from cnf_fuzzy_ros.parameters import TRAJECTORY
 from cnf_fuzzy_ros.plant_node import DIVERGED_EXIT
-from cnf_fuzzy_ros.report import metrics_markdown, write_json, write_report
+from cnf_fuzzy_ros.report import metrics_markdown, output_problems, write_json
+from cnf_fuzzy_ros.report import write_report
 from cnf_fuzzy_ros.simulation import run_entry
 
 PACKAGE = 'cnf_fuzzy_ros'
@@ -394,6 +395,9 @@ def check_args(args):
                            + ', '.join(CONTROLLERS) + ', all'])
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ConfigError([f'--domain-id {args.domain_id}: must be in 0..232'])
+    problems = output_problems(args.json, args.out)
+    if problems:
+        raise ConfigError(problems)
     args.config = os.path.abspath(args.config) if args.config else default_config()
     if args.bag is None:
         args.bag = os.path.join(args.out, 'bags')

@@ -38,6 +38,33 @@ def metrics_markdown(entries):
     return '\n'.join(lines) + '\n'
 
 
+def output_problems(json_path=None, out_dir=None):
+    """
+    Check, before any work, that ``--json`` and ``--out`` can be written.
+
+    Creates ``out_dir`` (as the report would).  Returns the problems, one sentence each
+    naming the option (empty when both are fine).
+    """
+    problems = []
+    if json_path:
+        parent = os.path.dirname(os.path.abspath(json_path))
+        if os.path.isdir(json_path):
+            problems.append(f'--json {json_path}: is a directory, not a file')
+        elif not (os.path.isdir(parent) and os.access(parent, os.W_OK)):
+            problems.append(f'--json {json_path}: directory {parent} does not exist or is '
+                            'not writable')
+    if out_dir:
+        try:
+            os.makedirs(out_dir, exist_ok=True)
+        except OSError as error:
+            problems.append(f'--out {out_dir}: cannot create the directory '
+                            f'({error.strerror or error})')
+        else:
+            if not os.access(out_dir, os.W_OK):
+                problems.append(f'--out {out_dir}: the directory is not writable')
+    return problems
+
+
 def write_json(document, path):
     with open(path, 'w', encoding='utf-8') as stream:
         json.dump(document, stream, indent=2, allow_nan=False)

@@ -10,7 +10,7 @@ import sys
 
 from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, load_config
-from cnf_fuzzy_ros.report import write_json, write_report
+from cnf_fuzzy_ros.report import output_problems, write_json, write_report
 from cnf_fuzzy_ros.simulation import simulate
 import yaml
 
@@ -60,6 +60,9 @@ def theta_growth(result):
 def run(args):
     """Run the requested controllers; returns (exit code, JSON document)."""
     cfg = load_config(args.config, node='sim', overrides=_overrides(args.set))
+    problems = output_problems(args.json, args.out)
+    if problems:
+        raise ConfigError(problems)
     if args.duration is not None and not args.duration > 0:
         raise ConfigError([f'--duration {args.duration}: must be > 0'])
     if args.dt is not None and not (0 < args.dt <= 0.1):

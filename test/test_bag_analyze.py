@@ -192,4 +192,6 @@ def test_bad_config_and_unwritable_out(four_bags, tmp_path):
                         'control.torque_limit')
     (tmp_path / 'file').write_text('')
     _assert_clean_error(*analyze_cli(bags[3], '--out', tmp_path / 'file' / 'sub',
-                                     '--quiet')[::2], 'cannot write the report')
+                                     '--quiet')[::2], 'cannot create the directory')
+    _assert_clean_error(*analyze_cli(bags[3], '--out', tmp_path / 'o', '--json',
+                                     tmp_path / 'no_dir' / 'm.json')[::2], '--json')

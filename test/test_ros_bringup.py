@@ -111,7 +111,9 @@ def test_bad_arguments_and_config_are_refused_before_any_node_starts(ros_env, tm
     bad.write_text('/**:\n  ros__parameters:\n    control:\n      alpha: -3.0\n')
     for args, words in ((['--config', str(bad)], "'control.alpha'"),
                         (['--controller', 'pid'], '--controller'),
-                        (['--duration', '0'], '--duration')):
+                        (['--duration', '0'], '--duration'),
+                        (['--out', str(tmp_path / 'bad.yaml' / 'sub')], '--out'),
+                        (['--json', str(tmp_path / 'no_dir' / 'run.json')], '--json')):
         proc = subprocess.run(BRINGUP + args, env=ros_env, capture_output=True, text=True,
                               timeout=60)
         assert proc.returncode == 2, proc.stderr

@@ -45,6 +45,10 @@ def test_literal_friction_sign_reports_divergence(tmp_path):
     (['--controller', 'pid'], "--controller 'pid'"),
     (['--set', 'control.alpha=-1'], "'control.alpha'"),
     (['--dt', '0'], '--dt'),
+    # outputs are checked before the runs, so a typo costs no simulation time
+    (['--json', '/nonexistent_cnf_dir/m.json'], '--json /nonexistent_cnf_dir/m.json'),
+    (['--json', '/'], 'is a directory'),
+    (['--out', '/proc/cnf_no_such_dir'], '--out /proc/cnf_no_such_dir'),
 ])
 def test_bad_input_exits_2_without_traceback(args, words):
     done = subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.simulate', *args],
