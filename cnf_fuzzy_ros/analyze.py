@@ -23,7 +23,7 @@ import time
 from cnf_fuzzy_ros.bag_reader import BagError, read_run, ROLES
 from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, load_config
-from cnf_fuzzy_ros.report import output_problems, write_json, write_report
+from cnf_fuzzy_ros.report import output_problems, write_outputs
 from cnf_fuzzy_ros.simulation import run_entry
 import numpy as np
 
@@ -218,19 +218,13 @@ def run(args):
         print(f'{PROG}: drawing the figures and writing the report in {args.out}',
               file=sys.stderr)
     try:
-        report = write_report(entries, runs, args.out, cfg['control.torque_limit'],
-                              args.title, _bag_table(entries, args.config))
-    except OSError as error:
-        raise AnalysisError(f'cannot write the report to {args.out}: {error}') from None
-    document = {'runs': entries}
+        report = write_outputs(entries, runs, args.json, args.out, cfg['control.torque_limit'],
+                               args.title, _bag_table(entries, args.config))
+    except OSError as error:   # checked at the start; a full disk, a removed directory
+        raise AnalysisError(f'cannot write the outputs: {error}') from None
     if not args.quiet:
         print(f'{PROG}: report: {report}', file=sys.stderr)
-    if args.json:
-        try:
-            write_json(document, args.json)
-        except OSError as error:
-            raise AnalysisError(f'cannot write {args.json}: {error}') from None
-    return document
+    return {'runs': entries}
 
 
 def main(argv=None):

@@ -36,8 +36,7 @@ from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, CONTROLLER, load_config, PLANT
 from cnf_fuzzy_ros.parameters import TRAJECTORY
 from cnf_fuzzy_ros.plant_node import DIVERGED_EXIT
-from cnf_fuzzy_ros.report import metrics_markdown, output_problems, write_json
-from cnf_fuzzy_ros.report import write_report
+from cnf_fuzzy_ros.report import metrics_markdown, output_problems, write_outputs
 from cnf_fuzzy_ros.simulation import run_entry
 
 PACKAGE = 'cnf_fuzzy_ros'
@@ -460,14 +459,11 @@ def main(argv=None):
         rclpy.try_shutdown()
     if entries:
         sys.stdout.write(metrics_markdown(entries))
-        document = {'runs': entries}
-        if args.json:
-            write_json(document, args.json)
-        if args.out:
-            path = write_report(entries, runs, args.out, cfg['control.torque_limit'],
-                                'Paper scenario over ROS 2 (bringup)',
-                                f'Config: {args.config}; {args.mode}; {args.duration:g} s at '
-                                f'{1.0 / cfg.dt:.0f} Hz; metrics from the topics.')
+        path = write_outputs(entries, runs, args.json, args.out, cfg['control.torque_limit'],
+                             'Paper scenario over ROS 2 (bringup)',
+                             f'Config: {args.config}; {args.mode}; {args.duration:g} s at '
+                             f'{1.0 / cfg.dt:.0f} Hz; metrics from the topics.')
+        if path:
             print(f'report: {path}', file=sys.stderr)
     if status == 0 and not args.out:
         shutil.rmtree(log_root, ignore_errors=True)

@@ -71,6 +71,20 @@ def write_json(document, path):
         stream.write('\n')
 
 
+def write_outputs(entries, runs, json_path, out_dir, torque_limit, title, preamble=''):
+    """
+    Write what a CLI was asked for: the runs document, then the report.
+
+    ``json_path`` gets ``{'runs': entries}`` and ``out_dir`` the report of
+    :func:`write_report`, each if given.  Returns the report's path, or None without ``out_dir``.
+    """
+    if json_path:
+        write_json({'runs': entries}, json_path)
+    if not out_dir:
+        return None
+    return write_report(entries, runs, out_dir, torque_limit, title, preamble)
+
+
 def write_series(label, series, out_dir):
     """Write one run's time series as ``<label>.npz``; returns the path."""
     path = os.path.join(out_dir, f'{label}.npz')

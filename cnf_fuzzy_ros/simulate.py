@@ -10,7 +10,7 @@ import sys
 
 from cnf_fuzzy_ros.controllers import CONTROLLERS
 from cnf_fuzzy_ros.parameters import ConfigError, load_config
-from cnf_fuzzy_ros.report import output_problems, write_json, write_report
+from cnf_fuzzy_ros.report import output_problems, write_outputs
 from cnf_fuzzy_ros.simulation import simulate
 import yaml
 
@@ -90,17 +90,14 @@ def run(args):
             if entry['controller'] in ('cnf_af1', 'cnf_af2'):
                 long_run = simulate(cfg, entry['controller'], args.theta_horizon, args.dt)
                 entry['theta_long_run'] = theta_growth(long_run)
-    document = {'runs': entries}
-    if args.json:
-        write_json(document, args.json)
-    if args.out:
-        path = write_report(entries, runs, args.out, cfg['control.torque_limit'],
-                            'Offline reproduction of Section 3',
-                            f'Config: {args.config or "paper defaults"}; '
-                            f'{entries[0]["metrics"]["duration"]:.3g} s at '
-                            f'{1.0 / (args.dt or cfg.dt):.0f} Hz.')
+    path = write_outputs(entries, runs, args.json, args.out, cfg['control.torque_limit'],
+                         'Offline reproduction of Section 3',
+                         f'Config: {args.config or "paper defaults"}; '
+                         f'{entries[0]["metrics"]["duration"]:.3g} s at '
+                         f'{1.0 / (args.dt or cfg.dt):.0f} Hz.')
+    if path:
         print(f'report: {path}', file=sys.stderr)
-    return 0, document
+    return 0, {'runs': entries}
 
 
 def main(argv=None):
