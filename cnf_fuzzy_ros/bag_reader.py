@@ -13,9 +13,10 @@ state may carry other joints, in any order.  Every problem with the input raises
 :class:`BagError`, whose message names the bag and what is missing or broken.
 """
 
-from contextlib import contextmanager, ExitStack
+from contextlib import closing, contextmanager, ExitStack
 from dataclasses import dataclass, field
 import os
+import sqlite3
 import struct
 import tempfile
 import time
@@ -202,6 +203,26 @@ def _open_storage(path, stack, scratch):
                        f'records failed too: {error}') from None
 
 
+def _sqlite_closed(path):
+    """
+    Return False for a .db3 whose writer never closed it (a killed recorder).
+
+    The writer fills the ``metadata`` table at close (rosbag2 and rosbags alike), so an
+    empty table, or a journal left beside the file, means it was not closed.  A file
+    without that table (an older layout) counts as closed.
+    """
+    if os.path.exists(path + '-journal') or os.path.exists(path + '-wal'):
+        return False
+    try:
+        with closing(sqlite3.connect(f'file:{path}?mode=ro', uri=True)) as db:
+            if not db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' "
+                              "AND name = 'metadata'").fetchone():
+                return True
+            return db.execute('SELECT count(*) FROM metadata').fetchone()[0] > 0
+    except sqlite3.Error:
+        return True   # rosbags' reader opened it; this is only about the note
+
+
 @contextmanager
 def open_bag(path):
     """
@@ -251,7 +272,7 @@ def open_bag(path):
                 reader, note = _open_storage(name, stack, scratch)
                 readers.append(reader)
                 notes += [note] if note else []
-                if os.path.exists(name + '-journal') or os.path.exists(name + '-wal'):
+                if name.endswith('.db3') and not _sqlite_closed(name):
                     notes.append(f'{name} was not closed (recorder killed?): read its '
                                  'committed messages')
         storage = 'sqlite3' if files[0].endswith('.db3') else 'mcap'

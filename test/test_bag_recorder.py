@@ -94,6 +94,7 @@ def test_sigterm_closes_the_bag_and_reports_counts(spawn, ros_env, tmp_path):
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in info['topics_with_message_count']}
     assert counts == report['published']
+    assert not read_run(bag).recovered   # closed: the db's metadata table is filled
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
