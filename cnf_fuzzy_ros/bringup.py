@@ -112,6 +112,8 @@ def node_specs(config, controller, mode, duration, recording=False):
             'use_sim_time': True})),
         ProcessSpec(CONTROLLER, node_command('controller_node', config, {
             'control.controller': controller, 'simulation.mode': mode,
+            # the monitor (and the recorder) get the internals of the first step too
+            'simulation.wait_for_internals_subscribers': listeners - 1,
             'use_sim_time': True})),
     ]
 

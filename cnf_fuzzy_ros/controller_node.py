@@ -92,6 +92,8 @@ class ControllerNode(Node):
         self.plausible_limit = cfg['input.plausible_limit']
         self._set_joints(cfg['joints'])
         self.lockstep = cfg['simulation.mode'] == 'lockstep'
+        self.internals_listeners = cfg['simulation.wait_for_internals_subscribers'] \
+            if self.lockstep else 0
         self.nominal_dt = cfg.dt
         self.rejections = RejectionCounter()
         self.theta_file = cfg['adaptive.theta_file']
@@ -212,8 +214,10 @@ class ControllerNode(Node):
             self._make_save_timer(cfg['adaptive.save_period'])
 
     def on_match_poll(self):
-        """Until the command publisher has matched a subscriber, hold the first step."""
-        if self.command_publisher.get_subscription_count() < 1:
+        """Hold the first step until the command (and internals) publishers have matched."""
+        if (self.command_publisher.get_subscription_count() < 1
+                or self.internals_publisher.get_subscription_count()
+                < self.internals_listeners):
             return
         self.command_matched = True
         self.destroy_timer(self.match_timer)

@@ -213,6 +213,11 @@ SCHEMA = (
                   'lockstep: before t = 0 the plant waits until /joint_states has this many '
                   'subscribers and the command topic a publisher', (PLANT,), minimum=1,
                   integer=True),
+    ParameterSpec('simulation.wait_for_internals_subscribers', 0, '',
+                  'lockstep: the first step also waits until ~/internals has this many '
+                  'subscribers (the bringup counts its monitor and recorder, so no step '
+                  'goes unrecorded)', (CONTROLLER,), minimum=0, integer=True,
+                  read_only=True),
     ParameterSpec('simulation.paused', False, '',
                   'The plant does not advance while true (it also holds t = 0 until false)',
                   (PLANT,)),

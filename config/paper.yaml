@@ -98,6 +98,8 @@
       command_timeout: 0.1
       # lockstep: before t = 0 the plant waits until /joint_states has this many subscribers and the command topic a publisher; rule: >= 1
       wait_for_subscribers: 1
+      # lockstep: the first step also waits until ~/internals has this many subscribers (the bringup counts its monitor and recorder, so no step goes unrecorded); rule: >= 0
+      wait_for_internals_subscribers: 0
       # The plant does not advance while true (it also holds t = 0 until false); rule: any
       paused: false
       # The plant publishes no state stamped at or after this simulated time (0: runs forever) [s]; rule: >= 0, finite

@@ -30,6 +30,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 pytestmark = pytest.mark.ros
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Deeper than a whole 3 s run at 1 kHz: a busy test process loses nothing while it
+#: catches up (keep-last history would drop the oldest samples).
+RUN_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 MODULES = {PLANT: 'plant_node', TRAJECTORY: 'trajectory_node', CONTROLLER: 'controller_node'}
 START_TIMEOUT_S = 30.0
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -212,27 +215,38 @@ def test_remapped_closed_loop_tracks_and_leaves_the_default_topics_alone(ros, ro
     states, defaults, internals = {}, [], []
     subs = [
         node.create_subscription(JointState, '/arm/joint_states', lambda m: states.setdefault(
-            stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec), m), QOS),
+            stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec), m), RUN_QOS),
         node.create_subscription(JointState, '/joint_states', defaults.append, QOS),
         node.create_subscription(Float64MultiArray, '/arm/internals',
-                                 lambda m: internals.append(list(m.data)), QOS),
+                                 lambda m: internals.append(list(m.data)), RUN_QOS),
     ]
     try:
-        # (a long lockstep timeout: a busy machine must not turn a slow answer into a miss)
+        # (a long lockstep timeout: a busy machine must not turn a slow answer, or a slow
+        # discovery before the first step, into a miss)
         procs = [spawn(node_argv('plant_node', '-p', 'simulation.stop_time:=3.0',
                                  '-p', 'simulation.wait_for_subscribers:=2',
-                                 '-p', 'simulation.lockstep_timeout:=10.0', *remaps),
+                                 '-p', 'simulation.lockstep_timeout:=30.0', *remaps),
                        ros_env)]
-        procs += [spawn(node_argv(module, '-p', 'use_sim_time:=true', *remaps), ros_env)
-                  for module in ('trajectory_node', 'controller_node')]
+        procs += [spawn(node_argv(module, '-p', 'use_sim_time:=true', *extra, *remaps), ros_env)
+                  for module, extra in (
+                      ('trajectory_node', ()),
+                      # the first step waits until this test's internals subscription is
+                      # matched on the publisher's side (seeing the publisher is not enough)
+                      ('controller_node', ('-p', 'simulation.wait_for_internals_subscribers:=1')))]
         spin_until(executor, lambda: 'stop time 3 s reached' in spawn.read_log(procs[0])
                    or any(p.poll() is not None for p in procs), 90)
         assert all(p.poll() is None for p in procs)
         # the plant saw every state answered; this process may drop some while it catches up
-        assert '3000 periods, 3000 answered, 0 missed' in spawn.read_log(procs[0])
+        assert '3000 periods, 3000 answered, 0 missed' in spawn.read_log(procs[0]), \
+            spawn.read_log(procs[0]) + spawn.read_log(procs[2])
         last = 2_999_000_000
         spin_until(executor, lambda: max(states, default=0) == last and internals and stamp_ns(
-            internals[-1][0], internals[-1][1]) == last, 20)
+            internals[-1][0], internals[-1][1]) == last, 20,
+            lambda: f'{len(states)} states (newest {max(states, default=None)}), '
+                    f'{len(internals)} internals (newest '
+                    f'{stamp_ns(*internals[-1][:2]) if internals else None}); internals '
+                    f'publishers seen: {subs[2].get_publisher_count()}; controller log:\n'
+                    + spawn.read_log(procs[2])[-1500:])
     finally:
         for sub in subs:
             node.destroy_subscription(sub)
