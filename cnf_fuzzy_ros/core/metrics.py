@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Arrays of a :class:`RunSeries`, each (N,) or (N, 2).
+#: Arrays of a :class:`RunSeries`, each (N,) or (N, n) for n joints.
 SERIES_FIELDS = ('t', 'q', 'qdot', 'q_ref', 'qdot_ref', 'tau', 'uncertainty',
                  'compensation', 'theta_norm', 'rho', 'accel_saturated', 'torque_saturated')
 
@@ -18,7 +18,7 @@ SERIES_FIELDS = ('t', 'q', 'qdot', 'q_ref', 'qdot_ref', 'tau', 'uncertainty',
 @dataclass
 class RunSeries:
     """
-    Time series of one run, one row per control tick.
+    Time series of one run, one row per control tick; per-joint arrays are (N, n).
 
     ``tau`` is the commanded torque, ``uncertainty`` the true F [N*m] and
     ``compensation`` the torque the compensator cancels, M(q) fhat [N*m].
@@ -40,8 +40,13 @@ class RunSeries:
 
     @property
     def error(self):
-        """Tracking error e = q - q_d, (N, 2) [rad]."""
+        """Tracking error e = q - q_d, (N, n) [rad]."""
         return self.q - self.q_ref
+
+    @property
+    def n_joints(self):
+        """Joint count n: the columns of q."""
+        return np.shape(self.q)[1]
 
     def __len__(self):
         return len(self.t)
@@ -87,13 +92,13 @@ def settling_time(t, e, band):
 def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=0.02,
                     has_compensator=True):
     """
-    Per-joint metrics of a :class:`RunSeries` as a JSON-ready dict (lists per joint).
+    Per-joint metrics of a :class:`RunSeries` as a JSON-ready dict (lists of n per joint).
 
     rms_error, iae, max_abs_error_after_5s (after ``error_window_start``), overshoot,
     settling_time, torque_total_variation = sum |tau(k+1) - tau(k)|,
     torque_limit_fraction, rms_compensation_error = RMS(F - M(q) fhat),
     accel_saturation_fraction, theta_norm_final / _max / _mid (at half the run; None
-    without a compensator).
+    without a compensator).  ``torque_limit`` has one entry per joint.
     """
     t = np.asarray(series.t, dtype=float)
     n = len(t)
@@ -104,6 +109,9 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
     late = t >= error_window_start
     tau = np.asarray(series.tau, dtype=float)
     limit = np.asarray(torque_limit, dtype=float)
+    if e.ndim != 2 or limit.shape != (e.shape[1],):
+        raise ValueError(f'torque_limit has {limit.size} entries for a series of '
+                         f'{e.shape[1] if e.ndim == 2 else "no"} joints: need one per joint')
     comp_err = np.asarray(series.uncertainty, float) - np.asarray(series.compensation, float)
     theta = np.asarray(series.theta_norm, dtype=float)
     has_f = series.extra.get('has_uncertainty', True)
