@@ -4,10 +4,17 @@
 # The same file serves --params-file for every node and --config for cnf_fuzzy_sim.
 /**:
   ros__parameters:
-    # Joint names, in the order of every array below and of the effort command; rule: 2 entries
+    # Joint names, in the order of every per-joint array and of the effort command.  model.source paper: the two joints' names; urdf: a subset of the URDF's actuated joints, or [] for all of them in URDF order; rule: distinct names
     joints: [joint1, joint2]
     # SCHED_FIFO priority (1-99) of the node's threads, as ros2_control's controller_manager sets for its update loop; 0 keeps normal scheduling.  Needs CAP_SYS_NICE or an rtprio limit; without, a warning and normal scheduling; rule: >= 0, <= 99
     thread_priority: 0
+    model:
+      # paper: the closed-form 2-joint arm of Section 3.1 (model.inertia_*, model.gravity_*); urdf: the arm of model.urdf or robot_description, through Pinocchio; rule: one of paper, urdf
+      source: paper
+      # model.source urdf: path of the URDF file (empty: robot_description); rule: any
+      urdf: ''
+    # model.source urdf with no model.urdf: the URDF text, as ros2_control takes it; empty: the node waits for the /robot_description topic; rule: any
+    robot_description: ''
     model:
       # M11 = a1 + 2 a3 cos(q2) [kg*m^2]; rule: > 0, finite
       inertia_a1: 3.46
@@ -24,11 +31,11 @@
       # C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed); rule: one of corrected, printed
       coriolis_c21: corrected
     uncertainty:
-      # Viscous friction coefficient per joint [N*m*s/rad]; rule: 2 entries, >= 0, finite
+      # Viscous friction coefficient per joint [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
       viscous: [15.0, 15.0]
-      # Coulomb friction level per joint [N*m]; rule: 2 entries, >= 0, finite
+      # Coulomb friction level per joint [N*m]; rule: one value for every joint or one per joint, >= 0, finite
       coulomb: [6.0, 6.0]
-      # Amplitude of d(t) = a sin(w t) per joint [N*m]; rule: 2 entries, finite
+      # Amplitude of d(t) = a sin(w t) per joint [N*m]; rule: one value for every joint or one per joint, finite
       disturbance_amplitude: [0.05, 0.1]
       # Angular frequency w of d(t) [rad/s]; rule: >= 0, finite
       disturbance_frequency: 20.0
@@ -39,21 +46,25 @@
     control:
       # Controller: cnf (Eq. 2), af (errata E10), cnf_af1 (Eq. 5 + law 1), cnf_af2 (Eq. 5 + law 2); rule: one of cnf, af, cnf_af1, cnf_af2
       controller: cnf_af2
-      # kp = alpha^2 I, kv = 2 alpha I [1/s]; rule: > 0, finite
+      # kp = alpha^2 I, kv = 2 alpha I (per joint) [1/s]; rule: one value for every joint or one per joint, > 0, finite
       alpha: 3.0
-      # Q of A^T P + P A = -Q, 4x4 row-major, symmetric positive definite; rule: 16 entries, finite
+      # Q of A^T P + P A = -Q on x = [e; edot]: (2n)^2 entries row-major, symmetric positive definite, or one number q for Q = q I; rule: one number, or (2n)^2 entries for n joints, finite
       lyapunov_q: [50.0, 0.0, 0.0, 0.0, 0.0, 50.0, 0.0, 0.0, 0.0, 0.0, 50.0, 0.0, 0.0, 0.0, 0.0, 50.0]
-      # rho_i = amplitude_i exp(-decay_i |edot_i|); rule: 2 entries, >= 0, finite
+      # full: P of the whole 2n-state error system; per_joint: one 2x2 P_i per joint (Q may not couple joints).  Both check the residual and P > 0; rule: one of full, per_joint
+      lyapunov_solve: full
+      # rho_i = amplitude_i exp(-decay_i |edot_i|); rule: one value for every joint or one per joint, >= 0, finite
       rho_amplitude: [600.0, 1500.0]
-      # Decay rate of rho_i in |edot_i| [s/rad]; rule: 2 entries, >= 0, finite
+      # Decay rate of rho_i in |edot_i| [s/rad]; rule: one value for every joint or one per joint, >= 0, finite
       rho_decay: [60.0, 47.0]
-      # h of sat_h: acceleration command limit per joint (errata E5) [rad/s^2]; rule: 2 entries, > 0, finite
+      # h of sat_h: acceleration command limit per joint (errata E5) [rad/s^2]; rule: one value for every joint or one per joint, > 0, finite
       accel_limit: [47.5, 30.0]
-      # u_max of the outer sat: joint torque limit (errata E5); the plant clamps too [N*m]; rule: 2 entries, > 0, finite
+      # u_max of the outer sat: joint torque limit (errata E5); the plant clamps too [N*m]; rule: one value for every joint or one per joint, > 0, finite
       torque_limit: [100.0, 50.0]
       # true: use the printed "- kp e - kp e" of Eq. (2) (errata E6); rule: any
       printed_double_kp: false
     fuzzy:
+      # paper: 5 rules over all 2n inputs, theta 5 x n (errata E7); per_joint: joint i has its own m x m rules on (e_i, edot_i), theta m^2 x n (errata E12); rule: one of paper, per_joint
+      structure: paper
       # Centres of the Gaussian sets NB, NS, ZO, PS, PB (one rule per set) [rad]; rule: 5 entries, finite
       centers: [-0.5235987755982988, -0.2617993877991494, 0.0, 0.2617993877991494, 0.5235987755982988]
       # Width s of mu(x) = exp(-((x - c)/s)^2) [rad]; rule: > 0, finite
@@ -71,15 +82,15 @@
     reference:
       # sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; rule: one of sine, step
       mode: sine
-      # Sine amplitude per joint [rad]; rule: 2 entries, finite
+      # Sine amplitude per joint [rad]; rule: one value for every joint or one per joint, finite
       amplitude: [1.0, 1.0]
-      # Sine angular frequency per joint [rad/s]; rule: 2 entries, >= 0, finite
+      # Sine angular frequency per joint [rad/s]; rule: one value for every joint or one per joint, >= 0, finite
       frequency: [1.0, 1.0]
-      # Sine phase per joint [rad]; rule: 2 entries, finite
+      # Sine phase per joint [rad]; rule: one value for every joint or one per joint, finite
       phase: [0.0, 0.0]
-      # Sine offset per joint [rad]; rule: 2 entries, finite
+      # Sine offset per joint [rad]; rule: one value for every joint or one per joint, finite
       offset: [0.0, 0.0]
-      # Set point of the step mode [rad]; rule: 2 entries, finite
+      # Set point of the step mode [rad]; rule: one value for every joint or one per joint, finite
       step_target: [1.0, 1.0]
       # Time of the step; before it q_d = offset [s]; rule: >= 0, finite
       step_time: 0.0
@@ -106,9 +117,9 @@
       stop_time: 0.0
       # RK4 substeps per control period; rule: >= 1
       plant_substeps: 1
-      # Plant initial q (errata E8) [rad]; rule: 2 entries, finite
+      # Plant initial q (errata E8) [rad]; rule: one value for every joint or one per joint, finite
       initial_position: [0.0, 0.0]
-      # Plant initial qdot (errata E8) [rad/s]; rule: 2 entries, finite
+      # Plant initial qdot (errata E8) [rad/s]; rule: one value for every joint or one per joint, finite
       initial_velocity: [0.0, 0.0]
       # |q| beyond this stops a run as diverged [rad]; rule: > 0, finite
       divergence_position: 1000.0
@@ -122,6 +133,8 @@
       # After fresh data returns, blend from the safe output to the law over this [s]; rule: >= 0, finite
       resume_ramp_time: 0.2
     input:
+      # QoS reliability of the /joint_states subscription: reliable, as ros2_control's joint_state_broadcaster publishes; best_effort for a driver that publishes sensor-data QoS; rule: one of reliable, best_effort
+      joint_states_reliability: reliable
       # Joint states or references beyond this magnitude are rejected [rad, rad/s]; rule: > 0, finite
       plausible_limit: 10000.0
     adaptive:

@@ -9,6 +9,13 @@ With e = q - q_d, x = [e1, e2, edot1, edot2], v = B^T P x and rho_i = a_i exp(-b
              tau = sat[M(q)(sat_h(qdd_d - kv edot - kp e - rho v) - fhat) + C qdot + G]
 ``cnf_af2``  Eq. (5) with adaptive law 2, Eq. (10), sign per errata E4.
 
+For n joints (a URDF arm) the same laws hold with per-joint gains, rho, sat_h and
+torque limits, P from the full 2n system or per joint (2x2 blocks), and theta 5 x n
+(``fuzzy.structure: paper``, E7) or m^2 x n (``per_joint``, one system per joint, E12).
+The paper arm (TwoLinkArm, 2 joints, equal gains, paper structure) keeps its scalar
+fast path; any other arm takes the numpy path (M from the model's ``inertia``, C qdot
++ G from its ``bias``).
+
 fhat = theta^T xi(x) estimates f = M^-1 F (see fuzzy.py).  The digital implementation
 holds tau for one tick and integrates theta once per tick by explicit Euler, after
 fhat has been computed from the current theta.  Beyond the paper, every theta entry is
@@ -20,8 +27,8 @@ from dataclasses import dataclass
 import math
 
 from cnf_fuzzy_ros.core import cnf_law, fuzzy, settings
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.core.schema import CONTROLLER_NAMES
+from cnf_fuzzy_ros.core.manipulator import ManipulatorModel, TwoLinkArm
+from cnf_fuzzy_ros.core.schema import CONTROLLER_NAMES, SPECS
 import numpy as np
 
 
@@ -49,21 +56,24 @@ class TrackingController:
     One instance of a named controller; its only state is its own theta.
 
     :meth:`step` takes measured q, qdot and the reference q_d, qdot_d, qddot_d (each a
-    length-2 sequence of floats) and the tick ``dt`` [s], and returns the torque
-    ``(tau1, tau2)`` [N*m].  After a step the internals are attributes: ``error``
-    (e1, e2, edot1, edot2), ``v`` (B^T P x), ``fhat``, ``compensation`` (M(q) fhat, the
-    torque the compensator cancels), ``rho``, ``accel_saturated`` and ``torque_saturated``
-    (per joint), and the property ``theta_norm``.
+    sequence of n floats, n = ``model.n_joints``) and the tick ``dt`` [s], and returns
+    the torque, a tuple of n [N*m].  After a step the internals are attributes:
+    ``error`` (e_1..e_n, edot_1..edot_n), ``v`` (B^T P x), ``fhat``, ``compensation``
+    (M(q) fhat, the torque the compensator cancels), ``rho``, ``accel_saturated`` and
+    ``torque_saturated`` (per joint), and the property ``theta_norm``.
 
     The keyword settings are those of :data:`SETTINGS`; one left out (or None) takes the
-    default of its schema parameter (the paper's value).
+    default of its schema parameter: the paper's value on the paper arm, the schema's
+    any-arm default on another (torque limits then from the model's ``effort_limits``).
     """
 
     #: Keyword -> the schema parameter that gives its value and default.
     SETTINGS = {
         'alpha': 'control.alpha', 'lyapunov_q': 'control.lyapunov_q',
+        'lyapunov_solve': 'control.lyapunov_solve',
         'rho_amplitude': 'control.rho_amplitude', 'rho_decay': 'control.rho_decay',
         'accel_limit': 'control.accel_limit', 'torque_limit': 'control.torque_limit',
+        'fuzzy_structure': 'fuzzy.structure',
         'fuzzy_centers': 'fuzzy.centers', 'fuzzy_width': 'fuzzy.width',
         'theta_initial': 'fuzzy.theta_initial', 'gamma': 'fuzzy.gamma',
         'leakage_k1': 'fuzzy.leakage_k1', 'leakage_sign': 'fuzzy.leakage_sign',
@@ -74,42 +84,73 @@ class TrackingController:
         if name not in CONTROLLERS:
             raise ValueError(f"unknown controller '{name}': choose one of "
                              + ', '.join(CONTROLLERS))
+        self.model = model if model is not None else TwoLinkArm()
+        n = self.n_joints = int(getattr(self.model, 'n_joints', 2))
+        paper_arm = isinstance(self.model, ManipulatorModel)
         value = settings.resolve(self.SETTINGS, given, 'TrackingController')
+        if not paper_arm:
+            _any_arm_defaults(value, given, self.model)
         self.name = name
         self.kind = CONTROLLERS[name]
-        self.model = model if model is not None else TwoLinkArm()
-        kp, kv = cnf_law.cnf_gains(value['alpha'])
-        q = np.asarray(value['lyapunov_q'], dtype=float).reshape(4, 4)
-        self.p = cnf_law.lyapunov_p(cnf_law.error_system_matrix(kp, kv), q)
-        self._p_rows = tuple(float(v) for v in self.p[2:4].ravel())   # B^T P
-        self._kp = float(kp[0, 0]) * (2.0 if value['printed_double_kp'] else 1.0)
-        self._kv = float(kv[0, 0])
-        self._rho_a = tuple(float(v) for v in value['rho_amplitude'])
-        self._rho_b = tuple(float(v) for v in value['rho_decay'])
-        self._h = tuple(float(v) for v in value['accel_limit'])
-        self.torque_limit = tuple(float(v) for v in value['torque_limit'])
+        alpha = cnf_law.broadcast_per_joint(value['alpha'], n, 'control.alpha')
+        kp, kv = cnf_law.cnf_gains_per_joint(alpha, n)
+        if value['printed_double_kp']:
+            kp = 2.0 * kp
+        q = _lyapunov_q(value['lyapunov_q'], n)
+        if value['lyapunov_solve'] == 'per_joint':
+            self.p = cnf_law.lyapunov_p_per_joint(*cnf_law.cnf_gains_per_joint(alpha, n), q)
+        else:
+            self.p = cnf_law.lyapunov_p_full(*cnf_law.cnf_gains_per_joint(alpha, n), q)
+        self._btp = self.p[n:].copy()                              # B^T P, n x 2n
+        self._kp_vec, self._kv_vec = np.diag(kp).copy(), np.diag(kv).copy()
+
+        def per_joint(key):
+            return cnf_law.broadcast_per_joint(value[key], n, self.SETTINGS[key])
+        self._rho_a_vec, self._rho_b_vec = per_joint('rho_amplitude'), per_joint('rho_decay')
+        self._h_vec = per_joint('accel_limit')
+        self._limit_vec = per_joint('torque_limit')
+        if not np.all(self._limit_vec > 0.0) or not np.all(self._h_vec > 0.0):
+            raise ValueError('TrackingController: torque_limit and accel_limit must be > 0 '
+                             'for every joint')
+        self.torque_limit = tuple(float(v) for v in self._limit_vec)
         centers = [float(c) for c in value['fuzzy_centers']]
         if len(centers) != 5:
             raise ValueError('the fuzzy system has five rules (errata E7); '
                              f'got {len(centers)} centres')
         self.fuzzy_centers = tuple(centers)
         self.fuzzy_width = float(value['fuzzy_width'])
-        # xi depends on x only through sum(x) (E12); the one implementation is in fuzzy.py
-        self._rule_weights = fuzzy.rule_weights_of_sum(4, self.fuzzy_centers, self.fuzzy_width)
-        self.theta_initial = np.array([[float(t), float(t)] for t in value['theta_initial']])
-        if self.theta_initial.shape[0] != len(centers):
-            raise ValueError('theta_initial needs one entry per fuzzy set')
+        self.fuzzy_structure = value['fuzzy_structure']
+        if self.fuzzy_structure not in fuzzy.FUZZY_STRUCTURES:
+            raise ValueError(f'fuzzy_structure must be one of {fuzzy.FUZZY_STRUCTURES}')
+        self.theta_initial = fuzzy.initial_theta(self.fuzzy_structure, value['theta_initial'],
+                                                 n, len(centers))
         self.gamma = float(value['gamma'])
         self.leakage_k1 = float(value['leakage_k1'])
         self._leak_sign = -1.0 if value['leakage_sign'] == 'corrected' else 1.0
         self.theta_max = float(value['theta_max'])
+        # xi depends on x only through sum(x) (E12); the one implementation is in fuzzy.py
+        self._rule_weights = fuzzy.rule_weights_of_sum(2 * n, self.fuzzy_centers,
+                                                       self.fuzzy_width)
+        self.fast_path = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
+                          and self._kp_vec[0] == self._kp_vec[1])
+        if self.fast_path:
+            self._p_rows = tuple(float(v) for v in self._btp.ravel())
+            self._kp, self._kv = float(self._kp_vec[0]), float(self._kv_vec[0])
+            self._rho_a = tuple(float(v) for v in self._rho_a_vec)
+            self._rho_b = tuple(float(v) for v in self._rho_b_vec)
+            self._h = tuple(float(v) for v in self._h_vec)
+        else:
+            self.step = self._step_n
+            self._dynamics = _inertia_and_bias(self.model)
         self.reset()
 
     @classmethod
     def from_config(cls, cfg, name=None, model=None):
         """Build the controller named ``name`` (default ``control.controller``) from a Config."""
-        return cls(name or cfg['control.controller'],
-                   model if model is not None else TwoLinkArm.from_config(cfg),
+        if model is None:
+            model = cfg.model if getattr(cfg, 'arm', None) is not None \
+                else TwoLinkArm.from_config(cfg)
+        return cls(name or cfg['control.controller'], model,
                    **settings.from_config(cls.SETTINGS, cfg))
 
     @property
@@ -118,35 +159,42 @@ class TrackingController:
 
     def reset(self):
         """Restore theta to theta(0) and clear the internals."""
-        self._th1 = [float(v) for v in self.theta_initial[:, 0]]
-        self._th2 = [float(v) for v in self.theta_initial[:, 1]]
-        self.error = (0.0, 0.0, 0.0, 0.0)
-        self.v = (0.0, 0.0)
-        self.fhat = (0.0, 0.0)
-        self.compensation = (0.0, 0.0)
-        self.rho = (0.0, 0.0)
-        self.accel_saturated = (False, False)
-        self.torque_saturated = (False, False)
+        n = self.n_joints
+        if self.fast_path:
+            self._th1 = [float(v) for v in self.theta_initial[:, 0]]
+            self._th2 = [float(v) for v in self.theta_initial[:, 1]]
+        else:
+            self._theta = self.theta_initial.copy()
+        self.error = (0.0,) * (2 * n)
+        self.v = self.fhat = self.compensation = self.rho = (0.0,) * n
+        self.accel_saturated = self.torque_saturated = (False,) * n
 
     @property
     def theta(self):
         """theta-hat as a (rules, joints) array (a copy)."""
-        return np.column_stack([self._th1, self._th2])
+        if self.fast_path:
+            return np.column_stack([self._th1, self._th2])
+        return self._theta.copy()
 
     @theta.setter
     def theta(self, value):
         value = np.asarray(value, dtype=float)
         if value.shape != self.theta_initial.shape or not np.all(np.isfinite(value)):
             raise ValueError(f'theta must be a finite array of shape {self.theta_initial.shape}')
-        self._th1 = [float(v) for v in value[:, 0]]
-        self._th2 = [float(v) for v in value[:, 1]]
+        if self.fast_path:
+            self._th1 = [float(v) for v in value[:, 0]]
+            self._th2 = [float(v) for v in value[:, 1]]
+        else:
+            self._theta = value.copy()
 
     @property
     def theta_norm(self):
         """Frobenius norm of theta-hat (0 for ``cnf``, which has no compensator)."""
         if not self.has_compensator:
             return 0.0
-        return math.hypot(*self._th1, *self._th2)
+        if self.fast_path:
+            return math.hypot(*self._th1, *self._th2)
+        return float(np.linalg.norm(self._theta))
 
     def step(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         """One control tick; returns (tau1, tau2).  See the class and module docstrings."""
@@ -227,6 +275,60 @@ class TrackingController:
         self.torque_saturated = (tsat1, tsat2)
         return tau1, tau2
 
+    def _step_n(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
+        """One control tick for n joints (numpy); the same laws as the fast path."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        e = q - q_ref
+        edot = qdot - qdot_ref
+        x = np.concatenate((e, edot))
+        v = self._btp @ x                                               # B^T P x
+        u = np.asarray(qddot_ref, dtype=float) - self._kv_vec * edot - self._kp_vec * e
+        n = self.n_joints
+        sat = np.zeros(n, dtype=bool)
+        if self.kind.cnf_terms:                                         # Eq. (2)/(5), E13
+            rho = self._rho_a_vec * np.exp(-self._rho_b_vec * np.abs(edot))
+            u = u - rho * v
+            sat = np.abs(u) > self._h_vec
+            u = np.clip(u, -self._h_vec, self._h_vec)
+            self.rho = tuple(rho.tolist())
+        law = self.kind.adaptive_law
+        m, bias = self._dynamics(q, qdot)
+        if law is not None:
+            theta = self._theta
+            if self.fuzzy_structure == 'paper':                         # Eq. (4), E7
+                w, total = self._rule_weights(float(x.sum()))
+                xi = np.asarray(w) / total
+                fhat = xi @ theta
+                step = (self.gamma * dt) * np.outer(xi, v)              # Eq. (9)
+            else:                                                       # E12, per joint
+                xi = fuzzy.per_joint_basis(x, self.fuzzy_centers, self.fuzzy_width)
+                fhat = np.einsum('ri,ir->i', theta, xi)
+                step = (self.gamma * dt) * (xi * v[:, None]).T
+            keep = 1.0
+            if law == 'leakage':                                        # Eq. (10), E4
+                keep += self._leak_sign * dt * self.leakage_k1 * self.gamma * math.sqrt(
+                    float(x @ x))
+            theta = keep * theta + step
+            if np.abs(theta).max() > self.theta_max or not np.all(np.isfinite(theta)):
+                theta = np.clip(np.nan_to_num(theta, nan=0.0), -self.theta_max,
+                                self.theta_max)
+            self._theta = theta
+            u = u - fhat
+            self.fhat = tuple(fhat.tolist())
+            self.compensation = tuple((m @ fhat).tolist())
+        tau = m @ u + bias
+        tsat = np.abs(tau) > self._limit_vec
+        tau = np.clip(tau, -self._limit_vec, self._limit_vec)
+        if not np.all(np.isfinite(tau)):
+            raise FloatingPointError(f'{self.name}: torque is not finite for q={q.tolist()}, '
+                                     f'qdot={qdot.tolist()}')
+        self.error = tuple(x.tolist())
+        self.v = tuple(v.tolist())
+        self.accel_saturated = tuple(sat.tolist())
+        self.torque_saturated = tuple(tsat.tolist())
+        return tuple(tau.tolist())
+
     def _project_theta(self):
         # Safety bound, not in the paper: every entry of theta stays in [-theta_max, theta_max]
         # (non-finite entries become 0), so fhat and tau stay finite for absurd inputs.
@@ -239,9 +341,47 @@ class TrackingController:
 
     def gravity_hold(self, q):
         """Safe output G(q), clamped to the torque limits (used by the watchdog)."""
-        _, _, _, g1, g2 = self.model.terms(q[0], q[1], 0.0, 0.0)
-        lim1, lim2 = self.torque_limit
-        return cnf_law.clip(g1, lim1)[0], cnf_law.clip(g2, lim2)[0]
+        if self.fast_path:
+            _, _, _, g1, g2 = self.model.terms(q[0], q[1], 0.0, 0.0)
+            lim1, lim2 = self.torque_limit
+            return cnf_law.clip(g1, lim1)[0], cnf_law.clip(g2, lim2)[0]
+        g = np.asarray(self.model.gravity(np.asarray(q, dtype=float)), dtype=float)
+        return tuple(np.clip(g, -self._limit_vec, self._limit_vec).tolist())
+
+
+def _lyapunov_q(value, n):
+    """Q (2n x 2n) from control.lyapunov_q: a number q (Q = q I) or (2n)^2 entries."""
+    q = np.asarray(value, dtype=float)
+    if q.size == 1:
+        return float(q.ravel()[0]) * np.eye(2 * n)
+    if q.size != 4 * n * n:
+        raise ValueError(f'control.lyapunov_q: {q.size} entries for {n} joints (rule: one '
+                         f'number, or {4 * n * n} entries)')
+    return q.reshape(2 * n, 2 * n)
+
+
+def _any_arm_defaults(value, given, model):
+    """Keywords left out take the any-arm defaults; torque limits from the model's URDF."""
+    for key, name in TrackingController.SETTINGS.items():
+        if given.get(key) is not None:
+            continue
+        if key == 'torque_limit' and hasattr(model, 'effort_limits'):
+            value[key] = list(model.effort_limits)
+        elif SPECS[name].per_joint and isinstance(SPECS[name].any_arm, (int, float)):
+            value[key] = SPECS[name].any_arm
+
+
+def _inertia_and_bias(model):
+    """Return f(q, qdot) -> (M(q), C(q, qdot) qdot + G(q)) for the model's interface."""
+    if hasattr(model, 'bias'):
+        inertia, bias = model.inertia, model.bias
+        return lambda q, qdot: (inertia(q), bias(q, qdot))
+    terms = model.terms
+
+    def two_joint(q, qdot):
+        m11, m12, m22, h1, h2 = terms(q[0], q[1], qdot[0], qdot[1])
+        return np.array([[m11, m12], [m12, m22]]), np.array([h1, h2])
+    return two_joint
 
 
 def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
@@ -253,25 +393,27 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
     benchmark.  ``theta`` is theta-hat before the tick; returns (tau, theta after).
     """
     q, qdot = np.asarray(q, float), np.asarray(qdot, float)
+    n = q.size
     e, edot = q - np.asarray(q_ref, float), qdot - np.asarray(qdot_ref, float)
     x = np.concatenate([e, edot])
-    v = ctrl.p[2:4] @ x                                            # B^T P x
-    kp, kv = ctrl._kp, ctrl._kv
-    u = np.asarray(qddot_ref, float) - kv * edot - kp * e
-    if ctrl.kind.cnf_terms:
-        u = cnf_law.saturate(u - cnf_law.nonlinear_gain(edot, ctrl._rho_a, ctrl._rho_b) * v,
-                             ctrl._h)
+    v = ctrl.p[n:] @ x                                             # B^T P x
+    kp, kv = ctrl._kp_vec, ctrl._kv_vec
+    u, _ = cnf_law.commanded_acceleration(e, edot, qddot_ref, kp, kv, v, ctrl._rho_a_vec,
+                                          ctrl._rho_b_vec, ctrl._h_vec, ctrl.kind.cnf_terms)
     theta_next = theta
+    fhat = np.zeros(n)
     if ctrl.kind.adaptive_law is not None:
-        xi = fuzzy.fuzzy_basis(x, ctrl.fuzzy_centers, ctrl.fuzzy_width)
-        u = u - fuzzy.fuzzy_output(theta, xi)
-        if ctrl.kind.adaptive_law == 'gradient':
-            rate = fuzzy.adaptive_law_gradient(xi, v, ctrl.gamma)
+        structure = ctrl.fuzzy_structure
+        if structure == 'paper':
+            xi = fuzzy.fuzzy_basis(x, ctrl.fuzzy_centers, ctrl.fuzzy_width)
         else:
-            rate = fuzzy.adaptive_law_leakage(xi, v, theta, np.linalg.norm(x), ctrl.gamma,
-                                              ctrl.leakage_k1, ctrl._leak_sign)
+            xi = fuzzy.structure_basis(structure, x, ctrl.fuzzy_centers, ctrl.fuzzy_width)
+        fhat = fuzzy.structure_output(structure, theta, xi)
+        rate = fuzzy.structure_rate(structure, ctrl.kind.adaptive_law, xi, v, theta,
+                                    np.linalg.norm(x), ctrl.gamma, ctrl.leakage_k1,
+                                    ctrl._leak_sign)
         theta_next = theta + dt * rate
     m = ctrl.model.inertia(q)
     h = ctrl.model.coriolis(q, qdot) @ qdot + ctrl.model.gravity(q)
-    tau = cnf_law.saturate(m @ u + h, ctrl.torque_limit)
+    tau, _ = cnf_law.joint_torque(m, h, u, fhat, ctrl.torque_limit)
     return tau, theta_next

@@ -52,11 +52,16 @@ class ParameterSpec:
     choices: tuple = None
     integer: bool = False
     read_only: bool = False    # a ROS node refuses changes after start
+    #: One value per joint: a number (every joint), one per joint, or [] (unset: the arm's
+    #: default).  ``default`` is the paper arm's value, ``any_arm`` that of any other arm
+    #: (a number, or a sentence saying how it is derived from the URDF).
+    per_joint: bool = False
+    any_arm: object = None
 
     @property
     def kind(self):
         """One of 'bool', 'int', 'float', 'str', 'float[]', 'str[]'."""
-        sample = self.default[0] if self.length else self.default
+        sample = self.default[0] if isinstance(self.default, list) else self.default
         if isinstance(sample, bool):
             base = 'bool'
         elif self.integer:
@@ -65,13 +70,19 @@ class ParameterSpec:
             base = 'str'
         else:
             base = 'float'
-        return base + ('[]' if self.length else '')
+        return base + ('[]' if self.length or self.per_joint else '')
 
     def rule(self):
         """Human-readable statement of the validation rule."""
         parts = []
         if self.length:
             parts.append(f'{self.length} entries')
+        if self.name == 'joints':
+            parts.append('distinct names')
+        elif self.name == 'control.lyapunov_q':
+            parts.append('one number, or (2n)^2 entries for n joints')
+        elif self.per_joint:
+            parts.append('one value for every joint or one per joint')
         if self.choices:
             parts.append('one of ' + ', '.join(self.choices))
         if self.minimum is not None:
@@ -86,17 +97,38 @@ class ParameterSpec:
 PLANT, CONTROLLER, TRAJECTORY, SIM = 'plant_sim', 'cnf_controller', 'trajectory_generator', 'sim'
 ALL = (PLANT, CONTROLLER, TRAJECTORY, SIM)
 MODEL_USERS = (PLANT, CONTROLLER, SIM)
+#: Nodes that need to know the arm (its joints and limits), not only its dynamics.
+ARM_USERS = (PLANT, CONTROLLER, TRAJECTORY, SIM)
+
+#: Defaults of the CNF terms for an arm other than the paper's (docs/robots.md says why).
+ANY_ARM_RHO_AMPLITUDE = 100.0
+ANY_ARM_RHO_DECAY = 50.0
+ANY_ARM_ACCEL_LIMIT = 50.0
 
 SCHEMA = (
     ParameterSpec('joints', ['joint1', 'joint2'], '',
-                  'Joint names, in the order of every array below and of the effort command',
-                  ALL, length=2),
+                  'Joint names, in the order of every per-joint array and of the effort '
+                  "command.  model.source paper: the two joints' names; urdf: a subset of the "
+                  "URDF's actuated joints, or [] for all of them in URDF order", ALL,
+                  per_joint=True, any_arm="the URDF's actuated joints"),
     ParameterSpec('thread_priority', 0, '',
                   "SCHED_FIFO priority (1-99) of the node's threads, as ros2_control's "
                   'controller_manager sets for its update loop; 0 keeps normal scheduling.  '
                   'Needs CAP_SYS_NICE or an rtprio limit; without, a warning and normal '
                   'scheduling', (PLANT, CONTROLLER), minimum=0, maximum=99, integer=True,
                   read_only=True),
+    # Which arm: the paper's closed form, or a URDF through Pinocchio
+    ParameterSpec('model.source', 'paper', '',
+                  'paper: the closed-form 2-joint arm of Section 3.1 (model.inertia_*, '
+                  'model.gravity_*); urdf: the arm of model.urdf or robot_description, through '
+                  'Pinocchio', ARM_USERS, choices=('paper', 'urdf'), read_only=True),
+    ParameterSpec('model.urdf', '', '',
+                  'model.source urdf: path of the URDF file (empty: robot_description)',
+                  ARM_USERS, read_only=True),
+    ParameterSpec('robot_description', '', '',
+                  'model.source urdf with no model.urdf: the URDF text, as ros2_control takes '
+                  'it; empty: the node waits for the /robot_description topic',
+                  (PLANT, CONTROLLER, TRAJECTORY)),
     # Manipulator model, Section 3.1 (shared by the plant and the controller's nominal model)
     ParameterSpec('model.inertia_a1', 3.46, 'kg*m^2',
                   'M11 = a1 + 2 a3 cos(q2)', MODEL_USERS, minimum=0.0, exclusive_minimum=True),
@@ -116,11 +148,14 @@ SCHEMA = (
                   MODEL_USERS, choices=('corrected', 'printed')),
     # Uncertainty F(q, qdot, t), Section 3.1 with errata E2, E3
     ParameterSpec('uncertainty.viscous', [15.0, 15.0], 'N*m*s/rad',
-                  'Viscous friction coefficient per joint', (PLANT, SIM), length=2, minimum=0.0),
+                  'Viscous friction coefficient per joint', (PLANT, SIM), minimum=0.0,
+                  per_joint=True, any_arm=1.0),
     ParameterSpec('uncertainty.coulomb', [6.0, 6.0], 'N*m',
-                  'Coulomb friction level per joint', (PLANT, SIM), length=2, minimum=0.0),
+                  'Coulomb friction level per joint', (PLANT, SIM), minimum=0.0,
+                  per_joint=True, any_arm=0.5),
     ParameterSpec('uncertainty.disturbance_amplitude', [0.05, 0.1], 'N*m',
-                  'Amplitude of d(t) = a sin(w t) per joint', (PLANT, SIM), length=2),
+                  'Amplitude of d(t) = a sin(w t) per joint', (PLANT, SIM),
+                  per_joint=True, any_arm=0.05),
     ParameterSpec('uncertainty.disturbance_frequency', 20.0, 'rad/s',
                   'Angular frequency w of d(t)', (PLANT, SIM), minimum=0.0),
     ParameterSpec('uncertainty.friction_sign', 'opposing', '',
@@ -133,27 +168,40 @@ SCHEMA = (
     ParameterSpec('control.controller', 'cnf_af2', '',
                   'Controller: cnf (Eq. 2), af (errata E10), cnf_af1 (Eq. 5 + law 1), '
                   'cnf_af2 (Eq. 5 + law 2)', (CONTROLLER, SIM), choices=CONTROLLER_NAMES),
-    ParameterSpec('control.alpha', 3.0, '1/s', 'kp = alpha^2 I, kv = 2 alpha I',
-                  (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True),
+    ParameterSpec('control.alpha', 3.0, '1/s', 'kp = alpha^2 I, kv = 2 alpha I (per joint)',
+                  (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True,
+                  per_joint=True, any_arm=3.0),
     ParameterSpec('control.lyapunov_q', [50.0, 0.0, 0.0, 0.0, 0.0, 50.0, 0.0, 0.0,
                                          0.0, 0.0, 50.0, 0.0, 0.0, 0.0, 0.0, 50.0], '',
-                  'Q of A^T P + P A = -Q, 4x4 row-major, symmetric positive definite',
-                  (CONTROLLER, SIM), length=16),
+                  'Q of A^T P + P A = -Q on x = [e; edot]: (2n)^2 entries row-major, '
+                  'symmetric positive definite, or one number q for Q = q I',
+                  (CONTROLLER, SIM), per_joint=True, any_arm=50.0),
+    ParameterSpec('control.lyapunov_solve', 'full', '',
+                  'full: P of the whole 2n-state error system; per_joint: one 2x2 P_i per '
+                  'joint (Q may not couple joints).  Both check the residual and P > 0',
+                  (CONTROLLER, SIM), choices=('full', 'per_joint')),
     ParameterSpec('control.rho_amplitude', [600.0, 1500.0], '',
-                  'rho_i = amplitude_i exp(-decay_i |edot_i|)', (CONTROLLER, SIM), length=2,
-                  minimum=0.0),
+                  'rho_i = amplitude_i exp(-decay_i |edot_i|)', (CONTROLLER, SIM), minimum=0.0,
+                  per_joint=True, any_arm=ANY_ARM_RHO_AMPLITUDE),
     ParameterSpec('control.rho_decay', [60.0, 47.0], 's/rad',
-                  'Decay rate of rho_i in |edot_i|', (CONTROLLER, SIM), length=2, minimum=0.0),
+                  'Decay rate of rho_i in |edot_i|', (CONTROLLER, SIM), minimum=0.0,
+                  per_joint=True, any_arm=ANY_ARM_RHO_DECAY),
     ParameterSpec('control.accel_limit', [47.5, 30.0], 'rad/s^2',
                   'h of sat_h: acceleration command limit per joint (errata E5)',
-                  (CONTROLLER, SIM), length=2, minimum=0.0, exclusive_minimum=True),
+                  (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True,
+                  per_joint=True, any_arm=ANY_ARM_ACCEL_LIMIT),
     ParameterSpec('control.torque_limit', [100.0, 50.0], 'N*m',
                   'u_max of the outer sat: joint torque limit (errata E5); the plant clamps too',
-                  (PLANT, CONTROLLER, SIM), length=2, minimum=0.0, exclusive_minimum=True),
+                  (PLANT, CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True,
+                  per_joint=True, any_arm="the URDF's <limit effort> (required if 0)"),
     ParameterSpec('control.printed_double_kp', False, '',
                   'true: use the printed "- kp e - kp e" of Eq. (2) (errata E6)',
                   (CONTROLLER, SIM)),
     # Fuzzy logic system, Section 1 and 3.1, errata E7
+    ParameterSpec('fuzzy.structure', 'paper', '',
+                  'paper: 5 rules over all 2n inputs, theta 5 x n (errata E7); per_joint: '
+                  'joint i has its own m x m rules on (e_i, edot_i), theta m^2 x n (errata E12)',
+                  (CONTROLLER, SIM), choices=('paper', 'per_joint')),
     ParameterSpec('fuzzy.centers', [-PI / 6, -PI / 12, 0.0, PI / 12, PI / 6], 'rad',
                   'Centres of the Gaussian sets NB, NS, ZO, PS, PB (one rule per set)',
                   (CONTROLLER, SIM), length=5),
@@ -178,15 +226,17 @@ SCHEMA = (
                   'sine: q_d = offset + amplitude sin(frequency t + phase); step: set point',
                   (TRAJECTORY, SIM), choices=('sine', 'step')),
     ParameterSpec('reference.amplitude', [1.0, 1.0], 'rad', 'Sine amplitude per joint',
-                  (TRAJECTORY, SIM), length=2),
+                  (TRAJECTORY, SIM), per_joint=True,
+                  any_arm='0.5, less where the joint limits leave less room'),
     ParameterSpec('reference.frequency', [1.0, 1.0], 'rad/s', 'Sine angular frequency per joint',
-                  (TRAJECTORY, SIM), length=2, minimum=0.0),
+                  (TRAJECTORY, SIM), minimum=0.0, per_joint=True, any_arm=1.0),
     ParameterSpec('reference.phase', [0.0, 0.0], 'rad', 'Sine phase per joint',
-                  (TRAJECTORY, SIM), length=2),
+                  (TRAJECTORY, SIM), per_joint=True, any_arm=0.0),
     ParameterSpec('reference.offset', [0.0, 0.0], 'rad', 'Sine offset per joint',
-                  (TRAJECTORY, SIM), length=2),
+                  (TRAJECTORY, SIM), per_joint=True,
+                  any_arm='0, or the middle of the joint limits if 0 is not inside them'),
     ParameterSpec('reference.step_target', [1.0, 1.0], 'rad', 'Set point of the step mode',
-                  (TRAJECTORY, SIM), length=2),
+                  (TRAJECTORY, SIM), per_joint=True, any_arm='offset + amplitude'),
     ParameterSpec('reference.step_time', 0.0, 's',
                   'Time of the step; before it q_d = offset', (TRAJECTORY, SIM), minimum=0.0),
     ParameterSpec('reference.publish_rate', 1000.0, 'Hz',
@@ -234,9 +284,10 @@ SCHEMA = (
     ParameterSpec('simulation.plant_substeps', 1, '',
                   'RK4 substeps per control period', (PLANT, SIM), minimum=1, integer=True),
     ParameterSpec('simulation.initial_position', [0.0, 0.0], 'rad',
-                  'Plant initial q (errata E8)', (PLANT, SIM), length=2),
+                  'Plant initial q (errata E8)', (PLANT, SIM), per_joint=True,
+                  any_arm='q_d(0), the reference at t = 0'),
     ParameterSpec('simulation.initial_velocity', [0.0, 0.0], 'rad/s',
-                  'Plant initial qdot (errata E8)', (PLANT, SIM), length=2),
+                  'Plant initial qdot (errata E8)', (PLANT, SIM), per_joint=True, any_arm=0.0),
     ParameterSpec('simulation.divergence_position', 1000.0, 'rad',
                   '|q| beyond this stops a run as diverged', (PLANT, SIM), minimum=0.0,
                   exclusive_minimum=True),
@@ -253,6 +304,11 @@ SCHEMA = (
     ParameterSpec('watchdog.resume_ramp_time', 0.2, 's',
                   'After fresh data returns, blend from the safe output to the law over this',
                   (CONTROLLER,), minimum=0.0),
+    ParameterSpec('input.joint_states_reliability', 'reliable', '',
+                  'QoS reliability of the /joint_states subscription: reliable, as '
+                  "ros2_control's joint_state_broadcaster publishes; best_effort for a "
+                  'driver that publishes sensor-data QoS', (CONTROLLER,),
+                  choices=('reliable', 'best_effort'), read_only=True),
     ParameterSpec('input.plausible_limit', 1.0e4, 'rad, rad/s',
                   'Joint states or references beyond this magnitude are rejected',
                   (CONTROLLER,), minimum=0.0, exclusive_minimum=True),
@@ -275,8 +331,9 @@ SPECS = {spec.name: spec for spec in SCHEMA}
 
 
 def defaults():
-    """Return the paper's values as a flat ``{name: value}`` dict (fresh copies)."""
-    return {s.name: (list(s.default) if s.length else s.default) for s in SCHEMA}
+    """Return the paper arm's values as a flat ``{name: value}`` dict (fresh copies)."""
+    return {s.name: (list(s.default) if isinstance(s.default, list)
+                     else [s.default] * 2 if s.per_joint else s.default) for s in SCHEMA}
 
 
 def specs_for(node):
@@ -318,6 +375,20 @@ def check_value(name, value):
     if spec is None:
         return f"unknown parameter '{name}'"
     where = f"parameter '{name}'"
+    if spec.per_joint:
+        if value is None:
+            return None
+        if spec.kind == 'float[]' and not isinstance(value, (str, bytes, list, tuple)) \
+                and not hasattr(value, '__len__'):
+            return _check_scalar(spec, value, where)
+        if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+            return (f'{where} = {value!r}: must be a number or a list of one per joint'
+                    if spec.kind == 'float[]' else f'{where} = {value!r}: must be a list')
+        for i, item in enumerate(value):
+            problem = _check_scalar(spec, item, f'{where}[{i}]')
+            if problem:
+                return problem
+        return None
     if spec.length:
         if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
             return f'{where} = {value!r}: must be a list of {spec.length} entries'
@@ -332,7 +403,11 @@ def check_value(name, value):
 
 
 def _normalise(spec, value):
-    if spec.length:
+    if value is None:
+        return None
+    if spec.per_joint and not hasattr(value, '__len__'):
+        return _normalise_item(spec, value)
+    if spec.length or spec.per_joint:
         return [_normalise_item(spec, v) for v in value]
     return _normalise_item(spec, value)
 
@@ -347,28 +422,31 @@ def _normalise_item(spec, value):
 
 
 def cross_check(values):
-    """Rules that involve more than one parameter; returns a list of problem messages."""
+    """Rules that involve more than one parameter, before the arm is known; returns problems."""
     problems = []
-    q = np.asarray(values['control.lyapunov_q'], dtype=float).reshape(4, 4)
-    if not np.allclose(q, q.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(q).max())):
-        problems.append("parameter 'control.lyapunov_q': Q must be symmetric")
-    else:
-        eig = np.linalg.eigvalsh(q)
-        if eig.min() <= 0.0:
-            problems.append("parameter 'control.lyapunov_q': Q must be positive definite "
-                            f'(smallest eigenvalue {eig.min():g})')
-    if values['joints'][0] == values['joints'][1] or not all(values['joints']):
+    joints = values['joints'] or []
+    if len(set(joints)) != len(joints) or not all(joints):
         problems.append("parameter 'joints': names must be distinct and non-empty")
-    a1, a2, a3 = (values[f'model.inertia_a{i}'] for i in (1, 2, 3))
-    # det M = a1 a2 - a2^2 - a3^2 cos^2(q2) must stay > 0 for every q2
-    if a1 * a2 - a2 * a2 - a3 * a3 <= 0.0:
-        problems.append("parameters 'model.inertia_a1..a3': M(q) must be positive definite "
-                        'for all q (need a1 a2 - a2^2 - a3^2 > 0)')
+    if values['model.source'] == 'paper':
+        a1, a2, a3 = (values[f'model.inertia_a{i}'] for i in (1, 2, 3))
+        # det M = a1 a2 - a2^2 - a3^2 cos^2(q2) must stay > 0 for every q2
+        if a1 * a2 - a2 * a2 - a3 * a3 <= 0.0:
+            problems.append("parameters 'model.inertia_a1..a3': M(q) must be positive "
+                            'definite for all q (need a1 a2 - a2^2 - a3^2 > 0)')
     return problems
 
 
 class Config(dict):
-    """A validated flat ``{name: value}`` mapping of every schema parameter."""
+    """
+    A validated flat ``{name: value}`` mapping of every schema parameter, for one arm.
+
+    Every per-joint value has one entry per joint of :attr:`joints`; :attr:`arm` is the
+    robot_model.Arm (its dynamics model, joints and limits).
+    """
+
+    def __init__(self, values, arm=None):
+        super().__init__(values)
+        self.arm = arm
 
     def array(self, name):
         return np.asarray(self[name], dtype=float)
@@ -377,15 +455,33 @@ class Config(dict):
     def dt(self):
         return 1.0 / self['simulation.control_rate']
 
+    @property
+    def joints(self):
+        return tuple(self['joints'])
+
+    @property
+    def n_joints(self):
+        return len(self['joints'])
+
+    @property
+    def model(self):
+        """The arm's dynamics model: TwoLinkArm (model.source paper) or UrdfArm."""
+        return self.arm.model
+
 
 def make_config(overrides=None, strict=True):
     """
     Merge ``overrides`` onto the defaults, validate everything, return a :class:`Config`.
 
-    Raises :class:`ConfigError` listing every problem; an unknown name is a problem when
-    ``strict``.
+    Per-joint parameters left unset take the arm's defaults (core/robot_model.py).  A
+    URDF arm (``model.source: urdf``) is built here, through Pinocchio.  Raises
+    :class:`ConfigError` listing every problem (robot_model.ModelMissing when a URDF arm
+    has no URDF yet); an unknown name is a problem when ``strict``.
     """
-    values = defaults()
+    from cnf_fuzzy_ros.core.robot_model import resolve_arm
+    values = {s.name: None if s.per_joint else s.default for s in SCHEMA}
+    values.update({name: list(value) for name, value in values.items()
+                   if isinstance(value, list)})
     problems = []
     for name, value in (overrides or {}).items():
         problem = check_value(name, value)
@@ -398,7 +494,8 @@ def make_config(overrides=None, strict=True):
         problems.extend(cross_check(values))
     if problems:
         raise ConfigError(problems)
-    return Config(values)
+    arm = resolve_arm(values)
+    return Config(values, arm)
 
 
 def _flatten(tree, prefix=''):

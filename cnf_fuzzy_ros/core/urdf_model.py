@@ -24,6 +24,8 @@ import numpy as np
 
 __all__ = ['UrdfArm']
 
+#: [rad] a position limit at least this large is Pinocchio's "none" (+-DBL_MAX).
+_NO_LIMIT = 1e300
 #: URDF joint types that are actuated, one degree of freedom each.
 _ONE_DOF_TYPES = ('revolute', 'continuous', 'prismatic')
 
@@ -94,6 +96,19 @@ class UrdfArm:
         """Solve Eq. (1) for qddot = M^-1 (tau - C qdot - G) with the ABA."""
         return self._pin.aba(self.model, self.data, self.configuration(q),
                              np.asarray(qdot, dtype=float), np.asarray(tau, dtype=float)).copy()
+
+    @property
+    def position_limits(self):
+        """(lower, upper) per joint [rad] from the URDF's <limit>; +-inf where there is none."""
+        lower, upper = np.full(self.n_joints, -math.inf), np.full(self.n_joints, math.inf)
+        for i, (start, size) in enumerate(self._q_slices):
+            if size == 1:     # a continuous joint (cos, sin) has no position limit
+                lo = float(self.model.lowerPositionLimit[start])
+                hi = float(self.model.upperPositionLimit[start])
+                # Pinocchio stores a missing limit as +-DBL_MAX
+                lower[i] = lo if abs(lo) < _NO_LIMIT else -math.inf
+                upper[i] = hi if abs(hi) < _NO_LIMIT else math.inf
+        return lower, upper
 
     # Names from the issue, same functions.
     mass_matrix = inertia
@@ -183,6 +198,8 @@ def _effort_limits(model, joints, torque_limit, source):
     """Return the configured limits if given, else the URDF's <limit effort>; each > 0, finite."""
     if torque_limit is not None:
         limits = [float(value) for value in np.atleast_1d(torque_limit)]
+        if len(limits) == 1:
+            limits = limits * len(joints)     # one value for every joint
         if len(limits) != len(joints):
             raise ConfigError([f"parameter 'control.torque_limit': {len(limits)} values for "
                                f'{len(joints)} joints {list(joints)} (rule: one per joint)'])

@@ -20,7 +20,7 @@ def test_paper_yaml_is_generated_from_the_schema():
 def test_paper_yaml_holds_every_parameter_at_its_paper_value():
     cfg = load_config(PAPER_YAML)
     assert dict(cfg) == defaults()
-    assert cfg['control.alpha'] == 3.0 and cfg['fuzzy.gamma'] == 20.0
+    assert cfg['control.alpha'] == [3.0, 3.0] and cfg['fuzzy.gamma'] == 20.0
     assert cfg['control.accel_limit'] == [47.5, 30.0]
     assert cfg['control.torque_limit'] == [100.0, 50.0]
     assert cfg['fuzzy.width'] == pytest.approx(math.pi / 24)
@@ -37,7 +37,9 @@ def test_every_parameter_has_a_description_and_a_known_kind():
     ('control.alpha', 0.0, "'control.alpha'.*must be > 0"),
     ('fuzzy.gamma', 0.0, "'fuzzy.gamma'.*must be > 0"),
     ('fuzzy.gamma', float('nan'), "'fuzzy.gamma'.*finite"),
-    ('control.torque_limit', [100.0], "'control.torque_limit' has 1 entries: must have 2"),
+    ('control.torque_limit', [100.0, 50.0, 1.0],
+     r"'control.torque_limit' has 3 entries for 2 joints \(joint1, joint2\) \(rule: one value "
+     r'for every joint or one per joint\)'),
     ('control.accel_limit', [47.5, float('inf')], r"'control.accel_limit'\[1\].*finite"),
     ('control.controller', 'pid', "'control.controller'.*one of cnf, af, cnf_af1, cnf_af2"),
     ('control.lyapunov_q', [1.0] * 16, "'control.lyapunov_q'.*positive definite"),
@@ -76,8 +78,8 @@ def test_node_section_overrides_the_wildcard(tmp_path):
     path = tmp_path / 'p.yaml'
     path.write_text('/**:\n  ros__parameters:\n    control: {alpha: 4.0}\n'
                     'sim:\n  ros__parameters:\n    control: {alpha: 5.0}\n')
-    assert load_config(str(path))['control.alpha'] == 4.0
-    assert load_config(str(path), node='sim')['control.alpha'] == 5.0
+    assert load_config(str(path))['control.alpha'] == [4.0, 4.0]   # one per joint
+    assert load_config(str(path), node='sim')['control.alpha'] == [5.0, 5.0]
 
 
 def test_core_settings_name_schema_parameters_and_unknown_ones_are_refused():

@@ -202,10 +202,15 @@ def test_effort_zero_or_absent_without_a_configured_limit():
 
 
 def test_bad_configured_torque_limits():
-    message = config_error(urdf_path=PAPER_URDF, torque_limit=[100.0])
+    message = config_error(urdf_path=PAPER_URDF, torque_limit=[100.0, 50.0, 1.0])
     assert "'control.torque_limit'" in message and 'one per joint' in message
     message = config_error(urdf_path=PAPER_URDF, torque_limit=[100.0, 0.0])
     assert "'control.torque_limit'" in message and "'joint2'" in message
+
+
+def test_one_configured_torque_limit_is_every_joints():
+    arm = UrdfArm(urdf_path=PAPER_URDF, torque_limit=[70.0])
+    assert arm.effort_limits.tolist() == [70.0, 70.0]
 
 
 def test_no_actuated_joints():
