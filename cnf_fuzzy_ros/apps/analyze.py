@@ -5,9 +5,10 @@ Analyse recorded bags into the paper's metrics, figures and claims (no ROS neede
 
 Each bag gives one run entry of the metrics JSON of the offline simulator, computed
 from the recorded messages alone (joint states, controller internals, and the plant's
-uncertainty when present).  The figures overlay every bag; with runs of all four
-controllers the claims table is added.  ``--out`` receives metrics.json, report.md,
-the figures (PNG) and each run's series (npz).
+uncertainty when present), for any number of joints n: every per-joint metric has n
+entries and the entry's ``joints`` names them.  The figures overlay every bag; with
+runs of all four controllers the claims table is added.  ``--out`` receives
+metrics.json, report.md, the figures (PNG) and each run's series (npz).
 
 Which controller ran comes from the bag: its metadata's custom_data ``controller``
 (written by bag_recorder, or ``ros2 bag record --custom-data controller=NAME``), else
@@ -134,6 +135,11 @@ def analyse_bag(path, given_controller, cfg, joints, topics, label, quiet):
     """Return (run entry, RunSeries, RecordedRun) for one bag."""
     run = read_run(path, joints, topics, Progress(label, quiet))
     controller, source = controller_of(run, given_controller)
+    limits = cfg['control.torque_limit']
+    if len(limits) != len(run.joints):
+        raise AnalysisError(f'{path}: the run has {len(run.joints)} joints {list(run.joints)}, '
+                            f'the config {len(limits)} torque limits (control.torque_limit); '
+                            "give the run's parameter file with --config")
     series, unmatched = run.series()
     if len(series) == 0:
         raise AnalysisError(f'{path}: none of the {len(run.internals)} internals messages '
@@ -148,8 +154,11 @@ def analyse_bag(path, given_controller, cfg, joints, topics, label, quiet):
         status, diverged_at = 'diverged', float(series.t[index])
         series = _head(series, index)
     entry = run_entry(controller, series, cfg, status, diverged_at, reason)
+    # the bag's joints, which the config's (run_entry's, without --config) may not be
+    entry['joints'] = list(run.joints)
     entry['bag'] = {'path': run.path, 'storage': run.storage,
-                    'controller_from': source, 'message_counts': run.counts,
+                    'controller_from': source, 'joints_from': run.joints_from,
+                    'message_counts': run.counts,
                     'unmatched_internals': unmatched,
                     'has_uncertainty': bool(series.extra.get('has_uncertainty'))}
     if run.recovered:
@@ -174,6 +183,8 @@ def _bag_table(entries, config):
         counts = bag['message_counts']
         topics = bag.get('topics', {})
         notes = bag.get('recovered', '')
+        if bag.get('joints_from') == 'joint states':
+            notes += " Joints in the joint states' order (the bag does not name them)."
         if bag['unmatched_internals']:
             notes += f" {bag['unmatched_internals']} internals without their joint state."
         lines.append(f"| {entry['label']} | `{bag['path']}` | {bag['storage']} | "
@@ -205,11 +216,15 @@ def run(args):
         all_series.append(series)
         if recorded.recovered:
             print(f'{PROG}: warning: {recorded.recovered}', file=sys.stderr)
+        if recorded.joints_from == 'joint states':
+            print(f'{PROG}: warning: {path} does not record its joints (custom_data '
+                  f"'joints'): assumed in the joint states' order {list(recorded.joints)}; "
+                  'give them with --config', file=sys.stderr)
         if not args.quiet:
             m = entry['metrics']
+            rms = ', '.join(f'{value:.4f}' for value in m['rms_error'])
             print(f"{PROG}: {label}: {entry['controller']} {entry['status']}, "
-                  f"{m['samples']} steps, rms_error = [{m['rms_error'][0]:.4f}, "
-                  f"{m['rms_error'][1]:.4f}] rad", file=sys.stderr)
+                  f"{m['samples']} steps, rms_error = [{rms}] rad", file=sys.stderr)
     runs = []
     for entry, label, series in zip(entries, _labels(entries), all_series):
         entry['label'] = label

@@ -175,11 +175,18 @@ class TopicDecoder:
         return out
 
     def internals(self, raws):
-        """Return the data arrays of Float64MultiArray messages, in bag order."""
+        """
+        Return the data arrays of Float64MultiArray messages, in bag order.
+
+        Every message must hold the fields of topic_contract.internals_fields(n) for one
+        joint count n: the one its layout label names (when it has a label), else the
+        one its width gives.  Raises BagError otherwise.
+        """
         out = [None] * len(raws)
+        n_joints = None
         for rows in _same_length_groups(raws):
             first = self.message(raws, rows[0])
-            _check_layout(self.path, self.topic, first)
+            n_joints = _check_layout(self.path, self.topic, first, rows[0], n_joints)
             group = [raws[i] for i in rows]
             fields = self._fields(group[0], _multiarray_fields)
             same = np.zeros(len(rows), dtype=bool)
@@ -189,18 +196,34 @@ class TopicDecoder:
                     same[:] = False
             for k, i in enumerate(rows):
                 out[i] = data[k] if same[k] else self.message(raws, i).data
-        width = len(topic_contract.INTERNALS_FIELDS)
+        if n_joints is None:
+            return out
+        width = len(topic_contract.internals_fields(n_joints))
         for i, row in enumerate(out):
             if len(row) != width:
                 raise BagError(f'{self.path}: {self.topic} message {i + 1} has {len(row)} '
-                               f'entries, expected {width} (topic_contract.INTERNALS_FIELDS)')
+                               f'entries, expected {width} (topic_contract.internals_fields('
+                               f'{n_joints}))')
         return out
 
 
-def _check_layout(path, topic, message):
-    """Refuse internals whose layout label names other fields than INTERNALS_FIELDS."""
+def _check_layout(path, topic, message, index, n_joints):
+    """
+    Return the joint count of one internals message; refuse a label that is not ours.
+
+    The count comes from its layout label (topic_contract.joints_of_label), or, without
+    a label, from its width; ``n_joints`` is the count of the messages before (or None),
+    which it must equal.
+    """
     dims = message.layout.dim
     label = dims[0].label if len(dims) else ''
-    if label and label != topic_contract.INTERNALS_LABEL:
-        raise BagError(f'{path}: the {topic} layout label lists the fields {label!r}, '
-                       f'expected {topic_contract.INTERNALS_LABEL!r} (another version?)')
+    try:
+        found = topic_contract.joints_of_label(label) if label \
+            else topic_contract.joints_of_width(len(message.data))
+    except ValueError as error:
+        raise BagError(f'{path}: {topic} message {index + 1}: {error} (another version?)') \
+            from None
+    if n_joints is not None and found != n_joints:
+        raise BagError(f'{path}: {topic} message {index + 1} holds the internals of '
+                       f'{found} joints, its other messages those of {n_joints}')
+    return found

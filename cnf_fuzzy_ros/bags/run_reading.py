@@ -65,11 +65,13 @@ def default_topics():
 @dataclass
 class RecordedRun:
     """
-    What one bag holds for the analysis.
+    What one bag holds for the analysis, for a run of n joints.
 
-    ``states``: {stamp_ns: (position(2), velocity(2))} of the joint states, in the
-    configured joint order; ``internals``: one data array per control step;
-    ``uncertainty``: {stamp_ns: effort(2)} or None when the bag has no such messages;
+    ``joints``: the n joint names, in the order of every per-joint column;
+    ``joints_from``: where that order came from (see :func:`read_run`); ``states``:
+    {stamp_ns: (position(n), velocity(n))} of the joint states, in that order;
+    ``internals``: one data array per control step (topic_contract.internals_fields(n));
+    ``uncertainty``: {stamp_ns: effort(n)} or None when the bag has no such messages;
     ``counts``: messages per topic in the bag; ``custom_data``: the metadata's
     custom_data; ``recovered``: a note when the storage had to be recovered (killed
     recorder), else ''.
@@ -79,6 +81,7 @@ class RecordedRun:
     storage: str
     topics: dict
     joints: tuple
+    joints_from: str = ''
     states: dict = field(default_factory=dict)
     internals: list = field(default_factory=list)
     uncertainty: dict = None
@@ -99,7 +102,8 @@ class RecordedRun:
 
     def series(self):
         """Return (RunSeries, unmatched internals count) via topic_contract.series_from_records."""
-        return topic_contract.series_from_records(self.states, self.internals, self.uncertainty)
+        return topic_contract.series_from_records(self.states, self.internals, self.uncertainty,
+                                                  n_joints=len(self.joints))
 
 
 def _custom_joints(custom):
@@ -112,19 +116,24 @@ def read_run(path, joints=None, topics=None, progress=None):
     """
     Read the run recorded in the bag at ``path`` into a :class:`RecordedRun`.
 
-    ``joints``: the configured joint order (default: the bag's custom_data ``joints``,
-    else the schema default); ``topics``: {role key: topic name} overrides of
-    :func:`default_topics`; ``progress(messages read, messages to read, sim time [s],
-    done)`` is called about twice a second and at the end.  Raises :class:`BagError`.
+    ``joints``: the configured joint order (default: the bag's custom_data ``joints``;
+    without it, the schema default when the internals have as many joints, else the
+    joint states' names when they name exactly as many joints as the internals have);
+    ``run.joints_from`` says which ('argument', 'custom_data', 'schema default', 'joint
+    states').  ``topics``: {role key: topic name} overrides of :func:`default_topics`;
+    ``progress(messages read, messages to read, sim time [s], done)`` is called about
+    twice a second and at the end.  Raises :class:`BagError`, also when the joints and
+    the internals' joint count differ.
     """
     names = default_topics()
     names.update({k: v for k, v in (topics or {}).items() if v})
     decoded = {names[key] for key in ('joint_states', 'internals', 'uncertainty')}
     raws = {topic: [] for topic in decoded}
     with open_bag(path) as (readers, storage, custom, note):
-        if joints is None:
-            joints = _custom_joints(custom) or tuple(defaults()['joints'])
-        run = RecordedRun(os.fspath(path), storage, names, tuple(joints),
+        joints_from = 'argument' if joints is not None else ''
+        if joints is None and _custom_joints(custom):
+            joints, joints_from = _custom_joints(custom), 'custom_data'
+        run = RecordedRun(os.fspath(path), storage, names, tuple(joints or ()), joints_from,
                           custom_data=custom, recovered=note)
         for reader in readers:
             for connection in reader.connections:
@@ -146,16 +155,47 @@ def read_run(path, joints=None, topics=None, progress=None):
                 raise BagError(f'{path} is corrupt: its index lists {run.counts[topic]} '
                                f'messages on {topic}, {len(items)} could be read')
     _check_required(run, names)
+    internals = TopicDecoder(run.path, names['internals'], ROLE_BY_KEY['internals'].msgtype)
+    run.internals = internals.internals(raws[names['internals']])
+    _settle_joints(run, names, raws[names['joint_states']])
     joint_states = TopicDecoder(run.path, names['joint_states'],
                                 ROLE_BY_KEY['joint_states'].msgtype, run.joints)
     run.states = joint_states.joint_states(raws[names['joint_states']], 'state')
-    internals = TopicDecoder(run.path, names['internals'], ROLE_BY_KEY['internals'].msgtype)
-    run.internals = internals.internals(raws[names['internals']])
     if raws[names['uncertainty']]:
         uncertainty = TopicDecoder(run.path, names['uncertainty'],
                                    ROLE_BY_KEY['uncertainty'].msgtype, run.joints)
         run.uncertainty = uncertainty.joint_states(raws[names['uncertainty']], 'effort')
     return run
+
+
+def _settle_joints(run, names, joint_states):
+    """
+    Give ``run`` its joints when the bag does not name them; check their count.
+
+    The internals say how many joints n the controller had (their width); the schema
+    default fits when it has n joints, else the first joint state's names when there
+    are exactly n of them (assumed to be in the controller's order).
+    """
+    n_joints = topic_contract.joints_of_width(len(run.internals[0]))
+    if not run.joints:
+        default = tuple(defaults()['joints'])
+        if len(default) == n_joints:
+            run.joints, run.joints_from = default, 'schema default'
+        else:
+            decoder = TopicDecoder(run.path, names['joint_states'],
+                                   ROLE_BY_KEY['joint_states'].msgtype)
+            named = tuple(decoder.message(joint_states, 0).name)
+            if len(named) != n_joints:
+                raise BagError(
+                    f"{run.path}: the internals on {names['internals']} are of {n_joints} "
+                    f"joints and the bag does not name them (no custom_data 'joints'; the "
+                    f'joint states name {len(named)}: {list(named)}); give the joints of the '
+                    'run (cnf_fuzzy_analyze --config)')
+            run.joints, run.joints_from = named, 'joint states'
+    if len(run.joints) != n_joints:
+        raise BagError(f"{run.path}: the internals on {names['internals']} are of {n_joints} "
+                       f'joints, the joints of the run are {len(run.joints)}: '
+                       f'{list(run.joints)} ({run.joints_from})')
 
 
 def _collect(path, readers, wanted, raws, total, progress, state_topic):

@@ -295,26 +295,33 @@ def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
     One message per default topic per sample k, stamped t_k = k dt (sim time) and
     received at ``start_ns`` + t_k: the joint state (effort: the torque applied over the
     last period, as plant_sim publishes it), the plant's uncertainty, /clock, the
-    reference point, the internals row (core.topic_contract.INTERNALS_FIELDS; fhat and
-    the compute time from ``series.extra`` when present, else zeros) and the command.
-    The joint states name ``state_names`` (default: ``joints``; other joints and any
-    order are allowed, their entries are the joint's index).
+    reference point, the internals row (core.topic_contract.internals_fields(n); fhat
+    and the compute time from ``series.extra`` when present, else zeros) and the command.
+    ``joints`` names the n joints of the series' (N, n) columns.  The joint states name
+    ``state_names`` (default: ``joints``; other joints and any order are allowed, their
+    entries are the joint's index).
     """
     ts = get_typestore(TYPESTORE)
     types = ts.types
     joints = list(joints)
+    n_joints = len(joints)
+    if series.n_joints != n_joints:
+        raise ValueError(f'the series has {series.n_joints} joints, joints names {n_joints}: '
+                         f'{joints}')
     state_names = list(state_names or joints)
     where = list(JointOrder(joints).indices(state_names))
     dt_ns = int(round(dt * 1e9))
     n = len(series)
-    tau_applied = np.vstack([np.zeros((1, 2)), series.tau[:-1]]) if n else np.zeros((0, 2))
+    tau_applied = np.vstack([np.zeros((1, n_joints)), series.tau[:-1]]) if n \
+        else np.zeros((0, n_joints))
     internals = internals_rows(series, [k * dt_ns for k in range(n)], dt)
     dim = types['std_msgs/msg/MultiArrayDimension']
     layout = types['std_msgs/msg/MultiArrayLayout']
-    width = len(topic_contract.INTERNALS_FIELDS)
-    internals_layout = layout(dim=[dim(label=topic_contract.INTERNALS_LABEL, size=width,
-                                       stride=width)], data_offset=0)
-    command_layout = layout(dim=[dim(label='joints', size=2, stride=2)], data_offset=0)
+    width = len(topic_contract.internals_fields(n_joints))
+    internals_layout = layout(dim=[dim(label=topic_contract.internals_label(n_joints),
+                                       size=width, stride=width)], data_offset=0)
+    command_layout = layout(dim=[dim(label=topic_contract.COMMAND_LABEL, size=n_joints,
+                                     stride=n_joints)], data_offset=0)
     time_type = types['builtin_interfaces/msg/Time']
     header = types['std_msgs/msg/Header']
     joint_state = types['sensor_msgs/msg/JointState']
@@ -346,7 +353,7 @@ def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
                 (topic_contract.JOINT_REFERENCE, trajectory(
                     header=head, joint_names=joints, points=[point(
                         positions=series.q_ref[k].copy(), velocities=series.qdot_ref[k].copy(),
-                        accelerations=np.zeros(2), effort=np.zeros(0),
+                        accelerations=np.zeros(n_joints), effort=np.zeros(0),
                         time_from_start=duration(sec=0, nanosec=0))])),
                 (topic_contract.JOINT_STATES, joint_state(
                     header=head, name=state_names, position=by_name(series.q[k]),
@@ -368,32 +375,36 @@ def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
 
 def internals_rows(series, stamps_ns, dt):
     """
-    Return the internals data of every sample of ``series``, shape (n, len(INTERNALS_FIELDS)).
+    Return the internals data of every sample of ``series``, shape (N, 10 n + 5).
 
-    Placed by name through core.topic_contract.INTERNALS_INDEX; row k answers the joint
-    state stamped ``stamps_ns[k]``.  e = q - q_ref and edot = qdot - qdot_ref, as the
-    controller computes them.
+    Placed by name through core.topic_contract.internals_index(n), n the series' joint
+    count; row k answers the joint state stamped ``stamps_ns[k]``.  e = q - q_ref and
+    edot = qdot - qdot_ref, as the controller computes them.
     """
-    index = topic_contract.INTERNALS_INDEX
+    n_joints = series.n_joints
+    index = topic_contract.internals_index(n_joints)
     n = len(series)
-    rows = np.zeros((n, len(topic_contract.INTERNALS_FIELDS)))
+    rows = np.zeros((n, len(index)))
 
     def put(names, values):
         rows[:, [index[name] for name in names]] = np.asarray(values, dtype=float).reshape(n, -1)
 
+    def each(group):
+        return topic_contract.joint_fields(group, n_joints)
+
     put(('state_stamp_sec', 'state_stamp_nanosec'),
         [topic_contract.split_ns(stamp) for stamp in stamps_ns])
-    put(('e1', 'e2'), series.q - series.q_ref)
-    put(('edot1', 'edot2'), series.qdot - series.qdot_ref)
-    put(('q_ref1', 'q_ref2'), series.q_ref)
-    put(('qdot_ref1', 'qdot_ref2'), series.qdot_ref)
-    put(('fhat1', 'fhat2'), series.extra.get('fhat', np.zeros((n, 2))))
-    put(('compensation1', 'compensation2'), series.compensation)
+    put(each('e'), series.q - series.q_ref)
+    put(each('edot'), series.qdot - series.qdot_ref)
+    put(each('q_ref'), series.q_ref)
+    put(each('qdot_ref'), series.qdot_ref)
+    put(each('fhat'), series.extra.get('fhat', np.zeros((n, n_joints))))
+    put(each('compensation'), series.compensation)
     put(('theta_norm',), series.theta_norm)
-    put(('rho1', 'rho2'), series.rho)
-    put(('accel_saturated1', 'accel_saturated2'), series.accel_saturated)
-    put(('torque_saturated1', 'torque_saturated2'), series.torque_saturated)
-    put(('tau1', 'tau2'), series.tau)
+    put(each('rho'), series.rho)
+    put(each('accel_saturated'), series.accel_saturated)
+    put(each('torque_saturated'), series.torque_saturated)
+    put(each('tau'), series.tau)
     put(('compute_time_us',), series.extra.get('compute_time_us', np.zeros(n)))
     put(('dt',), np.full(n, float(dt)))
     return rows

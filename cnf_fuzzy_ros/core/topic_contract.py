@@ -51,6 +51,11 @@ _SCALAR_FIELDS = 5
 COMMAND_LABEL = 'joints'
 
 
+def joint_fields(group, n_joints):
+    """Return the internals fields of one per-joint group: ``<group>1`` .. ``<group>n``."""
+    return tuple(f'{group}{j}' for j in range(1, n_joints + 1))
+
+
 @functools.lru_cache(maxsize=None)
 def internals_fields(n_joints):
     """
@@ -63,12 +68,10 @@ def internals_fields(n_joints):
     """
     if isinstance(n_joints, bool) or not isinstance(n_joints, int) or n_joints < 1:
         raise ValueError(f'n_joints = {n_joints!r}: must be an integer >= 1')
-
-    def each(group):
-        return tuple(f'{group}{j}' for j in range(1, n_joints + 1))
     return ('state_stamp_sec', 'state_stamp_nanosec',
-            *(name for group in _HEAD_GROUPS for name in each(group)), 'theta_norm',
-            *(name for group in _TAIL_GROUPS for name in each(group)),
+            *(name for group in _HEAD_GROUPS for name in joint_fields(group, n_joints)),
+            'theta_norm',
+            *(name for group in _TAIL_GROUPS for name in joint_fields(group, n_joints)),
             'compute_time_us', 'dt')
 
 
@@ -213,7 +216,7 @@ def series_from_records(states, internals, uncertainty=None, n_joints=None):
     data = np.array([row[2] for row in rows], dtype=float).reshape(n, width)
 
     def group(name):
-        return data[:, [ix[f'{name}{j}'] for j in range(1, n_joints + 1)]]
+        return data[:, [ix[field] for field in joint_fields(name, n_joints)]]
 
     have_f = uncertainty is not None and all(row[0] in uncertainty for row in rows)
     f = (np.array([uncertainty[row[0]] for row in rows], dtype=float).reshape(n, n_joints)

@@ -1,6 +1,8 @@
 """
 The paper's figure set (equivalents of Figs. 1-7) drawn from RunSeries, all runs overlaid.
 
+The per-joint figures have one row of axes per joint (n rows for an n-joint arm).
+
 | file                      | paper        | content                                    |
 |---------------------------|--------------|--------------------------------------------|
 | tracking.png              | Figs. 1, 4   | q_d and q per joint                        |
@@ -36,14 +38,25 @@ def _color(label, index):
     return f'C{index % 10}'
 
 
-def _joint_axes(title, ylabel):
-    fig, axes = _pyplot().subplots(2, 1, figsize=(9, 6.5), sharex=True)
+def _joint_axes(title, ylabel, n_joints):
+    """One row of axes per joint; 2 joints give the paper-sized 9 x 6.5 in figure."""
+    fig, axes = _pyplot().subplots(n_joints, 1, figsize=(9, 1.0 + 2.75 * n_joints),
+                                   sharex=True, squeeze=False)
+    axes = axes[:, 0]
     fig.suptitle(title)
     for j, ax in enumerate(axes):
         ax.set_ylabel(f'joint {j + 1}: {ylabel}')
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel('time t [s]')
     return fig, axes
+
+
+def joint_count(runs):
+    """Return the joint count n shared by ``runs`` (2, the paper's, for no runs)."""
+    counts = sorted({series.n_joints for _, series, _ in runs})
+    if len(counts) > 1:
+        raise ValueError(f'runs of {counts} joints cannot share the figures')
+    return counts[0] if counts else 2
 
 
 def _legend(ax, loc, fontsize, ncol=1):
@@ -63,15 +76,8 @@ def _save(fig, out_dir, name):
     return path
 
 
-def draw_figures(runs, out_dir, torque_limit=None):
-    """
-    Draw every figure for ``runs``, a list of (label, RunSeries, has_compensator).
-
-    Returns {figure name: path}.
-    """
-    os.makedirs(out_dir, exist_ok=True)
-    paths = {}
-    fig, axes = _joint_axes('Trajectory tracking (paper Figs. 1 and 4)', 'q [rad]')
+def _tracking(runs, n_joints, torque_limit):
+    fig, axes = _joint_axes('Trajectory tracking (paper Figs. 1 and 4)', 'q [rad]', n_joints)
     if runs:
         label0, s0, _ = runs[0]
         for j, ax in enumerate(axes):
@@ -80,17 +86,21 @@ def draw_figures(runs, out_dir, torque_limit=None):
         for j, ax in enumerate(axes):
             ax.plot(s.t, s.q[:, j], color=_color(label, i), lw=1.0, label=label)
     _legend(axes[0], 'upper right', 8)
-    paths['tracking'] = _save(fig, out_dir, 'tracking')
+    return fig
 
-    fig, axes = _joint_axes('Tracking error e = q - q_d', 'e [rad]')
+
+def _tracking_error(runs, n_joints, torque_limit):
+    fig, axes = _joint_axes('Tracking error e = q - q_d', 'e [rad]', n_joints)
     for i, (label, s, _) in enumerate(runs):
         for j, ax in enumerate(axes):
             ax.plot(s.t, s.error[:, j], color=_color(label, i), lw=0.9, label=label)
     _legend(axes[0], 'upper right', 8)
-    paths['tracking_error'] = _save(fig, out_dir, 'tracking_error')
+    return fig
 
+
+def _uncertainty_estimate(runs, n_joints, torque_limit):
     fig, axes = _joint_axes('Uncertainty F and its fuzzy estimate M(q) fhat (paper Figs. 2, 5)',
-                            'torque [N*m]')
+                            'torque [N*m]', n_joints)
     for i, (label, s, comp) in enumerate(runs):
         if not (comp and s.extra.get('has_uncertainty', True)):
             continue
@@ -100,19 +110,23 @@ def draw_figures(runs, out_dir, torque_limit=None):
                     label=f'{label}: true F')
             ax.plot(s.t, s.compensation[:, j], color=color, lw=0.9, label=f'{label}: M fhat')
     _legend(axes[0], 'upper right', 7, ncol=2)
-    paths['uncertainty_estimate'] = _save(fig, out_dir, 'uncertainty_estimate')
+    return fig
 
+
+def _compensation_error(runs, n_joints, torque_limit):
     fig, axes = _joint_axes('Compensation error F - M(q) fhat (paper Figs. 3, 6)',
-                            'torque [N*m]')
+                            'torque [N*m]', n_joints)
     for i, (label, s, comp) in enumerate(runs):
         if comp and s.extra.get('has_uncertainty', True):
             for j, ax in enumerate(axes):
                 ax.plot(s.t, s.uncertainty[:, j] - s.compensation[:, j],
                         color=_color(label, i), lw=0.8, label=label)
     _legend(axes[0], 'upper right', 8)
-    paths['compensation_error'] = _save(fig, out_dir, 'compensation_error')
+    return fig
 
-    fig, axes = _joint_axes('Control input (paper Fig. 7)', 'tau [N*m]')
+
+def _control_input(runs, n_joints, torque_limit):
+    fig, axes = _joint_axes('Control input (paper Fig. 7)', 'tau [N*m]', n_joints)
     for i, (label, s, _) in enumerate(runs):
         for j, ax in enumerate(axes):
             ax.plot(s.t, s.tau[:, j], color=_color(label, i), lw=0.7, alpha=0.85, label=label)
@@ -122,8 +136,10 @@ def draw_figures(runs, out_dir, torque_limit=None):
                 ax.axhline(sign * torque_limit[j], color='grey', ls=':', lw=1.0,
                            label='torque limit' if sign > 0 else None)
     _legend(axes[0], 'upper right', 8)
-    paths['control_input'] = _save(fig, out_dir, 'control_input')
+    return fig
 
+
+def _theta_norm(runs, n_joints, torque_limit):
     fig, ax = _pyplot().subplots(figsize=(9, 3.8))
     ax.set_title('Norm of the fuzzy parameters ||theta-hat||_F')
     for i, (label, s, comp) in enumerate(runs):
@@ -133,5 +149,35 @@ def draw_figures(runs, out_dir, torque_limit=None):
     ax.set_ylabel('||theta-hat||_F [rad/s^2]')
     ax.grid(True, alpha=0.3)
     _legend(ax, 'upper left', 8)
-    paths['theta_norm'] = _save(fig, out_dir, 'theta_norm')
-    return paths
+    return fig
+
+
+_DRAW = {'tracking': _tracking, 'tracking_error': _tracking_error,
+         'uncertainty_estimate': _uncertainty_estimate,
+         'compensation_error': _compensation_error, 'control_input': _control_input,
+         'theta_norm': _theta_norm}
+
+
+def make_figure(name, runs, torque_limit=None):
+    """
+    Return the matplotlib Figure ``name`` (one of FIGURES) for ``runs``, unsaved.
+
+    ``runs``: (label, RunSeries, has_compensator), all of one joint count n; the
+    per-joint figures have one row of axes per joint.  ``torque_limit``: n limits, or
+    None.  The caller closes the figure (pyplot.close).
+    """
+    n_joints = joint_count(runs)
+    if torque_limit is not None and len(torque_limit) != n_joints:
+        raise ValueError(f'{len(torque_limit)} torque limits for runs of {n_joints} joints')
+    return _DRAW[name](runs, n_joints, torque_limit)
+
+
+def draw_figures(runs, out_dir, torque_limit=None):
+    """
+    Draw every figure for ``runs``, a list of (label, RunSeries, has_compensator).
+
+    Returns {figure name: path}.
+    """
+    os.makedirs(out_dir, exist_ok=True)
+    return {name: _save(make_figure(name, runs, torque_limit), out_dir, name)
+            for name in FIGURES}

@@ -23,18 +23,65 @@ def _cell(value):
     return f'{value:.4g}'
 
 
+def _joint_counts(entries):
+    return {len(entry['metrics']['rms_error']) for entry in entries}
+
+
+def _one_row_per_joint(entries):
+    """Up to 2 joints: the paper's table, cells 'joint 1 / joint 2'; more: a row per joint."""
+    return max(_joint_counts(entries), default=2) > 2
+
+
+def metrics_heading(entries):
+    """Return the heading of :func:`metrics_markdown`'s table: how it lists the joints."""
+    if _one_row_per_joint(entries):
+        return 'Metrics (one row per joint)'
+    n_joints = max(_joint_counts(entries), default=2)
+    return 'Metrics (' + ' / '.join(f'joint {j + 1}' for j in range(n_joints)) + ')'
+
+
+def _status(entry):
+    return entry['status'] if entry['status'] == 'ok' \
+        else f"diverged at t = {entry['diverged_at']:.3f} s"
+
+
 def metrics_markdown(entries):
-    """Markdown table of the main metrics (joint 1 / joint 2) for each run entry."""
+    """
+    Markdown table of the main metrics for each run entry.
+
+    For up to 2 joints one row per run, a per-joint metric as 'joint 1 / joint 2' (the
+    paper's arm); for more joints one row per run and joint, the joint named by the
+    entry's ``joints`` (else its number), status and final ||theta|| on its first row.
+    """
+    if _one_row_per_joint(entries):
+        return _per_joint_markdown(entries)
     head = '| run | status | ' + ' | '.join(label for _, label in TABLE_METRICS) \
         + ' | final ||theta|| |'
     lines = [head, '|' + '---|' * (len(TABLE_METRICS) + 3)]
     for entry in entries:
         m = entry['metrics']
-        status = entry['status'] if entry['status'] == 'ok' \
-            else f"diverged at t = {entry['diverged_at']:.3f} s"
         cells = [_cell(m.get(key)) for key, _ in TABLE_METRICS]
-        lines.append(f"| {entry.get('label', entry['controller'])} | {status} | "
+        lines.append(f"| {entry.get('label', entry['controller'])} | {_status(entry)} | "
                      + ' | '.join(cells) + f" | {_cell(m.get('theta_norm_final'))} |")
+    return '\n'.join(lines) + '\n'
+
+
+def _per_joint_markdown(entries):
+    head = '| run | status | joint | ' + ' | '.join(label for _, label in TABLE_METRICS) \
+        + ' | final ||theta|| |'
+    lines = [head, '|' + '---|' * (len(TABLE_METRICS) + 4)]
+    for entry in entries:
+        m = entry['metrics']
+        n_joints = len(m['rms_error'])
+        names = entry.get('joints') or [str(j + 1) for j in range(n_joints)]
+        for j in range(n_joints):
+            cells = [_cell(m[key][j] if isinstance(m.get(key), list) else m.get(key))
+                     for key, _ in TABLE_METRICS]
+            first = j == 0
+            lines.append(f"| {entry.get('label', entry['controller'])} | "
+                         f"{_status(entry) if first else ''} | {names[j]} | "
+                         + ' | '.join(cells)
+                         + f" | {_cell(m.get('theta_norm_final')) if first else ''} |")
     return '\n'.join(lines) + '\n'
 
 
@@ -111,7 +158,7 @@ def write_report(entries, runs, out_dir, torque_limit, title, preamble=''):
     if claims:
         document['claims'] = claims
     write_json(document, os.path.join(out_dir, 'metrics.json'))
-    lines = [f'# {title}', '', preamble, '', '## Metrics (joint 1 / joint 2)', '',
+    lines = [f'# {title}', '', preamble, '', f'## {metrics_heading(entries)}', '',
              metrics_markdown(entries)]
     if claims:
         lines += ['## Claims of Section 3', '', claims_markdown(claims)]

@@ -68,6 +68,8 @@ def test_four_bags_give_offline_metrics_figures_claims_and_report(four_bags, tmp
         expected = offline[entry['controller']]
         assert entry['status'] == expected['status'] == 'ok'
         assert_metrics_close(entry['metrics'], expected['metrics'])
+        assert entry['joints'] == ['joint1', 'joint2']
+        assert entry['bag']['joints_from'] == 'custom_data'
     sources = {e['controller']: e['bag']['controller_from'] for e in document['runs']}
     assert sources == {'cnf': 'bag name', 'af': 'bag metadata', 'cnf_af1': 'bag metadata',
                        'cnf_af2': 'bag metadata'}
@@ -78,6 +80,7 @@ def test_four_bags_give_offline_metrics_figures_claims_and_report(four_bags, tmp
         assert (out / f'{name}.png').stat().st_size > 10_000
         assert f'![{name}]({name}.png)' in report
     assert '[4/4]' in err and 'rms_error' in err
+    assert '## Metrics (joint 1 / joint 2)' in report
 
 
 def test_one_bag_no_claims_and_duplicate_controllers_get_labels(four_bags, tmp_path):
