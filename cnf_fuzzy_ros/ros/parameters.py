@@ -7,10 +7,21 @@ IntegerRange when the scalar has bounds).  Values from ``--params-file`` and ``-
 checked with the schema's own rules (``check_value``, then ``cross_check`` through
 ``make_config``); a node that gets a bad value refuses to start (:func:`refuse_start`).
 
+Per-joint parameters (``spec.per_joint``) are declared with no value and a dynamically
+typed descriptor: unset means "the arm's default" (the paper's values on the paper arm,
+``spec.any_arm`` on any other), and a file or ``-p`` may give a number (broadcast to every
+joint), an integer or a list.  make_config then makes each n entries long for the arm.
+
 At runtime every set-parameters request goes through the same checks; a rejected
 request names the parameter and the rule.  An accepted one hands the new Config to the
 node's ``apply`` callback, which rebuilds the node's core objects.  The executor runs
 the callback between two message callbacks, so the swap happens between control steps.
+
+A node whose arm comes from a URDF may have no valid Config at first: :meth:`declare`
+raises robot_model.ModelMissing while no URDF is given (or a ConfigError when the URDF or
+a value does not fit it), yet leaves every parameter declared and its value in
+:attr:`SchemaParameters.values`.  The node then calls :meth:`SchemaParameters.configure`
+when a URDF arrives (the /robot_description topic) or waits for a runtime change.
 """
 
 import argparse
@@ -24,6 +35,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.parameter import Parameter
 
 _TYPE_WORDS = {'float': 'a floating-point number (e.g. 3.0, not 3)', 'int': 'an integer',
                'bool': 'true or false', 'str': 'a string',
@@ -40,11 +52,15 @@ def descriptor(spec, final=True):
     """
     unit = f' [{spec.unit}]' if spec.unit else ''
     rule = spec.rule() or 'any value'
+    unset = (f"; unset: the arm's default (paper arm {_cell(spec.default)}, other arms "
+             f'{_cell(spec.any_arm)})' if spec.per_joint else '')
     result = ParameterDescriptor(
         description=f'{spec.description}{unit}',
-        additional_constraints=f'rule: {rule}' + ('; read-only after start'
-                                                  if spec.read_only else ''),
-        read_only=spec.read_only and final)
+        additional_constraints=f'rule: {rule}{unset}' + ('; read-only after start'
+                                                         if spec.read_only else ''),
+        read_only=spec.read_only and final,
+        # a number, an integer or a list, each checked by the schema's rules
+        dynamic_typing=spec.per_joint)
     bounded = spec.minimum is not None or spec.maximum is not None
     if final and bounded and not spec.length:
         if spec.kind == 'int':
@@ -61,7 +77,9 @@ def descriptor(spec, final=True):
 
 
 def _ros_default(spec):
-    """Return the spec's default with the ROS type of its kind (floats stay floats)."""
+    """Return the spec's default with the ROS type of its kind; None (unset) if per joint."""
+    if spec.per_joint:
+        return None
     if spec.kind == 'float':
         return float(spec.default)
     if spec.kind == 'float[]':
@@ -76,14 +94,26 @@ class SchemaParameters:
     ``node`` is the rclpy Node, ``schema_node`` its name in the schema (PLANT,
     CONTROLLER or TRAJECTORY; the ROS name may be remapped), and ``apply(cfg)`` the
     node's rebuild callback for accepted runtime changes; it may raise ValueError or
-    ConfigError to refuse a change.  :attr:`config` is the current validated Config.
+    ConfigError to refuse a change.  :attr:`config` is the current validated Config
+    (None while the arm is not known or does not fit the values).  :attr:`values` holds
+    the parameters' own values, per-joint ones as given (None or [] unset), from which
+    every Config is made, so an unset value follows the arm.
+
+    ``unconfigured(error)``, if given, hears of a runtime change accepted while there is
+    no valid Config that still does not give one (the ConfigError says why); without it
+    such a change is refused like any other.
     """
 
-    def __init__(self, node, schema_node, apply):
+    def __init__(self, node, schema_node, apply, unconfigured=None):
         self.node = node
         self.specs = {spec.name: spec for spec in specs_for(schema_node)}
         self.apply = apply
+        self.unconfigured = unconfigured
         self.config = None
+        self.values = {}
+        #: URDF text from the /robot_description topic (configure), used while the
+        #: robot_description parameter is empty.
+        self.topic_description = ''
         self._declaring = True
         self._rejected = ''
         node.add_on_set_parameters_callback(self._on_set_parameters)
@@ -93,7 +123,11 @@ class SchemaParameters:
         Declare every spec and return the validated Config.
 
         Raises ConfigError listing every bad value (each message names the parameter
-        and its rule).
+        and its rule).  When every value passed its own rule but no Config can be made
+        (robot_model.ModelMissing: no URDF yet; or the URDF is bad or does not fit the
+        values), the parameters are declared all the same (:attr:`values`, runtime
+        changes checked as usual) before the error is raised, so that a node may carry
+        on without a model and :meth:`configure` later.
         """
         problems, values = [], {}
         for name, spec in self.specs.items():
@@ -111,21 +145,38 @@ class SchemaParameters:
                 value = self.node.declare_parameter(
                     name, default, descriptor(spec, final=False),
                     ignore_override=True).value
-            values[name] = value
-        if not problems:
-            try:
-                self.config = make_config(values)
-            except ConfigError as error:
-                problems.extend(error.problems)
+            values[name] = _plain(value)
         if problems:
             raise ConfigError(problems)
+        self.values = values
         # The values passed the schema's rules, which are at least as strict as the ranges.
         for name, spec in self.specs.items():
             final = descriptor(spec)
             final.type = self.node.describe_parameter(name).type
             self.node.set_descriptor(name, final)
         self._declaring = False
+        return self.configure()
+
+    def configure(self, robot_description=None):
+        """
+        Make the Config of the current values, keep it as :attr:`config` and return it.
+
+        ``robot_description`` (URDF text, from the /robot_description topic) is kept and
+        used while the robot_description parameter is empty.  Raises ConfigError (then
+        :attr:`config` is unchanged); the node's ``apply`` is not called.
+        """
+        if robot_description is not None:
+            self.topic_description = robot_description
+        self.config = make_config(self._model_values(self.values))
         return self.config
+
+    def _model_values(self, values):
+        """Return the values for make_config: the topic's URDF fills an empty parameter."""
+        if (self.topic_description and 'robot_description' in values
+                and not values['robot_description']
+                and not values.get('model.urdf')):
+            values = dict(values, robot_description=self.topic_description)
+        return values
 
     def _type_problem(self, spec, error):
         # rclpy's text: "Trying to set parameter 'x' to '<value>' of type 'T', expecting ..."
@@ -137,25 +188,50 @@ class SchemaParameters:
     def _on_set_parameters(self, parameters):
         mine = [p for p in parameters if p.name in self.specs]
         for parameter in mine:
-            problem = check_value(parameter.name, parameter.value)
+            if parameter.type_ == Parameter.Type.NOT_SET and not self._declaring:
+                # rclpy would undeclare it; [] is how a per-joint value returns to default
+                reason = (f"parameter '{parameter.name}' cannot be unset at runtime"
+                          + ("; set [] for the arm's default"
+                             if self.specs[parameter.name].per_joint else ''))
+                return SetParametersResult(successful=False, reason=reason)
+            problem = check_value(parameter.name, _plain(parameter.value))
             if problem:
                 self._rejected = problem
                 return SetParametersResult(successful=False, reason=problem)
         if self._declaring or not mine:
             return SetParametersResult(successful=True)
-        values = {name: self.config[name] for name in self.specs}
-        values.update({p.name: p.value for p in mine})
+        values = dict(self.values)
+        values.update({p.name: _plain(p.value) for p in mine})
+        names = ', '.join(p.name for p in mine)
         try:
-            config = make_config(values)
+            config = make_config(self._model_values(values))
+        except ConfigError as error:
+            reason = '; '.join(error.problems)
+            if self.config is not None or self.unconfigured is None:
+                return SetParametersResult(successful=False, reason=reason)
+            # nothing valid to keep: take the values, a later change may complete them
+            self.values = values
+            self.node.get_logger().info(f'parameters changed: {names} (still no valid '
+                                        'configuration)')
+            self.unconfigured(error)
+            return SetParametersResult(successful=True, reason=reason)
+        try:
             self.apply(config)
         except ConfigError as error:
             return SetParametersResult(successful=False, reason='; '.join(error.problems))
         except ValueError as error:
             return SetParametersResult(successful=False, reason=str(error))
+        self.values = values
         self.config = config
-        names = ', '.join(p.name for p in mine)
         self.node.get_logger().info(f'parameters changed: {names}')
         return SetParametersResult(successful=True)
+
+
+def _plain(value):
+    """Return a parameter value with lists for arrays (rclpy may give array.array)."""
+    if value is None or isinstance(value, (str, bytes, bool, int, float)):
+        return value
+    return list(value)
 
 
 def refuse_start(node_name, error):
@@ -182,20 +258,29 @@ def _cell(value):
     return str(value) if value != '' else "''"
 
 
+def _any_arm_cell(value):
+    """Return a number in code font, a sentence as it is."""
+    return value if isinstance(value, str) else f'`{_cell(value)}`'
+
+
 def parameters_markdown():
     """Return the Markdown table of every parameter a node declares, from the schema."""
     lines = [DOC_BEGIN, '',
              'Nodes: P = plant_sim, C = cnf_controller, T = trajectory_generator.  '
              'Read-only parameters cannot change after the node started.', '',
-             '| parameter | nodes | type | default | unit | rule | description |',
-             '|---|---|---|---|---|---|---|']
+             'Per-joint parameters take a number (every joint) or one value per joint; '
+             "unset, they take the arm's default: *default* on the paper arm, *other arms* "
+             'on any other.', '',
+             '| parameter | nodes | type | default | other arms | unit | rule | description |',
+             '|---|---|---|---|---|---|---|---|']
     for spec in SCHEMA:
         nodes = ''.join(letter for node, letter in _NODE_LETTERS if node in spec.nodes)
         if not nodes:
             continue
         rule = (spec.rule() or 'any') + ('; read-only' if spec.read_only else '')
+        other = _any_arm_cell(spec.any_arm) if spec.per_joint else ''
         lines.append(f'| `{spec.name}` | {nodes} | {spec.kind} | `{_cell(spec.default)}` | '
-                     f'{spec.unit} | {rule} | {spec.description.replace("|", "/")} |')
+                     f'{other} | {spec.unit} | {rule} | {spec.description.replace("|", "/")} |')
     return '\n'.join(lines + ['', DOC_END])
 
 
