@@ -3,8 +3,8 @@ The bridge between ROS parameters and the one schema, parameters.SCHEMA.
 
 A node declares exactly the specs of ``parameters.specs_for(<node>)``, each with a
 ParameterDescriptor carrying its description, unit and rule (and a FloatingPointRange or
-IntegerRange when the scalar has bounds).  Values from ``--params-file`` and ``-p`` are
-checked with the schema's own rules (``check_value``, then ``cross_check`` through
+IntegerRange when a number has bounds; rclpy checks a single per-joint double against
+it).  Values from ``--params-file`` and ``-p`` are checked with the schema's own rules (``check_value``, then ``cross_check`` through
 ``make_config``); a node that gets a bad value refuses to start (:func:`refuse_start`).
 
 Per-joint parameters (``spec.per_joint``) are declared with no value and a dynamically
@@ -68,7 +68,8 @@ def descriptor(spec, final=True):
                 from_value=int(spec.minimum if spec.minimum is not None else -2 ** 63),
                 to_value=int(spec.maximum if spec.maximum is not None else 2 ** 63 - 1),
                 step=0)]
-        elif spec.kind == 'float':
+        elif spec.kind == 'float' or spec.kind == 'float[]' and spec.per_joint:
+            # per joint: rclpy checks a single double against it, the schema the rest
             result.floating_point_range = [FloatingPointRange(
                 from_value=float(spec.minimum if spec.minimum is not None else -math.inf),
                 to_value=float(spec.maximum if spec.maximum is not None else math.inf),
