@@ -5,7 +5,8 @@ A node declares exactly the specs of ``parameters.specs_for(<node>)``, each with
 ParameterDescriptor carrying its description, unit and rule (and a FloatingPointRange or
 IntegerRange when a number has bounds; rclpy checks a single per-joint double against
 it).  Values from ``--params-file`` and ``-p`` are checked with the schema's own rules
-(``check_value``, then ``cross_check`` through ``make_config``); a node that gets a bad value refuses to start (:func:`refuse_start`).
+(``check_value``, then ``cross_check`` through ``make_config``); a node that gets a bad
+value refuses to start (:func:`refuse_start`).
 
 Per-joint parameters (``spec.per_joint``) are declared with no value and a dynamically
 typed descriptor: unset means "the arm's default" (the paper's values on the paper arm,
