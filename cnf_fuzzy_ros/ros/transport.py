@@ -2,7 +2,10 @@
 How the package's nodes talk and spin: their QoS profiles and their executor.
 
 QoS: states and commands are reliable, volatile, keep last 10, as ros2_control has them
-(:data:`STATE_QOS`, used by the subscriptions).  The publishers keep a deeper history
+(:data:`STATE_QOS`, used by the subscriptions; :func:`joint_states_qos` gives the best-effort
+variant for a driver that publishes sensor-data QoS).  The URDF comes on
+:data:`ROBOT_DESCRIPTION` as robot_state_publisher publishes it: reliable, transient
+local, keep last 1 (:data:`ROBOT_DESCRIPTION_QOS`), so a late subscriber still gets it.  The publishers keep a deeper history
 (:data:`PUBLISHER_QOS`) so that a reliable subscriber that falls behind (a recorder, the
 bringup's monitor) still gets every sample; history depth is not part of QoS matching.
 They go without rclpy's default QoS-event handlers (:data:`QUIET`): each is one more
@@ -35,14 +38,30 @@ from cnf_fuzzy_ros.ros.parameters import refuse_start
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: The URDF topic of robot_state_publisher (relative: it follows the node's namespace).
+ROBOT_DESCRIPTION = 'robot_description'
+ROBOT_DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
 PUBLISHER_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 EXECUTOR_VARIABLE = 'CNF_FUZZY_EXECUTOR'
 SPIN_TIMEOUT_S = 0.1
+
+
+def joint_states_qos(reliability='reliable'):
+    """
+    Return the /joint_states subscription QoS for ``input.joint_states_reliability``.
+
+    'reliable' is STATE_QOS.  'best_effort' matches reliable and best-effort publishers
+    alike; a reliable subscription matches no best-effort publisher (DDS QoS rules).
+    """
+    if reliability == 'best_effort':
+        return QoSProfile(depth=STATE_QOS.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+    return STATE_QOS
 
 
 def executor_name(environ=None):
