@@ -101,16 +101,19 @@ class SchemaParameters:
     the parameters' own values, per-joint ones as given (None or [] unset), from which
     every Config is made, so an unset value follows the arm.
 
-    ``unconfigured(error)``, if given, hears of a runtime change accepted while there is
-    no valid Config that still does not give one (the ConfigError says why); without it
-    such a change is refused like any other.
+    Optional callbacks: ``unconfigured(error)`` hears of a runtime change taken while
+    there is no valid Config that still does not give one (the ConfigError, from
+    make_config or ``apply``, says why); without it such a change is refused like any
+    other.  ``refused(names, reason)`` hears of every refused runtime change (the
+    parameter names and the reason the caller gets).
     """
 
-    def __init__(self, node, schema_node, apply, unconfigured=None):
+    def __init__(self, node, schema_node, apply, unconfigured=None, refused=None):
         self.node = node
         self.specs = {spec.name: spec for spec in specs_for(schema_node)}
         self.apply = apply
         self.unconfigured = unconfigured
+        self.refused = refused
         self.config = None
         self.values = {}
         #: URDF text from the /robot_description topic (configure), used while the
@@ -120,16 +123,22 @@ class SchemaParameters:
         self._rejected = ''
         node.add_on_set_parameters_callback(self._on_set_parameters)
 
+    @property
+    def declared(self):
+        """True once every parameter is declared with a value that passed its rule."""
+        return not self._declaring
+
     def declare(self):
         """
         Declare every spec and return the validated Config.
 
         Raises ConfigError listing every bad value (each message names the parameter
-        and its rule).  When every value passed its own rule but no Config can be made
-        (robot_model.ModelMissing: no URDF yet; or the URDF is bad or does not fit the
-        values), the parameters are declared all the same (:attr:`values`, runtime
-        changes checked as usual) before the error is raised, so that a node may carry
-        on without a model and :meth:`configure` later.
+        and its rule); :attr:`declared` is then False.  When every value passed its own
+        rule but no Config can be made (robot_model.ModelMissing: no URDF yet; or the
+        URDF is bad or does not fit the values), the parameters are declared all the
+        same (:attr:`declared`, :attr:`values`, runtime changes checked as usual) before
+        the error is raised, so that a node may carry on without a model and
+        :meth:`configure` later.
         """
         problems, values = [], {}
         for name, spec in self.specs.items():
@@ -159,25 +168,34 @@ class SchemaParameters:
         self._declaring = False
         return self.configure()
 
-    def configure(self, robot_description=None):
+    def configure(self, robot_description=None, apply=False):
         """
         Make the Config of the current values, keep it as :attr:`config` and return it.
 
-        ``robot_description`` (URDF text, from the /robot_description topic) is kept and
-        used while the robot_description parameter is empty.  Raises ConfigError (then
-        :attr:`config` is unchanged); the node's ``apply`` is not called.
+        ``robot_description`` (URDF text, from the /robot_description topic) is used
+        while the robot_description parameter is empty, and kept for later Configs once
+        accepted.  With ``apply`` the node's ``apply`` callback gets the Config first
+        and may refuse it.  Raises ConfigError (a refusal of ``apply`` too); then
+        nothing changes.
         """
-        if robot_description is not None:
-            self.topic_description = robot_description
-        self.config = make_config(self._model_values(self.values))
-        return self.config
+        topic = self.topic_description if robot_description is None else robot_description
+        config = make_config(self._model_values(self.values, topic))
+        if apply:
+            try:
+                self.apply(config)
+            except ConfigError:
+                raise
+            except ValueError as error:
+                raise ConfigError([str(error)]) from None
+        self.topic_description, self.config = topic, config
+        return config
 
-    def _model_values(self, values):
+    def _model_values(self, values, topic=None):
         """Return the values for make_config: the topic's URDF fills an empty parameter."""
-        if (self.topic_description and 'robot_description' in values
-                and not values['robot_description']
+        topic = self.topic_description if topic is None else topic
+        if (topic and 'robot_description' in values and not values['robot_description']
                 and not values.get('model.urdf')):
-            values = dict(values, robot_description=self.topic_description)
+            values = dict(values, robot_description=topic)
         return values
 
     def _type_problem(self, spec, error):
@@ -189,6 +207,12 @@ class SchemaParameters:
 
     def _on_set_parameters(self, parameters):
         mine = [p for p in parameters if p.name in self.specs]
+        result = self._check_change(mine)
+        if not result.successful and self.refused is not None and not self._declaring:
+            self.refused([p.name for p in mine], result.reason)
+        return result
+
+    def _check_change(self, mine):
         for parameter in mine:
             if parameter.type_ == Parameter.Type.NOT_SET and not self._declaring:
                 # rclpy would undeclare it; [] is how a per-joint value returns to default
@@ -207,9 +231,12 @@ class SchemaParameters:
         names = ', '.join(p.name for p in mine)
         try:
             config = make_config(self._model_values(values))
-        except ConfigError as error:
-            reason = '; '.join(error.problems)
-            if self.config is not None or self.unconfigured is None:
+            self.apply(config)
+        except (ConfigError, ValueError) as error:
+            reason = ('; '.join(error.problems) if isinstance(error, ConfigError)
+                      else str(error))
+            if (self.config is not None or self.unconfigured is None
+                    or not isinstance(error, ConfigError)):
                 return SetParametersResult(successful=False, reason=reason)
             # nothing valid to keep: take the values, a later change may complete them
             self.values = values
@@ -217,12 +244,6 @@ class SchemaParameters:
                                         'configuration)')
             self.unconfigured(error)
             return SetParametersResult(successful=True, reason=reason)
-        try:
-            self.apply(config)
-        except ConfigError as error:
-            return SetParametersResult(successful=False, reason='; '.join(error.problems))
-        except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
         self.values = values
         self.config = config
         self.node.get_logger().info(f'parameters changed: {names}')
