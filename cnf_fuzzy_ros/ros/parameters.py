@@ -125,7 +125,7 @@ class SchemaParameters:
 
     @property
     def declared(self):
-        """True once every parameter is declared with a value that passed its rule."""
+        """Return True once every parameter is declared with a value that passed its rule."""
         return not self._declaring
 
     def declare(self):

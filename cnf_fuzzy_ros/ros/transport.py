@@ -2,11 +2,11 @@
 How the package's nodes talk and spin: their QoS profiles and their executor.
 
 QoS: states and commands are reliable, volatile, keep last 10, as ros2_control has them
-(:data:`STATE_QOS`, used by the subscriptions; :func:`joint_states_qos` gives the best-effort
-variant for a driver that publishes sensor-data QoS).  The URDF comes on
+(:data:`STATE_QOS`, used by the subscriptions; :func:`joint_states_qos` gives the
+best-effort variant for a driver that publishes sensor-data QoS).  The URDF comes on
 :data:`ROBOT_DESCRIPTION` as robot_state_publisher publishes it: reliable, transient
-local, keep last 1 (:data:`ROBOT_DESCRIPTION_QOS`), so a late subscriber still gets it.  The publishers keep a deeper history
-(:data:`PUBLISHER_QOS`) so that a reliable subscriber that falls behind (a recorder, the
+local, keep last 1 (:data:`ROBOT_DESCRIPTION_QOS`), so a late subscriber still gets it.
+The publishers keep a deeper history (:data:`PUBLISHER_QOS`) so that a reliable subscriber that falls behind (a recorder, the
 bringup's monitor) still gets every sample; history depth is not part of QoS matching.
 They go without rclpy's default QoS-event handlers (:data:`QUIET`): each is one more
 entry per executor round, and the subscriptions keep theirs, which warn about an
