@@ -1,6 +1,7 @@
 """Records of n-joint runs: the internals fields, bags, metrics, figures and analysis."""
 
 import json
+import os
 import shutil
 from types import SimpleNamespace
 
@@ -9,8 +10,9 @@ from cnf_fuzzy_ros.bags.cdr import TopicDecoder
 from cnf_fuzzy_ros.bags.run_reading import BagError, read_run
 from cnf_fuzzy_ros.bags.writer import write_run_series
 from cnf_fuzzy_ros.core import topic_contract
+from cnf_fuzzy_ros.core.controllers import TrackingController
 from cnf_fuzzy_ros.core.metrics import compute_metrics, RunSeries, SERIES_FIELDS
-from cnf_fuzzy_ros.core.schema import Config, make_config
+from cnf_fuzzy_ros.core.schema import load_config
 from cnf_fuzzy_ros.report import figures
 from matplotlib import pyplot
 import numpy as np
@@ -19,6 +21,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 UR5E = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
         'wrist_2_joint', 'wrist_3_joint')
 UR5E_LIMITS = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
@@ -77,13 +80,14 @@ def assert_metrics_equal(got, want, joints=6):
             assert b is None or a == pytest.approx(b, rel=1e-12, abs=1e-15), key
 
 
-def six_joint_config(**values):
-    """Return a Config of the paper's values for the UR5e's joints and torque limits."""
-    cfg = dict(make_config())
-    cfg.update({'joints': list(UR5E), 'control.torque_limit': list(UR5E_LIMITS),
-                'metrics.error_window_start': TICKS * DT / 2})
-    cfg.update(values)
-    return Config(cfg)
+def ur5e_parameter_file(directory):
+    """Write the parameter file of a UR5e run (joints and limits from its URDF)."""
+    path = directory / 'ur5e.yaml'
+    urdf = os.path.join(ROOT, 'config', 'robots', 'ur5e.urdf')
+    path.write_text(f'/**:\n  ros__parameters:\n    model:\n      source: urdf\n'
+                    f'      urdf: {urdf}\n    metrics:\n'
+                    f'      error_window_start: {TICKS * DT / 2}\n')
+    return path
 
 
 @pytest.fixture(scope='module')
@@ -159,6 +163,21 @@ def test_internals_row_puts_every_value_under_its_name(n_joints):
     assert len(row) == len(index) == len(expected)
     assert {name: row[i] for name, i in index.items()} == expected
     assert all(type(value) is float for value in row)
+
+
+def test_internals_row_of_a_six_joint_controller(tmp_path):
+    """The controller's attributes are what internals_row expects: n each, error 2 n."""
+    ctrl = TrackingController.from_config(load_config(str(ur5e_parameter_file(tmp_path)),
+                                                      node='sim'))
+    q, qdot, zero = np.linspace(0.1, 0.6, 6), np.linspace(-1.0, 1.0, 6), np.zeros(6)
+    tau = ctrl.step(q, qdot, zero, zero, zero, 0.001)
+    row = topic_contract.internals_row((3, 4), ctrl, tau, 9.0, 0.001, zero, zero)
+    index = topic_contract.internals_index(6)
+    assert len(row) == len(index) == 65
+    for j in range(6):
+        assert row[index[f'e{j + 1}']] == q[j] and row[index[f'edot{j + 1}']] == qdot[j]
+        assert row[index[f'tau{j + 1}']] == tau[j]
+        assert row[index[f'fhat{j + 1}']] == ctrl.fhat[j]
 
 
 def test_records_of_another_joint_count_are_refused():
@@ -281,13 +300,14 @@ def test_figures_refuse_runs_of_different_joint_counts():
         figures.make_figure('control_input', runs[1:], [1.0, 2.0])
 
 
-def test_analyze_six_joint_bag(six, tmp_path, monkeypatch, capsys):
+def test_analyze_six_joint_bag(six, tmp_path, capsys):
     series, bags = six
-    # the schema's own config is of the paper's 2 joints: give the run's as a Config
-    monkeypatch.setattr(analyze, 'load_config', lambda path, node: six_joint_config())
+    config = ur5e_parameter_file(tmp_path)
+    cfg = load_config(str(config), node='sim')
+    assert cfg['joints'] == list(UR5E) and cfg['control.torque_limit'] == UR5E_LIMITS
     out = tmp_path / 'report'
     assert analyze.main([str(bags['mcap']), str(bags['sqlite3']), '--out', str(out),
-                         '--json', str(tmp_path / 'm.json')]) == 0
+                         '--json', str(tmp_path / 'm.json'), '--config', str(config)]) == 0
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if 'rms_error = [' in line]
     assert len(lines) == 2
@@ -297,7 +317,7 @@ def test_analyze_six_joint_bag(six, tmp_path, monkeypatch, capsys):
     want = compute_metrics(series, UR5E_LIMITS, TICKS * DT / 2)
     for entry in document['runs']:
         assert entry['joints'] == list(UR5E)
-        assert entry['bag']['joints_from'] == 'custom_data'
+        assert entry['bag']['joints_from'] == 'argument'   # the config's
         assert_metrics_equal(entry['metrics'], want)
     report = (out / 'report.md').read_text()
     table = report.split('## Metrics (one row per joint)\n')[1].split('\n## ')[0]
