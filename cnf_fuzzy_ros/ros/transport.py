@@ -6,8 +6,9 @@ QoS: states and commands are reliable, volatile, keep last 10, as ros2_control h
 best-effort variant for a driver that publishes sensor-data QoS).  The URDF comes on
 :data:`ROBOT_DESCRIPTION` as robot_state_publisher publishes it: reliable, transient
 local, keep last 1 (:data:`ROBOT_DESCRIPTION_QOS`), so a late subscriber still gets it.
-The publishers keep a deeper history (:data:`PUBLISHER_QOS`) so that a reliable subscriber that falls behind (a recorder, the
-bringup's monitor) still gets every sample; history depth is not part of QoS matching.
+The publishers keep a deeper history (:data:`PUBLISHER_QOS`) so that a reliable
+subscriber that falls behind (a recorder, the bringup's monitor) still gets every
+sample; history depth is not part of QoS matching.
 They go without rclpy's default QoS-event handlers (:data:`QUIET`): each is one more
 entry per executor round, and the subscriptions keep theirs, which warn about an
 incompatible publisher.
