@@ -2,7 +2,9 @@
 Topic contract of the package and the conversion of received records into a RunSeries.
 
 ROS-free: names and field orders only, so the nodes, the bringup's monitor, the bag
-recorder and the bag analysis all agree.  The message types are named as strings.
+recorder and the bag analysis all agree.  The message types are named as strings.  An
+arm of n joints sends internals_fields(n) on the internals topic (its layout label:
+internals_label(n)) and n efforts; INTERNALS_FIELDS is the paper's 2-joint case.
 
 | topic                          | type                               | from -> to              |
 |--------------------------------|------------------------------------|-------------------------|
