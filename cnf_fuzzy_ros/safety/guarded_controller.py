@@ -61,15 +61,33 @@ class GuardedController:
         self.safe_kind = cfg['watchdog.safe_output']
         self.torque_limit = tuple(cfg['control.torque_limit'])
         self.counters = dict.fromkeys(COUNTERS, 0)
-        self.last_command = (0.0, 0.0)   # the command last returned for publishing
+        self.last_command = (0.0,) * self.n_joints   # the command last returned
         self.last_q = None               # q of the last accepted joint state
         self.pending = None              # (stamp_ns, (sec, nanosec), q, qdot) awaiting a step
         self.last_step_ns = None         # stamp of the state the last step answered
 
+    @property
+    def n_joints(self):
+        return len(self.joints)
+
     def configure(self, cfg):
-        """Apply accepted runtime parameters between two steps: a new law that keeps theta."""
+        """
+        Apply accepted runtime parameters between two steps: a new law that keeps theta.
+
+        The model is rebuilt from ``cfg`` too (a URDF received again).  theta is kept
+        when it fits the new fuzzy system (rules x joints); otherwise it starts from
+        theta(0), and the report says so.
+        """
         controller = TrackingController.from_config(cfg)
-        controller.theta = self.controller.theta
+        if np.shape(controller.theta) == np.shape(self.controller.theta):
+            controller.theta = self.controller.theta
+        else:
+            self.report('warn', f'theta is {np.shape(self.controller.theta)} and the new '
+                        f'fuzzy system needs {np.shape(controller.theta)}: starting from '
+                        'theta(0)')
+        if len(cfg['joints']) != self.n_joints:
+            self.last_command = (0.0,) * len(cfg['joints'])
+            self.last_q = self.pending = None
         self.watchdog.configure(cfg['watchdog.timeout'], cfg['watchdog.resume_ramp_time'])
         self.joints = list(cfg['joints'])
         self.state_input.configure(self.joints, cfg['input.plausible_limit'])

@@ -58,11 +58,13 @@ class JointStateInput:
         try:
             return self.order.indices(names)
         except MissingJoints as error:
-            raise RejectedInput('missing_joint', f'joint state {error}') from None
+            raise RejectedInput('missing_joint', f'joint state {error} (it names '
+                                f"{list(names)}; the controller's joints are "
+                                f'{list(self.joints)})') from None
 
     def select(self, stamp_ns, names, position, velocity, restart=False):
         """
-        Return ((q1, q2), (qd1, qd2)) of the configured joints, or raise RejectedInput.
+        Return (q, qdot) of the configured joints (n each), or raise RejectedInput.
 
         With ``restart`` (the caller saw a gap in the input, e.g. the watchdog is
         engaged) a stamp older than the last one is taken as a restarted driver or

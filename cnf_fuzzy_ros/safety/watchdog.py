@@ -117,7 +117,7 @@ def safe_output(kind, controller, last_q):
     """Return the safe torque: zero, or gravity hold G(q) at the last known q."""
     if kind == 'gravity' and last_q is not None:
         return controller.gravity_hold(last_q)
-    return (0.0, 0.0)
+    return (0.0,) * controller.n_joints
 
 
 def limit_output(tau, torque_limit):
