@@ -7,6 +7,15 @@ domain.
     python -m cnf_fuzzy_ros.apps.bringup                       # all four controllers, lockstep
     python -m cnf_fuzzy_ros.apps.bringup --controller cnf_af2 --mode realtime --duration 5
     python -m cnf_fuzzy_ros.apps.bringup --json metrics.json --out report/
+    python -m cnf_fuzzy_ros.apps.bringup --urdf config/robots/ur5e.urdf   # any arm
+
+``--urdf FILE`` runs the scenario on that arm: the bringup publishes the file on
+/robot_description (transient local, as robot_state_publisher does) and the nodes run
+with ``model.source: urdf`` and take the URDF from the topic.  Every parameter is the
+schema's default, every per-joint one the arm's (core/robot_model.py), unless
+``--config`` gives a parameter file; the URDF alone is enough.  A bad URDF (missing
+file, not a URDF, ...) is one line naming it, and exit status 2 before any node starts.
+Each run's JSON entry names its joints (``"joints"``).
 
 A plain script, no launch system.  Each node is started as
 ``python -m cnf_fuzzy_ros.<module> --ros-args --params-file <config> -p ...`` in its own
@@ -35,14 +44,14 @@ import tempfile
 import time
 
 from cnf_fuzzy_ros.apps.node_processes import log_tail, node_command, NodeProcesses
-from cnf_fuzzy_ros.apps.node_processes import ProcessSpec, RECORDER, STOP_GRACE_S
+from cnf_fuzzy_ros.apps.node_processes import ProcessSpec, RECORDER, ros_value, STOP_GRACE_S
 from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incomplete_lines
 from cnf_fuzzy_ros.bags.completeness import topic_tally, topics_behind
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import recorder_command, run_bag_dir
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.schema import ConfigError, CONTROLLER, load_config, PLANT
-from cnf_fuzzy_ros.core.schema import default_config, TRAJECTORY
+from cnf_fuzzy_ros.core.schema import default_config, SIM, TRAJECTORY
 from cnf_fuzzy_ros.core.simulation import run_entry
 from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT
 from cnf_fuzzy_ros.report.outputs import metrics_markdown, output_problems, write_outputs
@@ -67,37 +76,50 @@ RECORDER_CATCHUP_S = 30.0
 RECORDER_STALL_S = 3.0
 
 
-def node_specs(config, controller, mode, duration, recording=False):
-    """Return the process specs of the three nodes of one run."""
+#: With --urdf: the nodes' arm is the URDF on /robot_description.
+FROM_TOPIC = {'model.source': 'urdf', 'model.urdf': '', 'robot_description': ''}
+
+
+def node_specs(config, controller, mode, duration, recording=False, model=None):
+    """
+    Return the process specs of the three nodes of one run.
+
+    ``config``: the parameter file (None: none, the schema's and the arm's defaults);
+    ``model``: parameters that select the arm, for every node (FROM_TOPIC with --urdf).
+    """
     # the plant waits for the controller and the monitor, plus the recorder when recording
     listeners = 3 if recording else 2
+    model = dict(model or {})
     return [
         ProcessSpec(PLANT, node_command('plant_node', config, {
-            'simulation.mode': mode, 'simulation.stop_time': float(duration),
+            **model, 'simulation.mode': mode, 'simulation.stop_time': float(duration),
             # the bringup releases it once its monitor listens (see run_one)
             'simulation.paused': True, 'simulation.wait_for_subscribers': listeners,
             # a slow answer on a busy machine must not become a miss (a dead node ends
             # the run anyway)
             'simulation.lockstep_timeout': LOCKSTEP_TIMEOUT_S})),
         ProcessSpec(TRAJECTORY, node_command('trajectory_node', config, {
-            'use_sim_time': True})),
+            **model, 'use_sim_time': True})),
         ProcessSpec(CONTROLLER, node_command('controller_node', config, {
-            'control.controller': controller, 'simulation.mode': mode,
+            **model, 'control.controller': controller, 'simulation.mode': mode,
             # the monitor (and the recorder) get the internals of the first step too
             'simulation.wait_for_internals_subscribers': listeners - 1,
             'use_sim_time': True})),
     ]
 
 
-def extra_specs(controller, bag_dir):
+def extra_specs(controller, bag_dir, joints=None):
     """
     Return the specs of processes started alongside the three nodes of a run.
 
-    The bag recorder, writing to ``bag_dir`` (None: --no-bag, nothing).
+    The bag recorder, writing to ``bag_dir`` (None: --no-bag, nothing); ``joints`` (the
+    run's, in the controller's order) go into the bag's custom_data.
     """
     if bag_dir is None:
         return []
-    return [ProcessSpec(RECORDER, recorder_command(bag_dir, controller=controller))]
+    extra = ['-p', 'joints:=' + ros_value(list(joints))] if joints else []
+    return [ProcessSpec(RECORDER, recorder_command(bag_dir, controller=controller,
+                                                   extra_ros_args=extra))]
 
 
 class RunFailed(RuntimeError):
@@ -145,9 +167,9 @@ def run_one(args, controller, label, cfg, env, log_dir):
     monitor = RunMonitor(cfg['joints'], last_index * period_ns, bag_path=bag_dir)
     executor = make_executor()
     executor.add_node(monitor)
-    extra = extra_specs(controller, bag_dir)
+    extra = extra_specs(controller, bag_dir, cfg.joints)
     specs = node_specs(args.config, controller, args.mode, args.duration,
-                       recording=bool(extra)) + extra
+                       recording=bool(extra), model=FROM_TOPIC if args.urdf else None) + extra
     processes = NodeProcesses(specs, env, log_dir)
     progress = Progress(label, args.duration)
     diverged = None
@@ -334,7 +356,11 @@ def parse_args(argv):
     parser.add_argument('--controller', default='all',
                         help='one of ' + ', '.join(CONTROLLERS) + ', or all (default: all, '
                         'one run each, in turn)')
-    parser.add_argument('--config', help='ROS 2 parameter file (default: config/paper.yaml)')
+    parser.add_argument('--config', help='ROS 2 parameter file (default: config/paper.yaml; '
+                        "with --urdf: none, the arm's defaults)")
+    parser.add_argument('--urdf', metavar='FILE',
+                        help='run on the arm of this URDF: published on /robot_description, '
+                        'the nodes run with model.source urdf')
     parser.add_argument('--json', metavar='PATH',
                         help='write the metrics JSON here (schema of cnf_fuzzy_sim --json)')
     parser.add_argument('--out', metavar='DIR', default=os.path.join('out', 'bringup'),
@@ -361,12 +387,40 @@ def check_args(args):
     problems = output_problems(args.json, args.out)
     if problems:
         raise ConfigError(problems)
-    args.config = os.path.abspath(args.config) if args.config else default_config()
+    if args.urdf is not None and not args.urdf.strip():
+        raise ConfigError(["--urdf '': must name a URDF file"])
+    if args.config:
+        args.config = os.path.abspath(args.config)
+    elif args.urdf is None:
+        args.config = default_config()
     if args.bag is None:
         args.bag = os.path.join(args.out, 'bags')
+    args.urdf_text = None
+    model = {}
+    if args.urdf is not None:
+        # every node's configuration is checked with the file itself; the nodes get its
+        # text from the topic
+        given, args.urdf = args.urdf, os.path.abspath(args.urdf)
+        model = {**FROM_TOPIC, 'model.urdf': args.urdf}
+        try:
+            cfg = _check_configs(args.config, model)
+            with open(args.urdf, encoding='utf-8') as stream:
+                args.urdf_text = stream.read()
+        except ConfigError as error:
+            label = f"'model.urdf' ({args.urdf})"
+            raise ConfigError([problem.replace(label, f'--urdf {given}')
+                               for problem in error.problems]) from None
+        except (OSError, UnicodeDecodeError) as error:
+            raise ConfigError([f'--urdf {given}: cannot be read ({error})']) from None
+        return cfg
+    return _check_configs(args.config, model)
+
+
+def _check_configs(config, model):
+    """Load the configuration of every node and of the run; return the run's (SIM)."""
     for node in (PLANT, TRAJECTORY, CONTROLLER):
-        load_config(args.config, node)
-    return load_config(args.config, 'sim')
+        load_config(config, node, model)
+    return load_config(config, SIM, model)
 
 
 def ros_environment(args):
@@ -383,7 +437,8 @@ def main(argv=None):
     try:
         cfg = check_args(args)
     except ConfigError as error:
-        print(f'cnf_fuzzy_bringup: {error}', file=sys.stderr)
+        for problem in error.problems:   # one line each, as a node refuses to start
+            print(f'cnf_fuzzy_bringup: {problem}', file=sys.stderr)
         return 2
     env = ros_environment(args)
     os.environ.update(env)
@@ -395,7 +450,12 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, _interrupt)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     entries, runs, status = [], [], 0
+    description = None
     try:
+        if args.urdf_text is not None:
+            from cnf_fuzzy_ros.ros.robot_description import DescriptionPublisher
+            # latched for every run (transient local): DDS serves each node that joins
+            description = DescriptionPublisher(args.urdf_text, 'cnf_fuzzy_bringup_description')
         for number, name in enumerate(names, 1):
             label = name if len(names) == 1 else f'{name} ({number}/{len(names)})'
             log_dir = os.path.join(log_root, name)
@@ -412,12 +472,19 @@ def main(argv=None):
         print('\ncnf_fuzzy_bringup: interrupted; nodes stopped', file=sys.stderr)
         status = 130
     finally:
+        if description is not None:
+            description.destroy_node()
         rclpy.try_shutdown()
     if entries:
         sys.stdout.write(metrics_markdown(entries))
+        if args.urdf:
+            title = f'{os.path.basename(args.urdf)} over ROS 2 (bringup)'
+            source = f"URDF: {args.urdf} (joints {', '.join(cfg.joints)}); config: " + (
+                args.config or "the arm's defaults")
+        else:
+            title, source = 'Paper scenario over ROS 2 (bringup)', f'Config: {args.config}'
         path = write_outputs(entries, runs, args.json, args.out, cfg['control.torque_limit'],
-                             'Paper scenario over ROS 2 (bringup)',
-                             f'Config: {args.config}; {args.mode}; {args.duration:g} s at '
+                             title, f'{source}; {args.mode}; {args.duration:g} s at '
                              f'{1.0 / cfg.dt:.0f} Hz; metrics from the topics.\n\n'
                              + bag_counts_markdown(entries))
         if path:

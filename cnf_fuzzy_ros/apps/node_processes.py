@@ -32,15 +32,23 @@ class ProcessSpec:
 
 
 def ros_value(value):
-    """Format a parameter value for ``-p name:=value``."""
+    """Format a parameter value for ``-p name:=value`` (YAML; '' for an empty string)."""
     if isinstance(value, bool):
         return 'true' if value else 'false'
+    if isinstance(value, str) and not value:
+        return "''"
     return str(value)
 
 
 def node_command(module, config, overrides):
-    """Return ``python -m cnf_fuzzy_ros.<module> --ros-args --params-file ... -p ...``."""
-    argv = [sys.executable, '-m', f'{PACKAGE}.ros.{module}', '--ros-args', '--params-file', config]
+    """
+    Return ``python -m cnf_fuzzy_ros.<module> --ros-args --params-file ... -p ...``.
+
+    ``config`` None: no parameter file (every parameter at its default).
+    """
+    argv = [sys.executable, '-m', f'{PACKAGE}.ros.{module}', '--ros-args']
+    if config:
+        argv += ['--params-file', config]
     for name, value in overrides.items():
         argv += ['-p', f'{name}:={ros_value(value)}']
     return argv

@@ -1,11 +1,18 @@
 """
-plant_sim: the paper's arm (core model plus uncertainty) behind a ros2_control interface.
+plant_sim: a simulated arm (core model plus uncertainty) behind a ros2_control interface.
 
-Publishes /joint_states (sensor_msgs/JointState: position, velocity, and the effort
-actually applied over the last period), ~/uncertainty (the true F at the same state and
-stamp) and /clock; takes effort commands on /effort_controller/commands
-(std_msgs/Float64MultiArray, configured joint order), clamped to control.torque_limit.
-A non-finite or wrong-length command is rejected and counted; the last good one is held.
+The arm is the paper's (model.source paper) or any URDF's (model.source urdf: the file
+model.urdf, the robot_description parameter, or else the /robot_description topic,
+which the node waits for before it starts; robot_description.node_with_model).  A bad
+URDF is one error line and exit status 2: the plant is a simulator, it has no safe
+output to hold.  The arm's joints cannot change while it runs.
+
+Publishes /joint_states (sensor_msgs/JointState: the arm's joints, position, velocity,
+and the effort actually applied over the last period), ~/uncertainty (the true F at the
+same state and stamp) and /clock; takes effort commands on /effort_controller/commands
+(std_msgs/Float64MultiArray, one entry per joint in the configured order), clamped to
+control.torque_limit.  A non-finite or wrong-length command is rejected and counted;
+the last good one is held.
 
 simulation.mode = lockstep: the state for t_k is published, and the plant advances one
 period only when the command answering it arrives (after simulation.lockstep_timeout it
@@ -23,12 +30,12 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.core.schema import PLANT
 from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT, EFFORT_COMMANDS, JOINT_STATES
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
+from cnf_fuzzy_ros.ros.robot_description import node_with_model
 from cnf_fuzzy_ros.ros.transport import apply_thread_priority, PUBLISHER_QOS, QUIET
 from cnf_fuzzy_ros.ros.transport import run_node, STATE_QOS, time_msg
 from rclpy.clock import Clock, ClockType
@@ -50,6 +57,8 @@ class PlantNode(Node):
         apply_thread_priority(self, cfg['thread_priority'])
         self.plant = self._make_plant(cfg)
         self.joints = list(cfg['joints'])
+        self.n_joints = len(self.joints)
+        self.zero_command = (0.0,) * self.n_joints
         self.mode = cfg['simulation.mode']
         self.period = cfg.dt
         self.period_ns = int(round(1e9 * self.period))
@@ -58,7 +67,7 @@ class PlantNode(Node):
         self.paused = cfg['simulation.paused']
         self.answered_while_paused = False   # lockstep: advance on resume
         self.step_index = 0          # k of the last published state t_k
-        self.command = (0.0, 0.0)    # last good command, held until the next one
+        self.command = self.zero_command   # last good command, held until the next one
         self.command_step = None     # k when it arrived; the command timeout arms then
         self.command_timeout_steps = self._timeout_steps(cfg)
         self.torque_off = False      # realtime: commands timed out; zero effort applied
@@ -88,12 +97,13 @@ class PlantNode(Node):
         self.uncertainty_msg = JointState(name=self.joints)
         self.clock_msg = ClockMsg()
         self.get_logger().info(
-            f'{self.mode} at {1.0 / self.period:g} Hz, joints {self.joints}; waiting for '
+            f'{self.mode} at {1.0 / self.period:g} Hz, arm {cfg.arm.source}, joints '
+            f'{self.joints}; waiting for '
             f'{self.wait_for_subscribers} joint state subscriber(s) and a command publisher')
 
     def _make_plant(self, cfg):
-        model = TwoLinkArm.from_config(cfg)
-        return ArmPlant.from_config(cfg, model, FrictionDisturbance.from_config(cfg))
+        return ArmPlant.from_config(cfg, cfg.model,
+                                    FrictionDisturbance.from_config(cfg, cfg.n_joints))
 
     def _timeout_steps(self, cfg):
         """simulation.command_timeout in periods (0: never)."""
@@ -110,6 +120,10 @@ class PlantNode(Node):
 
     def _rebuild(self, cfg):
         """Apply accepted runtime parameters: a new plant carrying over state and time."""
+        if cfg.n_joints != self.n_joints or (not cfg.arm.is_paper
+                                             and list(cfg.joints) != self.joints):
+            raise ValueError(f'the arm would have the joints {list(cfg.joints)}; while the '
+                             f'plant runs they stay {self.joints}')
         plant = self._make_plant(cfg)
         plant.state, plant.time, plant.applied = self.plant.state, self.plant.time, \
             self.plant.applied
@@ -157,7 +171,7 @@ class PlantNode(Node):
                 f"({self.stats['rejected_commands']} rejected so far)",
                 throttle_duration_sec=1.0)
             return
-        self.command = (data[0], data[1])
+        self.command = (data[0], data[1]) if self.n_joints == 2 else tuple(data)
         self.command_step = self.step_index
         if self.torque_off:
             self.torque_off = False
@@ -200,7 +214,7 @@ class PlantNode(Node):
             self.get_logger().warn(
                 f'no command since t = {self.command_step * self.period:.4f} s '
                 f'(simulation.command_timeout); applying zero effort until the next one')
-            self.command = (0.0, 0.0)
+            self.command = self.zero_command
         self.advance()
 
     def advance(self):
@@ -225,15 +239,23 @@ class PlantNode(Node):
             self.finish()
             return
         stamp = time_msg(k * self.period_ns)
-        q1, q2, w1, w2 = self.plant.state
+        plant = self.plant
         state = self.state_msg
         state.header.stamp = stamp
-        state.position = (q1, q2)
-        state.velocity = (w1, w2)
-        state.effort = self.plant.applied
+        if self.n_joints == 2:   # the paper arm at 1 kHz: the scalar path
+            q1, q2, w1, w2 = plant.state
+            state.position = (q1, q2)
+            state.velocity = (w1, w2)
+            true_f = plant.uncertainty.torque(t, q1, q2, w1, w2)
+        else:
+            q, w = plant.position, plant.velocity
+            state.position = q
+            state.velocity = w
+            true_f = plant.uncertainty.joint_torque(t, q, w).tolist()
+        state.effort = plant.applied
         uncertainty = self.uncertainty_msg
         uncertainty.header.stamp = stamp
-        uncertainty.effort = self.plant.uncertainty.torque(t, q1, q2, w1, w2)
+        uncertainty.effort = true_f
         self.awaiting = True
         self.published_at = time.perf_counter()
         self.state_publisher.publish(state)
@@ -266,7 +288,8 @@ def _log_summary(node, executor):
 
 
 def main(args=None):
-    return run_node(PlantNode, PLANT, args, on_exit=_log_summary)
+    return run_node(lambda: node_with_model(PlantNode, PLANT), PLANT, args,
+                    on_exit=_log_summary)
 
 
 if __name__ == '__main__':

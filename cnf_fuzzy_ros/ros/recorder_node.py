@@ -6,15 +6,15 @@ messages and appends them to the bag as they arrive, stamped with their receive 
 Every ``flush_period`` the bag is flushed and its metadata.yaml refreshed, so a killed
 recorder leaves a bag readable up to its last flush.  Each topic's connection records
 its publishers' QoS profiles (offered_qos_profiles), and the bag's custom_data names the
-controller that ran (from the ``controller`` parameter, else asked from
-``controller_node``).  After each flush it publishes on ``~/status``
-(diagnostic_msgs/DiagnosticArray, reliable, transient local, keep last 1) one status
-per topic: name = the topic, values ``messages`` (flushed so far) and
-``newest_stamp_ns`` (the newest header stamp of a stamped topic, else empty), so the
-bringup can stop the nodes once the bag holds their last messages.  On SIGINT or
-SIGTERM the recorder writes what is still queued (until the topics are quiet for 0.1 s,
-at most 2 s; a second signal stops at once), closes the bag and reports the message
-counts per topic.
+controller that ran and the joints, in the order of the internals and commands (from the
+``controller`` and ``joints`` parameters, else asked from ``controller_node``).  After
+each flush it publishes on ``~/status`` (diagnostic_msgs/DiagnosticArray, reliable,
+transient local, keep last 1) one status per topic: name = the topic, values
+``messages`` (flushed so far) and ``newest_stamp_ns`` (the newest header stamp of a
+stamped topic, else empty), so the bringup can stop the nodes once the bag holds their
+last messages.  On SIGINT or SIGTERM the recorder writes what is still queued (until
+the topics are quiet for 0.1 s, at most 2 s; a second signal stops at once), closes the
+bag and reports the message counts per topic.
 
     python -m cnf_fuzzy_ros.ros.recorder_node --ros-args -p output:=bags/run1
 """
@@ -37,6 +37,7 @@ from rcl_interfaces.srv import GetParameters
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
@@ -85,6 +86,11 @@ class BagRecorder(Node):
             type=ParameterType.PARAMETER_STRING, read_only=True,
             description="Controller name for the bag's custom_data (default: ask "
                         'controller_node for its control.controller)'))
+        # (a type, not a value: unset until given, as rclpy has no empty-list default)
+        self.declare_parameter('joints', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description="Joint names for the bag's custom_data, in the controller's order "
+                        '(default: ask controller_node for its joints)'))
         self.declare_parameter('controller_node', '/cnf_controller', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
             description='Node whose control.controller and joints parameters are recorded'))
@@ -100,6 +106,9 @@ class BagRecorder(Node):
         controller = param('controller').value
         if controller:
             self.bag.set_custom_data(CONTROLLER_KEY, controller)
+        joints = [name for name in self.get_parameter_or('joints').value or () if name]
+        if joints:
+            self.bag.set_custom_data(JOINTS_KEY, ','.join(joints))
         # One GetParameters client, dropped once answered: every entity of the node is
         # in every executor round.
         self._parameter_client = self.create_client(
@@ -194,8 +203,11 @@ class BagRecorder(Node):
         if controller.type == ParameterType.PARAMETER_STRING and \
                 CONTROLLER_KEY not in self.bag.custom_data:
             self.bag.set_custom_data(CONTROLLER_KEY, controller.string_value)
-        if joints.type == ParameterType.PARAMETER_STRING_ARRAY:
-            self.bag.set_custom_data(JOINTS_KEY, ','.join(joints.string_array_value))
+        names = [name for name in joints.string_array_value if name] \
+            if joints.type == ParameterType.PARAMETER_STRING_ARRAY else []
+        # (an unset joints parameter is the arm's default, which the value does not name)
+        if names and JOINTS_KEY not in self.bag.custom_data:
+            self.bag.set_custom_data(JOINTS_KEY, ','.join(names))
 
     def _on_message(self, topic, data, info):
         if topic not in self.bag.connections:

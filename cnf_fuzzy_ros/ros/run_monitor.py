@@ -2,9 +2,10 @@
 run_monitor: the bringup's in-process node that collects what crossed the topics in a run.
 
 Subscribes to /joint_states, /cnf_controller/internals and /plant_sim/uncertainty and
-keeps, per state stamp, the configured joints' q and qdot, the true F and every internals
-row, for topic_contract.series_from_records.  :attr:`ready` turns true once all three
-subscriptions have seen their publishers for SETTLE_S; the bringup starts the plant
+keeps, per state stamp, the configured joints' q and qdot (n joints, picked by name),
+the true F and every internals row, for topic_contract.series_from_records.
+:attr:`ready` turns true once all three subscriptions have seen their publishers for
+SETTLE_S; the bringup starts the plant
 (simulation.paused := false) only then, so no early message is lost.  (A subscription
 sees a publisher before the publisher sees it; messages sent in between never reach it.)
 It also keeps the bag recorder's latest progress report (recorder_node.STATUS_TOPIC):
@@ -15,7 +16,7 @@ import os
 import time
 
 from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
-from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, INTERNALS_INDEX
+from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, internals_index
 from cnf_fuzzy_ros.core.topic_contract import JOINT_STATES, PLANT_UNCERTAINTY, series_from_records
 from cnf_fuzzy_ros.core.topic_contract import stamp_ns
 from cnf_fuzzy_ros.ros.recorder_node import STATUS_QOS, STATUS_TOPIC
@@ -44,6 +45,8 @@ class RunMonitor(Node):
         self.bag_path = None if bag_path is None else os.path.abspath(bag_path)
         self.joints = list(joints)
         self.joint_order = JointOrder(self.joints)
+        index = internals_index(len(self.joints))
+        self._stamp_fields = (index['state_stamp_sec'], index['state_stamp_nanosec'])
         self.last_stamp_ns = int(last_stamp_ns)
         self.states = {}
         self.uncertainty = {}
@@ -81,12 +84,12 @@ class RunMonitor(Node):
         self.ready = True
 
     def _of_this_run(self, msg):
-        """Return (stamp [ns], index of joint 1, of joint 2), or None for another run's."""
+        """Return (stamp [ns], index of each configured joint), or None for another run's."""
         key = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
         if key > self.last_stamp_ns:
             return None
         try:
-            return (key, *self.joint_order.indices(msg.name))
+            return key, self.joint_order.indices(msg.name)
         except MissingJoints:
             return None   # not the configured joints: not part of this run
 
@@ -94,9 +97,9 @@ class RunMonitor(Node):
         found = self._of_this_run(msg)
         if found is None:
             return
-        key, i, j = found
+        key, where = found
         p, v = msg.position, msg.velocity
-        self.states[key] = ((p[i], p[j]), (v[i], v[j]))
+        self.states[key] = (tuple([p[i] for i in where]), tuple([v[i] for i in where]))
         if self.newest_state_ns is None or key > self.newest_state_ns:
             self.newest_state_ns = key
         self.last_state_at = time.perf_counter()
@@ -106,13 +109,14 @@ class RunMonitor(Node):
     def on_uncertainty(self, msg):
         found = self._of_this_run(msg)
         if found is not None:
-            key, i, j = found
-            self.uncertainty[key] = (msg.effort[i], msg.effort[j])
+            key, where = found
+            effort = msg.effort
+            self.uncertainty[key] = tuple([effort[i] for i in where])
 
     def on_internals(self, msg):
         data = msg.data
-        key = stamp_ns(data[INTERNALS_INDEX['state_stamp_sec']],
-                       data[INTERNALS_INDEX['state_stamp_nanosec']])
+        sec, nanosec = self._stamp_fields
+        key = stamp_ns(data[sec], data[nanosec])
         if key > self.last_stamp_ns:
             return
         self.internals.append(data)
@@ -141,4 +145,5 @@ class RunMonitor(Node):
 
     def series(self):
         """Return (RunSeries, unmatched internals count) of what arrived."""
-        return series_from_records(self.states, self.internals, self.uncertainty)
+        return series_from_records(self.states, self.internals, self.uncertainty,
+                                   n_joints=len(self.joints))

@@ -12,6 +12,12 @@ stalls a lockstep run); on wall time a timer at the publish rate does.  When a n
 subscriber appears (a controller that starts late or restarts) the current points are
 sent again.  reference.mode selects the sine (default, q_d = sin t) or the step task.
 
+The joints are the arm's (model.source paper: joint1, joint2; urdf: the URDF's actuated
+joints, or the configured subset), one amplitude, frequency, phase and offset each; on a
+URDF arm the configuration keeps the defaults inside the joint limits and refuses given
+values outside them.  Like plant_sim, the node takes the URDF from model.urdf, the
+robot_description parameter or the /robot_description topic (it waits for it).
+
     python -m cnf_fuzzy_ros.ros.trajectory_node --ros-args --params-file config/paper.yaml \\
         -p use_sim_time:=true
 """
@@ -22,6 +28,7 @@ from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.core.schema import TRAJECTORY
 from cnf_fuzzy_ros.core.topic_contract import CLOCK, JOINT_REFERENCE, stamp_ns
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
+from cnf_fuzzy_ros.ros.robot_description import node_with_model
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, run_node, time_msg
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -63,10 +70,16 @@ class TrajectoryNode(Node):
             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.msg = JointTrajectory(joint_names=self.joints, points=[JointTrajectoryPoint()])
         self.get_logger().info(f'{self.reference.mode} reference for {self.joints} at '
-                               f'{1.0 / self.period:g} Hz')
+                               f'{1.0 / self.period:g} Hz (arm {cfg.arm.source})')
 
     def _rebuild(self, cfg):
         """Apply accepted runtime parameters: a new Reference from the next point on."""
+        if list(cfg.joints) != self.joints and not cfg.arm.is_paper:
+            raise ValueError(f'the arm would have the joints {list(cfg.joints)}; while the '
+                             f'node runs they stay {self.joints}')
+        if cfg.n_joints != len(self.joints):
+            raise ValueError(f'{cfg.n_joints} joints instead of {len(self.joints)}: the '
+                             'number of joints cannot change while the node runs')
         self.reference = Reference.from_config(cfg)
         self.joints = list(cfg['joints'])
         self.msg.joint_names = self.joints
@@ -114,7 +127,7 @@ class TrajectoryNode(Node):
 
 
 def main(args=None):
-    return run_node(TrajectoryNode, TRAJECTORY, args)
+    return run_node(lambda: node_with_model(TrajectoryNode, TRAJECTORY), TRAJECTORY, args)
 
 
 if __name__ == '__main__':
