@@ -2,9 +2,9 @@
 /robot_description: publishing a URDF, and building a node once its arm is known.
 
 The topic is as robot_state_publisher has it: std_msgs/String, reliable, transient local,
-keep last 1, so a node that starts later still gets the URDF (:data:`DESCRIPTION_QOS`).
-Subscribers use the relative name ``robot_description``: a namespace or a remapping
-moves it, as it moves ros2_control's.
+keep last 1, so a node that starts later still gets the URDF (transport.ROBOT_DESCRIPTION
+and ROBOT_DESCRIPTION_QOS, which cnf_controller uses too).  The name is relative: a
+namespace or a remapping moves it, as it moves ros2_control's.
 
 :class:`DescriptionPublisher` latches one URDF text on the topic; the bringup runs one in
 its own process, and it runs alone as
@@ -23,22 +23,15 @@ import sys
 import time
 
 from cnf_fuzzy_ros.core.schema import ConfigError, SPECS
-from cnf_fuzzy_ros.ros.transport import QUIET
+from cnf_fuzzy_ros.ros.transport import QUIET, ROBOT_DESCRIPTION, ROBOT_DESCRIPTION_QOS
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-__all__ = ['DESCRIPTION_QOS', 'DescriptionPublisher', 'model_given', 'node_with_model',
-           'ROBOT_DESCRIPTION', 'wait_for_description']
+__all__ = ['DescriptionPublisher', 'model_given', 'node_with_model', 'wait_for_description']
 
-#: Relative: a node's namespace applies (robot_state_publisher publishes it so too).
-ROBOT_DESCRIPTION = 'robot_description'
-DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 WAIT_SPIN_S = 0.1
 #: Parameters that say where the arm comes from.
 MODEL_PARAMETERS = ('model.source', 'model.urdf', 'robot_description')
@@ -49,8 +42,8 @@ class DescriptionPublisher(Node):
 
     def __init__(self, urdf_text, name='robot_description_publisher', **node_options):
         super().__init__(name, **node_options)
-        self.publisher = self.create_publisher(String, ROBOT_DESCRIPTION, DESCRIPTION_QOS,
-                                               event_callbacks=QUIET)
+        self.publisher = self.create_publisher(String, ROBOT_DESCRIPTION,
+                                               ROBOT_DESCRIPTION_QOS, event_callbacks=QUIET)
         self.publisher.publish(String(data=urdf_text))
         self.get_logger().info(f'published {self.publisher.topic_name} '
                                f'({len(urdf_text)} characters)')
@@ -100,7 +93,7 @@ def wait_for_description(node_name, context=None, timeout=None):
         else:
             listener.get_logger().warn(f'{topic}: an empty robot description; still waiting')
     subscription = listener.create_subscription(String, ROBOT_DESCRIPTION, on_description,
-                                                DESCRIPTION_QOS)
+                                                ROBOT_DESCRIPTION_QOS)
     topic = subscription.topic_name
     listener.get_logger().info(f"model.source is urdf and neither 'model.urdf' nor "
                                f"'robot_description' is set: waiting for {topic}")
