@@ -10,8 +10,9 @@ Run from a source checkout (the repository root is found next to the package, or
 given with ``--root``).  What it writes:
 
 * ``docs/grid_search/results.json`` and ``config/tuned.yaml`` (apps.grid_search);
-* ``docs/offline_paper`` and ``docs/offline_tuned`` (cnf_fuzzy_sim --out, without the
-  ``.npz`` series, which are large and not read by anything committed);
+* ``docs/offline_paper``, ``docs/offline_tuned`` and the UR5e's ``docs/offline_ur5e`` and
+  ``docs/offline_ur5e_per_joint`` (cnf_fuzzy_sim --out, without the ``.npz`` series,
+  which are large and not read by anything committed);
 * with ``--bench``: ``docs/benchmarks/record.json`` (cnf_fuzzy_bench --ros --bags; several
   minutes, and machine dependent);
 * with ``--faults``: ``docs/faults`` (test/support/fault_scenarios.py; realtime DDS runs);
@@ -31,22 +32,28 @@ from cnf_fuzzy_ros.apps import grid_search, simulate
 from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.report.generated_docs import render_blocks, replace_blocks
 
-#: (output folder, parameter file) of the committed offline reports.
-OFFLINE_REPORTS = (('docs/offline_paper', 'config/paper.yaml'),
-                   ('docs/offline_tuned', 'config/tuned.yaml'))
+#: (output folder, cnf_fuzzy_sim arguments) of the committed offline reports.  The UR5e
+#: runs use only its URDF (the any-arm defaults) and skip the paper's 200 s theta runs.
+OFFLINE_REPORTS = (
+    ('docs/offline_paper', ('--config', 'config/paper.yaml')),
+    ('docs/offline_tuned', ('--config', 'config/tuned.yaml')),
+    ('docs/offline_ur5e', ('--urdf', 'config/robots/ur5e.urdf', '--theta-horizon', '0')),
+    ('docs/offline_ur5e_per_joint', ('--urdf', 'config/robots/ur5e.urdf', '--theta-horizon',
+                                     '0', '--set', 'fuzzy.structure=per_joint')),
+)
 
 
-def offline_report_args(out_dir, config):
+def offline_report_args(out_dir, arguments):
     """Return the cnf_fuzzy_sim arguments that produce one committed offline report."""
-    return ['--config', config, '--controller', 'all', '--out', out_dir]
+    return [*arguments, '--controller', 'all', '--out', out_dir]
 
 
 def regenerate_offline(root):
     """Rewrite docs/offline_*: run cnf_fuzzy_sim in ``root``, drop the series files."""
-    for out_dir, config in OFFLINE_REPORTS:
-        code = simulate.main(offline_report_args(out_dir, config))
+    for out_dir, arguments in OFFLINE_REPORTS:
+        code = simulate.main(offline_report_args(out_dir, arguments))
         if code:
-            raise SystemExit(f'regenerate_docs: cnf_fuzzy_sim failed for {config} ({code})')
+            raise SystemExit(f'regenerate_docs: cnf_fuzzy_sim failed for {out_dir} ({code})')
         for path in glob.glob(os.path.join(root, out_dir, '*.npz')):
             os.remove(path)
 

@@ -1,7 +1,12 @@
 """
-Offline reproduction of the paper's Section 3 (no ROS needed).
+Offline reproduction of the paper's Section 3 (no ROS needed), on the paper arm or any URDF.
 
     python -m cnf_fuzzy_ros.apps.simulate --controller all --json metrics.json --out out/
+    python -m cnf_fuzzy_ros.apps.simulate --urdf config/robots/ur5e.urdf --controller all
+
+With ``--urdf`` the arm is that URDF's (``model.source: urdf``, through Pinocchio) and
+every per-joint parameter not given takes the any-arm default (docs/robots.md), so the
+URDF alone is enough.
 """
 
 import argparse
@@ -20,6 +25,9 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(
         prog='cnf_fuzzy_sim', description='Offline closed-loop reproduction of Section 3.')
     parser.add_argument('--config', help='ROS 2 parameter file (default: the paper values)')
+    parser.add_argument('--urdf', metavar='FILE',
+                        help='simulate the arm of this URDF (model.source urdf, model.urdf '
+                        'FILE); per-joint parameters not given take the any-arm defaults')
     parser.add_argument('--controller', default=None,
                         help='one of ' + ', '.join(CONTROLLERS) + ', or all '
                         '(default: control.controller of the config)')
@@ -49,7 +57,10 @@ def _overrides(pairs):
 
 def run(args):
     """Run the requested controllers; returns (exit code, JSON document)."""
-    cfg = load_config(args.config, node='sim', overrides=_overrides(args.set))
+    overrides = _overrides(args.set)
+    if args.urdf is not None:
+        overrides.update({'model.source': 'urdf', 'model.urdf': args.urdf})
+    cfg = load_config(args.config, node='sim', overrides=overrides)
     problems = output_problems(args.json, args.out)
     if problems:
         raise ConfigError(problems)
@@ -73,8 +84,9 @@ def run(args):
         m = entry['metrics']
         status = 'ok' if result.status == 'ok' else \
             f'DIVERGED at t = {result.diverged_at:.3f} s ({result.reason})'
-        print(f'{name:8s} {status:10s} rms_error = [{m["rms_error"][0]:.4f}, '
-              f'{m["rms_error"][1]:.4f}] rad  wall {result.wall_time:.2f} s', file=sys.stderr)
+        rms = ', '.join(f'{value:.4f}' for value in m['rms_error'])
+        print(f'{name:8s} {status:10s} rms_error = [{rms}] rad  wall {result.wall_time:.2f} s',
+              file=sys.stderr)
     if args.out and args.theta_horizon > 0:
         for entry in entries:
             if entry['controller'] in THETA_RUNS.values():
@@ -83,7 +95,9 @@ def run(args):
                     long_run.series.t, long_run.series.theta_norm, long_run.status)
     path = write_outputs(entries, runs, args.json, args.out, cfg['control.torque_limit'],
                          'Offline reproduction of Section 3',
-                         f'Config: {args.config or "paper defaults"}; '
+                         f'Config: {args.config or "paper defaults"}'
+                         + (f'; arm: {args.urdf} ({", ".join(cfg.joints)})'
+                            if args.urdf else '') + '; '
                          f'{entries[0]["metrics"]["duration"]:.3g} s at '
                          f'{1.0 / (args.dt or cfg.dt):.0f} Hz.')
     if path:

@@ -62,6 +62,8 @@ class TrackingController:
     (M(q) fhat, the torque the compensator cancels), ``rho``, ``accel_saturated`` and
     ``torque_saturated`` (per joint), and the property ``theta_norm``.
 
+    ``fast_path`` None picks the scalar path wherever it applies; False forces the numpy
+    path (the n-joint code, e.g. to check it on the paper arm against the scalar one).
     The keyword settings are those of :data:`SETTINGS`; one left out (or None) takes the
     default of its schema parameter: the paper's value on the paper arm, the schema's
     any-arm default on another (torque limits then from the model's ``effort_limits``).
@@ -80,7 +82,7 @@ class TrackingController:
         'printed_double_kp': 'control.printed_double_kp', 'theta_max': 'fuzzy.theta_max',
     }
 
-    def __init__(self, name, model=None, **given):
+    def __init__(self, name, model=None, fast_path=None, **given):
         if name not in CONTROLLERS:
             raise ValueError(f"unknown controller '{name}': choose one of "
                              + ', '.join(CONTROLLERS))
@@ -103,6 +105,7 @@ class TrackingController:
             self.p = cnf_law.lyapunov_p_full(*cnf_law.cnf_gains_per_joint(alpha, n), q)
         self._btp = self.p[n:].copy()                              # B^T P, n x 2n
         self._kp_vec, self._kv_vec = np.diag(kp).copy(), np.diag(kv).copy()
+        self._gains_x = np.concatenate((self._kp_vec, self._kv_vec))
 
         def per_joint(key):
             return cnf_law.broadcast_per_joint(value[key], n, self.SETTINGS[key])
@@ -131,8 +134,15 @@ class TrackingController:
         # xi depends on x only through sum(x) (E12); the one implementation is in fuzzy.py
         self._rule_weights = fuzzy.rule_weights_of_sum(2 * n, self.fuzzy_centers,
                                                        self.fuzzy_width)
-        self.fast_path = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
-                          and self._kp_vec[0] == self._kp_vec[1])
+        self._per_joint_basis = fuzzy.per_joint_basis_of(n, self.fuzzy_centers,
+                                                         self.fuzzy_width)
+        can_be_fast = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
+                       and self._kp_vec[0] == self._kp_vec[1])
+        if fast_path and not can_be_fast:
+            raise ValueError('TrackingController: the scalar fast path needs the paper arm '
+                             '(a 2-joint ManipulatorModel), equal gains and the paper '
+                             'fuzzy structure')
+        self.fast_path = can_be_fast if fast_path is None else bool(fast_path)
         if self.fast_path:
             self._p_rows = tuple(float(v) for v in self._btp.ravel())
             self._kp, self._kv = float(self._kp_vec[0]), float(self._kv_vec[0])
@@ -277,57 +287,60 @@ class TrackingController:
 
     def _step_n(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         """One control tick for n joints (numpy); the same laws as the fast path."""
-        q = np.asarray(q, dtype=float)
-        qdot = np.asarray(qdot, dtype=float)
-        e = q - q_ref
-        edot = qdot - qdot_ref
-        x = np.concatenate((e, edot))
-        v = self._btp @ x                                               # B^T P x
-        u = np.asarray(qddot_ref, dtype=float) - self._kv_vec * edot - self._kp_vec * e
+        array = np.array
         n = self.n_joints
-        sat = np.zeros(n, dtype=bool)
+        measured = array((*q, *qdot), dtype=float)
+        x = measured - array((*q_ref, *qdot_ref), dtype=float)         # [e; edot]
+        q, qdot, edot = measured[:n], measured[n:], x[n:]
+        v = self._btp @ x                                               # B^T P x
+        gx = self._gains_x * x                                          # [kp e; kv edot]
+        u = array(qddot_ref, dtype=float) - gx[n:] - gx[:n]
         if self.kind.cnf_terms:                                         # Eq. (2)/(5), E13
             rho = self._rho_a_vec * np.exp(-self._rho_b_vec * np.abs(edot))
-            u = u - rho * v
-            sat = np.abs(u) > self._h_vec
-            u = np.clip(u, -self._h_vec, self._h_vec)
+            u -= rho * v
+            h = self._h_vec
+            sat = np.abs(u) > h
+            u = np.minimum(np.maximum(u, -h), h)
             self.rho = tuple(rho.tolist())
-        law = self.kind.adaptive_law
+            self.accel_saturated = tuple(sat.tolist())
         m, bias = self._dynamics(q, qdot)
+        law = self.kind.adaptive_law
         if law is not None:
             theta = self._theta
+            gain = self.gamma * dt
             if self.fuzzy_structure == 'paper':                         # Eq. (4), E7
                 w, total = self._rule_weights(float(x.sum()))
-                xi = np.asarray(w) / total
+                xi = array(w) / total
                 fhat = xi @ theta
-                step = (self.gamma * dt) * np.outer(xi, v)              # Eq. (9)
+                step = (gain * xi)[:, None] * v                         # Eq. (9)
             else:                                                       # E12, per joint
-                xi = fuzzy.per_joint_basis(x, self.fuzzy_centers, self.fuzzy_width)
-                fhat = np.einsum('ri,ir->i', theta, xi)
-                step = (self.gamma * dt) * (xi * v[:, None]).T
-            keep = 1.0
+                xi = self._per_joint_basis(x)
+                fhat = (theta.T * xi).sum(axis=1)
+                step = (xi * (gain * v)[:, None]).T
             if law == 'leakage':                                        # Eq. (10), E4
-                keep += self._leak_sign * dt * self.leakage_k1 * self.gamma * math.sqrt(
-                    float(x @ x))
-            theta = keep * theta + step
-            if np.abs(theta).max() > self.theta_max or not np.all(np.isfinite(theta)):
+                theta = (1.0 + self._leak_sign * dt * self.leakage_k1 * self.gamma
+                         * math.sqrt(float(x @ x))) * theta + step
+            else:
+                theta = theta + step
+            if not np.abs(theta).max() <= self.theta_max:               # also for NaN
                 theta = np.clip(np.nan_to_num(theta, nan=0.0), -self.theta_max,
                                 self.theta_max)
             self._theta = theta
-            u = u - fhat
+            u -= fhat
             self.fhat = tuple(fhat.tolist())
             self.compensation = tuple((m @ fhat).tolist())
         tau = m @ u + bias
-        tsat = np.abs(tau) > self._limit_vec
-        tau = np.clip(tau, -self._limit_vec, self._limit_vec)
-        if not np.all(np.isfinite(tau)):
+        limit = self._limit_vec
+        tsat = np.abs(tau) > limit
+        tau = np.minimum(np.maximum(tau, -limit), limit)
+        torque = tuple(tau.tolist())
+        if not math.isfinite(sum(torque)):
             raise FloatingPointError(f'{self.name}: torque is not finite for q={q.tolist()}, '
                                      f'qdot={qdot.tolist()}')
         self.error = tuple(x.tolist())
         self.v = tuple(v.tolist())
-        self.accel_saturated = tuple(sat.tolist())
         self.torque_saturated = tuple(tsat.tolist())
-        return tuple(tau.tolist())
+        return torque
 
     def _project_theta(self):
         # Safety bound, not in the paper: every entry of theta stays in [-theta_max, theta_max]

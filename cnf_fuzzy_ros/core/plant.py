@@ -83,7 +83,7 @@ class ArmPlant:
         self.applied = (0.0,) * n
         self._period, self._period_ns = 0.0, 0    # the last step's period, in ns
         self._acceleration = _acceleration_for(model, uncertainty, n)
-        self._rk4 = rk4_for(n)
+        self._rk4 = rk4_for(model)
 
     @classmethod
     def from_config(cls, cfg, model, uncertainty):
@@ -147,30 +147,32 @@ def rk4(acc, start, h, substeps, q, w, tau):
     Classical RK4 on Eq. (1) as qdot = w, wdot = acc(t, q, w, tau): ``substeps`` of ``h``.
 
     For any number of joints: ``q``, ``w`` and ``tau`` are sequences of n floats, tau is
-    held (zero-order hold).  Returns the new (q, w) as tuples.  The readable form; for
-    two joints the plant runs :func:`rk4_two_joints`, the same stages in the same
-    order on Python floats (a test checks that they agree bit for bit).
+    held (zero-order hold); ``acc`` takes and returns float arrays.  The stages run on
+    the stacked state x = (q, w), whose derivative is (w, acc).  Returns the new (q, w)
+    as tuples.  The readable form; for two joints the plant runs :func:`rk4_two_joints`,
+    the same stages in the same order on Python floats (a test checks that they agree
+    bit for bit).
     """
-    def call(t, q, w):   # acc takes tuples of Python floats, as from the plant's state
-        return np.asarray(acc(t, tuple(q.tolist()), tuple(w.tolist()), tau), dtype=float)
-
-    q = np.array(q, dtype=float)
-    w = np.array(w, dtype=float)
+    n = len(q)
+    x = np.array((*q, *w), dtype=float)
+    tau = np.array(tau, dtype=float)
     hh = 0.5 * h
     h6 = h / 6.0
+    concatenate = np.concatenate
+
+    def f(t, x):
+        rate = x[n:]
+        return concatenate((rate, acc(t, x[:n], rate, tau)))
     for i in range(substeps):
         t = start + i * h
         th = t + hh
-        a = call(t, q, w)
-        k2q = w + hh * a
-        b = call(th, q + hh * w, k2q)
-        k3q = w + hh * b
-        c = call(th, q + hh * k2q, k3q)
-        k4q = w + h * c
-        d = call(t + h, q + h * k3q, k4q)
-        q = q + h6 * (w + 2.0 * k2q + 2.0 * k3q + k4q)
-        w = w + h6 * (a + 2.0 * b + 2.0 * c + d)
-    return tuple(q.tolist()), tuple(w.tolist())
+        k1 = f(t, x)
+        k2 = f(th, x + hh * k1)
+        k3 = f(th, x + hh * k2)
+        k4 = f(t + h, x + h * k3)
+        x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    x = x.tolist()
+    return tuple(x[:n]), tuple(x[n:])
 
 
 def rk4_two_joints(acc, start, h, substeps, q, w, tau):
@@ -196,9 +198,9 @@ def rk4_two_joints(acc, start, h, substeps, q, w, tau):
     return (q1, q2), (w1, w2)
 
 
-def rk4_for(n):
-    """Return the RK4 the plant runs for n joints."""
-    return rk4_two_joints if n == 2 else rk4
+def rk4_for(model):
+    """Return the RK4 the plant runs: unrolled for a 2-joint terms() model, else rk4."""
+    return rk4_two_joints if _model_joints(model) == 2 and hasattr(model, 'terms') else rk4
 
 
 def _model_joints(model):
@@ -256,8 +258,8 @@ def _forward_dynamics_acceleration(model, uncertainty):
     """Eq. (1) for n joints: qddot = forward_dynamics(q, qdot, tau + F) (UrdfArm: the ABA)."""
     forward_dynamics, joint_torque = model.forward_dynamics, uncertainty.joint_torque
 
-    def acc(t, q, w, tau):
-        return forward_dynamics(q, w, np.add(tau, joint_torque(t, q, w))).tolist()
+    def acc(t, q, w, tau):     # arrays in and out, as rk4 calls it
+        return forward_dynamics(q, w, tau + joint_torque(t, q, w))
 
     return acc
 

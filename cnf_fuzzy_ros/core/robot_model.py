@@ -31,6 +31,14 @@ UNSET_VALUES = (None, [], ())
 LIMIT_MARGIN = 0.1
 #: [rad] amplitude of the default sine on an arm other than the paper's.
 ANY_ARM_AMPLITUDE = 0.5
+#: The default uncertainty of an arm other than the paper's, per unit of each joint's own
+#: inertia M_ii at the initial position: the same accelerations on a wrist as on a
+#: shoulder (an absolute N*m default would swamp a wrist and vanish on a shoulder).
+ANY_ARM_UNCERTAINTY_PER_INERTIA = {
+    'uncertainty.viscous': 2.0,                   # [1/s]
+    'uncertainty.coulomb': 2.0,                   # [rad/s^2]
+    'uncertainty.disturbance_amplitude': 0.5,     # [rad/s^2]
+}
 
 
 class ModelMissing(ConfigError):
@@ -188,8 +196,9 @@ def resolve_arm(values):
     for name, spec in SPECS.items():
         if not spec.per_joint or name in ('joints', 'control.lyapunov_q'):
             continue
-        if name in ('reference.step_target', 'simulation.initial_position'):
-            continue    # derived from the reference below
+        if name in ('reference.step_target', 'simulation.initial_position') or (
+                name in ANY_ARM_UNCERTAINTY_PER_INERTIA and not arm.is_paper):
+            continue    # derived from the reference and the inertia below
         value = values.get(name)
         try:
             if _unset(value):
@@ -214,6 +223,17 @@ def resolve_arm(values):
             problems.extend(error.problems)
     if not problems and not arm.is_paper:
         problems.extend(_within_limits(values, arm))
+    if problems:
+        raise ConfigError(problems)
+    if not arm.is_paper:
+        inertia = np.diag(arm.model.inertia(values['simulation.initial_position']))
+        for name, per_inertia in ANY_ARM_UNCERTAINTY_PER_INERTIA.items():
+            value = values.get(name)
+            try:
+                values[name] = _numbers(name, (per_inertia * inertia).tolist()
+                                        if _unset(value) else value, n, joints)
+            except ConfigError as error:
+                problems.extend(error.problems)
     if problems:
         raise ConfigError(problems)
     return arm

@@ -33,7 +33,10 @@ class ConfigError(ValueError):
 
     def __init__(self, problems):
         self.problems = list(problems)
-        super().__init__('invalid configuration:\n  ' + '\n  '.join(self.problems))
+        if len(self.problems) == 1:     # one problem, one line
+            super().__init__(f'invalid configuration: {self.problems[0]}')
+        else:
+            super().__init__('invalid configuration:\n  ' + '\n  '.join(self.problems))
 
 
 @dataclass(frozen=True)
@@ -149,13 +152,13 @@ SCHEMA = (
     # Uncertainty F(q, qdot, t), Section 3.1 with errata E2, E3
     ParameterSpec('uncertainty.viscous', [15.0, 15.0], 'N*m*s/rad',
                   'Viscous friction coefficient per joint', (PLANT, SIM), minimum=0.0,
-                  per_joint=True, any_arm=1.0),
+                  per_joint=True, any_arm='2 /s x M_ii(q(0)), the joint inertia'),
     ParameterSpec('uncertainty.coulomb', [6.0, 6.0], 'N*m',
                   'Coulomb friction level per joint', (PLANT, SIM), minimum=0.0,
-                  per_joint=True, any_arm=0.5),
+                  per_joint=True, any_arm='2 rad/s^2 x M_ii(q(0))'),
     ParameterSpec('uncertainty.disturbance_amplitude', [0.05, 0.1], 'N*m',
                   'Amplitude of d(t) = a sin(w t) per joint', (PLANT, SIM),
-                  per_joint=True, any_arm=0.05),
+                  per_joint=True, any_arm='0.5 rad/s^2 x M_ii(q(0))'),
     ParameterSpec('uncertainty.disturbance_frequency', 20.0, 'rad/s',
                   'Angular frequency w of d(t)', (PLANT, SIM), minimum=0.0),
     ParameterSpec('uncertainty.friction_sign', 'opposing', '',

@@ -42,7 +42,7 @@ def run_entry(controller, series, cfg, status='ok', diverged_at=None, reason='')
 
     Shared by the offline simulator, the bringup and the bag analysis.
     """
-    entry = {'controller': controller, 'status': status,
+    entry = {'controller': controller, 'joints': list(cfg['joints']), 'status': status,
              'metrics': compute_metrics(
                  series, cfg['control.torque_limit'], cfg['metrics.error_window_start'],
                  cfg['metrics.settling_band'], CONTROLLERS[controller].adaptive_law is not None)}
@@ -52,24 +52,29 @@ def run_entry(controller, series, cfg, status='ok', diverged_at=None, reason='')
     return entry
 
 
-def build_series(uncertainty, rows):
+def build_series(uncertainty, rows, n_joints=2):
     """
     Assemble a RunSeries from per-tick rows.
 
-    Each row is (t, q1, q2, qd1, qd2, qr1, qr2, qdr1, qdr2, tau1, tau2, comp1, comp2,
-    theta_norm, rho1, rho2, accel_sat1, accel_sat2, torque_sat1, torque_sat2), where comp
-    is M(q) fhat [N*m].
+    Each row is (t, q, qdot, q_ref, qdot_ref, tau, comp, theta_norm, rho, accel_sat,
+    torque_sat), every group but t and theta_norm one entry per joint (9 n + 2 values),
+    where comp is M(q) fhat [N*m].
     """
-    data = np.array(rows, dtype=float).reshape(-1, 20)
+    n = n_joints
+    data = np.array(rows, dtype=float).reshape(-1, 9 * n + 2)
+
+    def group(i):           # the i-th per-joint group after t
+        return data[:, 1 + i * n:1 + (i + 1) * n]
     t = data[:, 0]
-    q = data[:, 1:3]
-    qdot = data[:, 3:5]
+    q, qdot = group(0), group(1)
+    theta_column = 1 + 6 * n
+    rest = data[:, theta_column + 1:]
     return RunSeries(
-        t=t, q=q, qdot=qdot, q_ref=data[:, 5:7], qdot_ref=data[:, 7:9], tau=data[:, 9:11],
+        t=t, q=q, qdot=qdot, q_ref=group(2), qdot_ref=group(3), tau=group(4),
         uncertainty=uncertainty.torque_series(t, q, qdot),
-        compensation=data[:, 11:13], theta_norm=data[:, 13],
-        rho=data[:, 14:16], accel_saturated=data[:, 16:18] > 0.5,
-        torque_saturated=data[:, 18:20] > 0.5)
+        compensation=group(5), theta_norm=data[:, theta_column],
+        rho=rest[:, :n], accel_saturated=rest[:, n:2 * n] > 0.5,
+        torque_saturated=rest[:, 2 * n:] > 0.5)
 
 
 def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
@@ -83,9 +88,10 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
     name = controller or cfg['control.controller']
     dt = float(dt if dt is not None else cfg.dt)
     duration = float(duration if duration is not None else cfg['simulation.duration'])
-    model = TwoLinkArm.from_config(cfg)
+    model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
+    n = int(getattr(model, 'n_joints', 2))
     if uncertainty is None:
-        uncertainty = FrictionDisturbance.from_config(cfg)
+        uncertainty = FrictionDisturbance.from_config(cfg, n)
     ctrl = TrackingController.from_config(cfg, name, model)
     plant = ArmPlant.from_config(cfg, model, uncertainty)
     reference = Reference.from_config(cfg)
@@ -96,28 +102,49 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
     rows = []
     log = rows.append
     status, diverged_at, reason = 'ok', None, ''
-    step = ctrl.step
-    advance = plant.step
     # The loop allocates only short-lived tuples; cyclic GC passes over the growing log
     # cost about 7 % of the run, so the collector pauses for the loop (as timeit does).
     collecting = gc.isenabled()
     gc.disable()
     start = time.perf_counter()
-    q1, q2, w1, w2 = plant.state
     try:
-        for k in range(ticks):
-            qr, qdr = ref_q[k], ref_qd[k]
-            tau = step((q1, q2), (w1, w2), qr, qdr, ref_qdd[k], dt)
-            fh, rh = ctrl.compensation, ctrl.rho
-            sa, st = ctrl.accel_saturated, ctrl.torque_saturated
-            log((times[k], q1, q2, w1, w2, qr[0], qr[1], qdr[0], qdr[1], tau[0], tau[1],
-                 fh[0], fh[1], ctrl.theta_norm, rh[0], rh[1], sa[0], sa[1], st[0], st[1]))
-            q1, q2, w1, w2 = advance(tau, dt)
+        if ctrl.fast_path and n == 2:
+            _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log)
+        else:
+            _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log)
     except Diverged as error:
         status, diverged_at, reason = 'diverged', error.time, error.reason
     finally:
         wall = time.perf_counter() - start
         if collecting:
             gc.enable()
-    series = build_series(uncertainty, rows)
+    series = build_series(uncertainty, rows, n)
     return SimulationResult(name, series, status, diverged_at, reason, wall)
+
+
+def _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
+    """Run the paper arm's loop: scalars unpacked by hand (the offline fast path)."""
+    step, advance = ctrl.step, plant.step
+    q1, q2, w1, w2 = plant.state
+    for k in range(len(times)):
+        qr, qdr = ref_q[k], ref_qd[k]
+        tau = step((q1, q2), (w1, w2), qr, qdr, ref_qdd[k], dt)
+        fh, rh = ctrl.compensation, ctrl.rho
+        sa, st = ctrl.accel_saturated, ctrl.torque_saturated
+        log((times[k], q1, q2, w1, w2, qr[0], qr[1], qdr[0], qdr[1], tau[0], tau[1],
+             fh[0], fh[1], ctrl.theta_norm, rh[0], rh[1], sa[0], sa[1], st[0], st[1]))
+        q1, q2, w1, w2 = advance(tau, dt)
+
+
+def _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
+    """Run any arm's loop: the same tick as :func:`_run_two_joints`, for n joints."""
+    step, advance = ctrl.step, plant.step
+    n = plant.n_joints
+    state = plant.state
+    for k in range(len(times)):
+        q, w = state[:n], state[n:]
+        qr, qdr = ref_q[k], ref_qd[k]
+        tau = step(q, w, qr, qdr, ref_qdd[k], dt)
+        log((times[k], *q, *w, *qr, *qdr, *tau, *ctrl.compensation, ctrl.theta_norm,
+             *ctrl.rho, *ctrl.accel_saturated, *ctrl.torque_saturated))
+        state = advance(tau, dt)

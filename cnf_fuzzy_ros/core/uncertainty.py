@@ -73,6 +73,9 @@ class FrictionDisturbance(Uncertainty):
                              f'(uncertainty.disturbance_frequency) is {self.w!r} (rule: finite)')
         self.sign = -1.0 if friction_sign == 'opposing' else 1.0
         self._joint1_sgn = coulomb_velocity == 'joint1'
+        # sign folded in once: F = sign (b qdot + f sgn(qdot)) + d sin(w t)
+        self._signed_viscous = self.sign * self.viscous
+        self._signed_coulomb = self.sign * self.coulomb
         if self.n_joints == 2:     # the scalar two-joint path (plant fast path, torque())
             self.b1, self.b2 = self.viscous.tolist()
             self.f1, self.f2 = self.coulomb.tolist()
@@ -100,9 +103,11 @@ class FrictionDisturbance(Uncertainty):
         if qdot.shape != (self.n_joints,):
             raise ValueError(f'FrictionDisturbance: qdot has shape {qdot.shape}, '
                              f'expected ({self.n_joints},)')
-        coulomb_rate = np.full_like(qdot, qdot[0]) if self._joint1_sgn else qdot
-        return (self.sign * (self.viscous * qdot + self.coulomb * np.sign(coulomb_rate))
-                + self.amplitude * math.sin(self.w * t))
+        if self._joint1_sgn:
+            coulomb = self._signed_coulomb * (int(qdot[0] > 0.0) - int(qdot[0] < 0.0))
+        else:
+            coulomb = self._signed_coulomb * np.sign(qdot)
+        return self._signed_viscous * qdot + coulomb + self.amplitude * math.sin(self.w * t)
 
     def torque_series(self, t, q, qdot):
         """Vectorised F for arrays ``t`` (N,), ``q`` and ``qdot`` (N, n); returns (N, n)."""

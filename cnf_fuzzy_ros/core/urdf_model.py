@@ -66,16 +66,23 @@ class UrdfArm:
         self.joints = tuple(self.model.names[1:])
         self.n_joints = len(self.joints)
         self._q_slices = [(joint.idx_q, joint.nq) for joint in self.model.joints[1:]]
+        # only revolute and prismatic joints: Pinocchio's q is the joint angles themselves
+        self._angles_are_configuration = self.model.nq == self.n_joints
+        self._lower_triangle = np.tril_indices(self.n_joints, -1)
+        self._mirrored = self._lower_triangle[::-1]
         self.effort_limits = _effort_limits(self.model, self.joints, torque_limit, self.source)
 
     def configuration(self, q):
         """Pinocchio's configuration vector for joint angles ``q`` (cos/sin for continuous)."""
+        if self._angles_are_configuration:
+            return np.asarray(q, dtype=float)
         return _angles_to_configuration(self._q_slices, self.model.nq, q)
 
     def inertia(self, q):
         """M(q), n x n: crba's upper triangle, mirrored so that M = M^T exactly."""
-        upper = np.triu(self._pin.crba(self.model, self.data, self.configuration(q)))
-        return upper + np.triu(upper, 1).T
+        m = self._pin.crba(self.model, self.data, self.configuration(q)).copy()
+        m[self._lower_triangle] = m[self._mirrored]
+        return m
 
     def coriolis(self, q, qdot):
         """C(q, qdot), n x n, with Mdot - 2C skew-symmetric (computeCoriolisMatrix)."""

@@ -20,7 +20,7 @@ from cnf_fuzzy_ros.core.claims import claims_markdown
 from cnf_fuzzy_ros.report.outputs import metrics_markdown
 
 COMMAND = 'python -m cnf_fuzzy_ros.apps.regenerate_docs'
-_BLOCK = re.compile(r'(<!-- generated: (?P<name>[a-z_]+) \([^)]*\) -->\n)(?P<body>.*?)'
+_BLOCK = re.compile(r'(<!-- generated: (?P<name>[a-z0-9_]+) \([^)]*\) -->\n)(?P<body>.*?)'
                     r'(<!-- end generated: (?P=name) -->)', re.S)
 
 
@@ -40,6 +40,31 @@ def offline_claims(path):
     """Render the claims table of an offline report's metrics.json."""
     def render(root):
         return claims_markdown(_load_json(root, path)['claims'])
+    return render
+
+
+def arm_structures_table(paths):
+    """
+    Render one arm's offline runs under each fuzzy structure: one row per controller.
+
+    ``paths`` maps a structure name to its report's metrics.json; per-joint cells list
+    one value per joint, in the order of the run's ``joints``.
+    """
+    def render(root):
+        lines, joints = [], None
+        for structure, path in paths.items():
+            for run in _load_json(root, path)['runs']:
+                joints = joints or run.get('joints')
+                m = run['metrics']
+                cells = [', '.join(f'{v:{spec}}' for v in m[key]) for key, spec in
+                         (('rms_error', '.4f'), ('torque_total_variation', '.4g'),
+                          ('torque_limit_fraction', '.3f'))]
+                lines.append(f"| {run['controller']} | {structure} | {run['status']} | "
+                             + ' | '.join(cells) + ' |')
+        head = [f"Joints, in each cell's order: {', '.join(joints or [])}.", '',
+                '| controller | fuzzy.structure | status | RMS e [rad] | TV(tau) [N*m] | '
+                'torque-limit fraction |', '|---|---|---|---|---|---|']
+        return '\n'.join(head + lines) + '\n'
     return render
 
 
@@ -136,6 +161,9 @@ BLOCKS = {
     'offline_paper_claims': offline_claims('docs/offline_paper/metrics.json'),
     'grid_search': grid_search_table,
     'offline_tuned_metrics': offline_metrics('docs/offline_tuned/metrics.json'),
+    'offline_ur5e': arm_structures_table({
+        'paper': 'docs/offline_ur5e/metrics.json',
+        'per_joint': 'docs/offline_ur5e_per_joint/metrics.json'}),
     'faults': fault_table,
     'benchmarks': benchmark_table,
 }

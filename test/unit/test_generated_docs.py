@@ -60,11 +60,11 @@ def test_replace_blocks_touches_only_the_named_block():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('out_dir, config', regenerate_docs.OFFLINE_REPORTS)
-def test_committed_offline_report_equals_a_fresh_run(out_dir, config, tmp_path, monkeypatch):
+@pytest.mark.parametrize('out_dir, arguments', regenerate_docs.OFFLINE_REPORTS)
+def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)   # the report names its config by the path given
     fresh_dir = tmp_path / 'report'
-    args = regenerate_docs.offline_report_args(str(fresh_dir), config)
+    args = regenerate_docs.offline_report_args(str(fresh_dir), arguments)
     assert simulate.main(args) == 0
     committed = json.loads(_read(os.path.join(out_dir, 'metrics.json')))
     fresh = json.loads((fresh_dir / 'metrics.json').read_text(encoding='utf-8'))

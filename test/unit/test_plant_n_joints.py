@@ -119,12 +119,15 @@ def test_two_joint_fast_rk4_equals_the_readable_rk4_bit_for_bit():
     """The paper arm's unrolled RK4 runs the same stages in the same order as rk4."""
     plant = ArmPlant(TwoLinkArm(), FrictionDisturbance())
     acc = plant._acceleration
+
+    def array_acc(t, q, w, tau):     # rk4's interface: arrays in and out
+        return np.array(acc(t, tuple(q.tolist()), tuple(w.tolist()), tuple(tau.tolist())))
     rng = np.random.default_rng(11)
     for _ in range(200):
         q, w, tau = (tuple(rng.uniform(-2.0, 2.0, 2).tolist()) for _ in range(3))
         start, substeps = float(rng.uniform(0.0, 20.0)), int(rng.integers(1, 4))
         assert rk4_two_joints(acc, start, 1e-3 / substeps, substeps, q, w, tau) == \
-            rk4(acc, start, 1e-3 / substeps, substeps, q, w, tau)
+            rk4(array_acc, start, 1e-3 / substeps, substeps, q, w, tau)
 
 
 def test_n_joint_torque_limits_default_to_the_urdf_efforts_and_clamp(ur5e):
