@@ -1,10 +1,11 @@
 """What cnf_controller does between messages, without ROS: safety.guarded_controller."""
 
 import math
+import os
 
 from cnf_fuzzy_ros.core.controllers import TrackingController
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config
-from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX, JOINT_STATES
+from cnf_fuzzy_ros.core.topic_contract import internals_fields, INTERNALS_INDEX, JOINT_STATES
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController, THROTTLE_REJECTED
 import numpy as np
 import pytest
@@ -147,3 +148,75 @@ def test_theta_file_round_trip_and_an_unusable_file_names_the_parameter(tmp_path
     path.write_text('{')
     with pytest.raises(ConfigError, match="'adaptive.theta_file'.*not valid JSON"):
         make('realtime', **{'adaptive.theta_file': str(path)})
+
+
+# -- n joints: an arm from its URDF ----------------------------------------------------
+UR5E = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'robots', 'ur5e.urdf')
+UR5E_JOINTS = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint']
+UR5E_EFFORT = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)   # <limit effort> in the file
+#: joint_state_broadcaster's own order, plus a gripper joint
+BROADCAST = ['wrist_3_joint', 'gripper_joint', 'elbow_joint', 'shoulder_pan_joint',
+             'wrist_1_joint', 'shoulder_lift_joint', 'wrist_2_joint']
+
+
+def make_ur5e(**overrides):
+    lines = []
+    cfg = make_config({'model.source': 'urdf', 'model.urdf': UR5E, 'simulation.mode': 'realtime',
+                       'watchdog.timeout': TIMEOUT, **overrides})
+    core = GuardedController(cfg, lambda level, text, throttle=None:
+                             lines.append((level, text, throttle)))
+    return core, lines
+
+
+def feed_ur5e(core, k, now, q):
+    """Send a reference (q_d = 0) and a broadcaster-ordered state (q by name) at k ms."""
+    core.take_reference(UR5E_JOINTS, [(k * MS, [0.0] * 6, [], [])], now)
+    core.take_state(divmod(k * MS, 1_000_000_000), BROADCAST,
+                    [q.get(name, 9.0) for name in BROADCAST], [0.0] * len(BROADCAST), now)
+    return core.step(now)
+
+
+def test_a_urdf_arm_steps_by_name_and_its_safe_outputs_have_one_entry_per_joint():
+    import pinocchio
+    core, _ = make_ur5e(**{'watchdog.safe_output': 'gravity'})
+    q = {name: 0.2 * (i + 1) for i, name in enumerate(UR5E_JOINTS)}
+    command, row = feed_ur5e(core, 0, 0.0, q)
+    assert len(command) == 6 and len(row) == len(internals_fields(6))
+    assert all(abs(c) <= limit for c, limit in zip(command, UR5E_EFFORT))
+    # gravity hold: G(q) of Pinocchio on the file itself, in URDF order, clamped
+    model = pinocchio.buildModelFromUrdf(UR5E)
+    gravity = pinocchio.computeGeneralizedGravity(
+        model, model.createData(), np.array([q[name] for name in UR5E_JOINTS]))
+    expected = [min(limit, max(-limit, g)) for g, limit in zip(gravity, UR5E_EFFORT)]
+    assert np.allclose(core.tick(1.0), expected, rtol=1e-9, atol=1e-9)
+    zero, _ = make_ur5e()
+    feed_ur5e(zero, 0, 0.0, q)
+    assert zero.tick(1.0) == (0.0,) * 6
+
+
+def test_a_state_without_a_model_joint_is_refused_naming_it_and_the_model_joints():
+    core, lines = make_ur5e()
+    names = [name for name in BROADCAST if name != 'elbow_joint']
+    core.take_state((0, 0), names, [0.0] * 6, [0.0] * 6, 0.0)
+    assert core.rejections[(JOINT_STATES, 'missing_joint')] == 1
+    level, text, _ = lines[-1]
+    assert level == 'error' and "has no joint 'elbow_joint'" in text
+    assert str(names) in text and f"the controller's joints are {UR5E_JOINTS}" in text
+
+
+def test_configure_keeps_theta_when_it_fits_and_restarts_it_when_the_rules_change():
+    core, lines = make_ur5e()
+    q = dict.fromkeys(UR5E_JOINTS, 0.3)
+    for k in range(30):
+        feed_ur5e(core, k, k * 0.001, q)
+    theta = core.controller.theta.copy()
+    assert theta.shape == (5, 6) and not np.allclose(theta, core.controller.theta_initial)
+    base = {'model.source': 'urdf', 'model.urdf': UR5E, 'simulation.mode': 'realtime',
+            'watchdog.timeout': TIMEOUT}
+    core.configure(make_config({**base, 'control.alpha': 4.0}))
+    assert np.array_equal(core.controller.theta, theta)
+    core.configure(make_config({**base, 'fuzzy.structure': 'per_joint'}))   # 25 rules
+    assert core.controller.theta.shape == (25, 6)
+    assert np.array_equal(core.controller.theta, core.controller.theta_initial)
+    assert lines[-1][0] == 'warn' and 'starting from theta(0)' in lines[-1][1]
