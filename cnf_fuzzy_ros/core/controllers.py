@@ -204,7 +204,8 @@ class TrackingController:
             return 0.0
         if self.fast_path:
             return math.hypot(*self._th1, *self._th2)
-        return float(np.linalg.norm(self._theta))
+        flat = self._theta.ravel()
+        return math.sqrt(float(flat @ flat))
 
     def step(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         """One control tick; returns (tau1, tau2).  See the class and module docstrings."""
