@@ -122,9 +122,10 @@ class Probe:
                 JointTrajectoryPoint(positions=[0.0] * len(joints))])
             msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
             self.references.publish(msg)
+        # NaN where the broadcaster has no interface: no effort, no gripper velocity
         msg = JointState(name=list(names), position=[q.get(n, 0.0) for n in names],
-                         velocity=[0.0] * len(names),
-                         effort=[float('nan')] * len(names))    # no effort interface
+                         velocity=[0.0 if n in q else float('nan') for n in names],
+                         effort=[float('nan')] * len(names))
         msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
         self.states.publish(msg)
 

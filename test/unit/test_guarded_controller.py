@@ -173,7 +173,8 @@ def feed_ur5e(core, k, now, q):
     """Send a reference (q_d = 0) and a broadcaster-ordered state (q by name) at k ms."""
     core.take_reference(UR5E_JOINTS, [(k * MS, [0.0] * 6, [], [])], now)
     core.take_state(divmod(k * MS, 1_000_000_000), BROADCAST,
-                    [q.get(name, 9.0) for name in BROADCAST], [0.0] * len(BROADCAST), now)
+                    [q.get(name, 9.0) for name in BROADCAST],
+                    [0.0 if name in q else math.nan for name in BROADCAST], now)
     return core.step(now)
 
 
