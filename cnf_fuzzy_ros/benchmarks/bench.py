@@ -2,9 +2,15 @@
 Benchmarks (not timed tests): print JSON with medians, alternatives compared in one run.
 
     python -m cnf_fuzzy_ros.benchmarks.bench            # controller step and offline run
+    python -m cnf_fuzzy_ros.benchmarks.bench --quick    # fewer repeats, 2 s 6-DOF runs
     python -m cnf_fuzzy_ros.benchmarks.bench --ros      # also the DDS measurements (ros_bench)
     python -m cnf_fuzzy_ros.benchmarks.bench --bags     # also bag recording and analysis
     python -m cnf_fuzzy_ros.benchmarks.bench --out docs/bench.json   # also store the record
+
+Each is measured on the paper arm (``model.source: paper``, its scalar fast path) and
+on the 6-DOF UR5e of ``config/robots/ur5e.urdf`` (``model.source: urdf``, through
+Pinocchio) under both ``fuzzy.structure`` values; ``summary`` holds the worst controller
+of each, and ``summary.met`` says which of :data:`TARGETS` were met.
 
 The JSON starts with a ``machine`` block (platform, Python, CPU count, load average at
 start and end, UTC date, git commit of the package) so that a stored record says where
@@ -22,16 +28,45 @@ import sys
 import time
 
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS, equation_step, TrackingController
-from cnf_fuzzy_ros.core.schema import make_config
+from cnf_fuzzy_ros.core.schema import make_config, SOURCE_ROOT
 from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
 
-TARGETS = {'controller_step_us_median': 10.0, 'paper_run_wall_s_median': 0.2}
+TARGETS = {'controller_step_us_median': 10.0, 'paper_run_wall_s_median': 0.2,
+           'ur5e_controller_step_us_median': 40.0, 'ur5e_run_real_time_factor': 20.0}
+#: Targets that are a floor (measured >= target); every other one is a ceiling.
+AT_LEAST = frozenset({'ur5e_run_real_time_factor'})
+#: The shipped 6-DOF arm the n-joint measurements run on.
+UR5E_URDF = 'ur5e.urdf'
+FUZZY_STRUCTURES = ('paper', 'per_joint')
 
 
-def _inputs(count, seed=3):
+def robot_file(name):
+    """Return config/robots/``name``: from the source tree next to the package, else share/."""
+    source = os.path.join(SOURCE_ROOT, 'config', 'robots', name)
+    if os.path.isfile(source):
+        return source
+    from ament_index_python.packages import get_package_share_directory
+    return os.path.join(get_package_share_directory('cnf_fuzzy_ros'), 'config', 'robots', name)
+
+
+def ur5e_config(structure='paper', **values):
+    """Return the Config of the UR5e URDF (any-arm defaults) with ``fuzzy.structure``."""
+    return make_config({'model.source': 'urdf', 'model.urdf': robot_file(UR5E_URDF),
+                        'fuzzy.structure': structure, **values})
+
+
+def met(summary, targets=None):
+    """Return {target: measured value meets it} for every target ``summary`` holds."""
+    targets = TARGETS if targets is None else targets
+    return {name: (summary[name] >= target if name in AT_LEAST else summary[name] <= target)
+            for name, target in targets.items() if summary.get(name) is not None}
+
+
+def _inputs(count, n_joints=2, seed=3):
+    # q, qdot, q_ref, qdot_ref, qddot_ref of n joints each (the paper arm's as before)
     rng = np.random.default_rng(seed)
-    rows = rng.uniform(-0.3, 0.3, size=(count, 5, 2))
+    rows = rng.uniform(-0.3, 0.3, size=(count, 5, n_joints))
     return [[tuple(float(v) for v in row) for row in sample] for sample in rows]
 
 
@@ -47,8 +82,15 @@ def time_per_call(fn, samples, repeats):
 
 
 def bench_controller_step(cfg, count=20000, repeats=7):
-    """Median step time of every controller: the fast path and the numpy equations."""
-    samples = _inputs(count)
+    """
+    Median step time of every controller: its step and the numpy equations.
+
+    ``fast_us_median`` is TrackingController.step (on the paper arm its scalar fast
+    path, on any other arm its numpy path); ``numpy_equations_us_median`` is
+    controllers.equation_step, the composition of the equations, on a tenth of the
+    samples.
+    """
+    samples = _inputs(count, cfg.n_joints)
     out = {}
     for name in CONTROLLERS:
         ctrl = TrackingController.from_config(cfg, name)
@@ -65,16 +107,51 @@ def bench_controller_step(cfg, count=20000, repeats=7):
     return out
 
 
-def bench_paper_run(cfg, repeats=5):
-    """Wall time of one 20 s / 1 kHz offline run per controller (median of ``repeats``)."""
+def bench_paper_run(cfg, repeats=5, duration=None):
+    """
+    Wall time of one offline run per controller (median of ``repeats``).
+
+    ``duration`` [s] defaults to simulation.duration (20 s at 1 kHz); the real-time
+    factor is the simulated time over that median.
+    """
+    duration = float(cfg['simulation.duration'] if duration is None else duration)
     out = {}
     for name in CONTROLLERS:
-        walls = [simulate(cfg, name).wall_time for _ in range(repeats)]
+        results = [simulate(cfg, name, duration) for _ in range(repeats)]
+        walls = [r.wall_time for r in results]
         median = statistics.median(walls)
         out[name] = {'wall_s_median': round(median, 4),
                      'wall_s_runs': [round(w, 4) for w in walls],
-                     'real_time_factor': round(cfg['simulation.duration'] / median, 1)}
+                     'real_time_factor': round(duration / median, 1),
+                     'status': results[-1].status}
     return out
+
+
+def bench_ur5e(quick=False):
+    """
+    Measure the 6-DOF UR5e: controller step and offline run, under each fuzzy structure.
+
+    The run is 20 s at 1 kHz (2 s with ``quick``); returns the JSON block and the
+    summary entries (worst controller and structure).
+    """
+    duration = 2.0 if quick else 20.0
+    block = {'urdf': os.path.relpath(robot_file(UR5E_URDF), SOURCE_ROOT),
+             'run_duration_s': duration, 'controller_step': {}, 'run': {}}
+    for structure in FUZZY_STRUCTURES:
+        cfg = ur5e_config(structure)
+        block['joints'] = list(cfg.joints)
+        block['controller_step'][structure] = bench_controller_step(
+            cfg, 500 if quick else 5000, 3 if quick else 7)
+        block['run'][structure] = bench_paper_run(cfg, 1 if quick else 3, duration)
+    steps = [v for per in block['controller_step'].values() for v in per.values()]
+    runs = [v for per in block['run'].values() for v in per.values()]
+    summary = {'ur5e_controller_step_us_median': max(v['fast_us_median'] for v in steps),
+               'ur5e_numpy_equations_us_median':
+                   max(v['numpy_equations_us_median'] for v in steps),
+               'ur5e_run_wall_s_median': max(v['wall_s_median'] for v in runs),
+               'ur5e_run_real_time_factor': min(v['real_time_factor'] for v in runs),
+               'ur5e_run_duration_s': duration}
+    return block, summary
 
 
 def git_commit(directory=None):
@@ -137,11 +214,16 @@ def main(argv=None):
     run = bench_paper_run(cfg, 1 if args.quick else 5)
     report['controller_step'] = step
     report['paper_run_20s'] = run
-    report['summary'] = {
+    report['ur5e'], ur5e_summary = bench_ur5e(args.quick)
+    summary = {
         'controller_step_us_median': max(v['fast_us_median'] for v in step.values()),
         'paper_run_wall_s_median': max(v['wall_s_median'] for v in run.values()),
-        'note': 'worst controller; medians; 2-core shared machine, expect noise',
+        **ur5e_summary,
+        'note': 'worst controller (and fuzzy structure on the UR5e); medians; '
+                '2-core shared machine, expect noise',
     }
+    summary['met'] = met(summary)
+    report['summary'] = summary
     if args.ros:
         from cnf_fuzzy_ros.benchmarks import ros_bench
         report['ros'] = ros_bench.run(quick=args.quick)
