@@ -10,7 +10,8 @@ Run from a source checkout (the repository root is found next to the package, or
 given with ``--root``).  What it writes:
 
 * ``docs/grid_search/results.json`` and ``config/tuned.yaml`` (apps.grid_search);
-* ``docs/offline_paper``, ``docs/offline_tuned`` and the UR5e's ``docs/offline_ur5e`` and
+* ``docs/offline_paper``, ``docs/offline_tuned``, ``docs/offline_paper_per_joint`` and the
+  UR5e's ``docs/offline_ur5e`` and
   ``docs/offline_ur5e_per_joint`` (cnf_fuzzy_sim --out, without the ``.npz`` series,
   which are large and not read by anything committed);
 * with ``--bench``: ``docs/benchmarks/record.json`` (cnf_fuzzy_bench --ros --bags; several
@@ -37,6 +38,8 @@ from cnf_fuzzy_ros.report.generated_docs import render_blocks, replace_blocks
 OFFLINE_REPORTS = (
     ('docs/offline_paper', ('--config', 'config/paper.yaml')),
     ('docs/offline_tuned', ('--config', 'config/tuned.yaml')),
+    ('docs/offline_paper_per_joint', ('--config', 'config/paper.yaml', '--theta-horizon', '0',
+                                      '--set', 'fuzzy.structure=per_joint')),
     ('docs/offline_ur5e', ('--urdf', 'config/robots/ur5e.urdf', '--theta-horizon', '0')),
     ('docs/offline_ur5e_per_joint', ('--urdf', 'config/robots/ur5e.urdf', '--theta-horizon',
                                      '0', '--set', 'fuzzy.structure=per_joint')),

@@ -161,6 +161,9 @@ BLOCKS = {
     'offline_paper_claims': offline_claims('docs/offline_paper/metrics.json'),
     'grid_search': grid_search_table,
     'offline_tuned_metrics': offline_metrics('docs/offline_tuned/metrics.json'),
+    'offline_paper_structures': arm_structures_table({
+        'paper': 'docs/offline_paper/metrics.json',
+        'per_joint': 'docs/offline_paper_per_joint/metrics.json'}),
     'offline_ur5e': arm_structures_table({
         'paper': 'docs/offline_ur5e/metrics.json',
         'per_joint': 'docs/offline_ur5e_per_joint/metrics.json'}),
