@@ -8,6 +8,8 @@ localhost discovery.  Measured:
 
 * ``lockstep``: plant steps per second over DDS for the 20 s paper run (cnf_af2), and
   the state -> command latency seen by the plant;
+* ``lockstep_ur5e``: the same on the 6-DOF UR5e (config/robots/ur5e.urdf, model.source
+  urdf, every other parameter at its default), right after the paper arm's;
 * ``bringup_lockstep``: the same with the bringup's monitor listening (a subprocess
   running ``cnf_fuzzy_ros.apps.bringup``), from the monitor's first to last state;
 * ``realtime``: 60 s at 1 kHz on the plant's wall-clock timer: the fraction of periods
@@ -34,8 +36,9 @@ import time
 
 from cnf_fuzzy_ros.apps.node_processes import node_command, NodeProcesses, ProcessSpec
 from cnf_fuzzy_ros.apps.node_processes import signal_group
+from cnf_fuzzy_ros.benchmarks.bench import robot_file, UR5E_URDF
 from cnf_fuzzy_ros.core.schema import CONTROLLER, default_config, TRAJECTORY
-from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, INTERNALS_INDEX, stamp_ns
+from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, internals_index, stamp_ns
 from cnf_fuzzy_ros.ros.environment import ros_environment
 from cnf_fuzzy_ros.ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros.transport import executor_name, EXECUTOR_VARIABLE, make_executor
@@ -46,7 +49,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 TARGETS = {'lockstep_steps_per_s': 2000.0, 'realtime_on_time_fraction': 0.999,
-           'latency_p50_ms': 0.5, 'latency_p99_ms': 2.0}
+           'latency_p50_ms': 0.5, 'latency_p99_ms': 2.0, 'ur5e_lockstep_steps_per_s': 1000.0}
 CONTROLLER_NAME = 'cnf_af2'
 FIFO_PRIORITY = 50
 
@@ -66,12 +69,18 @@ def _environment():
     return ros_environment(default_domain_id=150 + os.getpid() % 80)
 
 
-def _peer_specs(config, mode, priority=0):
+def ur5e_model():
+    """Return the parameters that put a node on the UR5e URDF (no parameter file)."""
+    return {'model.source': 'urdf', 'model.urdf': robot_file(UR5E_URDF)}
+
+
+def _peer_specs(config, mode, priority=0, model=None):
+    model = model or {}
     controller = node_command('controller_node', config, {
-        'control.controller': CONTROLLER_NAME, 'simulation.mode': mode, 'use_sim_time': True,
-        'thread_priority': priority})
+        **model, 'control.controller': CONTROLLER_NAME, 'simulation.mode': mode,
+        'use_sim_time': True, 'thread_priority': priority})
     return [ProcessSpec(TRAJECTORY, node_command('trajectory_node', config,
-                                                 {'use_sim_time': True})),
+                                                 {**model, 'use_sim_time': True})),
             ProcessSpec(CONTROLLER, controller)]
 
 
@@ -94,13 +103,14 @@ class TimedPlant(PlantNode):
         super().on_tick()
 
 
-def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0):
+def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0, model=None):
     """
     Run a PlantNode here against controller and trajectory processes; return stats.
 
     ``executor`` ('events' or 'single', default executor_name()) is the one every node
     spins on, this process included.  ``priority`` > 0 is the thread_priority
-    (SCHED_FIFO) of the plant and the controller.
+    (SCHED_FIFO) of the plant and the controller.  ``config`` None: no parameter file;
+    ``model``: parameters given to every node (e.g. :func:`ur5e_model`).
     """
     executor = executor or executor_name(env)
     env = dict(env, **{EXECUTOR_VARIABLE: executor})
@@ -108,22 +118,24 @@ def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0):
     os.makedirs(log_dir, exist_ok=True)
     context = rclpy.Context()
     rclpy.init(context=context)
-    processes = NodeProcesses(_peer_specs(config, mode, priority), env, log_dir)
+    processes = NodeProcesses(_peer_specs(config, mode, priority, model), env, log_dir)
     try:
-        plant = TimedPlant(context=context, cli_args=['--ros-args', '--params-file', config],
+        plant = TimedPlant(context=context,
+                           cli_args=['--ros-args', '--params-file', config] if config else [],
                            parameter_overrides=[
+                               *(Parameter(k, value=v) for k, v in (model or {}).items()),
                                Parameter('simulation.mode', value=mode),
                                Parameter('thread_priority', value=priority),
                                Parameter('simulation.stop_time', value=float(duration))])
+        stamp_at = internals_index(plant.n_joints)
         fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
         arrivals = {}
         probe = rclpy.create_node('ros_bench_probe', context=context)
 
         def on_internals(msg):
             data = msg.data
-            arrivals[stamp_ns(data[INTERNALS_INDEX['state_stamp_sec']],
-                              data[INTERNALS_INDEX['state_stamp_nanosec']])] = \
-                time.perf_counter()
+            arrivals[stamp_ns(data[stamp_at['state_stamp_sec']],
+                              data[stamp_at['state_stamp_nanosec']])] = time.perf_counter()
         probe.create_subscription(Float64MultiArray, CONTROLLER_INTERNALS, on_internals,
                                   QoSProfile(depth=1000,
                                              reliability=ReliabilityPolicy.RELIABLE))
@@ -153,6 +165,7 @@ def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0):
     matched = [arrivals[k] - t for k, t in plant.published.items() if k in arrivals]
     periods = [b - a for a, b in zip(plant.ticks, plant.ticks[1:])]
     return {
+        'joints': list(plant.joints),
         'executor': executor,
         'thread_priority': priority,
         'sched_fifo': fifo,
@@ -235,6 +248,10 @@ def run(quick=False):
                                                      2000 if quick else 20000)
         report['lockstep'] = _run_plant(config, 'lockstep', 5.0 if quick else 20.0, env,
                                         os.path.join(logs, 'lockstep'))
+        # the 6-DOF arm from its URDF, in the same run as the paper arm's
+        report['lockstep_ur5e'] = _run_plant(None, 'lockstep', 5.0 if quick else 20.0, env,
+                                             os.path.join(logs, 'lockstep_ur5e'),
+                                             model=ur5e_model())
         report['bringup_lockstep'] = bench_bringup(config, env, 5.0 if quick else 20.0)
         report['realtime'] = _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
                                         os.path.join(logs, 'realtime'))
@@ -250,8 +267,11 @@ def run(quick=False):
             'realtime': _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
                                    os.path.join(logs, 'realtime_single'), 'single')}
     lockstep, realtime = report['lockstep'], report['realtime']
+    ur5e = report['lockstep_ur5e']
     report['summary'] = {
         'lockstep_steps_per_s': lockstep['steps_per_s'],
+        'ur5e_lockstep_steps_per_s': ur5e['steps_per_s'],
+        'ur5e_lockstep_latency_p50_ms': ur5e['state_to_command_ms']['p50'],
         'bringup_lockstep_steps_per_s': report['bringup_lockstep'].get('steps_per_s'),
         'realtime_on_time_fraction': realtime['on_time_fraction'],
         'realtime_sched_fifo_on_time_fraction':
@@ -262,6 +282,8 @@ def run(quick=False):
         'lockstep_latency_p99_ms': lockstep['state_to_command_ms']['p99'],
         'met': {
             'lockstep_steps_per_s': lockstep['steps_per_s'] >= TARGETS['lockstep_steps_per_s'],
+            'ur5e_lockstep_steps_per_s':
+                ur5e['steps_per_s'] >= TARGETS['ur5e_lockstep_steps_per_s'],
             'realtime_on_time_fraction':
                 realtime['on_time_fraction'] >= TARGETS['realtime_on_time_fraction'],
             'latency_p50_ms':
