@@ -300,10 +300,10 @@ class TrackingController:
             rho = self._rho_a_vec * np.exp(-self._rho_b_vec * np.abs(edot))
             u -= rho * v
             h = self._h_vec
-            sat = np.abs(u) > h
-            u = np.minimum(np.maximum(u, -h), h)
+            clipped = np.minimum(np.maximum(u, -h), h)
+            self.accel_saturated = tuple((clipped != u).tolist())
+            u = clipped
             self.rho = tuple(rho.tolist())
-            self.accel_saturated = tuple(sat.tolist())
         m, bias = self._dynamics(q, qdot)
         law = self.kind.adaptive_law
         if law is not None:
@@ -332,9 +332,9 @@ class TrackingController:
             self.compensation = tuple((m @ fhat).tolist())
         tau = m @ u + bias
         limit = self._limit_vec
-        tsat = np.abs(tau) > limit
-        tau = np.minimum(np.maximum(tau, -limit), limit)
-        torque = tuple(tau.tolist())
+        clipped = np.minimum(np.maximum(tau, -limit), limit)
+        tsat = clipped != tau           # also true for NaN, which the check below refuses
+        torque = tuple(clipped.tolist())
         if not math.isfinite(sum(torque)):
             raise FloatingPointError(f'{self.name}: torque is not finite for q={q.tolist()}, '
                                      f'qdot={qdot.tolist()}')

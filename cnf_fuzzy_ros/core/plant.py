@@ -256,7 +256,9 @@ def _two_joint_acceleration(model, uncertainty):
 
 def _forward_dynamics_acceleration(model, uncertainty):
     """Eq. (1) for n joints: qddot = forward_dynamics(q, qdot, tau + F) (UrdfArm: the ABA)."""
-    forward_dynamics, joint_torque = model.forward_dynamics, uncertainty.joint_torque
+    forward_dynamics = (model.forward_dynamics_of_arrays()
+                        if hasattr(model, 'forward_dynamics_of_arrays') else model.forward_dynamics)
+    joint_torque = uncertainty.joint_torque
 
     def acc(t, q, w, tau):     # arrays in and out, as rk4 calls it
         return forward_dynamics(q, w, tau + joint_torque(t, q, w))

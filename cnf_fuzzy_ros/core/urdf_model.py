@@ -35,7 +35,7 @@ class UrdfArm:
     M, C, G and forward dynamics of the arm a URDF describes.
 
     Give exactly one of ``urdf_path`` (parameter ``model.urdf``) or ``urdf_text``
-    (``robot_description``).  ``joints`` (``model.joints``) keeps a subset of the
+    (``robot_description``).  ``joints`` (parameter ``joints``) keeps a subset of the
     actuated joints; the others are locked at ``locked_positions`` (name -> angle,
     default 0).  ``torque_limit`` (``control.torque_limit``, one value per kept joint,
     in :attr:`joints` order) overrides the URDF's ``<limit effort>``; without it every
@@ -104,6 +104,17 @@ class UrdfArm:
         return self._pin.aba(self.model, self.data, self.configuration(q),
                              np.asarray(qdot, dtype=float), np.asarray(tau, dtype=float)).copy()
 
+    def forward_dynamics_of_arrays(self):
+        """
+        Return f(q, qdot, tau) -> qddot for float arrays: :meth:`forward_dynamics` as RK4 calls it.
+
+        The same ABA with the lookups bound once, for the plant's inner loop.
+        """
+        aba, model, data = self._pin.aba, self.model, self.data
+        if not self._angles_are_configuration:
+            return self.forward_dynamics
+        return lambda q, qdot, tau: aba(model, data, q, qdot, tau).copy()
+
     @property
     def position_limits(self):
         """(lower, upper) per joint [rad] from the URDF's <limit>; +-inf where there is none."""
@@ -166,18 +177,18 @@ def _reduce(pinocchio, model, joints, locked_positions, source):
         kept = [str(name) for name in joints]
         unknown = [name for name in kept if name not in names]
         if unknown:
-            raise ConfigError([f"parameter 'model.joints': {', '.join(map(repr, unknown))} "
+            raise ConfigError([f"parameter 'joints': {', '.join(map(repr, unknown))} "
                                f'not actuated in {source} (rule: names among {names})'])
         repeated = sorted({name for name in kept if kept.count(name) > 1})
         if repeated:
-            raise ConfigError([f"parameter 'model.joints': {', '.join(map(repr, repeated))} "
+            raise ConfigError([f"parameter 'joints': {', '.join(map(repr, repeated))} "
                                'named more than once (rule: distinct joint names)'])
         if not kept:
-            raise ConfigError(["parameter 'model.joints': empty (rule: at least one joint)"])
+            raise ConfigError(["parameter 'joints': empty (rule: at least one joint)"])
     unknown = [name for name in locked_positions if name not in names or name in kept]
     if unknown:
         raise ConfigError([f"locked positions: {', '.join(map(repr, unknown))} not a locked "
-                           f'joint of {source} (rule: actuated joints left out of model.joints)'])
+                           f'joint of {source} (rule: actuated joints left out of joints)'])
     if len(kept) == len(names):
         return model
     angles = [float(locked_positions.get(name, 0.0)) for name in names]

@@ -184,9 +184,9 @@ def test_xml_that_is_no_urdf(tmp_path):
 
 def test_unknown_and_repeated_joints():
     message = config_error(urdf_path=PAPER_URDF, joints=['joint1', 'elbow'])
-    assert "'model.joints'" in message and "'elbow'" in message and 'joint2' in message
+    assert "'joints'" in message and "'elbow'" in message and 'joint2' in message
     message = config_error(urdf_path=PAPER_URDF, joints=['joint1', 'joint1'])
-    assert "'model.joints'" in message and 'more than once' in message
+    assert "'joints'" in message and 'more than once' in message
     message = config_error(urdf_path=PAPER_URDF, joints=['joint1'],
                            locked_positions={'joint1': 0.2})
     assert "'joint1'" in message and 'locked' in message
