@@ -164,7 +164,9 @@ def run_one(args, controller, label, cfg, env, log_dir):
     period_ns = int(round(1e9 * cfg.dt))
     last_index = int(round(args.duration / cfg.dt)) - 1
     bag_dir = None if args.no_bag else run_bag_dir(args.bag, controller)
-    monitor = RunMonitor(cfg['joints'], last_index * period_ns, bag_path=bag_dir)
+    # a URDF arm's controller may get its model after its publishers are up
+    monitor = RunMonitor(cfg['joints'], last_index * period_ns, bag_path=bag_dir,
+                         wait_for_model=cfg['model.source'] == 'urdf')
     executor = make_executor()
     executor.add_node(monitor)
     extra = extra_specs(controller, bag_dir, cfg.joints)

@@ -4,10 +4,13 @@ run_monitor: the bringup's in-process node that collects what crossed the topics
 Subscribes to /joint_states, /cnf_controller/internals and /plant_sim/uncertainty and
 keeps, per state stamp, the configured joints' q and qdot (n joints, picked by name),
 the true F and every internals row, for topic_contract.series_from_records.
-:attr:`ready` turns true once all three subscriptions have seen their publishers for
-SETTLE_S; the bringup starts the plant
-(simulation.paused := false) only then, so no early message is lost.  (A subscription
-sees a publisher before the publisher sees it; messages sent in between never reach it.)
+:attr:`ready` turns true once all three subscriptions have seen their publishers, and
+the trajectory generator's reference publisher is there, for SETTLE_S; the bringup
+starts the plant (simulation.paused := false) only then, so no early message is lost.
+(A subscription sees a publisher before the publisher sees it; messages sent in between
+never reach it.)  With ``wait_for_model`` (the nodes take the URDF from the
+/robot_description topic) it also waits until cnf_controller reports its model OK on
+/diagnostics: before that the controller answers a state with zero effort, not the law.
 It also keeps the bag recorder's latest progress report (recorder_node.STATUS_TOPIC):
 {topic: (messages flushed, newest stamp [ns] or None)}.
 """
@@ -16,11 +19,12 @@ import os
 import time
 
 from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
-from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, internals_index
-from cnf_fuzzy_ros.core.topic_contract import JOINT_STATES, PLANT_UNCERTAINTY, series_from_records
-from cnf_fuzzy_ros.core.topic_contract import stamp_ns
+from cnf_fuzzy_ros.core.schema import CONTROLLER
+from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, DIAGNOSTICS
+from cnf_fuzzy_ros.core.topic_contract import internals_index, JOINT_REFERENCE, JOINT_STATES
+from cnf_fuzzy_ros.core.topic_contract import PLANT_UNCERTAINTY, series_from_records, stamp_ns
 from cnf_fuzzy_ros.ros.recorder_node import STATUS_QOS, STATUS_TOPIC
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -33,13 +37,16 @@ from std_msgs.msg import Float64MultiArray
 MONITOR_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 READY_POLL_PERIOD = 0.01   # [s] wall time
 SETTLE_S = 1.0             # [s] wall time
+#: cnf_controller's status of its model on /diagnostics (OK once it has a valid one).
+MODEL_STATUS = f'{CONTROLLER}: model'
+DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class RunMonitor(Node):
     """Records one run: states and F by stamp [ns], internals rows in arrival order."""
 
     def __init__(self, joints, last_stamp_ns, name='run_monitor', bag_path=None,
-                 **node_options):
+                 wait_for_model=False, **node_options):
         super().__init__(name, **node_options)
         # the recorder names its bag in each status: reports about another bag are ignored
         self.bag_path = None if bag_path is None else os.path.abspath(bag_path)
@@ -64,14 +71,19 @@ class RunMonitor(Node):
         self.recorder_progress = {}
         self.recorder_status = self.create_subscription(
             DiagnosticArray, STATUS_TOPIC, self.on_recorder_status, STATUS_QOS)
+        self.model_ok = not wait_for_model
+        self.model_status = self.create_subscription(
+            DiagnosticArray, DIAGNOSTICS, self.on_diagnostics, DIAGNOSTICS_QOS) \
+            if wait_for_model else None
         self.ready = False
         self.publishers_seen_at = None
         self.ready_timer = self.create_timer(READY_POLL_PERIOD, self.on_ready_poll,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def on_ready_poll(self):
-        """Become ready SETTLE_S after every subscription has seen its publisher."""
-        if any(sub.get_publisher_count() < 1 for sub in self.subscriptions_of_run):
+        """Become ready SETTLE_S after every publisher of the run is there (and the model)."""
+        if (any(sub.get_publisher_count() < 1 for sub in self.subscriptions_of_run)
+                or self.count_publishers(JOINT_REFERENCE) < 1 or not self.model_ok):
             self.publishers_seen_at = None
             return
         now = time.monotonic()
@@ -81,7 +93,16 @@ class RunMonitor(Node):
             return
         self.destroy_timer(self.ready_timer)
         self.ready_timer = None
+        if self.model_status is not None:
+            self.destroy_subscription(self.model_status)
+            self.model_status = None
         self.ready = True
+
+    def on_diagnostics(self, msg):
+        """Note when cnf_controller reports a valid model (before the run starts)."""
+        for status in msg.status:
+            if status.name == MODEL_STATUS:
+                self.model_ok = status.level == DiagnosticStatus.OK
 
     def _of_this_run(self, msg):
         """Return (stamp [ns], index of each configured joint), or None for another run's."""

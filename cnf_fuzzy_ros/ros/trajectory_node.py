@@ -9,8 +9,9 @@ the point for the next state before it arrives.  With use_sim_time every /clock 
 publishes the points up to one period past it (a reliable subscription of its own: a
 sim-time timer of the events executor was seen to skip a clock step now and then, which
 stalls a lockstep run); on wall time a timer at the publish rate does.  When a new
-subscriber appears (a controller that starts late or restarts) the current points are
-sent again.  reference.mode selects the sine (default, q_d = sin t) or the step task.
+subscriber appears (a controller that starts late or restarts), and at the first /clock,
+the current points are sent again.  reference.mode selects the sine (default,
+q_d = sin t) or the step task.
 
 The joints are the arm's (model.source paper: joint1, joint2; urdf: the URDF's actuated
 joints, or the configured subset), one amplitude, frequency, phase and offset each; on a
@@ -92,7 +93,13 @@ class TrajectoryNode(Node):
 
     def on_clock(self, msg):
         """Sim time: a clock step; publish what is due."""
+        first = self.clock_ns is None
         self.clock_ns = stamp_ns(msg.clock.sec, msg.clock.nanosec)
+        if first:
+            # The start of simulated time: the current points again, though a new
+            # subscriber got them already (a controller still waiting for its URDF then
+            # dropped them; the controller keeps the last copy of a point).
+            self.next_index = min(self.next_index, self.now_index())
         self.on_timer()
 
     def on_timer(self):

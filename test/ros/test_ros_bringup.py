@@ -9,7 +9,6 @@ is not this test's to assume.
 """
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -21,6 +20,7 @@ from cnf_fuzzy_ros.core.schema import make_config
 from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
 import pytest
+from run_comparison import assert_series_equal, differing_metrics, same_to_1e9
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -61,22 +61,6 @@ def lockstep_run(tmp_path_factory, ros_env):
     return json.loads((out / 'bringup.json').read_text()), out / 'report', proc
 
 
-def same_to_1e9(got, expected):
-    """
-    Return True if two metric values agree to a relative 1e-9 (None and ints exactly).
-
-    Not bit-for-bit: the integrals over t (iae) see t as integer ns stamps on the wire
-    and as k * dt offline, which differ in the last bits (2.8053924142856452 against
-    ...457 measured).
-    """
-    if isinstance(expected, list):
-        return isinstance(got, list) and len(got) == len(expected) and all(
-            same_to_1e9(g, e) for g, e in zip(got, expected))
-    if expected is None or isinstance(expected, (bool, int)):
-        return got == expected
-    return got is not None and math.isclose(got, expected, rel_tol=1e-9, abs_tol=1e-12)
-
-
 def test_lockstep_equals_offline_exactly_for_all_four_controllers(lockstep_run, offline):
     document, _, _ = lockstep_run
     runs = {entry['controller']: entry for entry in document['runs']}
@@ -85,10 +69,8 @@ def test_lockstep_equals_offline_exactly_for_all_four_controllers(lockstep_run, 
         assert entry['status'] == 'ok'
         assert entry['metrics']['samples'] == PAPER_TICKS, entry['transport']
         assert entry['transport']['unmatched_internals'] == 0
-        expected = offline[name]['metrics']
-        assert entry['metrics'].keys() == expected.keys()
-        differing = {key: (entry['metrics'][key], value) for key, value in expected.items()
-                     if not same_to_1e9(entry['metrics'][key], value)}
+        assert entry['joints'] == ['joint1', 'joint2']
+        differing = differing_metrics(entry['metrics'], offline[name]['metrics'])
         assert not differing, (name, differing)
 
 
@@ -101,14 +83,7 @@ def test_the_exact_comparison_tells_the_two_adaptive_laws_apart(offline):
 def test_lockstep_series_equal_the_offline_series(lockstep_run, offline_runs):
     _, report, _ = lockstep_run
     for name, run in offline_runs.items():
-        got = np.load(report / f'{name}.npz')
-        for key in got.keys():
-            expected = np.asarray(getattr(run.series, key))
-            if key == 't':
-                # stamps are integer ns on the wire; offline t is k * dt in float
-                np.testing.assert_allclose(got[key], expected, rtol=0, atol=1e-9)
-            else:
-                np.testing.assert_array_equal(got[key], expected, err_msg=f'{name} {key}')
+        assert_series_equal(report / f'{name}.npz', run.series, name)
 
 
 def test_bringup_json_has_the_offline_schema(lockstep_run, offline):
