@@ -175,6 +175,7 @@ class TrackingController:
             self._th2 = [float(v) for v in self.theta_initial[:, 1]]
         else:
             self._theta = self.theta_initial.copy()
+            self._theta_norm = float(np.linalg.norm(self._theta))
         self.error = (0.0,) * (2 * n)
         self.v = self.fhat = self.compensation = self.rho = (0.0,) * n
         self.accel_saturated = self.torque_saturated = (False,) * n
@@ -196,6 +197,7 @@ class TrackingController:
             self._th2 = [float(v) for v in value[:, 1]]
         else:
             self._theta = value.copy()
+            self._theta_norm = float(np.linalg.norm(value))
 
     @property
     def theta_norm(self):
@@ -204,8 +206,7 @@ class TrackingController:
             return 0.0
         if self.fast_path:
             return math.hypot(*self._th1, *self._th2)
-        flat = self._theta.ravel()
-        return math.sqrt(float(flat @ flat))
+        return self._theta_norm
 
     def step(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         """One control tick; returns (tau1, tau2).  See the class and module docstrings."""
@@ -313,7 +314,7 @@ class TrackingController:
                 w, total = self._rule_weights(float(x.sum()))
                 xi = array(w) / total
                 fhat = xi @ theta
-                step = (gain * xi)[:, None] * v                         # Eq. (9)
+                step = np.multiply.outer(gain * xi, v)                  # Eq. (9)
             else:                                                       # E12, per joint
                 xi = self._per_joint_basis(x)
                 fhat = (theta.T * xi).sum(axis=1)
@@ -323,10 +324,16 @@ class TrackingController:
                          * math.sqrt(float(x @ x))) * theta + step
             else:
                 theta = theta + step
-            if not np.abs(theta).max() <= self.theta_max:               # also for NaN
+            flat = theta.ravel()
+            norm = math.sqrt(float(flat @ flat))
+            # every |theta_ij| <= ||theta||_F, so only a large norm needs the entry check
+            if not norm <= self.theta_max and not np.abs(theta).max() <= self.theta_max:
                 theta = np.clip(np.nan_to_num(theta, nan=0.0), -self.theta_max,
                                 self.theta_max)
+                flat = theta.ravel()
+                norm = math.sqrt(float(flat @ flat))
             self._theta = theta
+            self._theta_norm = norm
             u -= fhat
             self.fhat = tuple(fhat.tolist())
             self.compensation = tuple((m @ fhat).tolist())
