@@ -115,16 +115,41 @@ def _percent(value):
 
 
 def benchmark_table(root):
-    """Render the performance table from the stored benchmark record."""
+    """
+    Render the performance table from the stored benchmark record.
+
+    The 6-DOF UR5e rows appear once the record has any UR5e measurement (a record from
+    before them renders as it did); a UR5e value the record lacks is '-'.
+    """
     record = _load_json(root, 'docs/benchmarks/record.json')
     ros = record.get('ros', {})
+    ur5e = {**{k: v for k, v in record.get('summary', {}).items() if k.startswith('ur5e_')},
+            **{k: v for k, v in ros.get('summary', {}).items() if k.startswith('ur5e_')}}
+
+    def ur5e_cell(key, unit):
+        value = ur5e.get(key)
+        return '-' if value is None else _fmt(value, unit)
+    run_s = ur5e.get('ur5e_run_duration_s')
+    run_s = 20 if run_s is None else run_s
+    ur5e_offline = [
+        ('6-DOF UR5e controller step, worst of the four x both fuzzy structures (median)',
+         '<= 40 us', ur5e_cell('ur5e_controller_step_us_median', ' us')),
+        (f'6-DOF UR5e {run_s:g} s / 1 kHz offline run, worst: real-time factor (median)',
+         '>= 20 x', ur5e_cell('ur5e_run_real_time_factor', ' x')),
+    ] if ur5e else []
+    ur5e_dds = [
+        ('6-DOF UR5e lockstep over DDS, plant + trajectory + controller', '>= 1000 steps/s',
+         ur5e_cell('ur5e_lockstep_steps_per_s', ' steps/s')),
+    ] if ur5e else []
     rows = [
         ('controller step, worst of the four (median)', '<= 10 us',
          _fmt(_get(record, 'summary', 'controller_step_us_median'), ' us')),
         ('one 20 s / 1 kHz offline run, worst of the four (median)', '<= 0.2 s',
          _fmt(_get(record, 'summary', 'paper_run_wall_s_median'), ' s')),
+        *ur5e_offline,
         ('lockstep over DDS, plant + trajectory + controller', '>= 2000 steps/s',
          _fmt(_get(ros, 'summary', 'lockstep_steps_per_s'), ' steps/s')),
+        *ur5e_dds,
         ('bringup in lockstep (monitor and recorder listening)', '',
          _fmt(_get(ros, 'summary', 'bringup_lockstep_steps_per_s'), ' steps/s')),
         ('realtime 1 kHz, 60 s: commands on time', '>= 99.9 %',
