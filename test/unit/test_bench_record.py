@@ -1,4 +1,9 @@
-"""``cnf_fuzzy_bench --out``: the stored record names the machine, the date and the code."""
+"""
+``cnf_fuzzy_bench --out``: the stored record names the machine, the date and the code.
+
+It also measures the 6-DOF UR5e beside the paper arm and judges issue 9's targets, and
+the README's benchmark table shows the UR5e rows only for a record that has them.
+"""
 
 from datetime import datetime, timedelta, timezone
 import json
@@ -7,15 +12,32 @@ from pathlib import Path
 import subprocess
 import sys
 
+from cnf_fuzzy_ros.report.generated_docs import benchmark_table
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 BENCH = [sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bench']
+#: The UR5e's actuated joints, in URDF order (read from config/robots/ur5e.urdf by hand).
+UR5E_JOINTS = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint']
+#: Issue 9's benchmark targets, written out here: (summary key, bound, True for >=).
+TARGETS = [('controller_step_us_median', 10.0, False), ('paper_run_wall_s_median', 0.2, False),
+           ('ur5e_controller_step_us_median', 40.0, False),
+           ('ur5e_run_real_time_factor', 20.0, True)]
 
 
-def test_the_record_has_a_machine_block_and_equals_what_is_printed(tmp_path):
-    path = tmp_path / 'bench.json'
+@pytest.fixture(scope='module')
+def quick_run(tmp_path_factory):
+    """Run ``cnf_fuzzy_bench --quick --out`` once: (start time, process, record path)."""
+    path = tmp_path_factory.mktemp('bench') / 'bench.json'
     started = datetime.now(timezone.utc)
     proc = subprocess.run(BENCH + ['--quick', '--out', str(path)], capture_output=True,
                           text=True, timeout=300)
+    return started, proc, path
+
+
+def test_the_record_has_a_machine_block_and_equals_what_is_printed(quick_run):
+    started, proc, path = quick_run
     assert proc.returncode == 0, proc.stderr
     record = json.loads(path.read_text())
     assert record == json.loads(proc.stdout)
@@ -29,6 +51,59 @@ def test_the_record_has_a_machine_block_and_equals_what_is_printed(tmp_path):
     assert machine['git_commit'].split('+')[0] == head
     assert machine['python'] == '.'.join(str(v) for v in sys.version_info[:3])
     assert record['summary']['controller_step_us_median'] > 0
+
+
+def test_the_quick_record_measures_the_ur5e_under_both_structures_and_judges_targets(quick_run):
+    _, proc, _ = quick_run
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(proc.stdout)
+    ur5e, summary = record['ur5e'], record['summary']
+    assert ur5e['joints'] == UR5E_JOINTS and ur5e['run_duration_s'] == 2.0
+    controllers = {'cnf', 'af', 'cnf_af1', 'cnf_af2'}
+    for block in ('controller_step', 'run'):
+        assert set(ur5e[block]) == {'paper', 'per_joint'}
+        assert all(set(per) == controllers for per in ur5e[block].values())
+    # a 2 s run of every controller on the UR5e tracks (none diverges)
+    assert {r['status'] for per in ur5e['run'].values() for r in per.values()} == {'ok'}
+    steps = [s['fast_us_median'] for per in ur5e['controller_step'].values()
+             for s in per.values()]
+    factors = [2.0 / r['wall_s_median'] for per in ur5e['run'].values() for r in per.values()]
+    assert summary['ur5e_controller_step_us_median'] == max(steps) > 0
+    assert abs(summary['ur5e_run_real_time_factor'] - min(factors)) <= 0.05 + 0.01 * min(factors)
+    assert record['targets'] == {key: bound for key, bound, _ in TARGETS}
+    assert summary['met'] == {key: summary[key] >= bound if at_least else summary[key] <= bound
+                              for key, bound, at_least in TARGETS}
+
+
+def _table(tmp_path, record):
+    (tmp_path / 'docs' / 'benchmarks').mkdir(parents=True, exist_ok=True)
+    (tmp_path / 'docs' / 'benchmarks' / 'record.json').write_text(json.dumps(record))
+    return benchmark_table(str(tmp_path))
+
+
+def test_the_table_adds_ur5e_rows_only_for_a_record_that_has_them(tmp_path):
+    stored = json.loads((REPO / 'docs' / 'benchmarks' / 'record.json').read_text())
+    old = json.loads(json.dumps(stored))
+    for summary in (old.get('summary', {}), old.get('ros', {}).get('summary', {})):
+        for key in [k for k in summary if k.startswith('ur5e_')]:
+            del summary[key]
+    old_table = _table(tmp_path, old)
+    assert 'UR5e' not in old_table and '| - |' not in old_table
+    new = json.loads(json.dumps(old))
+    new['summary'].update(ur5e_controller_step_us_median=31.25, ur5e_run_real_time_factor=22.5,
+                          ur5e_run_duration_s=20.0)
+    new_lines = _table(tmp_path, new).splitlines()
+    # the old rows stay, in their order; the UR5e's come after the paper arm's
+    assert [line for line in new_lines if 'UR5e' not in line] == old_table.splitlines()
+    ur5e_rows = [line for line in new_lines if 'UR5e' in line]
+    assert ur5e_rows == [
+        '| 6-DOF UR5e controller step, worst of the four x both fuzzy structures (median) '
+        '| <= 40 us | 31.25 us |',
+        '| 6-DOF UR5e 20 s / 1 kHz offline run, worst: real-time factor (median) '
+        '| >= 20 x | 22.5 x |',
+        '| 6-DOF UR5e lockstep over DDS, plant + trajectory + controller '
+        '| >= 1000 steps/s | - |']
+    assert new_lines.index(ur5e_rows[0]) == 4 and new_lines.index(ur5e_rows[2]) == 7
 
 
 def test_an_unwritable_out_is_refused_before_any_measurement(tmp_path):
