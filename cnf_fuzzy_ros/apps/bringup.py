@@ -261,6 +261,9 @@ def run_one(args, controller, label, cfg, env, log_dir):
     wall = (monitor.last_state_at or 0.0) - (monitor.first_state_at or 0.0)
     entry['transport'] = {'mode': args.mode, 'states': len(monitor.states),
                           'steps': len(series), 'unmatched_internals': unmatched,
+                          # (without F for each state, the compensation error is None)
+                          'states_without_uncertainty': sum(
+                              1 for key in monitor.states if key not in monitor.uncertainty),
                           'wall_s': round(wall, 3),
                           'steps_per_s': round(len(monitor.states) / wall, 1) if wall else None}
     return entry, series

@@ -21,7 +21,10 @@ timer at simulation.control_rate and counts the periods whose command came too l
 after simulation.command_timeout without a good command it applies zero effort (torque
 off, as a drive's watchdog does) until commands come again.
 In both modes the stamps and /clock are the simulated time t_k = k / control_rate.
-While simulation.paused is true the plant does not advance (nor start t_0).
+While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
+once simulation.wait_for_subscribers joint state subscribers and a command publisher
+are matched, and each subscriber of its topics that the graph shows is matched too (at
+most PEER_MATCH_TIMEOUT later): no first message is lost.
 
     python -m cnf_fuzzy_ros.ros.plant_node --ros-args --params-file config/paper.yaml
 """
@@ -45,6 +48,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 PEER_POLL_PERIOD = 0.01   # [s] how often the plant looks for its peers before t_0
+PEER_MATCH_TIMEOUT = 3.0  # [s] wall time: at most this for every subscriber to match
 
 
 class PlantNode(Node):
@@ -85,6 +89,9 @@ class PlantNode(Node):
             ClockMsg, '/clock', PUBLISHER_QOS, event_callbacks=QUIET)
         self.command_subscription = self.create_subscription(
             Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), self.on_command, STATE_QOS)
+        self.publishers_before_start = (self.state_publisher, self.uncertainty_publisher,
+                                        self.clock_publisher)
+        self.connected_at = None   # time.monotonic() when the peers were first connected
         # The plant is the time source: its timers run on wall time whatever use_sim_time says.
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.start_timer = self.create_timer(PEER_POLL_PERIOD, self.on_start_poll,
@@ -152,6 +159,16 @@ class PlantNode(Node):
         if (self.paused or self.state_publisher.get_subscription_count()
                 < self.wait_for_subscribers
                 or self.command_subscription.get_publisher_count() < 1):
+            self.connected_at = None
+            return
+        # Every subscription the graph shows should be matched by the publisher too, or
+        # its first messages are lost (it sees the plant before the plant sees it); one
+        # that never matches (incompatible QoS) delays t_0 by PEER_MATCH_TIMEOUT at most.
+        now = time.monotonic()
+        self.connected_at = self.connected_at or now
+        if now - self.connected_at < PEER_MATCH_TIMEOUT and not all(
+                publisher.get_subscription_count() >= self.count_subscribers(
+                    publisher.topic_name) for publisher in self.publishers_before_start):
             return
         self.destroy_timer(self.start_timer)
         self.start_timer = None

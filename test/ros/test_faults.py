@@ -4,7 +4,15 @@ Fault injection over DDS: driver swap, disturbed inputs, restarts, garbage, torq
 The scenarios live in fault_scenarios.py (also a script that writes the README's table
 and figures); each test here runs one of them on this run's own ROS domain, bounded in
 time, and checks what the bag (or the in-process subscriber) received.  Every test also
-checks every effort command it saw: finite and within control.torque_limit.
+checks every effort command it saw: one entry per joint, finite and within
+control.torque_limit.
+
+The clean loop, the driver swap and the garbage run also run on the UR5e from its URDF
+(fault_scenarios.ARMS): the nodes take the URDF from /robot_description, the stand-in
+driver broadcasts the URDF's joints in another order with extra joints padded with NaN.
+The disturbed inputs and the restarts are the controller's input checks and state
+handling, the same code for any n: they run on the paper arm only, to keep the suite
+short on two cores.
 """
 
 import functools
@@ -40,9 +48,9 @@ def results(workdir):
 
 
 def assert_commands_safe(result):
-    """Every command: two finite entries within the torque limits."""
+    """Every command: one finite entry per joint, within the torque limits."""
     assert result['commands'] > 0
-    assert result['sizes'] == [2]
+    assert result['sizes'] == [len(result['torque_limit'])]
     assert result['non_finite'] == 0
     assert result['over_limit'] == 0
     assert all(peak <= limit for peak, limit in zip(result['max_abs_command'],
@@ -62,12 +70,13 @@ def assert_kept_up(steps, seconds, what):
         'keep up (a machine this loaded fails the run; see fault_scenarios.RATE)')
 
 
-def assert_tracks(result, reference=None, factor=1.6, slack=0.05):
+def assert_tracks(result, reference=None, factor=1.6, slack=0.05, arm='paper'):
     """
     Bounded error (no divergence), the loop kept up, and RMS near the reference run's.
 
     The bound on joint 1 must fail an arm held at rest (RMS of q_d - q(0) over the
-    window, 0.69 rad); joint 2 tracks too loosely (0.41 rad offline) for such a bound.
+    window: 0.69 rad on the paper arm, 0.35 rad on the UR5e); the paper arm's joint 2
+    tracks too loosely (0.41 rad offline) for such a bound.
     """
     rms = result['rms_error']
     assert result['steps'] > 0 and all(np.isfinite(rms)) and max(rms) < 5.0, rms
@@ -78,7 +87,7 @@ def assert_tracks(result, reference=None, factor=1.6, slack=0.05):
         # The clean realtime run is one noisy sample of the loop (0.06-0.16 rad on joint 1
         # over runs here); a lucky one must not fail the others, so the comparison is
         # with the larger of it and the deterministic offline loop at the same rate.
-        floor, at_rest = offline_rms()
+        floor, at_rest = offline_rms(arm)
         bound = [factor * max(ref, low) + slack
                  for ref, low in zip(reference['rms_error'], floor)]
         assert bound[0] < at_rest[0], ('the bound would pass an arm at rest', bound, at_rest)
@@ -87,46 +96,81 @@ def assert_tracks(result, reference=None, factor=1.6, slack=0.05):
 
 
 @functools.lru_cache(maxsize=None)
-def offline_rms():
+def offline_rms(arm='paper'):
     """
     Return the RMS error of cnf_af2 offline at fs.RATE, and of an arm at rest.
 
     Both over the window the realtime runs use; at rest, e = q_d - q(0).
     """
-    cfg = make_config()
+    cfg = fs.ARMS[arm].cfg
+    n = cfg.n_joints
     series = simulate(cfg, 'cnf_af2', fs.SETTLE_S + DURATION, 1.0 / fs.RATE).series
     keep = (series.t >= fs.SETTLE_S) & (series.t < fs.SETTLE_S + DURATION)
     at_rest = series.q_ref[keep] - np.asarray(cfg['simulation.initial_position'])
-    return tuple(fs.rms(series.error[keep])), tuple(fs.rms(at_rest))
+    return tuple(fs.rms(series.error[keep], n)), tuple(fs.rms(at_rest, n))
+
+
+def test_the_tracking_bound_fails_an_arm_at_rest_on_both_arms():
+    """The offline floor of assert_tracks is far below an arm that does not move."""
+    assert make_config()['simulation.initial_position'] == [0.0, 0.0]
+    for arm in fs.ARMS:
+        floor, at_rest = offline_rms(arm)
+        assert len(floor) == fs.ARMS[arm].n_joints
+        assert 1.6 * floor[0] + 0.05 < at_rest[0], (arm, floor, at_rest)
 
 
 @pytest.fixture(scope='module')
-def clean(ros_env, workdir, results, tmp_path_factory):
+def clean_runs(ros_env, workdir, results, tmp_path_factory):
+    """Return clean(arm): the clean run on that arm, run once per module."""
     from ros_isolation import ProcessSpawner
-    spawn = ProcessSpawner(tmp_path_factory.mktemp('clean_logs'))
-    try:
-        results['clean'] = fs.run_clean(spawn, ros_env, workdir, DURATION)
-    finally:
-        spawn.close()
-    return results['clean']
+
+    def clean(arm):
+        arm = fs.ARMS[arm]
+        key = 'clean' + arm.suffix()
+        if key not in results:
+            spawn = ProcessSpawner(tmp_path_factory.mktemp('clean_logs'))
+            try:
+                results[key] = fs.run_clean(spawn, ros_env, workdir, DURATION, arm=arm)
+            finally:
+                spawn.close()
+        return results[key]
+    return clean
 
 
-def test_clean_realtime_run_tracks(clean):
-    assert_commands_safe(clean)
-    assert_tracks(clean)
+@pytest.fixture(scope='module')
+def clean(clean_runs):
+    return clean_runs('paper')
+
+
+@pytest.mark.parametrize('arm', list(fs.ARMS))
+def test_clean_realtime_run_tracks(clean_runs, arm):
+    result = clean_runs(arm)
+    assert_commands_safe(result)
+    assert_tracks(result, arm=arm)
+    assert result['joints'] == list(fs.ARMS[arm].joints)
     # (the watchdog may engage on a scheduling hiccup of this two-core machine: reported
     # in the table, not a failure)
-    assert 'Traceback' not in clean['logs']['controller']
+    assert 'Traceback' not in result['logs']['controller']
 
 
-def test_driver_standin_is_tracked_as_well_as_the_built_in_plant(clean, ros_env, spawn,
-                                                                 workdir, results):
-    driver = results['driver'] = fs.run_driver(spawn, ros_env, workdir, DURATION)
+@pytest.mark.parametrize('arm', list(fs.ARMS))
+def test_driver_standin_is_tracked_as_well_as_the_built_in_plant(clean_runs, ros_env, spawn,
+                                                                 workdir, results, arm):
+    reference = clean_runs(arm)
+    driver = results['driver' + fs.ARMS[arm].suffix()] = fs.run_driver(
+        spawn, ros_env, workdir, DURATION, fs.ARMS[arm])
     assert_commands_safe(driver)
-    assert_tracks(driver, clean)
-    # the broadcaster-shaped states (other order, extra joint with NaN) were all usable
-    assert not any(key.startswith('rejected /joint_states') and 'non_finite' in key
-                   for key in driver['rejected'])
+    assert_tracks(driver, reference, arm=arm)
+    # the broadcaster-shaped states (other order, extra joints padded with NaN) were all
+    # usable: nothing refused as non-finite or as lacking a joint
+    assert not any(key.startswith('rejected /joint_states') and (
+        'non_finite' in key or 'missing_joint' in key) for key in driver['rejected']), \
+        driver['rejected']
+    joints = list(fs.ARMS[arm].joints)
+    order = fs.broadcast_order(joints)
+    assert order != joints and set(order) > set(joints)
+    assert f'broadcasting {order}' in driver['logs']['driver']
+    assert f'joints {joints}' in driver['logs']['controller']
     assert 'Traceback' not in driver['logs']['controller']
 
 
@@ -188,11 +232,14 @@ def test_restarts_engage_and_release_the_watchdog_and_tracking_recovers(ros_env,
         assert max(phase) < 0.8, phases
 
 
-def test_garbage_inputs_never_give_a_bad_command(ros_env, spawn, workdir, results):
-    g = results['garbage'] = fs.run_garbage(spawn, ros_env, workdir)
+@pytest.mark.parametrize('arm', list(fs.ARMS))
+def test_garbage_inputs_never_give_a_bad_command(ros_env, spawn, workdir, results, arm):
+    g = results['garbage' + fs.ARMS[arm].suffix()] = fs.run_garbage(
+        spawn, ros_env, workdir, arm=fs.ARMS[arm])
     assert_commands_safe(g)
     assert g['exit_code'] == 0 and not g['traceback']
-    assert g['last_command'] == [0.0, 0.0]       # zero effort once at shutdown
+    # zero effort once at shutdown
+    assert g['last_command'] == [0.0] * fs.ARMS[arm].n_joints
     for key, sent in g['sent_garbage'].items():
         got = g['rejected'].get(f'rejected {key}', 0)
         assert 0 < got <= sent, (key, got, sent, g['rejected'])

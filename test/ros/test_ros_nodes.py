@@ -92,7 +92,8 @@ def parameter_client(ros, node_name):
     ('controller_node', ['-p', 'control.lyapunov_q:=[1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0,'
                          ' 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]'],
      ["'control.lyapunov_q'", 'positive definite']),
-    ('controller_node', ['-p', 'control.alpha:=3'], ["'control.alpha'", 'floating-point']),
+    # (a per-joint parameter takes an integer: it is dynamically typed)
+    ('controller_node', ['-p', 'fuzzy.gamma:=20'], ["'fuzzy.gamma'", 'floating-point']),
     ('controller_node', ['-p', 'fuzzy.centers:=[0.0, 1.0]'], ["'fuzzy.centers'", '5']),
     ('plant_node', ['-p', 'control.torque_limit:=[100.0, .nan]'],
      ["'control.torque_limit'", 'finite']),
@@ -116,7 +117,7 @@ def test_bad_parameter_is_refused_at_start_with_a_clear_message(
 def test_bad_parameter_file_is_refused(ros_env, tmp_path):
     path = tmp_path / 'bad.yaml'
     path.write_text('cnf_controller:\n  ros__parameters:\n    fuzzy:\n      gamma: -2.0\n'
-                    '    control:\n      accel_limit: [47.5]\n')
+                    '    control:\n      accel_limit: [47.5, -1.0]\n')
     proc = subprocess.run(node_argv('controller_node', '--params-file', str(path)),
                           env=ros_env, capture_output=True, text=True, timeout=60)
     output = proc.stdout + proc.stderr
@@ -165,7 +166,9 @@ def test_parameters_are_declared_with_descriptors_from_the_schema(ros, controlle
     names = ['control.alpha', 'control.torque_limit', 'simulation.mode']
     descriptors = call(executor, lambda: client.describe_parameters(names)).descriptors
     alpha, torque, mode = descriptors
-    assert '[1/s]' in alpha.description and 'rule: > 0' in alpha.additional_constraints
+    assert '[1/s]' in alpha.description
+    assert alpha.additional_constraints.startswith('rule: ') and '> 0' in \
+        alpha.additional_constraints
     assert alpha.floating_point_range[0].from_value == 0.0
     assert math.isinf(alpha.floating_point_range[0].to_value)
     assert SPECS['control.torque_limit'].description in torque.description

@@ -1,26 +1,29 @@
 """
 Stand-in for a real ros2_control driver, for tests: joint_state_broadcaster-shaped.
 
-The paper's arm behind messages shaped like joint_state_broadcaster's:
+The paper's arm, or any arm from its URDF (``--urdf FILE``), behind messages shaped
+like joint_state_broadcaster's:
 
-- /joint_states lists the joints in the broadcaster's own order (not the controller's),
-  plus an extra joint; an interface a joint lacks is NaN, as the broadcaster fills it.
-- Stamps are the node clock (wall time), the plant steps on a 1 kHz wall timer.
-- Commands: std_msgs/Float64MultiArray on /effort_controller/commands, ordered
-  [joint1, joint2] (the effort controller's `joints` parameter).
+- /joint_states lists the arm's joints in the broadcaster's own order (here: reversed,
+  not the controller's), plus joints the controller does not know: a gripper finger
+  with a position only and a conveyor with a velocity only; an interface a joint lacks
+  is NaN, as the broadcaster fills it.
+- Stamps are the node clock (wall time), the plant steps on a wall timer (``--rate``).
+- Commands: std_msgs/Float64MultiArray on /effort_controller/commands, one entry per
+  joint in the arm's order (the effort controller's `joints` parameter: joint1, joint2,
+  or the URDF's actuated joints); any other length is ignored.
 - ``--stop-after-commands N``: once N commands came, no more joint states (the node
   keeps running, as a driver whose hardware loop hung); the log line says when the last
   state was sent (time.time_ns()), for a test that times the controller's watchdog.
 
-    python test/support/driver_standin.py [--rate 1000] [--stop-after-commands N] \
-        [--ros-args ...]
+    python test/support/driver_standin.py [--rate 1000] [--urdf FILE] \
+        [--stop-after-commands N] [--ros-args ...]
 """
 
 import argparse
 import sys
 import time
 
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.core.plant import ArmPlant
 from cnf_fuzzy_ros.core.schema import make_config
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
@@ -33,30 +36,49 @@ from std_msgs.msg import Float64MultiArray
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 NAN = float('nan')
-BROADCAST_ORDER = ('joint2', 'gripper_finger_joint', 'joint1')
+#: Joints on the bus that are not the arm's: (name, position, velocity, effort).
+EXTRA_JOINTS = (('gripper_finger_joint', 0.012, NAN, NAN),   # position only
+                ('conveyor_joint', NAN, 0.25, NAN))          # velocity only
+
+
+def broadcast_order(joints):
+    """Return the broadcaster's name list: the arm's joints reversed, the extra ones in it."""
+    order = list(reversed(joints))
+    order.insert(1, EXTRA_JOINTS[0][0])
+    return order + [EXTRA_JOINTS[1][0]]
+
+
+def arm_config(urdf=None):
+    """Return the Config of the arm: the paper's, or the URDF's with its defaults."""
+    return make_config({'model.source': 'urdf', 'model.urdf': urdf} if urdf else {})
 
 
 class DriverStandIn(Node):
-    """A 1 kHz 'hardware' loop publishing broadcaster-shaped joint states."""
+    """A 'hardware' loop at ``rate`` publishing broadcaster-shaped joint states."""
 
-    def __init__(self, rate, stop_after_commands=0):
+    def __init__(self, rate, stop_after_commands=0, urdf=None):
         super().__init__('driver_standin')
         self.stop_after_commands = stop_after_commands
         self.last_sent_ns = None   # time.time_ns() when the last joint state was sent
-        cfg = make_config()
-        self.plant = ArmPlant.from_config(cfg, TwoLinkArm.from_config(cfg),
-                                          FrictionDisturbance.from_config(cfg))
+        cfg = arm_config(urdf)
+        self.joints = list(cfg.joints)
+        self.n_joints = len(self.joints)
+        self.plant = ArmPlant.from_config(cfg, cfg.model,
+                                          FrictionDisturbance.from_config(cfg, cfg.n_joints))
         self.period = 1.0 / rate
-        self.command = (0.0, 0.0)
+        self.command = (0.0,) * self.n_joints
         self.commands = 0
+        self.order = broadcast_order(self.joints)
+        self.extra = {name: values for name, *values in EXTRA_JOINTS}
         self.publisher = self.create_publisher(JointState, '/joint_states', QOS)
         self.create_subscription(Float64MultiArray, '/effort_controller/commands',
                                  self.on_command, QOS)
         self.create_timer(self.period, self.on_tick)
+        self.get_logger().info(f'driver stand-in for {self.joints}, broadcasting {self.order}')
 
     def on_command(self, msg):
-        if len(msg.data) == 2:
-            self.command = (msg.data[0], msg.data[1])
+        if len(msg.data) == self.n_joints:
+            self.command = tuple(msg.data)
             self.commands += 1
             if self.commands == 1:
                 self.get_logger().info('first command received')
@@ -68,19 +90,19 @@ class DriverStandIn(Node):
                                        f'last state sent at {self.last_sent_ns} ns')
                 self.stop_after_commands = -1   # logged once; stays stopped
             return
-        q1, q2, w1, w2 = self.plant.state
-        by_name = {'joint1': (q1, w1, self.plant.applied[0]),
-                   'joint2': (q2, w2, self.plant.applied[1]),
-                   'gripper_finger_joint': (0.012, NAN, NAN)}   # position-only joint
+        plant = self.plant
+        by_name = dict(self.extra)
+        by_name.update({name: (q, w, tau) for name, q, w, tau in zip(
+            self.joints, plant.position, plant.velocity, plant.applied)})
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.name = list(BROADCAST_ORDER)
-        msg.position = [by_name[n][0] for n in BROADCAST_ORDER]
-        msg.velocity = [by_name[n][1] for n in BROADCAST_ORDER]
-        msg.effort = [by_name[n][2] for n in BROADCAST_ORDER]
+        msg.name = self.order
+        msg.position = [by_name[n][0] for n in self.order]
+        msg.velocity = [by_name[n][1] for n in self.order]
+        msg.effort = [by_name[n][2] for n in self.order]
         self.last_sent_ns = time.time_ns()
         self.publisher.publish(msg)
-        self.plant.step(self.command, self.period)
+        plant.step(self.command, self.period)
 
 
 def main(argv=None):
@@ -90,9 +112,10 @@ def main(argv=None):
     parser.add_argument('--rate', type=float, default=1000.0)
     parser.add_argument('--stop-after-commands', type=int, default=0,
                         help='stop the joint states once this many commands came (0: never)')
+    parser.add_argument('--urdf', help="the arm's URDF (default: the paper's arm)")
     options = parser.parse_args(argv[:len(argv) - len(ros_args)])
     rclpy.init(args=['driver_standin'] + ros_args)
-    node = DriverStandIn(options.rate, options.stop_after_commands)
+    node = DriverStandIn(options.rate, options.stop_after_commands, options.urdf)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

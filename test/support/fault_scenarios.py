@@ -2,6 +2,7 @@
 Fault-injection scenarios of the closed loop over DDS, for the tests and the README.
 
     python test/support/fault_scenarios.py --out docs/faults [--duration 8] [--only clean,drop10]
+        [--arm ur5e]
 
 Every scenario starts the nodes as processes on one isolated ROS domain (localhost
 discovery only, see ros_isolation), in realtime mode (drops and delays make lockstep
@@ -19,6 +20,12 @@ and reads the bag back:
   restarted with the theta-hat it saved periodically (adaptive.save_period);
 - ``garbage``: the controller alone, fed by an in-process publisher that mixes valid
   states and references with NaN, wrong sizes, empty messages and absurd values.
+
+Each scenario runs on one arm (:data:`ARMS`): the paper's, or the UR5e from its URDF.
+On a URDF arm the loop also runs a /robot_description publisher (as
+robot_state_publisher would beside a real driver), and the plant, the trajectory
+generator and the controller run with ``model.source: urdf`` and take the URDF from the
+topic, every parameter at the arm's default; the stand-in driver reads the file.
 
 The RMS error per joint is taken over the controller's steps, e = q - q_d of each
 step's joint state (as the plant published it) and its reference.  Every effort command
@@ -40,11 +47,12 @@ import time
 
 from cnf_fuzzy_ros.bags.writer import recorder_command
 from cnf_fuzzy_ros.core.metrics import RunSeries
-from cnf_fuzzy_ros.core.schema import defaults
+from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, DIAGNOSTICS, EFFORT_COMMANDS
-from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX
+from cnf_fuzzy_ros.core.topic_contract import internals_index, joint_fields
 from cnf_fuzzy_ros.report.figures import draw_figures
 from diagnostic_msgs.msg import DiagnosticArray
+from driver_standin import arm_config, broadcast_order
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -64,9 +72,36 @@ PYTHON = sys.executable
 #: more: on two cores every 1 kHz topic the recorder takes is CPU the realtime loop
 #: does not get (q = e + q_d is in the internals).
 RECORDED_TOPICS = [CONTROLLER_INTERNALS, EFFORT_COMMANDS, DIAGNOSTICS]
-TORQUE_LIMIT = tuple(defaults()['control.torque_limit'])
-THETA0_NORM = float(np.linalg.norm([[t, t] for t in defaults()['fuzzy.theta_initial']]))
 START_TIMEOUT_S = 30.0
+
+
+class Arm:
+    """The arm of a scenario: its URDF (None: the paper's arm), joints and torque limits."""
+
+    def __init__(self, name, urdf=None):
+        self.name, self.urdf = name, urdf
+        self.cfg = arm_config(urdf)
+        self.joints = tuple(self.cfg.joints)
+        self.n_joints = len(self.joints)
+        self.torque_limit = tuple(self.cfg['control.torque_limit'])
+        # theta(0): every joint's column starts at fuzzy.theta_initial
+        self.theta0_norm = float(np.linalg.norm(self.cfg['fuzzy.theta_initial'])
+                                 * np.sqrt(self.n_joints))
+
+    def node_args(self):
+        """ROS arguments that put a node on this arm (the URDF from /robot_description)."""
+        return [] if self.urdf is None else ['-p', 'model.source:=urdf']
+
+    def suffix(self):
+        """Return '' for the paper arm, '_<name>' for another (result and bag names)."""
+        return '' if self.urdf is None else f'_{self.name}'
+
+
+ARMS = {'paper': Arm('paper'),
+        'ur5e': Arm('ur5e', os.path.join(SOURCE_ROOT, 'config', 'robots', 'ur5e.urdf'))}
+PAPER = ARMS['paper']
+TORQUE_LIMIT = PAPER.torque_limit
+THETA0_NORM = PAPER.theta0_norm
 #: [Hz] control rate of the fault runs: one the machine sustains while the five processes
 #: of a scenario (recorder, plant, reference, relay, controller) share two cores with
 #: other jobs.  Measured here with two CPU hogs running: at 500 Hz the dup_reorder run
@@ -110,8 +145,9 @@ def stop(spawn, proc, timeout=20.0):
 class Loop:
     """The processes of one scenario: recorder, reference, controller, plant or driver."""
 
-    def __init__(self, spawn, env, workdir, name):
+    def __init__(self, spawn, env, workdir, name, arm=PAPER):
         self.spawn, self.env = spawn, env
+        self.arm = arm
         self.workdir = Path(workdir)
         self.bag = self.workdir / name
         if self.bag.exists():
@@ -120,11 +156,21 @@ class Loop:
         if self.theta_file.exists():
             self.theta_file.unlink()
         self.recorder = self.controller = self.plant = self.trajectory = self.relay = None
+        self.description = None
         self.events = []   # (label, time.time_ns())
+        if arm.urdf is not None:
+            self.start_description()
 
     def event(self, label):
         """Record the wall-clock time of a kill or restart, for the figures and checks."""
         self.events.append((label, time.time_ns()))
+
+    def start_description(self):
+        """Latch the arm's URDF on /robot_description, as robot_state_publisher does."""
+        self.description = self.spawn(
+            [PYTHON, '-m', 'cnf_fuzzy_ros.ros.robot_description', self.arm.urdf], self.env,
+            cwd=str(REPO))
+        wait_for_log(self.spawn, self.description, 'published')
 
     def start_recorder(self):
         self.recorder = self.spawn(recorder_command(self.bag, topics=RECORDED_TOPICS),
@@ -134,7 +180,8 @@ class Loop:
     def start_trajectory(self, sim_time):
         self.trajectory = self.spawn(node_argv(
             'trajectory_node', '-p', f'use_sim_time:={str(sim_time).lower()}',
-            '-p', f'reference.publish_rate:={RATE}'), self.env, cwd=str(REPO))
+            '-p', f'reference.publish_rate:={RATE}', *self.arm.node_args()), self.env,
+            cwd=str(REPO))
         wait_for_log(self.spawn, self.trajectory, 'reference for')
 
     def controller_argv(self, sim_time, extra=()):
@@ -142,7 +189,7 @@ class Loop:
                          '-p', f'simulation.control_rate:={RATE}',
                          '-p', f'use_sim_time:={str(sim_time).lower()}',
                          '-p', f'adaptive.theta_file:={self.theta_file}',
-                         '-p', 'adaptive.save_period:=0.25', *extra)
+                         '-p', 'adaptive.save_period:=0.25', *self.arm.node_args(), *extra)
 
     def start_controller(self, sim_time, extra=(), wait_for='watchdog'):
         self.controller = self.spawn(self.controller_argv(sim_time, extra), self.env,
@@ -160,7 +207,8 @@ class Loop:
         """
         self.plant = self.spawn(node_argv(
             'plant_node', '-p', 'simulation.mode:=realtime',
-            '-p', f'simulation.control_rate:={RATE}'), self.env, cwd=str(REPO))
+            '-p', f'simulation.control_rate:={RATE}', *self.arm.node_args()), self.env,
+            cwd=str(REPO))
         if wait:
             self.wait_for_plant_start()
         return self.plant
@@ -169,8 +217,9 @@ class Loop:
         wait_for_log(self.spawn, self.plant, 'peers connected')
 
     def start_driver(self):
+        urdf = ['--urdf', self.arm.urdf] if self.arm.urdf else []
         self.plant = self.spawn([PYTHON, str(SUPPORT_DIR / 'driver_standin.py'), '--rate',
-                                 str(RATE)], self.env, cwd=str(REPO))
+                                 str(RATE), *urdf], self.env, cwd=str(REPO))
         return self.plant
 
     def start_relay(self, fault_args, seed=1):
@@ -219,8 +268,10 @@ def check_commands(data, limit=TORQUE_LIMIT):
     """Return the command checks: count, non-finite, over the limit, max |tau| per joint."""
     sizes = {len(d) for d in data}
     finite = [d for d in data if all(math.isfinite(v) for v in d)]
-    over = [d for d in finite if any(abs(v) > lim + 1e-9 for v, lim in zip(d, limit))]
-    peak = np.abs(np.array(finite)).max(axis=0).tolist() if finite else [0.0, 0.0]
+    over = [d for d in finite if len(d) != len(limit)
+            or any(abs(v) > lim + 1e-9 for v, lim in zip(d, limit))]
+    peak = np.abs(np.array(finite)).max(axis=0).tolist() if finite and len(sizes) == 1 \
+        else [0.0] * len(limit)
     return {'commands': len(data), 'sizes': sorted(sizes),
             'non_finite': len(data) - len(finite), 'over_limit': len(over),
             'max_abs_command': peak, 'torque_limit': list(limit)}
@@ -239,57 +290,60 @@ def diagnostics_timeline(messages):
     return rows
 
 
-def rms(errors):
-    """Return the RMS per column of an (n, 2) array, as a list."""
-    errors = np.asarray(errors, dtype=float).reshape(-1, 2)
-    return np.sqrt(np.mean(errors ** 2, axis=0)).tolist() if len(errors) else [None, None]
+def rms(errors, n_joints=2):
+    """Return the RMS per column of an (N, n) array, as a list."""
+    errors = np.asarray(errors, dtype=float).reshape(-1, n_joints)
+    return np.sqrt(np.mean(errors ** 2, axis=0)).tolist() if len(errors) \
+        else [None] * n_joints
 
 
-def median_abs(errors):
-    """Return the median of |e| per column of an (n, 2) array, as a list."""
-    errors = np.asarray(errors, dtype=float).reshape(-1, 2)
-    return np.median(np.abs(errors), axis=0).tolist() if len(errors) else [None, None]
+def median_abs(errors, n_joints=2):
+    """Return the median of |e| per column of an (N, n) array, as a list."""
+    errors = np.asarray(errors, dtype=float).reshape(-1, n_joints)
+    return np.median(np.abs(errors), axis=0).tolist() if len(errors) else [None] * n_joints
 
 
-def series_from_internals(rows, start=0.0):
+def series_from_internals(rows, start=0.0, n_joints=2):
     """
-    Return a RunSeries of the controller's steps from internals rows alone.
+    Return a RunSeries of the controller's steps from internals rows alone (n joints).
 
     q = e + q_d and qdot = edot + qdot_d of each step; t is the step's state stamp minus
     ``start`` [s].  The true F is not recorded: uncertainty and compensation are zeros.
     """
-    ix = INTERNALS_INDEX
+    ix = internals_index(n_joints)
     data = np.array(rows, dtype=float).reshape(-1, len(ix))
 
-    def cols(*names):
-        return data[:, [ix[name] for name in names]]
+    def cols(group):
+        return data[:, [ix[name] for name in joint_fields(group, n_joints)]]
 
     stamps = data[:, ix['state_stamp_sec']] + 1e-9 * data[:, ix['state_stamp_nanosec']]
-    zeros = np.zeros((len(data), 2))
+    zeros = np.zeros((len(data), n_joints))
     return RunSeries(
         t=stamps - start,
-        q=cols('e1', 'e2') + cols('q_ref1', 'q_ref2'),
-        qdot=cols('edot1', 'edot2') + cols('qdot_ref1', 'qdot_ref2'),
-        q_ref=cols('q_ref1', 'q_ref2'), qdot_ref=cols('qdot_ref1', 'qdot_ref2'),
-        tau=cols('tau1', 'tau2'), uncertainty=zeros, compensation=zeros,
-        theta_norm=data[:, ix['theta_norm']], rho=cols('rho1', 'rho2'),
-        accel_saturated=cols('accel_saturated1', 'accel_saturated2') > 0.5,
-        torque_saturated=cols('torque_saturated1', 'torque_saturated2') > 0.5)
+        q=cols('e') + cols('q_ref'), qdot=cols('edot') + cols('qdot_ref'),
+        q_ref=cols('q_ref'), qdot_ref=cols('qdot_ref'),
+        tau=cols('tau'), uncertainty=zeros, compensation=zeros,
+        theta_norm=data[:, ix['theta_norm']], rho=cols('rho'),
+        accel_saturated=cols('accel_saturated') > 0.5,
+        torque_saturated=cols('torque_saturated') > 0.5)
 
 
-def summarise(bag, duration, logs):
+def summarise(bag, duration, logs, arm=PAPER):
     """Everything the tests and the table need from one recorded scenario."""
     messages = bag_messages(bag, [CONTROLLER_INTERNALS, EFFORT_COMMANDS, DIAGNOSTICS])
     # the window is on the state stamps, from the controller's first command (the
     # recorder may discover the controller later than the plant does)
     found = re.search(r'first command, for the joint state at ([0-9.]+) s', logs['controller'])
+    n = arm.n_joints
     series = series_from_internals([m.data for _, m in messages[CONTROLLER_INTERNALS]],
-                                   float(found.group(1)))
+                                   float(found.group(1)), n)
     keep = (series.t >= SETTLE_S) & (series.t < SETTLE_S + duration)
-    result = {'rms_error': rms(series.error[keep]), 'steps': int(keep.sum()),
-              'median_abs_error': median_abs(series.error[keep]),
-              'first_command_s': float(found.group(1)), 'series': series}
-    result.update(check_commands([tuple(m.data) for _, m in messages[EFFORT_COMMANDS]]))
+    result = {'rms_error': rms(series.error[keep], n), 'steps': int(keep.sum()),
+              'median_abs_error': median_abs(series.error[keep], n),
+              'first_command_s': float(found.group(1)), 'series': series,
+              'arm': arm.name, 'joints': list(arm.joints)}
+    result.update(check_commands([tuple(m.data) for _, m in messages[EFFORT_COMMANDS]],
+                                 arm.torque_limit))
     timeline = diagnostics_timeline(messages[DIAGNOSTICS])
     result['diagnostics'] = [(t, level, text) for t, level, text, _ in timeline]
     result['rejected'] = {k: int(v) for k, v in (timeline[-1][3] if timeline else {}).items()
@@ -308,20 +362,20 @@ def summarise(bag, duration, logs):
 
 
 # -- scenarios ----------------------------------------------------------------------------
-def run_clean(spawn, env, workdir, duration, name='clean'):
+def run_clean(spawn, env, workdir, duration, name='clean', arm=PAPER):
     """Run plant_sim in realtime without faults: the reference run."""
-    loop = Loop(spawn, env, workdir, name)
+    loop = Loop(spawn, env, workdir, name + arm.suffix(), arm)
     loop.start_recorder()
     loop.start_plant(wait=False)
     loop.start_trajectory(sim_time=True)
     loop.start_controller(sim_time=True)
     loop.run_window(duration)
-    return summarise(loop.bag, duration, loop.finish())
+    return summarise(loop.bag, duration, loop.finish(), arm)
 
 
-def run_driver(spawn, env, workdir, duration):
+def run_driver(spawn, env, workdir, duration, arm=PAPER):
     """Run the loop on the joint_state_broadcaster-shaped stand-in driver."""
-    loop = Loop(spawn, env, workdir, 'driver')
+    loop = Loop(spawn, env, workdir, 'driver' + arm.suffix(), arm)
     loop.start_recorder()
     loop.start_trajectory(sim_time=False)
     loop.start_driver()
@@ -330,19 +384,19 @@ def run_driver(spawn, env, workdir, duration):
     logs = loop.finish()
     stop(spawn, loop.plant)
     logs['driver'] = spawn.read_log(loop.plant)
-    return summarise(loop.bag, duration, logs)
+    return summarise(loop.bag, duration, logs, arm)
 
 
-def run_disturbed(spawn, env, workdir, duration, name):
+def run_disturbed(spawn, env, workdir, duration, name, arm=PAPER):
     """Run the loop with the fault relay between the plant and the controller."""
-    loop = Loop(spawn, env, workdir, name)
+    loop = Loop(spawn, env, workdir, name + arm.suffix(), arm)
     loop.start_recorder()
     loop.start_plant(wait=False)
     loop.start_trajectory(sim_time=True)
     loop.start_relay(DISTURBED[name])
     loop.start_controller(sim_time=True, extra=['-r', 'joint_states:=/joint_states_faulty'])
     loop.run_window(duration)
-    return summarise(loop.bag, duration, loop.finish())
+    return summarise(loop.bag, duration, loop.finish(), arm)
 
 
 def run_restarts(spawn, env, workdir, phase=4.0, outage=1.0, recovery=5.0):
@@ -392,7 +446,7 @@ def restart_summary(loop, saved, logs):
     messages = bag_messages(loop.bag, [EFFORT_COMMANDS, DIAGNOSTICS, CONTROLLER_INTERNALS])
     result = check_commands([tuple(m.data) for _, m in messages[EFFORT_COMMANDS]])
     events = dict(loop.events)
-    ix = INTERNALS_INDEX
+    ix = internals_index(2)   # (the paper arm's scenario)
     rows = [(t, m.data[ix['e1']], m.data[ix['e2']], m.data[ix['theta_norm']],
              m.data[ix['tau1']], m.data[ix['tau2']]) for t, m in messages[CONTROLLER_INTERNALS]]
     internals = np.array(rows, dtype=float).reshape(-1, 6)
@@ -445,40 +499,59 @@ def restart_summary(loop, saved, logs):
 
 
 # -- garbage on the input topics ------------------------------------------------------------
-def _garbage_states(k):
+def _garbage_states(k, joints=PAPER.joints):
     """Return (reason, names, position, velocity, stamp offset [ns]) of a bad state."""
     nan, inf = float('nan'), float('inf')
-    names = ['joint1', 'joint2']
+    names = list(joints)
+    n = len(names)
+    zeros = [0.0] * n
+
+    def one(value, where=0):
+        return [value if i == where else 0.0 for i in range(n)]
     cases = [
-        ('non_finite', names, [nan, 0.0], [0.0, 0.0], 1),
-        ('non_finite', names, [0.0, 0.0], [0.0, inf], 1),
-        ('length_mismatch', names, [0.0], [0.0, 0.0], 1),
-        ('length_mismatch', names, [0.0, 0.0, 1.0], [0.0, 0.0], 1),
+        ('non_finite', names, one(nan), zeros, 1),
+        ('non_finite', names, zeros, one(inf, n - 1), 1),
+        ('length_mismatch', names, zeros[1:], zeros, 1),
+        ('length_mismatch', names, zeros + [1.0], zeros, 1),
         ('empty', [], [], [], 1),
-        ('implausible', names, [1e9, 0.0], [0.0, 0.0], 1),
-        ('implausible', names, [0.0, 0.0], [-1e300, 0.0], 1),
-        ('missing_joint', ['joint1', 'elbow'], [0.0, 0.0], [0.0, 0.0], 1),
-        ('stamp_backwards', names, [0.0, 0.0], [0.0, 0.0], -500_000_000),
+        ('implausible', names, one(1e9), zeros, 1),
+        ('implausible', names, zeros, one(-1e300), 1),
+        ('missing_joint', names[:-1] + ['elbow'], zeros, zeros, 1),
+        ('stamp_backwards', names, zeros, zeros, -500_000_000),
     ]
     return cases[k % len(cases)]
 
 
-def _garbage_references(k):
+def _garbage_references(k, joints=PAPER.joints):
     """Return (label, joint_names, positions, velocities, n_points) of a bad reference."""
     nan = float('nan')
+    names = list(joints)
+    n = len(names)
+    zeros = [0.0] * n
     cases = [
-        ('reference_values', ['joint1', 'joint2'], [nan, 0.0], [], 1),
-        ('reference_values', ['joint1', 'joint2'], [1e6, 0.0], [], 1),
-        ('reference_values', ['joint1', 'joint2'], [0.0], [], 1),
-        ('reference_values', ['joint1', 'joint2'], [0.0, 0.0], [0.0, float('inf')], 1),
-        ('reference_joint_names', ['joint1', 'joint1'], [0.0, 0.0], [], 1),
-        ('reference_joint_names', ['shoulder', 'elbow'], [0.0, 0.0], [], 1),
-        ('reference_values', ['joint1', 'joint2'], [], [], 0),   # no points at all
+        ('reference_values', names, [nan] + zeros[1:], [], 1),
+        ('reference_values', names, [1e6] + zeros[1:], [], 1),
+        ('reference_values', names, zeros[1:], [], 1),
+        ('reference_values', names, zeros, zeros[1:] + [float('inf')], 1),
+        ('reference_joint_names', [names[0]] * n, zeros, [], 1),
+        ('reference_joint_names', [f'shoulder{i}' for i in range(n)], zeros, [], 1),
+        ('reference_values', names, [], [], 0),   # no points at all
     ]
     return cases[k % len(cases)]
 
 
-def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0):
+def _valid_state(joints, t, offset):
+    """Return a good state, broadcaster-shaped: q_d(t) -+ offset, extra joints with NaN."""
+    by_name = {'gripper_finger_joint': (0.012, float('nan')),
+               'conveyor_joint': (float('nan'), 0.25)}
+    by_name.update({name: (math.sin(t) + (offset if i % 2 else -offset), math.cos(t))
+                    for i, name in enumerate(joints)})
+    order = broadcast_order(joints)
+    return JointState(name=order, position=[by_name[name][0] for name in order],
+                      velocity=[by_name[name][1] for name in order])
+
+
+def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0, arm=PAPER):
     """
     Feed the controller valid inputs mixed with garbage from an in-process publisher.
 
@@ -488,8 +561,9 @@ def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0):
     environment.
     """
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    loop = Loop(spawn, env, workdir, 'garbage')
+    loop = Loop(spawn, env, workdir, 'garbage' + arm.suffix(), arm)
     controller = loop.start_controller(sim_time=False)
+    joints, n_joints = list(arm.joints), arm.n_joints
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('garbage_publisher', context=context)
@@ -522,15 +596,15 @@ def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0):
         for k in range(n):
             stamp = start + int(k * period * 1e9)
             t = k * period
-            reference = JointTrajectory(joint_names=['joint1', 'joint2'], points=[
-                JointTrajectoryPoint(positions=[math.sin(t), math.sin(t)],
-                                     velocities=[math.cos(t), math.cos(t)],
-                                     accelerations=[-math.sin(t), -math.sin(t)])])
+            reference = JointTrajectory(joint_names=joints, points=[
+                JointTrajectoryPoint(positions=[math.sin(t)] * n_joints,
+                                     velocities=[math.cos(t)] * n_joints,
+                                     accelerations=[-math.sin(t)] * n_joints)])
             reference.header.stamp.sec, reference.header.stamp.nanosec = divmod(
                 stamp, 1_000_000_000)
             references.publish(reference)
             if k % 4 == 3:
-                label, names, pos, vel, points = _garbage_references(k // 4)
+                label, names, pos, vel, points = _garbage_references(k // 4, joints)
                 bad = JointTrajectory(joint_names=names, points=[
                     JointTrajectoryPoint(positions=pos, velocities=vel)] * points)
                 bad.header.stamp = reference.header.stamp
@@ -538,17 +612,14 @@ def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0):
                 sent[('/joint_reference', label)] = sent.get(('/joint_reference', label),
                                                              0) + 1
             if k % 3 == 1:
-                label, names, pos, vel, offset = _garbage_states(k // 3)
+                label, names, pos, vel, offset = _garbage_states(k // 3, joints)
                 msg = JointState(name=names, position=pos, velocity=vel)
                 msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
                     stamp + offset, 1_000_000_000)
                 sent[('/joint_states', label)] = sent.get(('/joint_states', label), 0) + 1
             else:
                 # valid, with an offset; every 50th one far out (torques saturate)
-                offset = 5000.0 if k % 50 == 0 else 0.05
-                msg = JointState(name=['joint2', 'gripper', 'joint1'],
-                                 position=[math.sin(t) + offset, 0.0, math.sin(t) - offset],
-                                 velocity=[math.cos(t), float('nan'), math.cos(t)])
+                msg = _valid_state(joints, t, 5000.0 if k % 50 == 0 else 0.05)
                 msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
                     stamp + 2, 1_000_000_000)
             states.publish(msg)
@@ -563,10 +634,10 @@ def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0):
     log = spawn.read_log(controller)
     statuses = [s for array in diagnostics for s in array.status if 'input watchdog' in s.name]
     final = {kv.key: kv.value for kv in statuses[-1].values} if statuses else {}
-    result = check_commands(commands)
+    result = check_commands(commands, arm.torque_limit)
     result.update({
-        'exit_code': code, 'sent_garbage': {f'{topic} {reason}': n
-                                            for (topic, reason), n in sorted(sent.items())},
+        'arm': arm.name, 'exit_code': code,
+        'sent_garbage': {f'{topic} {reason}': n for (topic, reason), n in sorted(sent.items())},
         'rejected': {k: int(v) for k, v in final.items() if k.startswith('rejected')},
         'last_command': list(commands[-1]) if commands else None,
         'shutdown_line': next((line for line in log.splitlines() if 'shutdown:' in line), ''),
@@ -577,27 +648,35 @@ def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0):
 
 # -- the report ------------------------------------------------------------------------------
 def fmt(values, digits=4):
-    """Format a per-joint pair."""
+    """Format per-joint values: 'v1 / v2 / ...'."""
     return ' / '.join('-' if v is None else f'{v:.{digits}f}' for v in values)
 
 
 def results_table(results):
     """Return the Markdown table of the tracking scenarios."""
-    lines = ['| scenario | RMS e joint1 / joint2 [rad] | steps | commands | '
+    lines = ['| scenario | arm | RMS e per joint [rad] | steps | commands | '
              'non-finite | over limit | max abs tau [N*m] | watchdog ERROR reports | notes |',
-             '|---|---|---|---|---|---|---|---|---|']
-    for name in ('clean', 'driver', *DISTURBED):
-        r = results.get(name)
-        if not r:
+             '|---|---|---|---|---|---|---|---|---|---|']
+    for name, r in results.items():
+        if tracking_scenario(name) is None:
             continue
         notes = ''
         if r.get('relay_counts'):
             c = r['relay_counts']
             notes = ', '.join(f'{k} {v}' for k, v in c.items() if k != 'published')
-        lines.append(f"| {name} | {fmt(r['rms_error'])} | {r['steps']} | {r['commands']} | "
+        lines.append(f"| {tracking_scenario(name)} | {r.get('arm', 'paper')} | "
+                     f"{fmt(r['rms_error'])} | {r['steps']} | {r['commands']} | "
                      f"{r['non_finite']} | {r['over_limit']} | {fmt(r['max_abs_command'], 1)} "
                      f"| {r['engagements']} | {notes} |")
     return '\n'.join(lines)
+
+
+def tracking_scenario(name):
+    """Return the tracking scenario of a result name ('driver_ur5e': 'driver'), or None."""
+    for scenario in ('clean', 'driver', *DISTURBED):
+        if name == scenario or any(name == scenario + arm.suffix() for arm in ARMS.values()):
+            return scenario
+    return None
 
 
 def restart_table(r):
@@ -693,19 +772,22 @@ def jsonable(results):
     return out
 
 
-def write_report(results, out, duration):
+def write_report(results, out, duration, arm=PAPER):
     """Write results.json, table.md, restarts.png and the analysis of the tracking bags."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'results.json').write_text(json.dumps(jsonable(results), indent=1, default=str))
-    parts = [f'Realtime runs at {RATE:g} Hz (cnf_af2, paper parameters); RMS error over '
+    values = 'paper parameters' if arm.urdf is None else \
+        f"{arm.name} from its URDF, the arm's default parameters"
+    parts = [f'Realtime runs at {RATE:g} Hz (cnf_af2, {values}); RMS error over '
              f'{duration:g} s from {SETTLE_S:g} s after the first command.', '',
              results_table(results)]
     if 'restarts' in results:
         draw_restarts(results['restarts'], out / 'restarts.png')
         parts += ['', '### Restarts', '', restart_table(results['restarts'])]
-    if 'garbage' in results:
-        g = results['garbage']
+    garbage = 'garbage' + arm.suffix()
+    if garbage in results:
+        g = results[garbage]
         parts += ['', '### Garbage on the input topics', '',
                   f"Commands {g['commands']}, non-finite {g['non_finite']}, over the limit "
                   f"{g['over_limit']}, max abs tau {fmt(g['max_abs_command'], 1)} N*m.", '',
@@ -715,10 +797,10 @@ def write_report(results, out, duration):
             parts.append(f"| {key} | {g['sent_garbage'].get(key, '-')} | "
                          f"{g['rejected'].get('rejected ' + key, 0)} |")
     (out / 'table.md').write_text('\n'.join(parts) + '\n')
-    runs = [(name, results[name]['series'], True) for name in ('clean', 'driver', *DISTURBED)
-            if name in results]
+    runs = [(tracking_scenario(name), r['series'], True) for name, r in results.items()
+            if tracking_scenario(name) is not None]
     if runs:
-        paths = draw_figures(runs, out, TORQUE_LIMIT)
+        paths = draw_figures(runs, out, arm.torque_limit)
         for figure in FIGURES_WITHOUT_F:   # the true F is not recorded: no such figure
             path = paths.get(figure)
             if path and os.path.exists(path):
@@ -726,22 +808,28 @@ def write_report(results, out, duration):
     return out / 'table.md'
 
 
-def run_all(env, workdir, duration, only=SCENARIOS):
-    """Run the chosen scenarios in order, each with its own process spawner."""
+def run_all(env, workdir, duration, only=SCENARIOS, arm=PAPER):
+    """
+    Run the chosen scenarios in order on ``arm``, each with its own process spawner.
+
+    The restart scenario runs on the paper arm only.  Results are named
+    ``<scenario><arm.suffix()>``.
+    """
     results = {}
     for name in only:
-        print(f'fault_scenarios: {name} ...', file=sys.stderr, flush=True)
+        print(f'fault_scenarios: {name} ({arm.name}) ...', file=sys.stderr, flush=True)
         spawn = ros_isolation.ProcessSpawner(Path(workdir) / 'logs' / name)
+        key = name + arm.suffix()
         if name == 'clean':
-            results[name] = run_clean(spawn, env, workdir, duration)
+            results[key] = run_clean(spawn, env, workdir, duration, arm=arm)
         elif name == 'driver':
-            results[name] = run_driver(spawn, env, workdir, duration)
+            results[key] = run_driver(spawn, env, workdir, duration, arm)
         elif name in DISTURBED:
-            results[name] = run_disturbed(spawn, env, workdir, duration, name)
+            results[key] = run_disturbed(spawn, env, workdir, duration, name, arm)
         elif name == 'restarts':
             results[name] = run_restarts(spawn, env, workdir)
         elif name == 'garbage':
-            results[name] = run_garbage(spawn, env, workdir)
+            results[key] = run_garbage(spawn, env, workdir, arm=arm)
         spawn.close()
     return results
 
@@ -760,6 +848,8 @@ def main(argv=None):
                         help=f'control rate [Hz] (default {DEFAULT_RATE:g})')
     parser.add_argument('--only', default=','.join(SCENARIOS),
                         help='comma-separated scenarios: ' + ', '.join(SCENARIOS))
+    parser.add_argument('--arm', choices=list(ARMS), default='paper',
+                        help='the arm of the scenarios (restarts: the paper arm only)')
     parser.add_argument('--keep-bags', metavar='DIR', help='record the bags here (default: a '
                         'temporary directory, removed at the end)')
     args = parser.parse_args(argv)
@@ -777,8 +867,8 @@ def main(argv=None):
     workdir = Path(args.keep_bags or tempfile.mkdtemp(prefix='cnf_fuzzy_faults_'))
     workdir.mkdir(parents=True, exist_ok=True)
     try:
-        results = run_all(env, workdir, args.duration, only)
-        table = write_report(results, args.out, args.duration)
+        results = run_all(env, workdir, args.duration, only, ARMS[args.arm])
+        table = write_report(results, args.out, args.duration, ARMS[args.arm])
         print(Path(table).read_text())
     finally:
         ros_isolation.restore_environ(previous)
