@@ -24,6 +24,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- Pinocchio: an arm's model from its URDF (core/urdf_model.py) -->
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!--
     rosbags (>= 0.11) is also needed at run time, but rosdistro has no
     rosdep key for it (neither python3-rosbags nor python3-rosbags-pip),

@@ -15,8 +15,9 @@ ros_requires = [
     'ros-jazzy-common-interfaces',
 ]
 
-# Pinocchio (PyPI name pin): rigid-body dynamics of an arm given as a URDF.
-urdf_requires = ['pin']
+# Pinocchio (PyPI name pin): rigid-body dynamics of an arm given as a URDF; Numba
+# compiles the n-joint law and the plant's RK4 stages between Pinocchio's calls.
+urdf_requires = ['pin', 'numba']
 
 test_requires = urdf_requires + [
     'pytest',

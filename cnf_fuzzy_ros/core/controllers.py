@@ -105,7 +105,6 @@ class TrackingController:
             self.p = cnf_law.lyapunov_p_full(*cnf_law.cnf_gains_per_joint(alpha, n), q)
         self._btp = self.p[n:].copy()                              # B^T P, n x 2n
         self._kp_vec, self._kv_vec = np.diag(kp).copy(), np.diag(kv).copy()
-        self._gains_x = np.concatenate((self._kp_vec, self._kv_vec))
 
         def per_joint(key):
             return cnf_law.broadcast_per_joint(value[key], n, self.SETTINGS[key])
@@ -134,8 +133,6 @@ class TrackingController:
         # xi depends on x only through sum(x) (E12); the one implementation is in fuzzy.py
         self._rule_weights = fuzzy.rule_weights_of_sum(2 * n, self.fuzzy_centers,
                                                        self.fuzzy_width)
-        self._per_joint_basis = fuzzy.per_joint_basis_of(n, self.fuzzy_centers,
-                                                         self.fuzzy_width)
         can_be_fast = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
                        and self._kp_vec[0] == self._kp_vec[1])
         if fast_path and not can_be_fast:
@@ -150,8 +147,7 @@ class TrackingController:
             self._rho_b = tuple(float(v) for v in self._rho_b_vec)
             self._h = tuple(float(v) for v in self._h_vec)
         else:
-            self.step = self._step_n
-            self._dynamics = _inertia_and_bias(self.model)
+            self._compile_n_joint_law()
         self.reset()
 
     @classmethod
@@ -167,6 +163,26 @@ class TrackingController:
     def has_compensator(self):
         return self.kind.adaptive_law is not None
 
+    def _compile_n_joint_law(self):
+        # imported here: the paper arm's fast path never needs Numba
+        from cnf_fuzzy_ros.core import joint_space_kernels as kernels
+        self.step = self._step_n
+        self._dynamics = _inertia_and_bias(self.model)
+        self._control_law = kernels.control_law
+        self._gains = np.ascontiguousarray(np.vstack([
+            self._kp_vec, self._kv_vec, self._rho_a_vec, self._rho_b_vec, self._h_vec,
+            self._limit_vec]))
+        self._btp = np.ascontiguousarray(self._btp)
+        self._centers_array = np.array(self.fuzzy_centers)
+        law = {None: kernels.LAW_NONE, 'gradient': kernels.LAW_GRADIENT,
+               'leakage': kernels.LAW_LEAKAGE}[self.kind.adaptive_law]
+        structure = (kernels.STRUCTURE_PAPER if self.fuzzy_structure == 'paper'
+                     else kernels.STRUCTURE_PER_JOINT)
+        self._flags = np.array([int(self.kind.cnf_terms), law, structure], dtype=np.int64)
+        self._scalars = np.array([0.0, self.gamma, self.leakage_k1, self._leak_sign,
+                                  self.theta_max, self.fuzzy_width])
+        self._out = np.zeros(9 * self.n_joints + 1)
+
     def reset(self):
         """Restore theta to theta(0) and clear the internals."""
         n = self.n_joints
@@ -174,7 +190,7 @@ class TrackingController:
             self._th1 = [float(v) for v in self.theta_initial[:, 0]]
             self._th2 = [float(v) for v in self.theta_initial[:, 1]]
         else:
-            self._theta = self.theta_initial.copy()
+            self._theta = np.ascontiguousarray(self.theta_initial, dtype=float).copy()
             self._theta_norm = float(np.linalg.norm(self._theta))
         self.error = (0.0,) * (2 * n)
         self.v = self.fhat = self.compensation = self.rho = (0.0,) * n
@@ -196,7 +212,7 @@ class TrackingController:
             self._th1 = [float(v) for v in value[:, 0]]
             self._th2 = [float(v) for v in value[:, 1]]
         else:
-            self._theta = value.copy()
+            self._theta = np.ascontiguousarray(value, dtype=float).copy()
             self._theta_norm = float(np.linalg.norm(value))
 
     @property
@@ -288,66 +304,30 @@ class TrackingController:
         return tau1, tau2
 
     def _step_n(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
-        """One control tick for n joints (numpy); the same laws as the fast path."""
-        array = np.array
+        """One control tick for n joints: M and C qdot + G from the model, the law compiled."""
         n = self.n_joints
-        measured = array((*q, *qdot), dtype=float)
-        x = measured - array((*q_ref, *qdot_ref), dtype=float)         # [e; edot]
-        q, qdot, edot = measured[:n], measured[n:], x[n:]
-        v = self._btp @ x                                               # B^T P x
-        gx = self._gains_x * x                                          # [kp e; kv edot]
-        u = array(qddot_ref, dtype=float) - gx[n:] - gx[:n]
-        if self.kind.cnf_terms:                                         # Eq. (2)/(5), E13
-            rho = self._rho_a_vec * np.exp(-self._rho_b_vec * np.abs(edot))
-            u -= rho * v
-            h = self._h_vec
-            clipped = np.minimum(np.maximum(u, -h), h)
-            self.accel_saturated = tuple((clipped != u).tolist())
-            u = clipped
-            self.rho = tuple(rho.tolist())
-        m, bias = self._dynamics(q, qdot)
-        law = self.kind.adaptive_law
-        if law is not None:
-            theta = self._theta
-            gain = self.gamma * dt
-            if self.fuzzy_structure == 'paper':                         # Eq. (4), E7
-                w, total = self._rule_weights(float(x.sum()))
-                xi = array(w) / total
-                fhat = xi @ theta
-                step = np.multiply.outer(gain * xi, v)                  # Eq. (9)
-            else:                                                       # E12, per joint
-                xi = self._per_joint_basis(x)
-                fhat = (theta.T * xi).sum(axis=1)
-                step = (xi * (gain * v)[:, None]).T
-            if law == 'leakage':                                        # Eq. (10), E4
-                theta = (1.0 + self._leak_sign * dt * self.leakage_k1 * self.gamma
-                         * math.sqrt(float(x @ x))) * theta + step
-            else:
-                theta = theta + step
-            flat = theta.ravel()
-            norm = math.sqrt(float(flat @ flat))
-            # every |theta_ij| <= ||theta||_F, so only a large norm needs the entry check
-            if not norm <= self.theta_max and not np.abs(theta).max() <= self.theta_max:
-                theta = np.clip(np.nan_to_num(theta, nan=0.0), -self.theta_max,
-                                self.theta_max)
-                flat = theta.ravel()
-                norm = math.sqrt(float(flat @ flat))
-            self._theta = theta
-            self._theta_norm = norm
-            u -= fhat
-            self.fhat = tuple(fhat.tolist())
-            self.compensation = tuple((m @ fhat).tolist())
-        tau = m @ u + bias
-        limit = self._limit_vec
-        clipped = np.minimum(np.maximum(tau, -limit), limit)
-        tsat = clipped != tau           # also true for NaN, which the check below refuses
-        torque = tuple(clipped.tolist())
+        inputs = np.array((*q, *qdot, *q_ref, *qdot_ref, *qddot_ref), dtype=float)
+        inertia, bias = self._dynamics(inputs[:n], inputs[n:2 * n])
+        scalars = self._scalars
+        scalars[0] = dt
+        out = self._out
+        self._control_law(inputs, self._gains, self._btp, inertia, bias, self._theta,
+                          self._centers_array, self._flags, scalars, out)
+        values = out.tolist()
+        torque = tuple(values[7 * n:8 * n])
         if not math.isfinite(sum(torque)):
-            raise FloatingPointError(f'{self.name}: torque is not finite for q={q.tolist()}, '
-                                     f'qdot={qdot.tolist()}')
-        self.error = tuple(x.tolist())
-        self.v = tuple(v.tolist())
-        self.torque_saturated = tuple(tsat.tolist())
+            raise FloatingPointError(f'{self.name}: torque is not finite for q={tuple(q)}, '
+                                     f'qdot={tuple(qdot)}')
+        self.error = tuple(values[:2 * n])
+        self.v = tuple(values[2 * n:3 * n])
+        if self.kind.adaptive_law is not None:
+            self.fhat = tuple(values[3 * n:4 * n])
+            self.compensation = tuple(values[4 * n:5 * n])
+            self._theta_norm = values[9 * n]
+        if self.kind.cnf_terms:
+            self.rho = tuple(values[5 * n:6 * n])
+            self.accel_saturated = tuple(map(bool, values[6 * n:7 * n]))
+        self.torque_saturated = tuple(map(bool, values[8 * n:9 * n]))
         return torque
 
     def _project_theta(self):

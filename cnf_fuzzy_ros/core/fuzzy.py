@@ -157,30 +157,6 @@ def per_joint_basis(x, centers, width, rate_centers=None, rate_width=None):
     return w / w.sum(axis=-1, keepdims=True)
 
 
-def per_joint_basis_of(n_joints, centers, width):
-    """
-    Return basis(x) -> xi (n, m^2): :func:`per_joint_basis` for one state, fast.
-
-    The log strength of rule (j, k) of joint i is l_j(e_i) + l_k(edot_i) with
-    l_j(y) = (2 c_j y - c_j^2) / s^2 up to a term shared by every rule (the -y^2 / s^2 of
-    E7's Gaussian), so the normalised strengths factor: xi_i = outer(p(e_i), p(edot_i))
-    with p the normalised set memberships of one input.  The largest log is subtracted
-    per input, so xi is a finite partition of unity for any finite x.
-    """
-    c = np.asarray(centers, dtype=float)
-    slope, offset = 2.0 * c / (width * width), c * c / (width * width)
-    n, m = n_joints, c.size
-    outer = np.multiply.outer
-
-    def basis(x):
-        logs = outer(x, slope) - offset                  # (2n, m): every input's sets
-        logs -= logs.max(axis=1)[:, None]
-        p = np.exp(logs)
-        p /= p.sum(axis=1)[:, None]
-        return (p[:n, :, None] * p[n:, None, :]).reshape(n, m * m)
-    return basis
-
-
 def per_joint_theta(theta, n_joints=None):
     """
     Return theta-hat of the ``per_joint`` structure as an (m^2, n) array.

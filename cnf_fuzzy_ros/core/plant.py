@@ -84,6 +84,9 @@ class ArmPlant:
         self._period, self._period_ns = 0.0, 0    # the last step's period, in ns
         self._acceleration = _acceleration_for(model, uncertainty, n)
         self._rk4 = rk4_for(model)
+        if hasattr(model, 'forward_dynamics_of_arrays') and \
+                type(uncertainty) is FrictionDisturbance and not uncertainty.coulomb_of_joint1:
+            self._rk4 = compiled_rk4(model, uncertainty)    # the URDF arm's fast path
 
     @classmethod
     def from_config(cls, cfg, model, uncertainty):
@@ -175,6 +178,47 @@ def rk4(acc, start, h, substeps, q, w, tau):
     return tuple(x[:n]), tuple(x[n:])
 
 
+def compiled_rk4(model, uncertainty):
+    """
+    :func:`rk4` for a URDF arm with FrictionDisturbance: Pinocchio's ABA, the rest compiled.
+
+    Returns a function with rk4's signature (its ``acc`` argument is unused: the stages
+    are ABA(q_s, qdot_s, tau + F(qdot_s, t_s)), as :func:`_forward_dynamics_acceleration`
+    builds them).  Between the four ABA calls of a step the Numba kernels of
+    core/joint_space_kernels.py form the stage states and the torques; a test checks the
+    result against :func:`rk4` to round-off.
+    """
+    from cnf_fuzzy_ros.core import joint_space_kernels as kernels
+    aba = model.forward_dynamics_of_arrays(copy=False)    # stage_rate copies it at once
+    n = model.n_joints
+    work = np.zeros((kernels.WORKSPACE_ROWS, 2 * n))
+    work[kernels.VISCOUS, :n] = uncertainty.sign * uncertainty.viscous
+    work[kernels.COULOMB, :n] = uncertainty.sign * uncertainty.coulomb
+    work[kernels.AMPLITUDE, :n] = uncertainty.amplitude
+    frequency = uncertainty.w
+    stage_input, stage_rate, combine = (kernels.rk4_stage_input, kernels.rk4_stage_rate,
+                                        kernels.rk4_combine)
+    state, stage_q, stage_w = work[kernels.X], work[kernels.XS, :n], work[kernels.XS, n:]
+    total = work[kernels.TOTAL, :n]
+    sin = math.sin
+
+    def step(acc, start, h, substeps, q, w, tau):
+        state[:n] = q
+        state[n:] = w
+        work[kernels.TAU, :n] = tau
+        hh = 0.5 * h
+        for i in range(substeps):
+            t = start + i * h
+            th = t + hh
+            for stage, (offset, at) in enumerate(((0.0, t), (hh, th), (hh, th), (h, t + h))):
+                stage_input(work, stage, offset, sin(frequency * at))
+                stage_rate(work, stage, aba(stage_q, stage_w, total))
+            combine(work, h / 6.0)
+        x = state.tolist()
+        return tuple(x[:n]), tuple(x[n:])
+    return step
+
+
 def rk4_two_joints(acc, start, h, substeps, q, w, tau):
     """:func:`rk4` unrolled for two joints on Python floats (the paper arm's fast path)."""
     q1, q2 = q
@@ -257,7 +301,8 @@ def _two_joint_acceleration(model, uncertainty):
 def _forward_dynamics_acceleration(model, uncertainty):
     """Eq. (1) for n joints: qddot = forward_dynamics(q, qdot, tau + F) (UrdfArm: the ABA)."""
     forward_dynamics = (model.forward_dynamics_of_arrays()
-                        if hasattr(model, 'forward_dynamics_of_arrays') else model.forward_dynamics)
+                        if hasattr(model, 'forward_dynamics_of_arrays')
+                        else model.forward_dynamics)
     joint_torque = uncertainty.joint_torque
 
     def acc(t, q, w, tau):     # arrays in and out, as rk4 calls it

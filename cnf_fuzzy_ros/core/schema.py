@@ -468,7 +468,7 @@ class Config(dict):
 
     @property
     def model(self):
-        """The arm's dynamics model: TwoLinkArm (model.source paper) or UrdfArm."""
+        """Return the arm's dynamics model: TwoLinkArm (model.source paper) or UrdfArm."""
         return self.arm.model
 
 

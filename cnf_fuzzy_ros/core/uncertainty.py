@@ -73,6 +73,8 @@ class FrictionDisturbance(Uncertainty):
                              f'(uncertainty.disturbance_frequency) is {self.w!r} (rule: finite)')
         self.sign = -1.0 if friction_sign == 'opposing' else 1.0
         self._joint1_sgn = coulomb_velocity == 'joint1'
+        #: True for the printed reading (E3): every joint's sgn() takes joint 1's velocity
+        self.coulomb_of_joint1 = self._joint1_sgn
         # sign folded in once: F = sign (b qdot + f sgn(qdot)) + d sin(w t)
         self._signed_viscous = self.sign * self.viscous
         self._signed_coulomb = self.sign * self.coulomb

@@ -104,15 +104,19 @@ class UrdfArm:
         return self._pin.aba(self.model, self.data, self.configuration(q),
                              np.asarray(qdot, dtype=float), np.asarray(tau, dtype=float)).copy()
 
-    def forward_dynamics_of_arrays(self):
+    def forward_dynamics_of_arrays(self, copy=True):
         """
         Return f(q, qdot, tau) -> qddot for float arrays: :meth:`forward_dynamics` as RK4 calls it.
 
-        The same ABA with the lookups bound once, for the plant's inner loop.
+        The same ABA with the lookups bound once, for the plant's inner loop.  With
+        ``copy`` False the result is Pinocchio's own buffer, which the next call
+        overwrites (for a caller that copies it at once).
         """
         aba, model, data = self._pin.aba, self.model, self.data
         if not self._angles_are_configuration:
             return self.forward_dynamics
+        if not copy:
+            return lambda q, qdot, tau: aba(model, data, q, qdot, tau)
         return lambda q, qdot, tau: aba(model, data, q, qdot, tau).copy()
 
     @property

@@ -260,3 +260,23 @@ def test_scalars_broadcast_and_wrong_lengths_are_refused_by_name():
         FrictionDisturbance(n_joints=0, viscous=0.0, coulomb=0.0, disturbance_amplitude=0.0)
     with pytest.raises(ValueError, match='takes 2 joints, this one has 4'):
         broadcast.torque(0.0, 0.0, 0.0, 1.0, 1.0)
+
+
+def test_the_compiled_urdf_rk4_equals_the_readable_rk4(ur5e):
+    """The URDF arm's fast path (ABA + Numba kernels) against plant.rk4 with the same F."""
+    from cnf_fuzzy_ros.core.plant import compiled_rk4
+    friction = FrictionDisturbance(n_joints=6, viscous=[0.5, 2.0, 1.0, 0.1, 0.05, 0.01],
+                                   coulomb=0.3, disturbance_amplitude=0.05)
+    plant = ArmPlant(ur5e, friction, initial_position=UR5E_Q0)
+    assert plant._rk4.__name__ == 'step'            # the compiled path was chosen
+    fast = compiled_rk4(ur5e, friction)
+    rng = np.random.default_rng(2)
+    for _ in range(100):
+        q, w = tuple(rng.uniform(-2, 2, 6).tolist()), tuple(rng.uniform(-3, 3, 6).tolist())
+        w = w[:2] + (0.0,) + w[3:]                    # a joint at rest: sgn(0) = 0
+        tau = tuple(rng.uniform(-20, 20, 6).tolist())
+        start, substeps = float(rng.uniform(0, 20)), int(rng.integers(1, 4))
+        expected = rk4(plant._acceleration, start, 1e-3 / substeps, substeps, q, w, tau)
+        got = fast(None, start, 1e-3 / substeps, substeps, q, w, tau)
+        assert np.allclose(np.concatenate(got), np.concatenate(expected), rtol=1e-13,
+                           atol=1e-13)
