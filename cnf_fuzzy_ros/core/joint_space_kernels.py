@@ -220,3 +220,23 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
         elif total < -limit:
             total, torque_sat[i] = -limit, 1.0
         tau[i] = total
+
+
+def warm_up():
+    """
+    Compile every kernel now (or load it from Numba's cache), on a 2-joint dummy.
+
+    The first use in a fresh checkout compiles for a few seconds; a launcher calls this
+    once before it starts several nodes, so that they load the cached code instead of
+    all compiling at once.
+    """
+    n = 2
+    work = np.zeros((WORKSPACE_ROWS, 2 * n))
+    rk4_stage_input(work, 1, 0.5, 0.0)
+    rk4_stage_rate(work, 1, np.zeros(n))
+    rk4_combine(work, 1.0)
+    for law, structure in ((LAW_GRADIENT, STRUCTURE_PAPER), (LAW_LEAKAGE, STRUCTURE_PER_JOINT)):
+        control_law(np.zeros(5 * n), np.ones((6, n)), np.zeros((n, 2 * n)), np.eye(n),
+                    np.zeros(n), np.zeros((25 if structure else 5, n)), np.linspace(-1, 1, 5),
+                    np.array([1, law, structure], dtype=np.int64),
+                    np.array([1e-3, 1.0, 1e-3, -1.0, 1e4, 0.1]), np.zeros(9 * n + 1))
