@@ -447,6 +447,11 @@ def main(argv=None):
         return 2
     env = ros_environment(args)
     os.environ.update(env)
+    if cfg['model.source'] == 'urdf':
+        # compile the n-joint kernels (or load them from Numba's cache) once, here, so
+        # that the node processes load them instead of compiling at the same time
+        from cnf_fuzzy_ros.core import joint_space_kernels
+        joint_space_kernels.warm_up()
     names = list(CONTROLLERS) if args.controller == 'all' else [args.controller]
     log_root = os.path.join(args.out, 'logs') if args.out else tempfile.mkdtemp(
         prefix='cnf_fuzzy_bringup_')

@@ -63,8 +63,9 @@ class PlantNode(Node):
         self.joints = list(cfg['joints'])
         self.n_joints = len(self.joints)
         self.zero_command = (0.0,) * self.n_joints
-        self.mode = cfg['simulation.mode']
         self.period = cfg.dt
+        self._warm_up(cfg)
+        self.mode = cfg['simulation.mode']
         self.period_ns = int(round(1e9 * self.period))
         self.stop_time = cfg['simulation.stop_time']
         self.wait_for_subscribers = cfg['simulation.wait_for_subscribers']
@@ -111,6 +112,18 @@ class PlantNode(Node):
     def _make_plant(self, cfg):
         return ArmPlant.from_config(cfg, cfg.model,
                                     FrictionDisturbance.from_config(cfg, cfg.n_joints))
+
+    def _warm_up(self, cfg):
+        """
+        Step a spare plant once, so that the first real step is as fast as the others.
+
+        A URDF arm's first step loads its compiled kernels (Numba, core/plant.py): half a
+        second here, which at t_0 would be a late realtime period or a stalled lockstep.
+        """
+        try:
+            self._make_plant(cfg).step(self.zero_command, self.period)
+        except Diverged:
+            pass   # the real one will say so at its first step
 
     def _timeout_steps(self, cfg):
         """simulation.command_timeout in periods (0: never)."""

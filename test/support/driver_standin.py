@@ -8,7 +8,14 @@ like joint_state_broadcaster's:
   not the controller's), plus joints the controller does not know: a gripper finger
   with a position only and a conveyor with a velocity only; an interface a joint lacks
   is NaN, as the broadcaster fills it.
-- Stamps are the node clock (wall time), the plant steps on a wall timer (``--rate``).
+- Stamps are the node clock (wall time), the plant steps on a wall timer (``--rate``):
+  each tick applies the last command over one period, then publishes the new state, as
+  plant_sim's realtime tick does (so the loop delay is the built-in plant's, and the
+  comparison with it is about the messages).  A late tick still steps one period: the
+  stand-in's own scheduling on a loaded test machine is not the controller's fault.
+  Until the first command the arm is held where it is (brakes on, as a real arm waits
+  for its controller): a heavy arm left to fall for the seconds a controller takes to
+  start would begin the run far from its reference.
 - Commands: std_msgs/Float64MultiArray on /effort_controller/commands, one entry per
   joint in the arm's order (the effort controller's `joints` parameter: joint1, joint2,
   or the URDF's actuated joints); any other length is ignored.
@@ -63,9 +70,15 @@ class DriverStandIn(Node):
         cfg = arm_config(urdf)
         self.joints = list(cfg.joints)
         self.n_joints = len(self.joints)
-        self.plant = ArmPlant.from_config(cfg, cfg.model,
-                                          FrictionDisturbance.from_config(cfg, cfg.n_joints))
+
+        def make_plant():
+            return ArmPlant.from_config(cfg, cfg.model,
+                                        FrictionDisturbance.from_config(cfg, cfg.n_joints))
+        self.plant = make_plant()
         self.period = 1.0 / rate
+        # the first step of a URDF arm loads its compiled kernels (half a second): not in
+        # the hardware loop
+        make_plant().step((0.0,) * cfg.n_joints, self.period)
         self.command = (0.0,) * self.n_joints
         self.commands = 0
         self.order = broadcast_order(self.joints)
@@ -91,6 +104,8 @@ class DriverStandIn(Node):
                 self.stop_after_commands = -1   # logged once; stays stopped
             return
         plant = self.plant
+        if self.commands:   # brakes released by the first command
+            plant.step(self.command, self.period)
         by_name = dict(self.extra)
         by_name.update({name: (q, w, tau) for name, q, w, tau in zip(
             self.joints, plant.position, plant.velocity, plant.applied)})
@@ -102,7 +117,6 @@ class DriverStandIn(Node):
         msg.effort = [by_name[n][2] for n in self.order]
         self.last_sent_ns = time.time_ns()
         self.publisher.publish(msg)
-        plant.step(self.command, self.period)
 
 
 def main(argv=None):

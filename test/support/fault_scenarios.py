@@ -25,7 +25,9 @@ Each scenario runs on one arm (:data:`ARMS`): the paper's, or the UR5e from its 
 On a URDF arm the loop also runs a /robot_description publisher (as
 robot_state_publisher would beside a real driver), and the plant, the trajectory
 generator and the controller run with ``model.source: urdf`` and take the URDF from the
-topic, every parameter at the arm's default; the stand-in driver reads the file.
+topic, every parameter at the arm's default but one: the controller's watchdog holds
+gravity instead of zero effort (a heavy arm falls under zero effort); the stand-in
+driver reads the file.
 
 The RMS error per joint is taken over the controller's steps, e = q - q_d of each
 step's joint state (as the plant published it) and its reference.  Every effort command
@@ -91,6 +93,13 @@ class Arm:
     def node_args(self):
         """ROS arguments that put a node on this arm (the URDF from /robot_description)."""
         return [] if self.urdf is None else ['-p', 'model.source:=urdf']
+
+    def controller_args(self):
+        """Return the controller's ROS arguments: node_args, and on a URDF arm gravity hold."""
+        # (zero effort drops a heavy arm: a watchdog engagement on a loaded machine would
+        # start a transient that outlasts the RMS window; the paper arm keeps the default)
+        return self.node_args() + ([] if self.urdf is None else
+                                   ['-p', 'watchdog.safe_output:=gravity'])
 
     def suffix(self):
         """Return '' for the paper arm, '_<name>' for another (result and bag names)."""
@@ -189,7 +198,8 @@ class Loop:
                          '-p', f'simulation.control_rate:={RATE}',
                          '-p', f'use_sim_time:={str(sim_time).lower()}',
                          '-p', f'adaptive.theta_file:={self.theta_file}',
-                         '-p', 'adaptive.save_period:=0.25', *self.arm.node_args(), *extra)
+                         '-p', 'adaptive.save_period:=0.25', *self.arm.controller_args(),
+                         *extra)
 
     def start_controller(self, sim_time, extra=(), wait_for='watchdog'):
         self.controller = self.spawn(self.controller_argv(sim_time, extra), self.env,
@@ -856,6 +866,9 @@ def main(argv=None):
     if not args.rate > 0:
         parser.error(f'--rate {args.rate:g}: must be > 0 [Hz]')
     set_rate(args.rate)
+    if ARMS[args.arm].urdf is not None:   # (pytest's session start does it for the tests)
+        from cnf_fuzzy_ros.core import joint_space_kernels
+        joint_space_kernels.warm_up()
     only = [name for name in args.only.split(',') if name]
     unknown = [name for name in only if name not in SCENARIOS]
     if unknown:
