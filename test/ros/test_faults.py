@@ -160,7 +160,10 @@ def test_driver_standin_is_tracked_as_well_as_the_built_in_plant(clean_runs, ros
     driver = results['driver' + fs.ARMS[arm].suffix()] = fs.run_driver(
         spawn, ros_env, workdir, DURATION, fs.ARMS[arm])
     assert_commands_safe(driver)
-    assert_tracks(driver, reference, arm=arm)
+    # On the UR5e the wall-clock reference meets the held arm at a random phase: a
+    # transient up to the 0.5 rad amplitude, while plant_sim's run starts on q_d(0).
+    # Measured here over 8 runs, joint 1: 0.027-0.075 rad (offline floor 0.028).
+    assert_tracks(driver, reference, factor=1.6 if arm == 'paper' else 2.0, arm=arm)
     # the broadcaster-shaped states (other order, extra joints padded with NaN) were all
     # usable: nothing refused as non-finite or as lacking a joint
     assert not any(key.startswith('rejected /joint_states') and (

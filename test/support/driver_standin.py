@@ -13,9 +13,10 @@ like joint_state_broadcaster's:
   plant_sim's realtime tick does (so the loop delay is the built-in plant's, and the
   comparison with it is about the messages).  A late tick still steps one period: the
   stand-in's own scheduling on a loaded test machine is not the controller's fault.
-  Until the first command the arm is held where it is (brakes on, as a real arm waits
-  for its controller): a heavy arm left to fall for the seconds a controller takes to
-  start would begin the run far from its reference.
+  Until commands have come for BRAKE_RELEASE_S the arm is held where it is (brakes
+  on, as a real arm waits for its controller to be up): a heavy arm left to fall while
+  a controller starts (its first step loads compiled code, its watchdog may engage and
+  ramp back) would begin the run far from its reference.
 - Commands: std_msgs/Float64MultiArray on /effort_controller/commands, one entry per
   joint in the arm's order (the effort controller's `joints` parameter: joint1, joint2,
   or the URDF's actuated joints); any other length is ignored.
@@ -42,6 +43,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+BRAKE_RELEASE_S = 0.3   # [s] of commands before the arm moves
 NAN = float('nan')
 #: Joints on the bus that are not the arm's: (name, position, velocity, effort).
 EXTRA_JOINTS = (('gripper_finger_joint', 0.012, NAN, NAN),   # position only
@@ -81,6 +83,8 @@ class DriverStandIn(Node):
         make_plant().step((0.0,) * cfg.n_joints, self.period)
         self.command = (0.0,) * self.n_joints
         self.commands = 0
+        self.first_command_at = None   # time.monotonic()
+        self.braked = True
         self.order = broadcast_order(self.joints)
         self.extra = {name: values for name, *values in EXTRA_JOINTS}
         self.publisher = self.create_publisher(JointState, '/joint_states', QOS)
@@ -94,6 +98,7 @@ class DriverStandIn(Node):
             self.command = tuple(msg.data)
             self.commands += 1
             if self.commands == 1:
+                self.first_command_at = time.monotonic()
                 self.get_logger().info('first command received')
 
     def on_tick(self):
@@ -104,7 +109,11 @@ class DriverStandIn(Node):
                 self.stop_after_commands = -1   # logged once; stays stopped
             return
         plant = self.plant
-        if self.commands:   # brakes released by the first command
+        if self.braked and self.first_command_at is not None and \
+                time.monotonic() - self.first_command_at >= BRAKE_RELEASE_S:
+            self.braked = False
+            self.get_logger().info(f'brakes released after {self.commands} commands')
+        if not self.braked:
             plant.step(self.command, self.period)
         by_name = dict(self.extra)
         by_name.update({name: (q, w, tau) for name, q, w, tau in zip(
