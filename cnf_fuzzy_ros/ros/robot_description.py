@@ -25,6 +25,7 @@ import time
 from cnf_fuzzy_ros.core.schema import ConfigError, SPECS
 from cnf_fuzzy_ros.ros.transport import QUIET, ROBOT_DESCRIPTION, ROBOT_DESCRIPTION_QOS
 import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -64,13 +65,20 @@ def model_given(values):
 
 
 def _given_parameters(context, node_name):
-    """Return the MODEL_PARAMETERS values a node ``node_name`` gets (file, -p), unchecked."""
-    probe = rclpy.create_node(node_name, context=context, start_parameter_services=False,
-                              allow_undeclared_parameters=True,
-                              automatically_declare_parameters_from_overrides=True)
+    """
+    Return the MODEL_PARAMETERS values a node ``node_name`` gets (file, -p), unchecked.
+
+    A value of the wrong type counts as given: the node itself then refuses it by name.
+    """
+    probe = rclpy.create_node(node_name, context=context, start_parameter_services=False)
+    values = {}
     try:
-        return {name: probe.get_parameter(name).value for name in MODEL_PARAMETERS
-                if probe.has_parameter(name)}
+        for name in MODEL_PARAMETERS:
+            try:
+                values[name] = probe.declare_parameter(name, SPECS[name].default).value
+            except (InvalidParameterTypeException, InvalidParameterValueException):
+                values[name] = '?'
+        return values
     finally:
         probe.destroy_node()
 

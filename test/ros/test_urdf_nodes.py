@@ -1,7 +1,8 @@
 """
 plant_sim and trajectory_generator on an arm from its URDF, taken from /robot_description.
 
-Both nodes start with ``model.source: urdf`` and nothing else, wait for the topic
+Both nodes start with ``model.source: urdf`` and no URDF (the plant with the shipped
+config/robot_template.yaml), wait for the topic
 (transient local, published here after they started), and then run the URDF's joints:
 the plant publishes their states, applies n-entry commands clamped to the URDF's effort
 limits and refuses other lengths; the trajectory generator streams n-joint references
@@ -30,6 +31,7 @@ pytestmark = pytest.mark.ros
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ROBOTS = os.path.join(SOURCE_ROOT, 'config', 'robots')
 UR5E = os.path.join(ROBOTS, 'ur5e.urdf')
+TEMPLATE = os.path.join(SOURCE_ROOT, 'config', 'robot_template.yaml')
 START_TIMEOUT_S = 30.0
 
 
@@ -75,7 +77,8 @@ def test_plant_and_trajectory_take_the_urdf_from_the_topic_and_run_its_joints(
     joints, limits = list(cfg.joints), list(cfg['control.torque_limit'])
     # (no controller: the commands below spin the light wrist joints up fast, so the
     # divergence bounds are out of the way)
-    plant = spawn(node_argv('plant_node', '-p', 'model.source:=urdf',
+    # the shipped template (model.source urdf, no URDF, joints []) plus a few values
+    plant = spawn(node_argv('plant_node', '--params-file', TEMPLATE,
                             '-p', 'simulation.mode:=realtime',
                             '-p', 'simulation.command_timeout:=0.0',
                             '-p', 'simulation.divergence_velocity:=1.0e9',
