@@ -166,6 +166,7 @@ class TrackingController:
     def _compile_n_joint_law(self):
         # imported here: the paper arm's fast path never needs Numba
         from cnf_fuzzy_ros.core import joint_space_kernels as kernels
+        kernels.warm_up()      # load the compiled code now, not in the first control step
         self.step = self._step_n
         self._dynamics = _inertia_and_bias(self.model)
         self._control_law = kernels.control_law

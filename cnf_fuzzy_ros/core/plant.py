@@ -189,6 +189,7 @@ def compiled_rk4(model, uncertainty):
     result against :func:`rk4` to round-off.
     """
     from cnf_fuzzy_ros.core import joint_space_kernels as kernels
+    kernels.warm_up()          # load the compiled code now, not in the first step
     aba = model.forward_dynamics_of_arrays(copy=False)    # stage_rate copies it at once
     n = model.n_joints
     work = np.zeros((kernels.WORKSPACE_ROWS, 2 * n))
