@@ -202,6 +202,9 @@ class PlantNode(Node):
                 throttle_duration_sec=1.0)
             return
         self.command = (data[0], data[1]) if self.n_joints == 2 else tuple(data)
+        if self.command_step is None:
+            self.get_logger().info(
+                f'first command at t = {self.step_index * self.period:.4f} s; applying it')
         self.command_step = self.step_index
         if self.torque_off:
             self.torque_off = False

@@ -429,6 +429,10 @@ def run_restarts(spawn, env, workdir, phase=4.0, outage=1.0, recovery=5.0):
     found = re.search(r'\[(\d+\.\d+)\] \[plant_sim\]: peers connected',
                       spawn.read_log(second_plant))
     loop.events.append(('plant up', int(round(float(found.group(1)) * 1e9))))
+    # the running controller's command writer may discover the new plant's reader
+    # seconds after the plant saw the writer (DDS matching on a loaded machine; 5 s were
+    # not always enough here): the window starts once the plant applies its commands
+    wait_for_log(spawn, second_plant, 'first command at t =')
     time.sleep(recovery)
     spawn.stop(first, signal.SIGKILL)
     loop.event('controller killed')
