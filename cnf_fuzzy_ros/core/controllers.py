@@ -26,7 +26,7 @@ raises FloatingPointError instead of being returned.
 from dataclasses import dataclass
 import math
 
-from cnf_fuzzy_ros.core import cnf_law, fuzzy, settings
+from cnf_fuzzy_ros.core import cnf_law, fuzzy, robot_model, settings
 from cnf_fuzzy_ros.core.manipulator import ManipulatorModel, TwoLinkArm
 from cnf_fuzzy_ros.core.schema import CONTROLLER_NAMES, SPECS
 import numpy as np
@@ -98,7 +98,7 @@ class TrackingController:
         kp, kv = cnf_law.cnf_gains_per_joint(alpha, n)
         if value['printed_double_kp']:
             kp = 2.0 * kp
-        q = _lyapunov_q(value['lyapunov_q'], n)
+        q = np.reshape(robot_model.lyapunov_q(value['lyapunov_q'], n), (2 * n, 2 * n))
         if value['lyapunov_solve'] == 'per_joint':
             self.p = cnf_law.lyapunov_p_per_joint(*cnf_law.cnf_gains_per_joint(alpha, n), q)
         else:
@@ -349,17 +349,6 @@ class TrackingController:
             return cnf_law.clip(g1, lim1)[0], cnf_law.clip(g2, lim2)[0]
         g = np.asarray(self.model.gravity(np.asarray(q, dtype=float)), dtype=float)
         return tuple(np.clip(g, -self._limit_vec, self._limit_vec).tolist())
-
-
-def _lyapunov_q(value, n):
-    """Q (2n x 2n) from control.lyapunov_q: a number q (Q = q I) or (2n)^2 entries."""
-    q = np.asarray(value, dtype=float)
-    if q.size == 1:
-        return float(q.ravel()[0]) * np.eye(2 * n)
-    if q.size != 4 * n * n:
-        raise ValueError(f'control.lyapunov_q: {q.size} entries for {n} joints (rule: one '
-                         f'number, or {4 * n * n} entries)')
-    return q.reshape(2 * n, 2 * n)
 
 
 def _any_arm_defaults(value, given, model):

@@ -23,7 +23,7 @@ import math
 from cnf_fuzzy_ros.core.schema import ConfigError, SPECS
 import numpy as np
 
-__all__ = ['Arm', 'ModelMissing', 'resolve_arm', 'UNSET_VALUES']
+__all__ = ['Arm', 'lyapunov_q', 'ModelMissing', 'resolve_arm', 'UNSET_VALUES']
 
 #: Unset per-joint values: the arm's default applies.
 UNSET_VALUES = (None, [], ())
@@ -128,7 +128,7 @@ def _default_reference(arm, values):
     return offset, amplitude
 
 
-def _lyapunov_q(value, n):
+def lyapunov_q(value, n):
     """Q of A^T P + P A = -Q on the 2n states: unset 50 I, a number q I, or (2n)^2 entries."""
     size = 2 * n
     if _unset(value):
@@ -207,7 +207,7 @@ def resolve_arm(values):
         except ConfigError as error:
             problems.extend(error.problems)
     try:
-        values['control.lyapunov_q'] = _lyapunov_q(values['control.lyapunov_q'], n)
+        values['control.lyapunov_q'] = lyapunov_q(values['control.lyapunov_q'], n)
         problems.extend(_check_q(values['control.lyapunov_q'], n))
     except ConfigError as error:
         problems.extend(error.problems)
