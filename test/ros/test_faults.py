@@ -48,8 +48,13 @@ def results(workdir):
 
 
 def assert_commands_safe(result):
-    """Every command: one finite entry per joint, within the torque limits."""
-    assert result['commands'] > 0
+    """
+    Every command: one finite entry per joint, within the torque limits.
+
+    Only leading all-zero commands may have another size: the zero effort of a controller
+    whose URDF has not come yet, sized to the joint states (fs.check_commands).
+    """
+    assert result['commands'] > result['zero_before_model']
     assert result['sizes'] == [len(result['torque_limit'])]
     assert result['non_finite'] == 0
     assert result['over_limit'] == 0

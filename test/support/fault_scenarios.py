@@ -275,15 +275,29 @@ def bag_messages(bag, topics):
 
 
 def check_commands(data, limit=TORQUE_LIMIT):
-    """Return the command checks: count, non-finite, over the limit, max |tau| per joint."""
-    sizes = {len(d) for d in data}
-    finite = [d for d in data if all(math.isfinite(v) for v in d)]
-    over = [d for d in finite if len(d) != len(limit)
+    """
+    Return the command checks: count, non-finite, over the limit, max |tau| per joint.
+
+    A controller that has no model yet (the URDF arrives on /robot_description after the
+    first joint states) sends zero effort sized to the states' names, which may include
+    joints that are not the arm's (controller_node: ros2_control's effort controller
+    refuses a command of another size).  Such leading all-zero commands are counted in
+    'zero_before_model'; any other command whose size is not one per joint is a failure
+    ('sizes' lists the sizes of the rest).
+    """
+    n = len(limit)
+    lead = 0
+    while lead < len(data) and len(data[lead]) != n and not any(data[lead]):
+        lead += 1
+    rest = data[lead:]
+    sizes = {len(d) for d in rest}
+    finite = [d for d in rest if all(math.isfinite(v) for v in d)]
+    over = [d for d in finite if len(d) != n
             or any(abs(v) > lim + 1e-9 for v, lim in zip(d, limit))]
-    peak = np.abs(np.array(finite)).max(axis=0).tolist() if finite and len(sizes) == 1 \
-        else [0.0] * len(limit)
-    return {'commands': len(data), 'sizes': sorted(sizes),
-            'non_finite': len(data) - len(finite), 'over_limit': len(over),
+    peak = np.abs(np.array(finite)).max(axis=0).tolist() if finite and sizes == {n} \
+        else [0.0] * n
+    return {'commands': len(data), 'zero_before_model': lead, 'sizes': sorted(sizes),
+            'non_finite': len(rest) - len(finite), 'over_limit': len(over),
             'max_abs_command': peak, 'torque_limit': list(limit)}
 
 
@@ -678,6 +692,9 @@ def results_table(results):
         if r.get('relay_counts'):
             c = r['relay_counts']
             notes = ', '.join(f'{k} {v}' for k, v in c.items() if k != 'published')
+        if r.get('zero_before_model'):
+            notes = ', '.join(filter(None, [notes, f"{r['zero_before_model']} zero commands "
+                                            'sized to the states before the model came']))
         lines.append(f"| {tracking_scenario(name)} | {r.get('arm', 'paper')} | "
                      f"{fmt(r['rms_error'])} | {r['steps']} | {r['commands']} | "
                      f"{r['non_finite']} | {r['over_limit']} | {fmt(r['max_abs_command'], 1)} "
