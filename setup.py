@@ -19,7 +19,11 @@ ros_requires = [
 # compiles the n-joint law and the plant's RK4 stages between Pinocchio's calls.
 urdf_requires = ['pin', 'numba']
 
-test_requires = urdf_requires + [
+# Tuning and robustness campaigns: Optuna for the search, Dask's distributed scheduler
+# to scale a campaign out, Numba for the batch simulator's kernels.
+campaign_requires = ['optuna', 'distributed', 'numba']
+
+test_requires = urdf_requires + campaign_requires + [
     'pytest',
     # ament linters (Jazzy versions) as used by the test_flake8/test_pep257 tests
     'ros-jazzy-ament-lint',
@@ -66,6 +70,7 @@ setup(
         'ros': ros_requires,
         'test': test_requires,
         'urdf': urdf_requires,
+        'campaigns': campaign_requires,
     },
     zip_safe=True,
     maintainer='cnf_fuzzy_ros maintainers',
