@@ -1,0 +1,156 @@
+"""
+Scale a campaign out: apply a function to chunks of runs, in-process or on a Dask cluster.
+
+    results = map_runs(run_chunk, items, chunk_size=50)                        # this process
+    results = map_runs(run_chunk, items, 50, scheduler='tcp://10.0.0.5:8786')  # a cluster
+
+``run_chunk(chunk) -> list`` gets a list of consecutive items and returns one result per
+item.  It must be a pure function of its chunk (each run carries its own seed), so the
+results are the same whatever the chunking, the number of workers or the order in which
+they finish; :func:`map_runs` returns them in item order.  On a cluster the function and
+its chunks are pickled (cloudpickle) to the workers, which must have this package.
+"""
+
+import contextlib
+import time
+import uuid
+
+from cnf_fuzzy_ros.core.schema import ConfigError
+
+#: Seconds to wait for a Dask scheduler before giving up (``distributed.Client(timeout=)``).
+CONNECT_TIMEOUT_S = 10.0
+
+
+class SchedulerUnreachable(ConfigError):
+    """No Dask scheduler answered at the address within the timeout (a bad ``--scheduler``)."""
+
+    def __init__(self, address, timeout, detail=''):
+        self.address, self.timeout = address, timeout
+        super().__init__([f'--scheduler {address}: no Dask scheduler reachable within '
+                          f'{timeout:g} s' + (f' ({detail})' if detail else '')])
+
+
+def connect(address, timeout=CONNECT_TIMEOUT_S):
+    """
+    Return a ``distributed.Client`` connected to the scheduler at ``address``.
+
+    Raises :class:`SchedulerUnreachable` when the address is malformed or no scheduler
+    answers within ``timeout`` seconds (Dask raises OSError 'Timed out trying to connect').
+    """
+    from distributed import Client
+    try:
+        return Client(address, timeout=timeout, set_as_default=False)
+    except ValueError as error:     # e.g. "missing port number in address"
+        raise SchedulerUnreachable(address, timeout, f'not an address: {error}') from None
+    except (OSError, TimeoutError) as error:
+        raise SchedulerUnreachable(address, timeout, str(error).split('\n')[0]) from None
+
+
+@contextlib.contextmanager
+def local_cluster(n_workers=2):
+    """
+    Start a LocalCluster on 127.0.0.1 only; yields its scheduler address, then shuts it down.
+
+    One single-threaded worker process per worker (the simulations hold the GIL), no
+    dashboards; the scheduler's HTTP routes (health, metrics), which Dask starts even
+    without a dashboard and would put on port 8787, go on a free localhost port.
+    """
+    from distributed import LocalCluster
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                           host='127.0.0.1', dashboard_address=None,
+                           worker_dashboard_address=None,
+                           scheduler_kwargs={'dashboard_address': '127.0.0.1:0'})
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
+def chunks_of(items, chunk_size):
+    """Split ``items`` into consecutive lists of at most ``chunk_size`` items."""
+    if int(chunk_size) != chunk_size or chunk_size < 1:
+        raise ConfigError([f'--chunk-size {chunk_size}: must be an integer >= 1'])
+    items = list(items)
+    return [items[i:i + chunk_size] for i in range(0, len(items), int(chunk_size))]
+
+
+class ProgressClock:
+    """Done/total counts with the elapsed time and a linear ETA, for a progress callback."""
+
+    def __init__(self, total, callback):
+        self.total, self.done, self.callback = total, 0, callback
+        self.start = time.perf_counter()
+
+    def advance(self, count):
+        """Count ``count`` more items done and tell the callback (done, total, eta [s])."""
+        self.done += count
+        if self.callback is None:
+            return
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed * (self.total - self.done) / self.done if self.done else None
+        self.callback(self.done, self.total, eta)
+
+
+def format_progress(done, total, eta):
+    """Return one progress line: 'runs 120/1000 (12 %), ETA 1 min 5 s'."""
+    if eta is None:
+        when = 'ETA unknown'
+    elif eta >= 60.0:
+        when = f'ETA {int(eta // 60)} min {int(eta % 60)} s'
+    else:
+        when = f'ETA {eta:.0f} s'
+    return f'runs {done}/{total} ({100.0 * done / max(total, 1):.0f} %), {when}'
+
+
+def map_runs(function, items, chunk_size, scheduler=None, progress=None,
+             timeout=CONNECT_TIMEOUT_S):
+    """
+    Apply ``function(chunk) -> list`` to chunks of ``items``; return the results in item order.
+
+    ``scheduler``: None runs the chunks here, one after the other; an address
+    ('tcp://host:port') connects a client for this call (closed afterwards, raising
+    :class:`SchedulerUnreachable` after ``timeout`` s); a ``distributed.Client`` is used
+    as it is.  ``progress(done, total, eta_s)`` is called as chunks finish.
+    """
+    chunks = chunks_of(items, chunk_size)
+    clock = ProgressClock(sum(len(c) for c in chunks), progress)
+    if scheduler is None:
+        results = []
+        for chunk in chunks:
+            results.append(_checked(function(chunk), chunk))
+            clock.advance(len(chunk))
+        return [result for chunk_results in results for result in chunk_results]
+    if isinstance(scheduler, str):
+        client = connect(scheduler, timeout)
+        try:
+            return _map_on_cluster(client, function, chunks, clock)
+        finally:
+            client.close()
+    return _map_on_cluster(scheduler, function, chunks, clock)
+
+
+def _map_on_cluster(client, function, chunks, clock):
+    """Run every chunk as one task of ``client.map``; gather in chunk order."""
+    from distributed import as_completed
+    # one key per chunk: two equal chunks stay two tasks (each counted by the progress)
+    campaign = uuid.uuid4().hex
+    futures = client.map(function, chunks, key=[f'map_runs-{campaign}-{i}'
+                                                for i in range(len(chunks))])
+    size = {future.key: len(chunk) for future, chunk in zip(futures, chunks)}
+    try:
+        for future in as_completed(futures, loop=client.loop):
+            if future.status == 'error':
+                future.result()       # raises the task's exception here
+            clock.advance(size[future.key])
+        results = client.gather(futures)
+    finally:
+        client.cancel(futures)
+    return [item for chunk, chunk_results in zip(chunks, results)
+            for item in _checked(chunk_results, chunk)]
+
+
+def _checked(results, chunk):
+    results = list(results)
+    if len(results) != len(chunk):
+        raise ValueError(f'a chunk of {len(chunk)} items gave {len(results)} results')
+    return results
