@@ -13,6 +13,7 @@ import time
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS, TrackingController
 from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.core.metrics import compute_metrics, RunSeries
+from cnf_fuzzy_ros.core.model_error import NoisyMeasurement
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
@@ -77,13 +78,18 @@ def build_series(uncertainty, rows, n_joints=2):
         torque_saturated=rest[:, 2 * n:] > 0.5)
 
 
-def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
+def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
+             model_error=None):
     """
     Run the closed loop for ``cfg`` (a parameters.Config); returns a SimulationResult.
 
     ``controller`` overrides ``control.controller``; ``duration`` [s] and ``dt`` [s]
     override ``simulation.duration`` and 1 / ``simulation.control_rate``;
     ``uncertainty`` replaces the configured F with any uncertainty.Uncertainty.
+    ``model_error`` (a core.model_error.ModelError) perturbs the plant's model, F and
+    initial state and adds noise to what the controller measures; the controller keeps
+    the nominal model and the series hold the plant's true state and F.  None or a
+    nominal one leaves the run exactly as without it.
     """
     name = controller or cfg['control.controller']
     dt = float(dt if dt is not None else cfg.dt)
@@ -93,9 +99,18 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None):
     if uncertainty is None:
         uncertainty = FrictionDisturbance.from_config(cfg, n)
     ctrl = TrackingController.from_config(cfg, name, model)
-    plant = ArmPlant.from_config(cfg, model, uncertainty)
+    perturbed = model_error is not None and not model_error.is_nominal()
+    if perturbed:
+        uncertainty = model_error.plant_uncertainty(uncertainty)
+        plant = ArmPlant.from_config(cfg, model_error.plant_model(model), uncertainty)
+        plant.state = model_error.initial_state(plant.state, n)
+    else:
+        plant = ArmPlant.from_config(cfg, model, uncertainty)
     reference = Reference.from_config(cfg)
     ticks = int(round(duration / dt))
+    noise = model_error.measurement_noise(ticks, n) if perturbed else None
+    if noise is not None:
+        ctrl = NoisyMeasurement(ctrl, noise)
     times = np.arange(ticks) * dt
     ref_q, ref_qd, ref_qdd = (a.tolist() for a in reference.series(times))
     times = times.tolist()
@@ -138,6 +153,10 @@ def _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
 
 def _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
     """Run any arm's loop: the same tick as :func:`_run_two_joints`, for n joints."""
+    compiled = _compiled_parts(ctrl, plant)
+    if compiled is not None:
+        _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
+        return
     step, advance = ctrl.step, plant.step
     n = plant.n_joints
     state = plant.state
@@ -148,3 +167,90 @@ def _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
         log((times[k], *q, *w, *qr, *qdr, *tau, *ctrl.compensation, ctrl.theta_norm,
              *ctrl.rho, *ctrl.accel_saturated, *ctrl.torque_saturated))
         state = advance(tau, dt)
+
+
+def _compiled_parts(ctrl, plant):
+    """
+    Return the compiled loop's parts (law arrays, CompiledRk4, two Pinocchio handles) or None.
+
+    The loop applies to URDF arms (the controller's and the plant's, one model or two)
+    whose q is Pinocchio's, a controller on the compiled law and a plant on the
+    compiled RK4 (FrictionDisturbance).
+    """
+    handles = []
+    for model in (ctrl.model, plant.model):
+        pinocchio_arguments = getattr(model, 'pinocchio_arguments', None)
+        handles.append(pinocchio_arguments() if pinocchio_arguments is not None else None)
+    law = ctrl._compiled_law()
+    rk4 = plant.compiled_workspace()
+    if None in handles or law is None or rk4 is None:
+        return None
+    return law, rk4, handles[0], handles[1]
+
+
+def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log):
+    """
+    :func:`_run_n_joints` with the work between Pinocchio's calls in Numba kernels.
+
+    The tick of TrackingController.step then ArmPlant.step (clamp, zero-order hold,
+    RK4 on the integer clock, divergence check) as ten calls: crba and nonLinearEffects
+    at the state, :func:`joint_space_kernels.offline_tick` (law, log row, clamp, first
+    stage), then per RK4 substep four ABA calls each followed by
+    :func:`joint_space_kernels.rk4_stage`.  The same kernels and Pinocchio calls in the
+    same order as the step methods, so the run is bit-identical to theirs (a test
+    checks it).  The rows go to a preallocated array, handed to ``log`` once as a block
+    (build_series reshapes it); ctrl and plant end in the state the step loop leaves.
+    """
+    from cnf_fuzzy_ros.core import joint_space_kernels as kernels
+    law, rk4, (pinocchio, control_model, control_data), (_, model, data) = compiled
+    gains, btp, theta, centers, flags, scalars, out = law
+    scalars[0] = dt
+    n = plant.n_joints
+    ticks = len(times)
+    reference = np.empty((ticks, 3 * n + 1))
+    reference[:, 0] = times
+    for column, values in enumerate((ref_q, ref_qd, ref_qdd)):
+        if ticks:
+            reference[:, 1 + column * n:1 + (column + 1) * n] = values
+    rows = np.zeros((ticks, 9 * n + 2))
+    work = rk4.work
+    q, w = rk4.position, rk4.velocity
+    stage_q, stage_w, stage_torque = rk4.stage_q, rk4.stage_w, rk4.stage_torque
+    crba, bias, aba = pinocchio.crba, pinocchio.nonLinearEffects, pinocchio.aba
+    tick, stage, begin = kernels.offline_tick, kernels.rk4_stage, kernels.rk4_begin
+    substeps = plant.substeps
+    h = dt / substeps
+    period_ns = int(round(dt * 1e9))
+    time_ns = plant.time_ns
+    logged, last_out_taken = 0, True
+    try:
+        for k in range(ticks):
+            start = time_ns / 1e9
+            if tick(k, start, work, crba(control_model, control_data, q),
+                    bias(control_model, control_data, q, w), reference, rows, gains, btp,
+                    theta, centers, flags, scalars, out):
+                last_out_taken = False
+                raise ctrl._torque_not_finite(q.tolist(), w.tolist())
+            logged = k + 1
+            for i in range(substeps):
+                t = start + i * h
+                if i:
+                    begin(work, t)
+                stage(work, 0, aba(model, data, stage_q, stage_w, stage_torque), t, h)
+                stage(work, 1, aba(model, data, stage_q, stage_w, stage_torque), t, h)
+                stage(work, 2, aba(model, data, stage_q, stage_w, stage_torque), t, h)
+                diverged = stage(work, 3, aba(model, data, stage_q, stage_w, stage_torque),
+                                 t, h)
+            time_ns += period_ns
+            if diverged:
+                plant.time_ns = time_ns
+                plant.check_bounds(q.tolist(), w.tolist())
+    finally:
+        plant.state = tuple(work[kernels.X].tolist())
+        plant.time_ns = time_ns
+        if logged:
+            plant.applied = tuple(work[kernels.TAU, :n].tolist())
+            plant._period, plant._period_ns = dt, period_ns
+            if last_out_taken:
+                ctrl._take_outputs(out.tolist())
+        log(rows[:logged])
