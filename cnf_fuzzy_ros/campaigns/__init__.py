@@ -1,0 +1,1 @@
+"""Campaigns over many closed-loop runs: batch simulation, tuning, Monte Carlo, scale-out."""
