@@ -56,6 +56,10 @@ setup(
             sorted(glob(os.path.join('config', '*.yaml')))),
         (os.path.join('share', package_name, 'config', 'robots'),
             sorted(glob(os.path.join('config', 'robots', '*.urdf')))),
+        (os.path.join('share', package_name, 'config', 'campaigns'),
+            sorted(glob(os.path.join('config', 'campaigns', '*.yaml')))),
+        (os.path.join('share', package_name, 'config', 'search_spaces'),
+            sorted(glob(os.path.join('config', 'search_spaces', '*.yaml')))),
     ],
     python_requires='>=3.10',
     install_requires=[
@@ -89,6 +93,8 @@ setup(
             'trajectory_generator = cnf_fuzzy_ros.ros.trajectory_node:main',
             'cnf_controller = cnf_fuzzy_ros.ros.controller_node:main',
             'bag_recorder = cnf_fuzzy_ros.ros.recorder_node:main',
+            'cnf_fuzzy_montecarlo = cnf_fuzzy_ros.apps.montecarlo:main',
+            'cnf_fuzzy_tune = cnf_fuzzy_ros.apps.tune:main',
         ],
     },
 )

@@ -17,8 +17,16 @@ import uuid
 
 from cnf_fuzzy_ros.core.schema import ConfigError
 
-#: Seconds to wait for a Dask scheduler before giving up (``distributed.Client(timeout=)``).
-CONNECT_TIMEOUT_S = 10.0
+
+def connect_timeout():
+    """
+    Return Dask's connect timeout [s]: ``distributed.comm.timeouts.connect`` (30 s default).
+
+    Set it like any Dask setting, e.g. ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s``.
+    """
+    import dask
+    from dask.utils import parse_timedelta
+    return float(parse_timedelta(dask.config.get('distributed.comm.timeouts.connect'), 's'))
 
 
 class SchedulerUnreachable(ConfigError):
@@ -30,14 +38,16 @@ class SchedulerUnreachable(ConfigError):
                           f'{timeout:g} s' + (f' ({detail})' if detail else '')])
 
 
-def connect(address, timeout=CONNECT_TIMEOUT_S):
+def connect(address, timeout=None):
     """
     Return a ``distributed.Client`` connected to the scheduler at ``address``.
 
-    Raises :class:`SchedulerUnreachable` when the address is malformed or no scheduler
-    answers within ``timeout`` seconds (Dask raises OSError 'Timed out trying to connect').
+    ``timeout`` [s]: None for :func:`connect_timeout`.  Raises
+    :class:`SchedulerUnreachable` when the address is malformed or no scheduler answers
+    within ``timeout`` seconds (Dask raises OSError 'Timed out trying to connect').
     """
     from distributed import Client
+    timeout = connect_timeout() if timeout is None else float(timeout)
     try:
         return Client(address, timeout=timeout, set_as_default=False)
     except ValueError as error:     # e.g. "missing port number in address"
@@ -102,15 +112,15 @@ def format_progress(done, total, eta):
     return f'runs {done}/{total} ({100.0 * done / max(total, 1):.0f} %), {when}'
 
 
-def map_runs(function, items, chunk_size, scheduler=None, progress=None,
-             timeout=CONNECT_TIMEOUT_S):
+def map_runs(function, items, chunk_size, scheduler=None, progress=None, timeout=None):
     """
     Apply ``function(chunk) -> list`` to chunks of ``items``; return the results in item order.
 
     ``scheduler``: None runs the chunks here, one after the other; an address
     ('tcp://host:port') connects a client for this call (closed afterwards, raising
-    :class:`SchedulerUnreachable` after ``timeout`` s); a ``distributed.Client`` is used
-    as it is.  ``progress(done, total, eta_s)`` is called as chunks finish.
+    :class:`SchedulerUnreachable` after ``timeout`` s, see :func:`connect`); a
+    ``distributed.Client`` is used as it is.  ``progress(done, total, eta_s)`` is
+    called as chunks finish.
     """
     chunks = chunks_of(items, chunk_size)
     clock = ProgressClock(sum(len(c) for c in chunks), progress)
