@@ -1,0 +1,251 @@
+"""
+cnf_fuzzy_tune: search the controller's parameters with Optuna; write the best as a parameter file.
+
+    cnf_fuzzy_tune --config config/paper.yaml --controller cnf_af2 \
+        --space config/search_spaces/paper_arm.yaml --objectives rms_error \
+        --constraint max_abs_error_after_5s<=0.02 --constraint torque_total_variation<=1000 \
+        --timeout 840 --out docs/tuning --write config/tuned.yaml
+
+The study is kept in ``--storage`` (default ``sqlite:///OUT/study.db``): the same command
+again resumes it.  ``--objectives a,b`` without ``--weights`` is multi-objective
+(NSGA-II, a Pareto front); with ``--weights`` a weighted sum.  With ``--model-errors K
+--distribution FILE`` every trial runs under the same K sampled model errors and counts
+the worst run (``--aggregate p95``: the 95th percentile).  Writes OUT/results.json,
+OUT/report.md, OUT/history.png, OUT/pareto.png and the parameter file (``--write``,
+default OUT/tuned.yaml).  Bad input: one line, exit 2, before any trial runs.
+"""
+
+import argparse
+import os
+import shlex
+import sys
+import time
+
+from cnf_fuzzy_ros.campaigns import tuning
+from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
+from cnf_fuzzy_ros.core.controllers import CONTROLLERS
+from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
+from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
+from cnf_fuzzy_ros.report.outputs import output_problems, write_json
+
+PROG = 'cnf_fuzzy_tune'
+
+
+def default_space():
+    """Return config/search_spaces/paper_arm.yaml: the source tree's, else the share dir's."""
+    source = os.path.join(SOURCE_ROOT, 'config', 'search_spaces', 'paper_arm.yaml')
+    if os.path.isfile(source):
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return os.path.join(get_package_share_directory('cnf_fuzzy_ros'), 'config',
+                            'search_spaces', 'paper_arm.yaml')
+    except (ImportError, LookupError, OSError, ValueError):
+        return source
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[1])
+    parser.add_argument('--config', help='base ROS 2 parameter file (default: paper values)')
+    parser.add_argument('--urdf', metavar='FILE', help='tune on the arm of this URDF')
+    parser.add_argument('--controller', help='one of ' + ', '.join(CONTROLLERS)
+                        + ' (default: control.controller of the config)')
+    parser.add_argument('--space', metavar='FILE',
+                        help='search space YAML (default config/search_spaces/paper_arm.yaml)')
+    parser.add_argument('--duration', type=float,
+                        help='simulated time per run [s] (default simulation.duration, 20)')
+    parser.add_argument('--objectives', default='rms_error',
+                        help='comma-separated terms: ' + ', '.join(tuning.METRICS)
+                        + ', each the worst joint or NAME[i] (default rms_error)')
+    parser.add_argument('--weights', help='comma-separated weights: minimise the weighted '
+                        'sum of the objectives (single objective)')
+    parser.add_argument('--constraint', action='append', default=[], metavar='TERM<=BOUND',
+                        help='e.g. max_abs_error_after_5s<=0.02 (repeatable)')
+    parser.add_argument('--model-errors', type=int, metavar='K',
+                        help='score each trial over K sampled model errors')
+    parser.add_argument('--distribution', metavar='FILE',
+                        help='model-error distribution YAML (with --model-errors)')
+    parser.add_argument('--aggregate', choices=tuning.AGGREGATES, default='worst',
+                        help='over the K model errors: the worst run or the p95 (default worst)')
+    parser.add_argument('--trials', type=int, help='trials to run in this session')
+    parser.add_argument('--timeout', type=float, metavar='S',
+                        help='start no batch that would end after S seconds')
+    parser.add_argument('--batch', type=int, default=8,
+                        help='trials asked and simulated together (default 8)')
+    parser.add_argument('--population', type=int, default=20,
+                        help='NSGA-II population size (multi-objective; default 20)')
+    parser.add_argument('--seed', type=int, default=0, help='sampler and model-error seed')
+    parser.add_argument('--storage', metavar='URL',
+                        help='Optuna storage URL (default sqlite:///OUT/study.db)')
+    parser.add_argument('--study-name', default='cnf_fuzzy_tune', help='study to create or resume')
+    parser.add_argument('--out', metavar='DIR', default='tuning_out',
+                        help='results.json, report.md and plots (default ./tuning_out)')
+    parser.add_argument('--write', metavar='PATH',
+                        help='the best configuration as a parameter file (default OUT/tuned.yaml)')
+    return parser.parse_args(argv)
+
+
+def _terms(text, where):
+    names = [t for t in (text or '').split(',') if t.strip()]
+    if not names:
+        raise ConfigError([f'{where}: give at least one of {", ".join(tuning.METRICS)}'])
+    terms = tuple(tuning.Term.parse(t, where) for t in names)
+    if len(set(terms)) != len(terms):
+        raise ConfigError([f'{where} {text!r}: a term is given twice'])
+    return terms
+
+
+def _model_errors(args):
+    if args.model_errors is None and args.distribution is None:
+        return None
+    if args.model_errors is None or args.distribution is None:
+        raise ConfigError(['--model-errors K and --distribution FILE go together'])
+    if args.model_errors < 1:
+        raise ConfigError([f'--model-errors {args.model_errors}: must be >= 1'])
+    try:
+        from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+    except ImportError:
+        raise ConfigError(['--model-errors: campaigns.distributions is not available in '
+                           'this installation']) from None
+    distribution = ModelErrorDistribution.from_yaml(args.distribution)
+    return distribution.sample(args.seed, args.model_errors)
+
+
+def build_setup(args):
+    """Check every option and build the TuningSetup; raise ConfigError on the first problem."""
+    for name, value, rule in (('--duration', args.duration, lambda v: v > 0),
+                              ('--timeout', args.timeout, lambda v: v > 0),
+                              ('--trials', args.trials, lambda v: v >= 1),
+                              ('--batch', args.batch, lambda v: v >= 1),
+                              ('--population', args.population, lambda v: v >= 2)):
+        if value is not None and not rule(value):
+            raise ConfigError([f'{name} {value}: must be '
+                               + ('> 0' if name in ('--duration', '--timeout') else
+                                  '>= 2' if name == '--population' else '>= 1')])
+    base_values = read_parameter_file(args.config, node='sim') if args.config else {}
+    if args.urdf is not None:
+        base_values.update({'model.source': 'urdf', 'model.urdf': args.urdf})
+    cfg = make_config(base_values)
+    space = SearchSpace.from_yaml(args.space or default_space())
+    controller = args.controller or cfg['control.controller']
+    if controller not in CONTROLLERS:
+        raise ConfigError([f'--controller {controller!r}: must be one of '
+                           + ', '.join(CONTROLLERS)])
+    if args.controller and 'control.controller' in space.names:
+        raise ConfigError(['--controller: the search space also varies control.controller '
+                           '(give one of them)'])
+    objectives = _terms(args.objectives, '--objectives')
+    weights = None
+    if args.weights is not None:
+        try:
+            weights = tuple(float(w) for w in args.weights.split(','))
+        except ValueError:
+            raise ConfigError([f'--weights {args.weights!r}: must be comma-separated '
+                               'numbers']) from None
+        if len(weights) != len(objectives):
+            raise ConfigError([f'--weights: {len(weights)} weights for {len(objectives)} '
+                               'objectives (give one per objective)'])
+    constraints = tuple(tuning.Constraint.parse(c) for c in args.constraint)
+    for term, where in [(t, '--objectives') for t in objectives] + \
+            [(c.term, '--constraint') for c in constraints]:
+        if term.joint is not None and term.joint >= cfg.n_joints:
+            raise ConfigError([f'{where} {term.label}: joint index must be < {cfg.n_joints} '
+                               f'(the arm has {cfg.n_joints} joints)'])
+    duration = args.duration if args.duration is not None else cfg['simulation.duration']
+    window = cfg['metrics.error_window_start']
+    for term, where in [(t, '--objectives') for t in objectives] + \
+            [(c.term, '--constraint') for c in constraints]:
+        if term.metric == 'max_abs_error_after_5s' and not duration > window:
+            raise ConfigError([f'{where} {term.label}: needs runs longer than '
+                               f'metrics.error_window_start ({window:g} s; the duration is '
+                               f'{duration:g} s)'])
+    setup = tuning.TuningSetup(
+        base_values=base_values, space=space, controller=controller, duration=duration,
+        objectives=objectives, weights=weights, constraints=constraints,
+        model_errors=_model_errors(args), aggregate=args.aggregate, seed=args.seed,
+        batch_size=args.batch, population_size=args.population, n_joints=cfg.n_joints)
+    # every sampled value must make a valid config: check the range ends on this arm now
+    for dim in space.dimensions:
+        ends = dim.choices if dim.choices is not None else (dim.low, dim.high)
+        for end in ends:
+            value = int(end) if dim.integer else end
+            tuning.trial_config(setup, {dim.name: [value] * cfg.n_joints if dim.per_joint
+                                        else value})
+    return setup
+
+
+def _storage_label(url):
+    try:
+        from sqlalchemy.engine import make_url
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:                   # noqa: B902 - only a label; open_storage checks it
+        return url
+
+
+def _evaluator():
+    if tuning.batch_runner() is not None:
+        return 'campaigns.batch_simulation.run_batch'
+    return 'a loop over core.simulation.simulate'
+
+
+def prepare(args):
+    """Check the options, the output paths and the storage; return what run() needs."""
+    setup = build_setup(args)
+    problems = output_problems(None, args.out)
+    write = args.write or os.path.join(args.out, 'tuned.yaml')
+    problems += output_problems(write, None)
+    if problems:
+        raise ConfigError(problems[:1])
+    url = args.storage or f"sqlite:///{os.path.join(args.out, 'study.db')}"
+    storage = tuning.open_storage(url)
+    study = tuning.open_study(setup, storage, args.study_name)
+    return setup, study, url, write
+
+
+def progress_line(done, planned, best, elapsed, eta):
+    """Print one progress line with the best value so far and the ETA to stderr."""
+    best_text = 'none yet' if best is None else \
+        f"{', '.join(f'{v:.4g}' for v in best.values)} (trial {best.number}" \
+        + (')' if tuning.feasible(best) else ', infeasible)')
+    eta_text = '?' if eta is None else f'{eta:.0f} s'
+    print(f"{PROG}: {done}/{planned or '?'} trials, best {best_text}, "
+          f'{elapsed:.0f} s elapsed, ETA {eta_text}', file=sys.stderr, flush=True)
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parse_args(argv)
+    try:
+        setup, study, url, write = prepare(args)
+    except ConfigError as error:
+        print(f'{PROG}: {error}', file=sys.stderr)
+        return 2
+    trials = args.trials if args.trials is not None or args.timeout is not None else 100
+    command = f'{PROG} {shlex.join(argv)}'
+    start = time.perf_counter()
+    done = tuning.run_study(setup, study, trials, args.timeout, progress_line)
+    wall = time.perf_counter() - start
+    label = _storage_label(url)
+    document = tuning.results_document(setup, study, {
+        'command': command, 'storage': label,
+        'base': (args.config or 'paper defaults') + (f'; arm {args.urdf}' if args.urdf else ''),
+        'parameter_file': write,
+        'session': {'trials': done, 'wall_time_s': round(wall, 1), 'evaluator': _evaluator()}})
+    write_json(document, os.path.join(args.out, 'results.json'))
+    tuning.draw_history(document, os.path.join(args.out, 'history.png'))
+    tuning.draw_pareto(document, os.path.join(args.out, 'pareto.png'))
+    with open(os.path.join(args.out, 'report.md'), 'w', encoding='utf-8') as stream:
+        stream.write(tuning.report_markdown(document))
+    best = tuning.best_trial(setup, study)
+    if best is None:
+        print(f'{PROG}: no trial completed; no parameter file written', file=sys.stderr)
+        return 1
+    with open(write, 'w', encoding='utf-8') as stream:
+        stream.write(tuning.parameter_file(setup, best, command, study.study_name, label))
+    print(f"{PROG}: trial {best.number} ({'feasible' if tuning.feasible(best) else 'infeasible'})"
+          f' -> {write}; report {os.path.join(args.out, "report.md")}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

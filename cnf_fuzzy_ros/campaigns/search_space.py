@@ -1,0 +1,209 @@
+"""
+A tuner's search space: schema parameters with ranges, read from YAML and checked first.
+
+The file has one key, ``parameters``: a mapping of core.schema parameter names to
+ranges (config/search_spaces/paper_arm.yaml), entries such as::
+
+      control.alpha: {low: 1.0, high: 30.0, log: true, per_joint: true}
+      fuzzy.gamma: {low: 1.0, high: 10000.0, log: true}
+      simulation.plant_substeps: {low: 1, high: 4}          # an integer parameter
+      control.accel_limit: {low: 10.0, high: 500.0, step: 10.0}
+      fuzzy.structure: {choices: [paper, per_joint]}
+
+A per-joint parameter (core.schema ``per_joint``) is either one value for every joint
+(the default) or, with ``per_joint: true``, one Optuna parameter per joint, named
+``NAME[i]``.  Every problem is a core.schema.ConfigError naming the entry and the rule,
+raised before any trial runs.
+"""
+
+from dataclasses import dataclass
+import math
+
+from cnf_fuzzy_ros.core.schema import check_value, ConfigError, SPECS
+import yaml
+
+#: Parameters a tuner may not vary: every run of a batch shares the arm, its joints and
+#: the control rate (campaigns.batch_simulation), and the metrics' own settings.
+FIXED = frozenset({'joints', 'model.source', 'model.urdf', 'robot_description',
+                   'simulation.control_rate', 'simulation.duration',
+                   'metrics.error_window_start', 'metrics.settling_band'})
+RANGE_KEYS = frozenset({'low', 'high', 'log', 'step', 'per_joint'})
+CHOICE_KEYS = frozenset({'choices', 'per_joint'})
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One parameter of the space: a numeric range or a list of choices."""
+
+    name: str
+    low: float = None
+    high: float = None
+    log: bool = False
+    step: float = None
+    integer: bool = False
+    choices: tuple = None
+    per_joint: bool = False
+
+    def describe(self):
+        """Return the range as one short text (for reports)."""
+        where = ' per joint' if self.per_joint else ''
+        if self.choices is not None:
+            return f'one of {", ".join(map(str, self.choices))}{where}'
+        scale = ', log' if self.log else ''
+        step = f', step {self.step:g}' if self.step else ''
+        return f'[{self.low:g}, {self.high:g}]{scale}{step}{where}'
+
+    def as_dict(self):
+        """Return the entry as it would be written in the YAML file."""
+        if self.choices is not None:
+            entry = {'choices': list(self.choices)}
+        else:
+            entry = {'low': self.low, 'high': self.high, 'log': self.log}
+            if self.step:
+                entry['step'] = self.step
+        if self.per_joint:
+            entry['per_joint'] = True
+        return entry
+
+
+def _number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value)
+
+
+def _dimension(name, entry):
+    """Return the Dimension of one YAML entry; raise ConfigError on its first problem."""
+    where = f"search space entry '{name}'"
+    spec = SPECS.get(name)
+    if spec is None:
+        raise ConfigError([f'{where}: unknown parameter (not in core/schema.py)'])
+    if name in FIXED:
+        raise ConfigError([f'{where}: cannot be tuned (every run of a batch shares it)'])
+    if not isinstance(entry, dict):
+        raise ConfigError([f'{where}: must be a mapping {{low, high, log}} or {{choices}}'])
+    per_joint = entry.get('per_joint', False)
+    if not isinstance(per_joint, bool):
+        raise ConfigError([f'{where}: per_joint = {per_joint!r}: must be true or false'])
+    if per_joint and not spec.per_joint:
+        raise ConfigError([f'{where}: per_joint: true, but the parameter is not per joint'])
+    if per_joint and name == 'control.lyapunov_q':
+        raise ConfigError([f'{where}: per_joint: true is not supported (tune one number q '
+                           'for Q = q I)'])
+    if 'choices' in entry:
+        unknown = set(entry) - CHOICE_KEYS
+        if unknown:
+            raise ConfigError([f"{where}: {', '.join(sorted(unknown))} not allowed with "
+                               'choices (choices and per_joint only)'])
+        choices = entry['choices']
+        if not isinstance(choices, list) or not choices:
+            raise ConfigError([f'{where}: choices must be a non-empty list'])
+        for choice in choices:
+            problem = check_value(name, choice)
+            if problem:
+                raise ConfigError([f'{where}: choice {choice!r} breaks the schema rule '
+                                   f'({spec.rule() or "any"}): {problem}'])
+        return Dimension(name, choices=tuple(choices), per_joint=per_joint)
+    unknown = set(entry) - RANGE_KEYS
+    if unknown:
+        raise ConfigError([f"{where}: unknown key {', '.join(sorted(unknown))} (allowed: "
+                           'low, high, log, step, per_joint, or choices)'])
+    if spec.kind.rstrip('[]') not in ('float', 'int') or spec.length:
+        raise ConfigError([f'{where}: a {spec.kind} parameter has no numeric range '
+                           '(give choices)'])
+    for key in ('low', 'high'):
+        if key not in entry:
+            raise ConfigError([f'{where}: {key} missing (a range needs low and high)'])
+        if not _number(entry[key]):
+            raise ConfigError([f'{where}: {key} = {entry[key]!r}: must be a finite number'])
+    low, high = float(entry['low']), float(entry['high'])
+    if not low < high:
+        raise ConfigError([f'{where}: empty range: low {low:g} must be < high {high:g}'])
+    log = entry.get('log', False)
+    if not isinstance(log, bool):
+        raise ConfigError([f'{where}: log = {log!r}: must be true or false'])
+    if log and not low > 0:
+        raise ConfigError([f'{where}: log scale needs low > 0 (low is {low:g})'])
+    step = entry.get('step')
+    if step is not None:
+        if not _number(step) or not step > 0:
+            raise ConfigError([f'{where}: step = {step!r}: must be a number > 0'])
+        if log:
+            raise ConfigError([f'{where}: step and log cannot be combined (Optuna)'])
+    integer = spec.kind.rstrip('[]') == 'int'
+    if integer and not (low == int(low) and high == int(high)):
+        raise ConfigError([f'{where}: an integer parameter needs integer low and high'])
+    for key, value in (('low', low), ('high', high)):
+        problem = check_value(name, int(value) if integer else value)
+        if problem:
+            raise ConfigError([f'{where}: {key} {value:g} breaks the schema rule '
+                               f'({spec.rule()}): {problem}'])
+    return Dimension(name, low, high, log, float(step) if step else None, integer,
+                     per_joint=per_joint)
+
+
+class SearchSpace:
+    """The checked dimensions of a search space, and how a trial samples them."""
+
+    def __init__(self, dimensions, source=''):
+        self.dimensions = tuple(dimensions)
+        self.source = source
+
+    @classmethod
+    def from_dict(cls, document, source='search space'):
+        """Check a parsed YAML document; raise ConfigError (one line) on its first problem."""
+        if not isinstance(document, dict) or set(document) != {'parameters'}:
+            raise ConfigError([f'{source}: expected one mapping "parameters: {{NAME: range}}"'])
+        parameters = document['parameters']
+        if not isinstance(parameters, dict) or not parameters:
+            raise ConfigError([f'{source}: parameters must be a non-empty mapping of schema '
+                               'names to ranges'])
+        return cls([_dimension(str(name), entry) for name, entry in parameters.items()],
+                   source)
+
+    @classmethod
+    def from_yaml(cls, path):
+        """Read and check a search-space file."""
+        try:
+            with open(path, encoding='utf-8') as stream:
+                document = yaml.safe_load(stream)
+        except OSError as error:
+            raise ConfigError([f'search space {path}: cannot read it ({error.strerror})']) \
+                from None
+        except yaml.YAMLError as error:
+            first = str(error).splitlines()[0]
+            raise ConfigError([f'search space {path}: not valid YAML ({first})']) from None
+        return cls.from_dict(document, f'search space {path}')
+
+    @property
+    def names(self):
+        """Return the schema names of the dimensions, in file order."""
+        return tuple(d.name for d in self.dimensions)
+
+    def suggest(self, trial, n_joints):
+        """
+        Sample one point with an Optuna trial; return its schema overrides.
+
+        A per-joint dimension with ``per_joint: true`` gives a list of ``n_joints``
+        values (Optuna parameters ``NAME[0]`` ... ``NAME[n-1]``); otherwise one value, which
+        the schema applies to every joint.
+        """
+        overrides = {}
+        for dim in self.dimensions:
+            keys = [f'{dim.name}[{i}]' for i in range(n_joints)] if dim.per_joint \
+                else [dim.name]
+            values = [_suggest_one(trial, dim, key) for key in keys]
+            overrides[dim.name] = values if dim.per_joint else values[0]
+        return overrides
+
+    def as_dict(self):
+        """Return the space as its YAML document (for the results JSON)."""
+        return {'parameters': {d.name: d.as_dict() for d in self.dimensions}}
+
+
+def _suggest_one(trial, dim, key):
+    if dim.choices is not None:
+        return trial.suggest_categorical(key, list(dim.choices))
+    if dim.integer:
+        return trial.suggest_int(key, int(dim.low), int(dim.high), log=dim.log,
+                                 step=int(dim.step or 1))
+    return trial.suggest_float(key, dim.low, dim.high, log=dim.log, step=dim.step)

@@ -1,0 +1,665 @@
+"""
+The tuner's core (``cnf_fuzzy_tune``): an Optuna study over a search space of schema parameters.
+
+A trial is one point of the search space (campaigns.search_space) on top of a base
+configuration.  Its runs -- one per sampled model error, or one nominal run -- are
+simulated together with the other trials of its batch (:func:`evaluate_configs`), and
+scored by terms taken from the run metrics (core.metrics): ``rms_error``,
+``torque_total_variation``, ``torque_limit_fraction`` and ``max_abs_error_after_5s``,
+each the worst joint (``NAME``) or one joint (``NAME[i]``, 0-based), and over the model
+errors the worst run or the 95th percentile.
+
+* single objective: one term, or a weighted sum of terms (``weights``), minimised by
+  TPE; constraints ``TERM<=BOUND`` go to Optuna's ``constraints_func`` (a trial is
+  feasible when every term is at most its bound);
+* multi-objective: several terms without weights, NSGA-II, the Pareto front.
+
+A diverged run scores :data:`DIVERGED` on every term, so it never wins and the sampler
+still learns from it.  The study lives in an Optuna storage (SQLite by default): running
+the same command again adds trials to the same study.
+"""
+
+from dataclasses import dataclass, field
+import math
+import re
+import time
+import warnings
+
+from cnf_fuzzy_ros.core.schema import ConfigError, make_config
+import numpy as np
+
+#: The metrics a term can use (one value per joint in every run entry).
+METRICS = ('rms_error', 'torque_total_variation', 'torque_limit_fraction',
+           'max_abs_error_after_5s')
+#: How the runs of one trial (one per model error) are reduced to one value.
+AGGREGATES = ('worst', 'p95')
+#: The score of a diverged run on every term (finite: Optuna's samplers learn from it).
+DIVERGED = 1.0e6
+#: Study attribute that records what the study optimises, checked when it is resumed.
+SETUP_ATTR = 'cnf_fuzzy_tune_setup'
+#: Evaluate through campaigns.batch_simulation.run_batch (else a loop over simulate).
+USE_RUN_BATCH = False
+_TERM = re.compile(r'^(?P<metric>[a-z_0-9]+)(\[(?P<joint>\d+)\])?$')
+
+
+@dataclass(frozen=True)
+class Term:
+    """One scored quantity: a metric of the worst joint (joint None) or of one joint."""
+
+    metric: str
+    joint: int = None
+
+    @classmethod
+    def parse(cls, text, where='objective'):
+        """Parse ``NAME`` or ``NAME[i]``; raise ConfigError naming ``where`` and the rule."""
+        match = _TERM.match(text.strip())
+        if not match or match.group('metric') not in METRICS:
+            raise ConfigError([f'{where} {text!r}: must be one of {", ".join(METRICS)}, '
+                               'optionally [joint index]'])
+        joint = match.group('joint')
+        return cls(match.group('metric'), None if joint is None else int(joint))
+
+    @property
+    def label(self):
+        """Return the text form, ``NAME`` or ``NAME[i]``."""
+        return self.metric if self.joint is None else f'{self.metric}[{self.joint}]'
+
+    def of_run(self, entry):
+        """Return this term for one run entry (:data:`DIVERGED` for a diverged run)."""
+        if entry['status'] != 'ok':
+            return DIVERGED
+        values = entry['metrics'][self.metric]
+        value = max(values) if self.joint is None else values[self.joint]
+        return value if math.isfinite(value) else DIVERGED
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """``term <= bound``; Optuna's convention: feasible when the returned value is <= 0."""
+
+    term: Term
+    bound: float
+
+    @classmethod
+    def parse(cls, text):
+        """Parse ``TERM<=BOUND``; raise ConfigError with one line on a bad constraint."""
+        name, sep, bound = text.partition('<=')
+        if not sep:
+            raise ConfigError([f'--constraint {text!r}: expected TERM<=BOUND, e.g. '
+                               'max_abs_error_after_5s<=0.02'])
+        term = Term.parse(name, '--constraint')
+        try:
+            value = float(bound)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise ConfigError([f'--constraint {text!r}: the bound must be a finite number'])
+        return cls(term, value)
+
+    @property
+    def label(self):
+        """Return the text form ``TERM<=BOUND``."""
+        return f'{self.term.label}<={self.bound:g}'
+
+
+def aggregate(values, how):
+    """Reduce one term over the runs of a trial: the worst run, or the 95th percentile."""
+    if how == 'worst':
+        return float(max(values))
+    return float(np.percentile(np.asarray(values, dtype=float), 95.0))
+
+
+@dataclass
+class TuningSetup:
+    """Everything a study is about: base, space, objectives, constraints, model errors."""
+
+    base_values: dict
+    space: object                    # campaigns.search_space.SearchSpace
+    controller: str
+    duration: float
+    objectives: tuple                # of Term
+    weights: tuple = None            # one per objective: a weighted sum (single objective)
+    constraints: tuple = ()          # of Constraint
+    model_errors: list = None        # ModelError per run of a trial, or None (nominal)
+    aggregate: str = 'worst'
+    seed: int = 0
+    batch_size: int = 8
+    population_size: int = 20        # NSGA-II
+    n_joints: int = field(default=0)
+
+    @property
+    def multi_objective(self):
+        """Tell whether this is multi-objective: several objectives, no weights (NSGA-II)."""
+        return len(self.objectives) > 1 and self.weights is None
+
+    @property
+    def directions(self):
+        """Return Optuna's directions: every objective is minimised."""
+        return ['minimize'] * (len(self.objectives) if self.multi_objective else 1)
+
+    def fingerprint(self):
+        """Return what must not change when a study is resumed (JSON-ready)."""
+        return {'space': self.space.as_dict(), 'controller': self.controller,
+                'duration': self.duration, 'objectives': [t.label for t in self.objectives],
+                'weights': None if self.weights is None else list(self.weights),
+                'constraints': [c.label for c in self.constraints],
+                'model_errors': 0 if self.model_errors is None else len(self.model_errors),
+                'aggregate': self.aggregate}
+
+
+def base_config(base_values):
+    """Validate the base values (ConfigError on a problem); return the Config."""
+    return make_config(base_values)
+
+
+def batch_runner():
+    """Return campaigns.batch_simulation.run_batch, or None where it is not available."""
+    if not USE_RUN_BATCH:
+        return None
+    try:
+        from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
+    except ImportError:
+        return None
+    return run_batch
+
+
+def evaluate_configs(configs, duration, model_errors=None):
+    """
+    Simulate every config once per model error; return ``entries[config][run]``.
+
+    One call of campaigns.batch_simulation.run_batch when that module exists (same
+    results as single runs, faster), else a loop over core.simulation.simulate; each
+    entry is core.simulation.run_entry's.  Every config names its controller.
+    """
+    errors = [None] if not model_errors else list(model_errors)
+    run_configs = [cfg for cfg in configs for _ in errors]
+    run_errors = [error for _ in configs for error in errors]
+    run_batch = batch_runner()
+    if run_batch is not None:
+        entries = run_batch(run_configs, None, duration,
+                            None if model_errors is None else run_errors)
+    else:
+        from cnf_fuzzy_ros.core.simulation import simulate
+        entries = []
+        for cfg, error in zip(run_configs, run_errors):
+            extra = {} if error is None else {'model_error': error}
+            entries.append(simulate(cfg, None, duration, **extra).summary(cfg))
+    k = len(errors)
+    return [entries[i * k:(i + 1) * k] for i in range(len(configs))]
+
+
+def score(setup, runs):
+    """
+    Score one trial's runs; return (values, constraint values, per-joint metrics).
+
+    ``values`` is the objective vector (a one-entry list for a single objective); the
+    constraint values are ``term - bound`` (feasible when <= 0); the metrics are each
+    METRIC per joint, reduced over the runs like the terms (JSON-ready).
+    """
+    def term_value(term):
+        return aggregate([term.of_run(entry) for entry in runs], setup.aggregate)
+    terms = [term_value(t) for t in setup.objectives]
+    if setup.multi_objective:
+        values = terms
+    else:
+        weights = setup.weights or (1.0,)
+        values = [sum(w * v for w, v in zip(weights, terms))]
+    constraints = [term_value(c.term) - c.bound for c in setup.constraints]
+    metrics = {}
+    n = setup.n_joints
+    for name in METRICS:
+        if any(e['status'] == 'ok' and None in e['metrics'][name] for e in runs):
+            metrics[name] = [None] * n      # not defined for this run (e.g. too short)
+            continue
+        metrics[name] = [aggregate([Term(name, j).of_run(e) for e in runs], setup.aggregate)
+                         for j in range(n)]
+    diverged = sum(entry['status'] != 'ok' for entry in runs)
+    return values, constraints, {'metrics': metrics, 'diverged_runs': diverged,
+                                 'objective_terms': terms}
+
+
+def _sampler(setup, n_existing):
+    import optuna
+    # a resumed study must not replay the first session's random draws: the seed moves
+    # on with the trial count (still deterministic for the same command history)
+    seed = setup.seed + 1000003 * n_existing
+
+    def constraints_func(trial):
+        return trial.user_attrs.get('constraints', [DIVERGED] * len(setup.constraints))
+    constraints = constraints_func if setup.constraints else None
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')     # multivariate TPE is 'experimental'
+        if setup.multi_objective:
+            return optuna.samplers.NSGAIISampler(
+                population_size=setup.population_size, seed=seed,
+                constraints_func=constraints)
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
+                                          n_startup_trials=10, constraints_func=constraints)
+
+
+def open_storage(url):
+    """Open an Optuna storage URL; ConfigError (one line) when it cannot be opened."""
+    import optuna
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            storage = optuna.storages.RDBStorage(url)
+            storage.get_all_studies()       # touch it: a bad URL fails here, not later
+    except Exception as error:              # noqa: B902 - SQLAlchemy raises many kinds
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise ConfigError([f'--storage {url}: cannot be opened ({first[:160]})']) from None
+    return storage
+
+
+def open_study(setup, storage, study_name):
+    """
+    Create the study or load it to resume; return it.
+
+    A stored study made for another search space, objective or constraint set is
+    refused (ConfigError), as it cannot be continued meaningfully.
+    """
+    import optuna
+    names = [s.study_name for s in storage.get_all_studies()]
+    n_existing = 0
+    if study_name in names:
+        existing = optuna.load_study(study_name=study_name, storage=storage)
+        stored = existing.user_attrs.get(SETUP_ATTR)
+        if stored != setup.fingerprint() or \
+                [d.name.lower() for d in existing.directions] != setup.directions:
+            raise ConfigError([f'--study-name {study_name}: the stored study was made with '
+                               'another search space, objective, constraints or model errors '
+                               '(give a new --study-name)'])
+        n_existing = len(existing.trials)
+    study = optuna.create_study(storage=storage, study_name=study_name,
+                                directions=setup.directions, load_if_exists=True,
+                                sampler=_sampler(setup, n_existing))
+    if not n_existing:
+        study.set_user_attr(SETUP_ATTR, setup.fingerprint())
+    return study
+
+
+def trial_config(setup, overrides):
+    """Return the Config of one trial: base values, then the sampled overrides."""
+    values = dict(setup.base_values)
+    values.update(overrides)
+    values['control.controller'] = overrides.get('control.controller', setup.controller)
+    return make_config(values)
+
+
+def run_study(setup, study, trials=None, timeout=None, progress=None):
+    """
+    Ask, evaluate and tell batches of trials until ``trials`` ran or ``timeout`` passed.
+
+    A batch is started only while the time used plus the last batch's time stays within
+    ``timeout`` [s], so the session ends within it.  ``progress(done, planned, best,
+    elapsed, eta)`` is called after each batch.  Returns the number of trials told.
+    """
+    import optuna
+    start = time.perf_counter()
+    done, last_batch = 0, 0.0
+    while trials is None or done < trials:
+        elapsed = time.perf_counter() - start
+        if timeout is not None and elapsed + last_batch > timeout:
+            break
+        size = setup.batch_size if trials is None else min(setup.batch_size, trials - done)
+        batch_start = time.perf_counter()
+        asked, configs, failed = [], [], []
+        for _ in range(size):
+            trial = study.ask()
+            overrides = setup.space.suggest(trial, setup.n_joints)
+            try:
+                configs.append(trial_config(setup, overrides))
+                asked.append(trial)
+            except ConfigError as error:      # a point the schema's cross rules refuse
+                trial.set_user_attr('error', str(error))
+                failed.append(trial)
+        for trial in failed:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        grouped = evaluate_configs(configs, setup.duration, setup.model_errors) \
+            if configs else []
+        for trial, runs in zip(asked, grouped):
+            values, constraints, summary = score(setup, runs)
+            trial.set_user_attr('constraints', constraints)
+            for key, value in summary.items():
+                trial.set_user_attr(key, value)
+            study.tell(trial, values if setup.multi_objective else values[0])
+        done += size
+        last_batch = time.perf_counter() - batch_start
+        if progress:
+            elapsed = time.perf_counter() - start
+            rate = elapsed / done
+            left = [] if trials is None else [(trials - done) * rate]
+            if timeout is not None:
+                left.append(max(0.0, timeout - elapsed))
+            progress(done, trials, best_trial(setup, study), elapsed,
+                     min(left) if left else None)
+    return done
+
+
+def feasible(trial):
+    """Tell whether a completed trial meets every constraint."""
+    return all(c <= 0.0 for c in trial.user_attrs.get('constraints', []))
+
+
+def _violation(trial):
+    return sum(max(0.0, c) for c in trial.user_attrs.get('constraints', []))
+
+
+def pareto_front(trials):
+    """Return the completed trials no other one dominates (every value <=, one <)."""
+    front = []
+    for a in trials:
+        if not any(all(y <= x for x, y in zip(a.values, b.values))
+                   and any(y < x for x, y in zip(a.values, b.values)) for b in trials):
+            front.append(a)
+    return front
+
+
+def completed(study):
+    """Return the study's completed trials, in trial order."""
+    import optuna
+    return [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+
+
+def best_trial(setup, study):
+    """
+    Return the trial whose configuration is written out (None before any completed one).
+
+    The feasible trials count first (with none, the least total violation wins).  Single
+    objective: the smallest value.  Multi-objective: on the Pareto front of those trials,
+    the one closest to the ideal point, each objective scaled to the front's range.
+    """
+    trials = completed(study)
+    if not trials:
+        return None
+    pool = [t for t in trials if feasible(t)]
+    if not pool:
+        least = min(_violation(t) for t in trials)
+        pool = [t for t in trials if _violation(t) == least]
+    if not setup.multi_objective:
+        return min(pool, key=lambda t: (t.value, t.number))
+    front = pareto_front(pool)
+    values = np.array([t.values for t in front], dtype=float)
+    low, span = values.min(axis=0), np.ptp(values, axis=0)
+    span[span == 0] = 1.0
+    distance = np.linalg.norm((values - low) / span, axis=1)
+    return front[int(np.argmin(distance))]
+
+
+def best_overrides(setup, trial):
+    """Return the schema overrides of a trial, rebuilt from its Optuna parameters."""
+    overrides = {}
+    for dim in setup.space.dimensions:
+        if dim.per_joint:
+            overrides[dim.name] = [trial.params[f'{dim.name}[{i}]']
+                                   for i in range(setup.n_joints)]
+        else:
+            overrides[dim.name] = trial.params[dim.name]
+    return overrides
+
+
+def trial_record(trial):
+    """Return one trial of the results JSON."""
+    attrs = trial.user_attrs
+    return {'number': trial.number, 'state': trial.state.name,
+            'params': dict(trial.params),
+            'values': None if trial.values is None else list(trial.values),
+            'constraints': attrs.get('constraints'),
+            'feasible': trial.values is not None and feasible(trial),
+            'worst_joint': {name: None if None in values else max(values)
+                            for name, values in attrs.get('metrics', {}).items()},
+            'diverged_runs': attrs.get('diverged_runs'), 'error': attrs.get('error')}
+
+
+def _changed(name, value, paper):
+    """Tell whether ``value`` differs from the paper's (a per-joint number: every joint)."""
+    default = paper.get(name)
+    if isinstance(default, list) and not isinstance(value, list):
+        return [value] * len(default) != default
+    return value != default
+
+
+def parameter_file(setup, trial, command, study_name, storage_label):
+    """
+    Return the ROS 2 parameter file of a trial: what differs from the paper, and a header.
+
+    The header records the command that made it, the study and the trial, and the
+    trial's scores.  The file loads like config/tuned.yaml (schema.load_config).
+    """
+    from cnf_fuzzy_ros.core.schema import _yaml_value, defaults
+    paper = defaults()
+    values = dict(setup.base_values)
+    overrides = best_overrides(setup, trial)
+    values.update(overrides)
+    values['control.controller'] = overrides.get('control.controller', setup.controller)
+    changed = {k: v for k, v in values.items() if _changed(k, v, paper)}
+    metrics = trial.user_attrs.get('metrics', {})
+
+    def joined(name):
+        return ' / '.join(f'{v:.4g}' for v in metrics.get(name, []))
+    over = ('' if setup.model_errors is None else
+            f', {setup.aggregate} of {len(setup.model_errors)} sampled model errors')
+    lines = [
+        "# A tuned configuration -- NOT the paper's. Parameters not listed keep the paper",
+        '# value (config/paper.yaml). Generated by cnf_fuzzy_tune:',
+        f'#   {command}',
+        f"# study '{study_name}' ({storage_label}), trial {trial.number} "
+        f'(objective {" + ".join(objective_labels(setup))}'
+        + (f'; constraints {", ".join(c.label for c in setup.constraints)}' if
+           setup.constraints else '') + ')',
+        f"# {values['control.controller']}, {setup.duration:g} s runs{over}, per joint:",
+        f'#   RMS e {joined("rms_error")} rad; max|e| after 5 s '
+        f'{joined("max_abs_error_after_5s")} rad;',
+        f'#   TV(tau) {joined("torque_total_variation")} N*m; at the torque limit '
+        f'{joined("torque_limit_fraction")} of ticks.',
+        '/**:',
+        '  ros__parameters:',
+    ]
+    groups = {}
+    for name in sorted(changed):
+        group, _, leaf = name.rpartition('.')
+        groups.setdefault(group, []).append((leaf, changed[name]))
+    for group in sorted(groups):
+        indent = '    '
+        if group:
+            lines.append(f'    {group}:')
+            indent = '      '
+        for leaf, value in groups[group]:
+            lines.append(f'{indent}{leaf}: {_yaml_value(value)}')
+    return '\n'.join(lines) + '\n'
+
+
+def objective_labels(setup):
+    """Return the objective terms as text, with their weights for a weighted sum."""
+    if setup.weights is None:
+        return [t.label for t in setup.objectives]
+    return [f'{w:g} x {t.label}' for w, t in zip(setup.weights, setup.objectives)]
+
+
+def results_document(setup, study, info):
+    """
+    Return the results JSON: the setup, every trial, the best one and the Pareto front.
+
+    ``info`` carries what the caller knows (command, storage label, base config path,
+    this session's trial count and wall time); it is stored as given.
+    """
+    trials = completed(study)
+    best = best_trial(setup, study)
+    feasible_trials = [t for t in trials if feasible(t)]
+    front = pareto_front(feasible_trials or trials) if setup.multi_objective else []
+    document = {
+        **info,
+        'study': {'name': study.study_name, 'directions': setup.directions,
+                  'trials': len(study.trials), 'completed': len(trials),
+                  'feasible': len(feasible_trials)},
+        'setup': {**setup.fingerprint(), 'objective_labels': objective_labels(setup),
+                  'constraint_bounds': [{'term': c.term.label, 'bound': c.bound}
+                                        for c in setup.constraints],
+                  'seed': setup.seed, 'batch_size': setup.batch_size,
+                  'multi_objective': setup.multi_objective,
+                  'model_error_samples': None if setup.model_errors is None else
+                  [e.as_dict() for e in setup.model_errors]},
+        'trials': [trial_record(t) for t in study.trials],
+        'pareto_front': [t.number for t in front],
+        'best': None if best is None else {
+            'trial': best.number, 'values': list(best.values),
+            'feasible': feasible(best), 'overrides': best_overrides(setup, best),
+            'metrics': best.user_attrs.get('metrics'),
+            'diverged_runs': best.user_attrs.get('diverged_runs'),
+            'constraints': best.user_attrs.get('constraints')},
+    }
+    return document
+
+
+def _plottable(record):
+    return record['state'] == 'COMPLETE' and not record['diverged_runs']
+
+
+def draw_history(document, path):
+    """Plot each objective per trial, feasible or not, and the best feasible so far."""
+    from cnf_fuzzy_ros.report.figures import _pyplot
+    pyplot = _pyplot()
+    labels = (document['setup']['objectives'] if document['setup']['multi_objective']
+              else [' + '.join(document['setup']['objective_labels'])])
+    fig, axes = pyplot.subplots(len(labels), 1, figsize=(8, 1.5 + 2.5 * len(labels)),
+                                squeeze=False, sharex=True)
+    records = [r for r in document['trials'] if _plottable(r)]
+    for i, (ax, label) in enumerate(zip(axes[:, 0], labels)):
+        for ok, style in ((True, {'color': 'tab:blue', 'marker': 'o', 'label': 'feasible'}),
+                          (False, {'color': '0.6', 'marker': 'x', 'label': 'infeasible'})):
+            chosen = [r for r in records if r['feasible'] == ok]
+            ax.scatter([r['number'] for r in chosen], [r['values'][i] for r in chosen],
+                       s=10, **style)
+        best, xs, ys = math.inf, [], []
+        for r in records:
+            if r['feasible'] and r['values'][i] < best:
+                best = r['values'][i]
+            if math.isfinite(best):
+                xs.append(r['number'])
+                ys.append(best)
+        if xs and not document['setup']['multi_objective']:
+            ax.step(xs, ys, where='post', color='tab:red', label='best feasible so far')
+        ax.set_yscale('log')
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[-1, 0].set_xlabel('trial')
+    diverged = sum(1 for r in document['trials'] if r['diverged_runs'])
+    fig.suptitle(f"Optimisation history: study {document['study']['name']}"
+                 + (f' ({diverged} trials with diverged runs not drawn)' if diverged else ''))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    pyplot.close(fig)
+
+
+def draw_pareto(document, path):
+    """
+    Plot the trade-off between two quantities, the Pareto front and the best trial.
+
+    Multi-objective: the first two objectives.  Single objective: the worst-joint RMS
+    error against the worst-joint torque total variation, with their bounds.
+    """
+    from cnf_fuzzy_ros.report.figures import _pyplot
+    pyplot = _pyplot()
+    setup = document['setup']
+    records = [r for r in document['trials'] if _plottable(r)]
+    if setup['multi_objective']:
+        names = setup['objectives'][:2]
+
+        def point(r):
+            return r['values'][0], r['values'][1]
+    else:
+        names = ['rms_error', 'torque_total_variation']
+
+        def point(r):
+            return r['worst_joint']['rms_error'], r['worst_joint']['torque_total_variation']
+    fig, ax = pyplot.subplots(figsize=(7, 5.5))
+    for ok, style in ((True, {'color': 'tab:blue', 'marker': 'o', 'label': 'feasible'}),
+                      (False, {'color': '0.6', 'marker': 'x', 'label': 'infeasible'})):
+        chosen = [point(r) for r in records if r['feasible'] == ok]
+        if chosen:
+            ax.scatter(*zip(*chosen), s=12, **style)
+    if len(names) == 2:
+        pool = [r for r in records if r['feasible']] or records
+        front = [r for r in pool if not any(
+            all(b <= a for a, b in zip(point(r), point(o)))
+            and any(b < a for a, b in zip(point(r), point(o))) for o in pool)]
+        front.sort(key=point)
+        if front:
+            ax.plot(*zip(*[point(r) for r in front]), color='tab:orange', marker='s',
+                    markersize=4, label='Pareto front')
+    best = document['best']
+    if best is not None:
+        record = next(r for r in document['trials'] if r['number'] == best['trial'])
+        if _plottable(record):
+            ax.scatter(*point(record), s=120, marker='*', color='tab:red', zorder=5,
+                       label=f"chosen: trial {best['trial']}")
+    for bound in setup['constraint_bounds']:
+        if bound['term'] == names[0]:
+            ax.axvline(bound['bound'], color='k', linestyle='--', linewidth=0.8)
+        if len(names) > 1 and bound['term'] == names[1]:
+            ax.axhline(bound['bound'], color='k', linestyle='--', linewidth=0.8)
+    ax.set_xscale('log')
+    ax.set_yscale('log')
+    ax.set_xlabel(f'{names[0]} (worst joint)' if '[' not in names[0] else names[0])
+    ax.set_ylabel(f'{names[1]} (worst joint)' if '[' not in names[1] else names[1])
+    ax.grid(True, alpha=0.3, which='both')
+    ax.legend(fontsize=8)
+    ax.set_title('Trade-off of the trials (dashed: constraint bounds)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    pyplot.close(fig)
+
+
+def report_markdown(document):
+    """Return report.md of a tuning run: command, space, objective, best trial, figures."""
+    setup, study, best = document['setup'], document['study'], document['best']
+    lines = [f"# Tuning: study {study['name']}", '',
+             f"Command: `{document['command']}`", '',
+             f"Storage: {document['storage']}; {study['trials']} trials in the study "
+             f"({study['completed']} completed, {study['feasible']} feasible); this session "
+             f"ran {document['session']['trials']} trials in "
+             f"{document['session']['wall_time_s']:.0f} s "
+             f"(evaluated by {document['session']['evaluator']}).", '',
+             f"Base: {document['base']}; controller {setup['controller']}; "
+             f"{setup['duration']:g} s runs; "
+             + ('nominal model (no model error)' if not setup['model_errors'] else
+                f"each trial over {setup['model_errors']} sampled model errors "
+                f"({setup['aggregate']} run counts)") + '.', '',
+             '## Search space', '', '| parameter | range |', '|---|---|']
+    lines += [f'| `{name}` | {_describe(entry)} |'
+              for name, entry in setup['space']['parameters'].items()]
+    lines += ['', '## Objective and constraints', '',
+              ('Multi-objective (NSGA-II), minimise each of: ' if setup['multi_objective']
+               else 'Minimise (TPE): ') + ' + '.join(setup['objective_labels']) + '.',
+              'Constraints: ' + (', '.join(setup['constraints']) or 'none') + '.', '']
+    if best is None:
+        lines.append('No trial completed.')
+    else:
+        lines += [f"## Chosen: trial {best['trial']} ("
+                  + ('feasible' if best['feasible'] else 'NOT feasible: no trial met every '
+                     'constraint; the least violation') + ')', '',
+                  '| parameter | value |', '|---|---|']
+        lines += [f'| `{k}` | {_cell(v)} |' for k, v in best['overrides'].items()]
+        lines += ['', '| metric (per joint) | value |', '|---|---|']
+        lines += [f'| {k} | {_cell(v)} |' for k, v in (best['metrics'] or {}).items()]
+    lines += ['', '![optimisation history](history.png)', '', '![trade-off](pareto.png)', '']
+    return '\n'.join(lines)
+
+
+def _describe(entry):
+    if 'choices' in entry:
+        text = 'one of ' + ', '.join(map(str, entry['choices']))
+    else:
+        text = f"[{entry['low']:g}, {entry['high']:g}]" + (', log' if entry['log'] else '')
+        text += f", step {entry['step']:g}" if entry.get('step') else ''
+    return text + (', one per joint' if entry.get('per_joint') else '')
+
+
+def _cell(value):
+    if isinstance(value, list):
+        return ' / '.join(_cell(v) for v in value)
+    if isinstance(value, float):
+        return f'{value:.4g}'
+    return str(value)
