@@ -17,7 +17,7 @@ from cnf_fuzzy_ros.core.claims import theta_envelope, THETA_RUNS
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.schema import ConfigError, load_config
 from cnf_fuzzy_ros.core.simulation import simulate
-from cnf_fuzzy_ros.report.outputs import output_problems, write_outputs
+from cnf_fuzzy_ros.report.outputs import output_problems, write_json, write_outputs
 import yaml
 
 
@@ -42,6 +42,11 @@ def parse_args(argv):
                         'default 200)')
     parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
                         help='override one parameter, e.g. --set fuzzy.gamma=40 (YAML value)')
+    parser.add_argument('--scenario', choices=('tracking', 'steps'), default='tracking',
+                        help='tracking: the configured reference (default); steps: the '
+                        'set-point step study of core/step_response.py (steps of 0.25-3 x '
+                        'the admissible step, every CNF variant, with and without F; '
+                        '--duration is per step, default 4 s)')
     return parser.parse_args(argv)
 
 
@@ -55,11 +60,53 @@ def _overrides(pairs):
     return values
 
 
+def run_steps(args, overrides):
+    """``--scenario steps``: the step-response study on the configured arm."""
+    # imported here: the tracking scenario's start-up stays as light as before
+    from cnf_fuzzy_ros.apps.design import draw_step_figure
+    from cnf_fuzzy_ros.core import step_response
+    import os
+    if args.controller is not None:
+        raise ConfigError([f'--controller {args.controller!r}: --scenario steps runs every '
+                           'variant (leave --controller out)'])
+    if args.dt is not None:
+        raise ConfigError(['--dt: --scenario steps uses simulation.control_rate '
+                           '(--set simulation.control_rate=HZ)'])
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError([f'--duration {args.duration}: must be > 0'])
+    problems = output_problems(args.json, args.out)
+    if problems:
+        raise ConfigError(problems)
+    label = os.path.splitext(os.path.basename(args.urdf))[0] if args.urdf else (
+        os.path.splitext(os.path.basename(args.config))[0] if args.config else 'paper')
+    document, kept = step_response.run_study(
+        args.config, overrides, label, duration=args.duration or step_response.STEP_DURATION,
+        keep_series=(1.0, 3.0) if args.out else ())
+    document['claims'] = step_response.study_claims(document)
+    document['guarantee_checks'] = step_response.guarantee_checks(document)
+    document['config'] = args.config or 'paper defaults'
+    for row in document['claims']:
+        print(f"{row['verdict']:14s} {row['claim']}", file=sys.stderr)
+    if args.json:
+        write_json(document, args.json)
+    if args.out:
+        write_json(document, os.path.join(args.out, 'steps.json'))
+        for multiple in (1.0, 3.0):
+            draw_step_figure(document, kept, os.path.join(args.out, f'steps_{multiple:g}x.png'),
+                             multiple)
+        with open(os.path.join(args.out, 'report.md'), 'w', encoding='utf-8') as stream:
+            stream.write(step_response.report_markdown(document))
+        print(f"report: {os.path.join(args.out, 'report.md')}", file=sys.stderr)
+    return 0, document
+
+
 def run(args):
     """Run the requested controllers; returns (exit code, JSON document)."""
     overrides = _overrides(args.set)
     if args.urdf is not None:
         overrides.update({'model.source': 'urdf', 'model.urdf': args.urdf})
+    if args.scenario == 'steps':
+        return run_steps(args, overrides)
     cfg = load_config(args.config, node='sim', overrides=overrides)
     problems = output_problems(args.json, args.out)
     if problems:
