@@ -88,6 +88,7 @@ setup(
             'cnf_fuzzy_sim = cnf_fuzzy_ros.apps.simulate:main',
             'cnf_fuzzy_bringup = cnf_fuzzy_ros.apps.bringup:main',
             'cnf_fuzzy_analyze = cnf_fuzzy_ros.apps.analyze:main',
+            'cnf_fuzzy_design = cnf_fuzzy_ros.apps.design:main',
             'cnf_fuzzy_bench = cnf_fuzzy_ros.benchmarks.bench:main',
             'plant_sim = cnf_fuzzy_ros.ros.plant_node:main',
             'trajectory_generator = cnf_fuzzy_ros.ros.trajectory_node:main',
