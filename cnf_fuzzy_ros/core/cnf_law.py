@@ -256,3 +256,29 @@ def joint_torque(inertia, bias, u, fhat, torque_limit):
     tau = tau + np.asarray(bias, dtype=float)
     limit = np.asarray(torque_limit, dtype=float)
     return saturate(tau, limit), np.abs(tau) > limit
+
+
+# --- set points (issue "CNF's own task") -----------------------------------------------
+
+#: rho forms of ``control.rho_form``: the paper's rho(edot) (E13) and the CNF
+#: literature's set-point rho(e) (docs/cnf_design.md).
+RHO_FORMS = ('paper', 'set_point')
+
+
+def set_point_gain(e, e_start, amplitude, decay):
+    """
+    Return the set-point nonlinear gain of the CNF literature, in our sign (rho_i >= 0).
+
+        rho_i = beta_i exp(-alpha_i alpha0_i |e_i|),   alpha0_i = 1 / |e_i(0)|,
+
+    with beta = ``amplitude``, alpha = ``decay`` (dimensionless) and e(0) = ``e_start``,
+    the error to the target when the set point was taken.  The literature (Lin, Pachter &
+    Banda 1998; Chen, Lee, Peng & Venkataramanan 2003) writes rho = -beta exp(...) <= 0
+    in u = F x + rho B^T P x; our law subtracts rho v (Eq. (2)), so the sign flips.  rho is
+    beta e^-alpha at the step and rises to beta at the target.  A joint with e(0) = 0 (no
+    step) gets rho = beta.  docs/cnf_design.md, "rho for set points".
+    """
+    e = np.abs(np.asarray(e, dtype=float))
+    start = np.abs(np.asarray(e_start, dtype=float))
+    ratio = np.divide(e, start, out=np.zeros(np.broadcast(e, start).shape), where=start > 0.0)
+    return np.asarray(amplitude, dtype=float) * np.exp(-np.asarray(decay, dtype=float) * ratio)
