@@ -315,10 +315,32 @@ class TrackingController:
         self._control_law(inputs, self._gains, self._btp, inertia, bias, self._theta,
                           self._centers_array, self._flags, scalars, out)
         values = out.tolist()
+        if not math.isfinite(sum(values[7 * n:8 * n])):
+            raise self._torque_not_finite(q, qdot)
+        return self._take_outputs(values)
+
+    def _torque_not_finite(self, q, qdot):
+        return FloatingPointError(f'{self.name}: torque is not finite for q={tuple(q)}, '
+                                  f'qdot={tuple(qdot)}')
+
+    def _compiled_law(self):
+        """
+        Return the n-joint law's arrays for a caller that runs the kernels itself, or None.
+
+        (gains, B^T P, theta, centres, flags, scalars, out) as
+        joint_space_kernels.control_law takes them, for the offline loop of
+        core/simulation.py, which sets scalars[0] = dt; theta is updated in place.  None
+        on the scalar fast path.  The caller hands the last ``out`` to :meth:`_take_outputs`.
+        """
+        if self.fast_path:
+            return None
+        return (self._gains, self._btp, self._theta, self._centers_array, self._flags,
+                self._scalars, self._out)
+
+    def _take_outputs(self, values):
+        """Set the internals from control_law's ``out`` (a list); returns the torque."""
+        n = self.n_joints
         torque = tuple(values[7 * n:8 * n])
-        if not math.isfinite(sum(torque)):
-            raise FloatingPointError(f'{self.name}: torque is not finite for q={tuple(q)}, '
-                                     f'qdot={tuple(qdot)}')
         self.error = tuple(values[:2 * n])
         self.v = tuple(values[2 * n:3 * n])
         if self.kind.adaptive_law is not None:

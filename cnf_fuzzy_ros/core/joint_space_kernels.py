@@ -14,6 +14,12 @@ M, C qdot + G and the ABA; these kernels do only what lies between its calls.
 * :func:`rk4_stage_input` / :func:`rk4_stage_rate` / :func:`rk4_combine`: the classical
   RK4 of plant.rk4 on the stacked state x = (q, qdot) with the friction and disturbance
   of Section 3.1 (errata E2, E3) added to the torque; plant.rk4 is their oracle.
+  :func:`rk4_begin` and :func:`rk4_stage` chain them so that one call lies between two
+  ABA calls (plant.CompiledRk4 and the offline loop).
+* :func:`offline_tick`: the offline loop's work between Pinocchio's calls at one tick:
+  the law, the tick's row of the log, the plant's clamp and the first RK4 stage
+  (core/simulation.py; the oracle is the loop of TrackingController.step and
+  ArmPlant.step, which a test matches bit for bit).
 
 Imported only for an arm other than the paper's: the closed-form arm never needs Numba.
 """
@@ -24,9 +30,12 @@ from numba import njit
 import numpy as np
 
 #: Rows of the plant's workspace: the state, the four stage rates, the stage state, the
-#: applied torque and the friction coefficients (rows of 2n; torque rows use the first n).
+#: applied torque and the friction coefficients (rows of 2n; torque rows use the first n),
+#: the plant's torque limits, the divergence bounds (|q| max, |qdot| max) and, in
+#: FREQUENCY[0], the disturbance's w [rad/s].
 X, K1, XS, TAU, TOTAL, VISCOUS, COULOMB, AMPLITUDE = 0, 1, 5, 6, 7, 8, 9, 10
-WORKSPACE_ROWS = 11
+LIMIT, BOUNDS, FREQUENCY = 11, 12, 13
+WORKSPACE_ROWS = 14
 #: Flags of control_law.
 LAW_NONE, LAW_GRADIENT, LAW_LEAKAGE = 0, 1, 2
 STRUCTURE_PAPER, STRUCTURE_PER_JOINT = 0, 1
@@ -77,6 +86,42 @@ def rk4_combine(work, h6):
     for i in range(work.shape[1]):
         work[X, i] = work[X, i] + h6 * (((work[K1, i] + 2.0 * work[K1 + 1, i])
                                          + 2.0 * work[K1 + 2, i]) + work[K1 + 3, i])
+
+
+@njit(cache=True)
+def rk4_begin(work, t):
+    """Form the first stage's input of an RK4 step from t (x itself; F at time t)."""
+    rk4_stage_input(work, 0, 0.0, math.sin(work[FREQUENCY, 0] * t))
+
+
+@njit(cache=True)
+def rk4_stage(work, stage, acceleration, t, h):
+    """
+    Store stage ``stage``'s rate, then form the next stage's input or (stage 3) advance x.
+
+    The RK4 step of length ``h`` starts at ``t``; stages 1 and 2 are evaluated at
+    t + h/2, stage 3 at t + h (plant.rk4's order).  Returns 0, or after stage 3 the
+    divergence check of the new x against the BOUNDS row (ArmPlant.step's rule, which
+    also catches NaN): 1 for a position, 2 for a velocity out of bounds.
+    """
+    rk4_stage_rate(work, stage, acceleration)
+    hh = 0.5 * h
+    if stage < 2:
+        rk4_stage_input(work, stage + 1, hh, math.sin(work[FREQUENCY, 0] * (t + hh)))
+        return 0
+    if stage == 2:
+        rk4_stage_input(work, 3, h, math.sin(work[FREQUENCY, 0] * (t + h)))
+        return 0
+    rk4_combine(work, h / 6.0)
+    n = work.shape[1] // 2
+    position, velocity = work[BOUNDS, 0], work[BOUNDS, 1]
+    for i in range(n):
+        if not -position <= work[X, i] <= position:
+            return 1
+    for i in range(n):
+        if not -velocity <= work[X, n + i] <= velocity:
+            return 2
+    return 0
 
 
 @njit(cache=True)
@@ -222,6 +267,64 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
         tau[i] = total
 
 
+@njit(cache=True)
+def offline_tick(k, start, work, crba_m, bias, reference, log, gains, btp, theta, centers,
+                 flags, scalars, out):
+    """
+    Tick ``k`` of the offline n-joint loop between Pinocchio's calls; returns 0 or 1.
+
+    ``work`` is the plant's workspace (its X row the state at tick k), ``crba_m`` crba's
+    M (its upper triangle mirrored, as UrdfArm.inertia does), ``bias`` nonLinearEffects'
+    C qdot + G, ``reference`` one row per tick (t_k, q_d, qdot_d, qddot_d); the law's
+    arrays are TrackingController's (``scalars[0]`` = dt).  Runs :func:`control_law`;
+    a non-finite torque returns 1 with nothing logged (the caller raises, as
+    TrackingController.step does).  Otherwise writes row k of ``log`` in
+    simulation.build_series' layout (t, q, qdot, q_d, qdot_d, tau, M fhat,
+    ||theta||, rho, sat_h flags, torque flags), clamps tau to the LIMIT row into TAU
+    (ArmPlant.clamp: a non-finite entry becomes 0) and forms the first RK4 stage's
+    input at the plant time ``start`` (:func:`rk4_begin`).
+    """
+    n = bias.shape[0]
+    inputs = np.empty(5 * n)
+    for i in range(2 * n):
+        inputs[i] = work[X, i]
+    for i in range(3 * n):
+        inputs[2 * n + i] = reference[k, 1 + i]
+    inertia = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            inertia[i, j] = crba_m[j, i] if i > j else crba_m[i, j]
+    control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalars, out)
+    total = 0.0
+    for i in range(n):
+        total += out[7 * n + i]
+    if not math.isfinite(total):
+        return 1
+    row = log[k]
+    row[0] = reference[k, 0]
+    for i in range(4 * n):                       # q, qdot, then q_d, qdot_d
+        row[1 + i] = inputs[i]
+    for i in range(n):
+        row[1 + 4 * n + i] = out[7 * n + i]      # tau
+        row[1 + 5 * n + i] = out[4 * n + i]      # M fhat
+        row[2 + 6 * n + i] = out[5 * n + i]      # rho
+        row[2 + 7 * n + i] = out[6 * n + i]      # sat_h flags
+        row[2 + 8 * n + i] = out[8 * n + i]      # torque-limit flags
+    row[1 + 6 * n] = out[9 * n]
+    for i in range(n):
+        tau = out[7 * n + i]
+        limit = work[LIMIT, i]
+        if not -math.inf < tau < math.inf:
+            tau = 0.0
+        elif tau > limit:
+            tau = limit
+        elif tau < -limit:
+            tau = -limit
+        work[TAU, i] = tau
+    rk4_begin(work, start)
+    return 0
+
+
 def warm_up():
     """
     Compile every kernel now (or load it from Numba's cache), on a 2-joint dummy.
@@ -235,8 +338,15 @@ def warm_up():
     rk4_stage_input(work, 1, 0.5, 0.0)
     rk4_stage_rate(work, 1, np.zeros(n))
     rk4_combine(work, 1.0)
+    rk4_begin(work, 0.5)
+    rk4_stage(work, 3, np.zeros(n), 0.0, 1.0)
     for law, structure in ((LAW_GRADIENT, STRUCTURE_PAPER), (LAW_LEAKAGE, STRUCTURE_PER_JOINT)):
         control_law(np.zeros(5 * n), np.ones((6, n)), np.zeros((n, 2 * n)), np.eye(n),
                     np.zeros(n), np.zeros((25 if structure else 5, n)), np.linspace(-1, 1, 5),
                     np.array([1, law, structure], dtype=np.int64),
                     np.array([1e-3, 1.0, 1e-3, -1.0, 1e4, 0.1]), np.zeros(9 * n + 1))
+    offline_tick(0, 0.0, work, np.eye(n), np.zeros(n), np.zeros((1, 3 * n + 1)),
+                 np.zeros((1, 9 * n + 2)), np.ones((6, n)), np.zeros((n, 2 * n)),
+                 np.zeros((5, n)), np.linspace(-1, 1, 5),
+                 np.array([1, LAW_GRADIENT, STRUCTURE_PAPER], dtype=np.int64),
+                 np.array([1e-3, 1.0, 1e-3, -1.0, 1e4, 0.1]), np.zeros(9 * n + 1))

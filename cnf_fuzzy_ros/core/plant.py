@@ -86,7 +86,7 @@ class ArmPlant:
         self._rk4 = rk4_for(model)
         if hasattr(model, 'forward_dynamics_of_arrays') and \
                 type(uncertainty) is FrictionDisturbance and not uncertainty.coulomb_of_joint1:
-            self._rk4 = compiled_rk4(model, uncertainty)    # the URDF arm's fast path
+            self._rk4 = CompiledRk4(model, uncertainty)     # the URDF arm's fast path
 
     @classmethod
     def from_config(cls, cfg, model, uncertainty):
@@ -126,6 +126,11 @@ class ArmPlant:
             self._period, self._period_ns = period, int(round(period * 1e9))
         self.time_ns += self._period_ns
         self.state = q + w
+        self.check_bounds(q, w)
+        return self.state
+
+    def check_bounds(self, q, w):
+        """Raise :class:`Diverged` (at :attr:`time`) if q or qdot is non-finite or too large."""
         pmax, vmax = self.divergence_position, self.divergence_velocity
         for x in q:
             if not -pmax <= x <= pmax:        # also true for NaN
@@ -133,7 +138,23 @@ class ArmPlant:
         for x in w:
             if not -vmax <= x <= vmax:
                 raise Diverged(self.time, f'|qdot| > {vmax:g} rad/s or not finite')
-        return self.state
+
+    def compiled_workspace(self):
+        """
+        Return the URDF fast path's :class:`CompiledRk4`, its workspace set for a run.
+
+        The workspace's X row gets the state, LIMIT the torque limits and BOUNDS the
+        divergence bounds, for the offline loop that runs the plant's kernels itself
+        (core/simulation.py); None for any other model or uncertainty.
+        """
+        if not isinstance(self._rk4, CompiledRk4):
+            return None
+        from cnf_fuzzy_ros.core import joint_space_kernels as kernels
+        n, work = self.n_joints, self._rk4.work
+        work[kernels.X] = self.state
+        work[kernels.LIMIT, :n] = self.torque_limit
+        work[kernels.BOUNDS, :2] = self.divergence_position, self.divergence_velocity
+        return self._rk4
 
     @property
     def time(self):
@@ -178,46 +199,51 @@ def rk4(acc, start, h, substeps, q, w, tau):
     return tuple(x[:n]), tuple(x[n:])
 
 
-def compiled_rk4(model, uncertainty):
+class CompiledRk4:
     """
     :func:`rk4` for a URDF arm with FrictionDisturbance: Pinocchio's ABA, the rest compiled.
 
-    Returns a function with rk4's signature (its ``acc`` argument is unused: the stages
-    are ABA(q_s, qdot_s, tau + F(qdot_s, t_s)), as :func:`_forward_dynamics_acceleration`
-    builds them).  Between the four ABA calls of a step the Numba kernels of
-    core/joint_space_kernels.py form the stage states and the torques; a test checks the
-    result against :func:`rk4` to round-off.
+    Called with rk4's signature (its ``acc`` argument is unused: the stages are
+    ABA(q_s, qdot_s, tau + F(qdot_s, t_s)), as :func:`_forward_dynamics_acceleration`
+    builds them).  Between the four ABA calls of a step one Numba kernel of
+    core/joint_space_kernels.py (:func:`rk4_stage`) stores the stage's rate and forms the
+    next stage's state and torque; a test checks the result against :func:`rk4` to
+    round-off.  ``work`` is the kernels' workspace; the offline loop of
+    core/simulation.py runs the same kernels on it (:meth:`ArmPlant.compiled_workspace`).
     """
-    from cnf_fuzzy_ros.core import joint_space_kernels as kernels
-    kernels.warm_up()          # load the compiled code now, not in the first step
-    aba = model.forward_dynamics_of_arrays(copy=False)    # stage_rate copies it at once
-    n = model.n_joints
-    work = np.zeros((kernels.WORKSPACE_ROWS, 2 * n))
-    work[kernels.VISCOUS, :n] = uncertainty.sign * uncertainty.viscous
-    work[kernels.COULOMB, :n] = uncertainty.sign * uncertainty.coulomb
-    work[kernels.AMPLITUDE, :n] = uncertainty.amplitude
-    frequency = uncertainty.w
-    stage_input, stage_rate, combine = (kernels.rk4_stage_input, kernels.rk4_stage_rate,
-                                        kernels.rk4_combine)
-    state, stage_q, stage_w = work[kernels.X], work[kernels.XS, :n], work[kernels.XS, n:]
-    total = work[kernels.TOTAL, :n]
-    sin = math.sin
 
-    def step(acc, start, h, substeps, q, w, tau):
-        state[:n] = q
-        state[n:] = w
-        work[kernels.TAU, :n] = tau
-        hh = 0.5 * h
+    def __init__(self, model, uncertainty):
+        from cnf_fuzzy_ros.core import joint_space_kernels as kernels
+        kernels.warm_up()          # load the compiled code now, not in the first step
+        self.aba = model.forward_dynamics_of_arrays(copy=False)   # rk4_stage copies it
+        n = self.n_joints = model.n_joints
+        work = self.work = np.zeros((kernels.WORKSPACE_ROWS, 2 * n))
+        work[kernels.VISCOUS, :n] = uncertainty.sign * uncertainty.viscous
+        work[kernels.COULOMB, :n] = uncertainty.sign * uncertainty.coulomb
+        work[kernels.AMPLITUDE, :n] = uncertainty.amplitude
+        work[kernels.FREQUENCY, 0] = uncertainty.w
+        self.position, self.velocity = work[kernels.X, :n], work[kernels.X, n:]
+        self.torque = work[kernels.TAU, :n]
+        self.stage_q, self.stage_w = work[kernels.XS, :n], work[kernels.XS, n:]
+        self.stage_torque = work[kernels.TOTAL, :n]
+        self._begin, self._stage = kernels.rk4_begin, kernels.rk4_stage
+
+    def __call__(self, acc, start, h, substeps, q, w, tau):
+        """Run :func:`rk4`'s ``substeps`` steps of ``h`` from ``start``; returns (q, w)."""
+        work, aba = self.work, self.aba
+        begin, stage = self._begin, self._stage
+        stage_q, stage_w, torque = self.stage_q, self.stage_w, self.stage_torque
+        self.position[:] = q
+        self.velocity[:] = w
+        self.torque[:] = tau
         for i in range(substeps):
             t = start + i * h
-            th = t + hh
-            for stage, (offset, at) in enumerate(((0.0, t), (hh, th), (hh, th), (h, t + h))):
-                stage_input(work, stage, offset, sin(frequency * at))
-                stage_rate(work, stage, aba(stage_q, stage_w, total))
-            combine(work, h / 6.0)
-        x = state.tolist()
-        return tuple(x[:n]), tuple(x[n:])
-    return step
+            begin(work, t)
+            stage(work, 0, aba(stage_q, stage_w, torque), t, h)
+            stage(work, 1, aba(stage_q, stage_w, torque), t, h)
+            stage(work, 2, aba(stage_q, stage_w, torque), t, h)
+            stage(work, 3, aba(stage_q, stage_w, torque), t, h)
+        return tuple(self.position.tolist()), tuple(self.velocity.tolist())
 
 
 def rk4_two_joints(acc, start, h, substeps, q, w, tau):

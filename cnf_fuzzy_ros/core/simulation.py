@@ -174,9 +174,12 @@ def _compiled_parts(ctrl, plant):
     Return the compiled loop's parts (law arrays, CompiledRk4, two Pinocchio handles) or None.
 
     The loop applies to URDF arms (the controller's and the plant's, one model or two)
-    whose q is Pinocchio's, a controller on the compiled law and a plant on the
-    compiled RK4 (FrictionDisturbance).
+    whose q is Pinocchio's, a TrackingController itself (not a wrapper such as
+    model_error.NoisyMeasurement, whose step reads something else) on the compiled law
+    and an ArmPlant on the compiled RK4 (FrictionDisturbance).
     """
+    if type(ctrl) is not TrackingController or type(plant) is not ArmPlant:
+        return None
     handles = []
     for model in (ctrl.model, plant.model):
         pinocchio_arguments = getattr(model, 'pinocchio_arguments', None)

@@ -119,6 +119,18 @@ class UrdfArm:
             return lambda q, qdot, tau: aba(model, data, q, qdot, tau)
         return lambda q, qdot, tau: aba(model, data, q, qdot, tau).copy()
 
+    def pinocchio_arguments(self):
+        """
+        Return (pinocchio, model, data) for a caller that passes joint angles as Pinocchio's q.
+
+        For the offline loop that calls crba, nonLinearEffects and aba itself
+        (core/simulation.py); None when q needs :meth:`configuration` (a continuous
+        joint's cos and sin).
+        """
+        if not self._angles_are_configuration:
+            return None
+        return self._pin, self.model, self.data
+
     @property
     def position_limits(self):
         """(lower, upper) per joint [rad] from the URDF's <limit>; +-inf where there is none."""

@@ -264,12 +264,12 @@ def test_scalars_broadcast_and_wrong_lengths_are_refused_by_name():
 
 def test_the_compiled_urdf_rk4_equals_the_readable_rk4(ur5e):
     """The URDF arm's fast path (ABA + Numba kernels) against plant.rk4 with the same F."""
-    from cnf_fuzzy_ros.core.plant import compiled_rk4
+    from cnf_fuzzy_ros.core.plant import CompiledRk4
     friction = FrictionDisturbance(n_joints=6, viscous=[0.5, 2.0, 1.0, 0.1, 0.05, 0.01],
                                    coulomb=0.3, disturbance_amplitude=0.05)
     plant = ArmPlant(ur5e, friction, initial_position=UR5E_Q0)
-    assert plant._rk4.__name__ == 'step'            # the compiled path was chosen
-    fast = compiled_rk4(ur5e, friction)
+    assert isinstance(plant._rk4, CompiledRk4)      # the compiled path was chosen
+    fast = CompiledRk4(ur5e, friction)
     rng = np.random.default_rng(2)
     for _ in range(100):
         q, w = tuple(rng.uniform(-2, 2, 6).tolist()), tuple(rng.uniform(-3, 3, 6).tolist())
