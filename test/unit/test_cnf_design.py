@@ -12,7 +12,7 @@ from scipy import linalg
 
 
 def _boundary_max(p, c, f, samples=200_000):
-    """max |F x| on x^T P x = c by sampling directions (scaled onto the boundary)."""
+    """Return max |F x| on x^T P x = c, sampling directions scaled onto the boundary."""
     angles = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
     u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
     scale = np.sqrt(c / np.einsum('ni,ij,nj->n', u, p, u))
