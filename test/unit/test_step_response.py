@@ -1,0 +1,151 @@
+"""The set-point guarantee along simulated steps, and the step study (core/step_response.py)."""
+
+import json
+import os
+
+from cnf_fuzzy_ros.apps import simulate
+from cnf_fuzzy_ros.core import claims, cnf_design, step_response
+from cnf_fuzzy_ros.core.schema import load_config
+from cnf_fuzzy_ros.core.simulation import simulate as run_loop
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+UR5E = {'model.source': 'urdf', 'model.urdf': os.path.join(ROOT, 'config/robots/ur5e.urdf')}
+
+
+def _step(multiple, extra, overrides=None, controller='cnf', duration=4.0):
+    """Run one step of ``multiple`` x r_max from rest; returns (design, steps, series)."""
+    overrides = overrides or {}
+    base = load_config(None, node='sim', overrides=overrides)
+    design = cnf_design.design_from_config(base)
+    offset = list(base['reference.offset'])
+    steps = [multiple * j['max_step'] for j in design['joints']]
+    cfg = step_response.step_config(None, overrides, offset, steps,
+                                    {**step_response.NO_UNCERTAINTY, **extra})
+    result = run_loop(cfg, controller, duration)
+    assert result.status == 'ok'
+    return design, steps, result.series
+
+
+def _levels(design, series):
+    """x_i^T P_i x_i / c_delta,i along the run, (N, n), from the series' own e and edot."""
+    e = np.asarray(series.q) - np.asarray(series.q_ref)
+    edot = np.asarray(series.qdot) - np.asarray(series.qdot_ref)
+    out = []
+    for i, joint in enumerate(design['joints']):
+        p = np.array(joint['P'])
+        x = np.column_stack([e[:, i], edot[:, i]])
+        out.append(np.einsum('ni,ij,nj->n', x, p, x) / joint['c_delta'])
+    return np.column_stack(out)
+
+
+@pytest.mark.parametrize('multiple, overrides', [(0.5, None), (1.0, None), (1.0, UR5E)])
+def test_linear_part_within_the_admissible_step_never_saturates_and_stays_inside(
+        multiple, overrides):
+    design, steps, series = _step(multiple, {'control.rho_amplitude': 0.0}, overrides)
+    assert not np.asarray(series.accel_saturated).any()           # sat_h never active
+    levels = _levels(design, series)
+    assert levels[0] == pytest.approx(multiple ** 2, rel=1e-9)    # starts where designed
+    assert levels.max() <= 1.0 + 1e-9                             # and never leaves
+    e_end = np.asarray(series.q)[-1] - np.asarray(series.q_ref)[-1]
+    assert np.all(np.abs(e_end) <= 0.02 * np.abs(steps))          # reaches the target
+
+
+# The CNF guarantee assumes the outer torque sat inactive (the design's torque_allows_h):
+# these runs lift the torque limits so that only sat_h and the sampling act.
+DECOUPLED = {'control.torque_limit': 1e6, 'control.rho_decay': 0.0}
+
+
+@pytest.mark.parametrize('fraction', [0.95, 1.05])
+def test_cnf_rho_keeps_the_state_inside_and_the_sampled_loop_breaks_at_its_rho_limit(
+        fraction):
+    # rho constant (decay 0): the value the set-point rho takes near the target
+    base = cnf_design.design_from_config(load_config(None, node='sim'))
+    limit = base['joints'][0]['rho_sampled_limit']                # 430.7 at 1 kHz
+    design, steps, series = _step(1.0, {**DECOUPLED, 'control.rho_amplitude': fraction * limit},
+                                  duration=10.0)
+    assert _levels(design, series).max() <= 1.0 + 1e-9            # the ellipsoid holds
+    late = np.asarray(series.accel_saturated)[-2000:]             # the last 2 s
+    e_end = np.asarray(series.q)[-1] - np.asarray(series.q_ref)[-1]
+    if fraction < 1.0:
+        # continuous-time behaviour: sat_h idle near the target, the target reached (the
+        # final approach at the large-rho pole -p12/p22 = -0.6 /s, hence 10 s)
+        assert not late.any()
+        assert np.all(np.abs(e_end) <= 0.02 * np.abs(steps))
+    else:
+        # above the limit the held loop is unstable near the target: sat_h chatters
+        # between its limits (errata E11); the state stays inside but never settles
+        assert late.mean(axis=0).min() > 0.3
+
+
+def test_paper_torque_limits_break_the_per_joint_guarantee_between_half_and_one_step():
+    # with the paper's rho and torque limits (which cannot deliver h, torque_allows_h
+    # false) the CNF term drives sat_h to h, the outer sat clips, the joints couple
+    design, _, half = _step(0.5, {})
+    assert not design['joints'][1]['torque_allows_h']
+    assert _levels(design, half).max() <= 1.0
+    _, _, full = _step(1.0, {})
+    levels = _levels(design, full)
+    assert levels[:, 0].max() <= 1.0 + 1e-9 and levels[:, 1].max() > 1.1
+
+
+def test_a_step_above_the_admissible_one_is_reported_outside_the_guarantee():
+    document, _ = step_response.run_study(multiples=(1.0, 1.5), variants=['linear'],
+                                          duration=0.5, keep_series=())
+    by_multiple = {(r['multiple'], r['uncertainty']): r for r in document['runs']}
+    for with_f in (False, True):
+        assert {j['guarantee'] for j in by_multiple[(1.0, with_f)]['joints']} == {'inside'}
+        assert {j['guarantee'] for j in by_multiple[(1.5, with_f)]['joints']} == \
+            {'outside the guarantee'}
+    checks = step_response.guarantee_checks(document)
+    assert checks['linear']['outside_steps'] == 2 and checks['linear']['inside_steps'] == 2
+
+
+def test_rise_time_of_a_ramp_and_the_claim_pairs():
+    t = np.linspace(0.0, 1.0, 1001)
+    assert step_response.rise_time(t, -2.0 * t, -2.0) == pytest.approx(0.8, abs=2e-3)
+    assert step_response.rise_time(t, 0.5 * t, 1.0) is None
+    pair = step_response._pair_outcome
+    assert pair(claims.HOLDS, claims.EQUAL) == claims.HOLDS       # less overshoot, same rise
+    assert pair(claims.HOLDS, claims.FAILS) == claims.FAILS       # ... but slower
+    assert pair(claims.EQUAL, claims.HOLDS) == claims.EQUAL
+
+
+@pytest.mark.parametrize('argv, where', [
+    (['--scenario', 'steps', '--controller', 'cnf'], '--controller'),
+    (['--scenario', 'steps', '--duration', '-1'], '--duration'),
+    (['--scenario', 'steps', '--set', 'control.alpha=0'], 'control.alpha'),
+])
+def test_steps_scenario_refuses_bad_input_with_exit_2(argv, where, capsys):
+    assert simulate.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and where in err[0]
+
+
+def test_committed_design_and_paper_study_equal_fresh_runs(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    committed = json.load(open(os.path.join(ROOT, 'docs/cnf_design/paper.json')))
+    fresh = cnf_design.design_from_config(load_config('config/paper.yaml', node='sim'))
+    fresh['config'] = 'config/paper.yaml'
+    _same(committed, fresh, 'design')
+    committed = json.load(open(os.path.join(ROOT, 'docs/step_study/paper/steps.json')))
+    document, _ = step_response.run_study('config/paper.yaml', {}, 'paper', keep_series=())
+    for key, value in document.items():
+        _same(committed[key], value, key)
+    _same(committed['claims'], step_response.study_claims(document), 'claims')
+
+
+def _same(a, b, where):
+    if isinstance(a, dict):
+        assert set(a) == set(b), where
+        for key in a:
+            _same(a[key], b[key], f'{where}.{key}')
+    elif isinstance(a, list):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f'{where}[{i}]')
+    elif isinstance(a, float) or isinstance(b, float):
+        assert a == pytest.approx(b, rel=1e-9, abs=1e-12), where
+    else:
+        assert a == b, where
