@@ -35,8 +35,8 @@ def parse_args(argv):
                         help='ROS 2 parameter file(s); several run side by side '
                         '(default: the paper values)')
     parser.add_argument('--controller', default=None,
-                        help='one of ' + ', '.join(CONTROLLERS) + ', or all '
-                        '(default: control.controller of each config)')
+                        help='one of ' + ', '.join(CONTROLLERS) + ', several joined '
+                        'by commas, or all (default: control.controller of each config)')
     parser.add_argument('--runs', type=int, default=100, help='runs per controller and '
                         'configuration (default 100)')
     parser.add_argument('--duration', type=float,

@@ -161,7 +161,8 @@ def make_campaign(sources, controller, runs, duration, seed, distribution):
     """
     Build and check a Campaign; raises ConfigError before any work.
 
-    ``controller``: a name, 'all', or None (each configuration's ``control.controller``).
+    ``controller``: a name, several joined by commas ('cnf_af1,cnf_af2'), 'all', or None
+    (each configuration's ``control.controller``).
     """
     problems = []
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -170,9 +171,13 @@ def make_campaign(sources, controller, runs, duration, seed, distribution):
         problems.append(f'--duration {duration}: must be > 0')
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         problems.append(f'--seed {seed}: must be an integer >= 0')
-    if controller not in (None, 'all') and controller not in CONTROLLERS:
+    names = list(CONTROLLERS) if controller == 'all' else (
+        None if controller is None else [name.strip() for name in controller.split(',')])
+    if names is not None and (not all(name in CONTROLLERS for name in names)
+                              or len(set(names)) != len(names)):
         problems.append(f'--controller {controller!r}: must be one of '
-                        + ', '.join(CONTROLLERS) + ', all')
+                        + ', '.join(CONTROLLERS) + ', several of them joined by commas '
+                        '(each once), or all')
     joints = {tuple(source.config().joints) for source in sources}
     if len(joints) > 1:
         problems.append('--config: the configurations describe different joints '
@@ -186,9 +191,7 @@ def make_campaign(sources, controller, runs, duration, seed, distribution):
         raise ConfigError(problems)
     pairs = []
     for index, source in enumerate(sources):
-        names = list(CONTROLLERS) if controller == 'all' else [
-            controller or source.config()['control.controller']]
-        pairs.extend((index, name) for name in names)
+        pairs.extend((index, name) for name in names or [source.config()['control.controller']])
     return Campaign(tuple(sources), tuple(pairs), runs, duration, seed, distribution)
 
 
