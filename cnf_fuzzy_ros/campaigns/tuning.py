@@ -512,6 +512,15 @@ def results_document(setup, study, info):
     return document
 
 
+def _log_axis(ax, which):
+    """Log scale with plain tick labels (mathtext labels cost a second per figure here)."""
+    from matplotlib.ticker import FormatStrFormatter, NullFormatter
+    getattr(ax, f'set_{which}scale')('log')
+    axis = ax.xaxis if which == 'x' else ax.yaxis
+    axis.set_major_formatter(FormatStrFormatter('%g'))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def _plottable(record):
     return record['state'] == 'COMPLETE' and not record['diverged_runs']
 
@@ -540,7 +549,7 @@ def draw_history(document, path):
                 ys.append(best)
         if xs and not document['setup']['multi_objective']:
             ax.step(xs, ys, where='post', color='tab:red', label='best feasible so far')
-        ax.set_yscale('log')
+        _log_axis(ax, 'y')
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
@@ -600,8 +609,8 @@ def draw_pareto(document, path):
             ax.axvline(bound['bound'], color='k', linestyle='--', linewidth=0.8)
         if len(names) > 1 and bound['term'] == names[1]:
             ax.axhline(bound['bound'], color='k', linestyle='--', linewidth=0.8)
-    ax.set_xscale('log')
-    ax.set_yscale('log')
+    _log_axis(ax, 'x')
+    _log_axis(ax, 'y')
     ax.set_xlabel(f'{names[0]} (worst joint)' if '[' not in names[0] else names[0])
     ax.set_ylabel(f'{names[1]} (worst joint)' if '[' not in names[1] else names[1])
     ax.grid(True, alpha=0.3, which='both')

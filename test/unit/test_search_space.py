@@ -1,0 +1,99 @@
+"""The tuner's search space: the shipped files load, every bad entry is refused in one line."""
+
+import os
+
+from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
+from cnf_fuzzy_ros.core.schema import ConfigError, defaults, make_config
+import optuna
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@pytest.mark.parametrize('name, n_joints', [('paper_arm', 2), ('ur5e', 6)])
+def test_shipped_spaces_load_and_sample_inside_their_ranges(name, n_joints):
+    space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces', f'{name}.yaml'))
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
+    for _ in range(20):
+        overrides = space.suggest(study.ask(), n_joints)
+        assert set(overrides) == set(space.names)
+        for dim in space.dimensions:
+            values = overrides[dim.name]
+            values = values if dim.per_joint else [values]
+            assert len(values) == (n_joints if dim.per_joint else 1)
+            assert all(dim.low <= v <= dim.high for v in values), dim.name
+
+
+def test_paper_space_points_are_valid_paper_configs():
+    space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces',
+                                               'paper_arm.yaml'))
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
+    for _ in range(5):
+        cfg = make_config(space.suggest(study.ask(), 2))
+        # a per-joint dimension gives each joint its own value
+        assert len(cfg['control.alpha']) == 2 and cfg['control.alpha'][0] != \
+            cfg['control.alpha'][1]
+
+
+def test_choices_integers_and_steps_are_sampled_as_given():
+    space = SearchSpace.from_dict({'parameters': {
+        'fuzzy.structure': {'choices': ['paper', 'per_joint']},
+        'simulation.plant_substeps': {'low': 1, 'high': 3},
+        'control.accel_limit': {'low': 10.0, 'high': 50.0, 'step': 10.0}}})
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    seen = set()
+    for _ in range(30):
+        o = space.suggest(study.ask(), 2)
+        seen.add(o['fuzzy.structure'])
+        assert o['simulation.plant_substeps'] in (1, 2, 3)
+        assert o['control.accel_limit'] in (10.0, 20.0, 30.0, 40.0, 50.0)
+    assert seen == {'paper', 'per_joint'}
+
+
+@pytest.mark.parametrize('entry, words', [
+    ({'control.alphaa': {'low': 1, 'high': 2}}, ('control.alphaa', 'unknown parameter')),
+    ({'fuzzy.gamma': {'low': 5.0, 'high': 5.0}}, ('fuzzy.gamma', 'empty range')),
+    ({'fuzzy.gamma': {'low': 9.0, 'high': 2.0}}, ('fuzzy.gamma', 'empty range')),
+    ({'control.rho_amplitude': {'low': 0.0, 'high': 2.0, 'log': True}},
+     ('control.rho_amplitude', 'log scale needs low > 0')),
+    ({'fuzzy.width': {'low': 'small', 'high': 1.0}}, ('fuzzy.width', 'finite number')),
+    ({'fuzzy.width': {'low': 0.1}}, ('fuzzy.width', 'high missing')),
+    ({'control.alpha': {'low': 0.0, 'high': 3.0}}, ('control.alpha', 'must be > 0')),
+    ({'fuzzy.gamma': {'low': 1.0, 'high': 3.0, 'per_joint': True}},
+     ('fuzzy.gamma', 'not per joint')),
+    ({'fuzzy.structure': {'choices': ['paper', 'bogus']}}, ('fuzzy.structure', "'bogus'")),
+    ({'simulation.control_rate': {'low': 500.0, 'high': 2000.0}},
+     ('simulation.control_rate', 'cannot be tuned')),
+    ({'fuzzy.gamma': {'low': 1.0, 'high': 3.0, 'logscale': True}}, ('fuzzy.gamma', 'logscale')),
+    ({'model.gravity_first_angle': {'low': 1.0, 'high': 3.0}},
+     ('model.gravity_first_angle', 'no numeric range')),
+])
+def test_bad_entries_are_refused_in_one_line_naming_entry_and_rule(entry, words):
+    with pytest.raises(ConfigError) as caught:
+        SearchSpace.from_dict({'parameters': entry})
+    message = str(caught.value)
+    assert '\n' not in message
+    for word in words:
+        assert word in message
+
+
+def test_a_file_without_the_parameters_mapping_is_refused(tmp_path):
+    path = tmp_path / 'space.yaml'
+    path.write_text('control.alpha: {low: 1, high: 2}\n', encoding='utf-8')
+    with pytest.raises(ConfigError, match='parameters'):
+        SearchSpace.from_yaml(str(path))
+    with pytest.raises(ConfigError, match='cannot read'):
+        SearchSpace.from_yaml(str(tmp_path / 'missing.yaml'))
+
+
+def test_the_paper_values_lie_inside_the_paper_space():
+    # the tuner can always find the paper's own point (or a better one)
+    space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces',
+                                               'paper_arm.yaml'))
+    paper = defaults()
+    for dim in space.dimensions:
+        value = paper[dim.name]
+        values = value if isinstance(value, list) else [value]
+        if dim.name == 'control.lyapunov_q':
+            values = [max(values)]          # Q = 50 I: the number q
+        assert all(dim.low <= v <= dim.high for v in values), dim.name

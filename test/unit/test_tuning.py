@@ -1,0 +1,162 @@
+"""cnf_fuzzy_tune: tiny studies in a temporary SQLite (0.6 s runs), resumed, seeded, refused."""
+
+import json
+import os
+import shlex
+
+from cnf_fuzzy_ros.apps import tune
+from cnf_fuzzy_ros.campaigns import tuning
+from cnf_fuzzy_ros.core.schema import load_config, read_parameter_file
+import optuna
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SPACE = ('parameters:\n'
+         '  control.alpha: {low: 2.0, high: 20.0, log: true, per_joint: true}\n'
+         '  fuzzy.gamma: {low: 10.0, high: 5000.0, log: true}\n')
+
+
+@pytest.fixture
+def files(tmp_path):
+    """Write a short base config (metrics window 0.3 s) and a small search space."""
+    base = tmp_path / 'base.yaml'
+    base.write_text('/**:\n  ros__parameters:\n    metrics:\n      error_window_start: 0.3\n',
+                    encoding='utf-8')
+    space = tmp_path / 'space.yaml'
+    space.write_text(SPACE, encoding='utf-8')
+    return tmp_path, str(base), str(space)
+
+
+def _args(tmp, base, space, out='out', *extra):
+    return ['--config', base, '--space', space, '--duration', '0.6', '--trials', '2',
+            '--batch', '2', '--out', str(tmp / out), *extra]
+
+
+def _results(tmp, out='out'):
+    return json.loads((tmp / out / 'results.json').read_text(encoding='utf-8'))
+
+
+def _bad(capsys, argv):
+    code = tune.main(argv)
+    err = capsys.readouterr().err.strip()
+    return code, err
+
+
+def test_single_objective_study_resumes_with_the_same_command(files, capsys):
+    tmp, base, space = files
+    argv = _args(tmp, base, space, 'out', '--constraint', 'max_abs_error_after_5s<=0.05',
+                 '--seed', '5')
+    assert tune.main(argv) == 0
+    first = _results(tmp)
+    assert first['study']['trials'] == 2
+    assert tune.main(argv) == 0                     # the same command: resumed
+    second = _results(tmp)
+    assert second['study']['name'] == first['study']['name']
+    assert second['study']['trials'] == 4
+    stored = optuna.load_study(study_name='cnf_fuzzy_tune',
+                               storage=f"sqlite:///{tmp / 'out' / 'study.db'}")
+    assert len(stored.trials) == 4
+    # the first session's trials are kept, and the second drew new points
+    assert [t['params'] for t in second['trials'][:2]] == [t['params'] for t in first['trials']]
+    assert second['trials'][2]['params'] != second['trials'][0]['params']
+    for name in ('report.md', 'history.png', 'pareto.png', 'tuned.yaml'):
+        assert (tmp / 'out' / name).is_file(), name
+    # feasibility and value, recomputed from the stored per-joint metrics
+    for trial in stored.trials:
+        metrics = trial.user_attrs['metrics']
+        assert trial.value == pytest.approx(max(metrics['rms_error']))
+        assert tuning.feasible(trial) == (max(metrics['max_abs_error_after_5s']) <= 0.05)
+    # the parameter file: loads through the schema, names the command, holds the best
+    path = tmp / 'out' / 'tuned.yaml'
+    text = path.read_text(encoding='utf-8')
+    assert '#   cnf_fuzzy_tune ' + shlex.join(argv) + '\n' in text
+    best = stored.trials[second['best']['trial']]
+    cfg = load_config(str(path))
+    assert cfg['control.alpha'] == pytest.approx([best.params['control.alpha[0]'],
+                                                  best.params['control.alpha[1]']], rel=1e-12)
+    assert cfg['fuzzy.gamma'] == pytest.approx(best.params['fuzzy.gamma'], rel=1e-12)
+    assert read_parameter_file(str(path))['metrics.error_window_start'] == 0.3
+    pool = [t for t in stored.trials if tuning.feasible(t)] or stored.trials
+    assert best.value == min(t.value for t in pool)
+    # a study made for other objectives is not resumed
+    capsys.readouterr()
+    code, err = _bad(capsys, _args(tmp, base, space, 'out', '--objectives',
+                                   'torque_total_variation'))
+    assert code == 2 and 'another search space, objective' in err
+    assert len(optuna.load_study(study_name='cnf_fuzzy_tune',
+                                 storage=f"sqlite:///{tmp / 'out' / 'study.db'}").trials) == 4
+
+
+def test_the_seed_makes_the_sampled_parameters_deterministic(files):
+    tmp, base, space = files
+    params = {}
+    for out in ('a', 'b'):
+        assert tune.main(_args(tmp, base, space, out, '--seed', '3')) == 0
+        params[out] = [t['params'] for t in _results(tmp, out)['trials']]
+    assert params['a'] == params['b']
+    # another seed draws other points (sampled only, nothing simulated)
+    args = tune.parse_args(_args(tmp, base, space, 'c', '--seed', '4'))
+    setup = tune.build_setup(args)
+    study = tuning.open_study(setup, tuning.open_storage('sqlite:///:memory:'), 'c')
+    other = [study.ask() for _ in range(2)]
+    for trial in other:
+        setup.space.suggest(trial, 2)
+    assert [t.params for t in other] != params['a']
+
+
+def test_multi_objective_gives_a_pareto_front_and_weights_a_sum(files):
+    tmp, base, space = files
+    assert tune.main(_args(tmp, base, space, 'multi', '--objectives',
+                           'rms_error,torque_total_variation[1]', '--trials', '4')) == 0
+    document = _results(tmp, 'multi')
+    assert document['setup']['multi_objective']
+    values = {t['number']: t['values'] for t in document['trials']}
+    front = set(document['pareto_front'])
+    assert front and document['best']['trial'] in front
+    for n, v in values.items():      # on the front exactly when no trial is better on both
+        dominated = any(w[0] <= v[0] and w[1] <= v[1] and w != v for w in values.values())
+        assert (n in front) == (not dominated)
+    assert (tmp / 'multi' / 'pareto.png').is_file()
+
+    assert tune.main(_args(tmp, base, space, 'sum', '--objectives',
+                           'rms_error,torque_total_variation', '--weights', '1,1e-4')) == 0
+    document = _results(tmp, 'sum')
+    assert not document['setup']['multi_objective']
+    for trial in optuna.load_study(study_name='cnf_fuzzy_tune', storage='sqlite:///'
+                                   + str(tmp / 'sum' / 'study.db')).trials:
+        m = trial.user_attrs['metrics']
+        assert trial.value == pytest.approx(max(m['rms_error'])
+                                            + 1e-4 * max(m['torque_total_variation']))
+
+
+@pytest.mark.parametrize('change, words', [
+    (('--space', 'unknown.yaml'), ('control.alphaa', 'unknown parameter')),
+    (('--space', 'empty.yaml'), ('fuzzy.gamma', 'empty range')),
+    (('--storage', 'nosuchdb://x/y'), ('--storage', 'cannot be opened')),
+    (('--storage', 'sqlite:////nonexistent/dir/study.db'), ('--storage', 'cannot be opened')),
+    (('--constraint', 'rms_error<0.1'), ('--constraint', 'TERM<=BOUND')),
+    (('--objectives', 'rms'), ('--objectives', 'rms_error')),
+    (('--objectives', 'rms_error[2]'), ('joint index', '2 joints')),
+    (('--weights', '1,2'), ('--weights', 'one per objective')),
+    (('--model-errors', '3'), ('--distribution',)),
+])
+def test_each_bad_input_is_one_line_and_exit_2_before_any_work(files, capsys, change, words):
+    tmp, base, space = files
+    (tmp / 'unknown.yaml').write_text('parameters:\n  control.alphaa: {low: 1, high: 2}\n',
+                                      encoding='utf-8')
+    (tmp / 'empty.yaml').write_text('parameters:\n  fuzzy.gamma: {low: 3, high: 3}\n',
+                                    encoding='utf-8')
+    argv = _args(tmp, base, space, 'bad')
+    option = change[0]
+    if option in argv:
+        argv[argv.index(option) + 1] = str(tmp / change[1]) if option == '--space' \
+            else change[1]
+    else:
+        argv += list(change)
+    code, err = _bad(capsys, argv)
+    assert code == 2
+    assert len(err.splitlines()) == 1 and err.startswith('cnf_fuzzy_tune: ')
+    for word in words:
+        assert word in err
+    assert not (tmp / 'bad' / 'results.json').exists()
+    assert not (tmp / 'bad' / 'study.db').exists() or option == '--storage'
