@@ -92,7 +92,7 @@ def draw_ellipsoids(document, out_dir):
         ax.legend(fontsize=8, loc='upper right')
         path = os.path.join(out_dir, f"ellipsoid_{j['joint']}.png")
         fig.tight_layout()
-        fig.savefig(path, dpi=80)
+        fig.savefig(path, dpi=64)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -108,7 +108,7 @@ def draw_step_figure(document, kept, path, multiple=1.0, joints=None):
     plt = _pyplot()
     names = document['joints']
     joints = list(range(len(names))) if joints is None else list(joints)
-    fig, axes = plt.subplots(len(joints), 1, figsize=(8, 1.2 + 2.2 * len(joints)),
+    fig, axes = plt.subplots(len(joints), 1, figsize=(8, 1.2 + 1.8 * len(joints)),
                              sharex=True, squeeze=False)
     colors = {'linear': 'k', 'cnf': 'tab:red', 'cnf_af1': 'tab:blue', 'cnf_af2': 'tab:green',
               'cnf_sp': 'tab:purple'}
@@ -129,7 +129,7 @@ def draw_step_figure(document, kept, path, multiple=1.0, joints=None):
     axes[-1, 0].set_xlabel('time t [s]')
     fig.suptitle(f"{document['arm']}: steps of {multiple:g} x the admissible step")
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    fig.savefig(path, dpi=64)
     plt.close(fig)
     return path
 

@@ -14,6 +14,8 @@ given with ``--root``).  What it writes:
   UR5e's ``docs/offline_ur5e`` and
   ``docs/offline_ur5e_per_joint`` (cnf_fuzzy_sim --out, without the ``.npz`` series,
   which are large and not read by anything committed);
+* ``docs/cnf_design`` (cnf_fuzzy_design for config/paper.yaml) and ``docs/step_study``
+  (cnf_fuzzy_sim --scenario steps on the paper arm and the UR5e);
 * with ``--bench``: ``docs/benchmarks/record.json`` (cnf_fuzzy_bench --ros --bags; several
   minutes, and machine dependent);
 * with ``--faults``: ``docs/faults`` (test/support/fault_scenarios.py; realtime DDS runs);
@@ -29,7 +31,7 @@ import os
 import subprocess
 import sys
 
-from cnf_fuzzy_ros.apps import grid_search, simulate
+from cnf_fuzzy_ros.apps import design, grid_search, simulate
 from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.report.generated_docs import render_blocks, replace_blocks
 
@@ -59,6 +61,28 @@ def regenerate_offline(root):
             raise SystemExit(f'regenerate_docs: cnf_fuzzy_sim failed for {out_dir} ({code})')
         for path in glob.glob(os.path.join(root, out_dir, '*.npz')):
             os.remove(path)
+
+
+#: (output folder, cnf_fuzzy_sim arguments) of the committed step studies (--scenario steps).
+STEP_STUDIES = (
+    ('docs/step_study/paper', ('--config', 'config/paper.yaml')),
+    ('docs/step_study/ur5e', ('--urdf', 'config/robots/ur5e.urdf')),
+)
+
+
+def regenerate_set_point_design(root):
+    """Rewrite docs/cnf_design (cnf_fuzzy_design) and docs/step_study (--scenario steps)."""
+    for out_dir in ('docs/cnf_design', *(out for out, _ in STEP_STUDIES)):
+        os.makedirs(os.path.join(root, out_dir), exist_ok=True)
+    code = design.main(['--config', 'config/paper.yaml', '--json', 'docs/cnf_design/paper.json',
+                        '--out', 'docs/cnf_design'])
+    if code:
+        raise SystemExit(f'regenerate_docs: cnf_fuzzy_design failed ({code})')
+    for out_dir, arguments in STEP_STUDIES:
+        code = simulate.main(['--scenario', 'steps', *arguments, '--out', out_dir, '--json',
+                              os.path.join(out_dir, 'steps.json')])
+        if code:
+            raise SystemExit(f'regenerate_docs: the step study failed for {out_dir} ({code})')
 
 
 def regenerate_bench(root):
@@ -115,6 +139,7 @@ def main(argv=None):
         if code:
             return code
         regenerate_offline(root)
+        regenerate_set_point_design(root)
         if args.bench:
             regenerate_bench(root)
         if args.faults:

@@ -189,7 +189,7 @@ def _run(document, variant, with_f, multiple):
 
 
 def _compare(document, metric, a, b, with_f, multiple, joint, not_worse=False):
-    """One comparison "a better than b" on ``metric``; ``not_worse``: equal also holds."""
+    """Return one comparison "a better than b" on ``metric`` (``not_worse``: equal holds)."""
     run_a, run_b = (_run(document, v, with_f, multiple) for v in (a, b))
     va, vb = run_a['joints'][joint][metric], run_b['joints'][joint][metric]
     ok_a, ok_b = run_a['status'] == 'ok', run_b['status'] == 'ok'
@@ -232,7 +232,8 @@ def study_claims(document, multiples=None):
     """
     Judge the study's claims on one arm's document; returns [{'claim', 'verdict', ...}].
 
-    Each claim is a set of comparisons, one per (variant, step multiple, joint): the
+    Each claim is a set of comparison pairs, one per (variant, step multiple, joint), each
+    stored as [variant's value, linear part's value, outcome]: the
     variant's overshoot is smaller than the linear part's, and its rise time is not
     longer (an equal rise time within the margin counts as not slower); both are
     combined by :func:`_pair_outcome`.  The comparison rule and margin are the paper
@@ -254,7 +255,8 @@ def study_claims(document, multiples=None):
                                             multiple, j, not_worse=True)
                     pairs.append({'variant': variant, 'multiple': multiple,
                                   'joint': over_c['joint'], 'outcome': _pair_outcome(over, rise),
-                                  'overshoot': over_c, 'rise_time': rise_c})
+                                  'overshoot': [over_c['value_a'], over_c['value_b'], over],
+                                  'rise_time': [rise_c['value_a'], rise_c['value_b'], rise]})
         outcomes = [pair['outcome'] for pair in pairs]
         counts = {o: outcomes.count(o) for o in (claims.HOLDS, claims.EQUAL, claims.FAILS,
                                                  claims.NA)}
@@ -350,9 +352,8 @@ def claims_markdown(rows):
                 o, r = pair['overshoot'], pair['rise_time']
                 examples.append(
                     f"{outcome}: {pair['variant']} {pair['multiple']:g}x {pair['joint']}, "
-                    f"overshoot {_fmt(o['value_a'])} vs {_fmt(o['value_b'])} "
-                    f"rad, rise {_fmt(r['value_a'])} vs {_fmt(r['value_b'])} s"
-                    .replace('n/a s', 'never'))
+                    f'overshoot {_fmt(o[0])} vs {_fmt(o[1])} rad, rise {_fmt(r[0])} vs '
+                    f'{_fmt(r[1])} s'.replace('n/a s', 'never'))
         lines.append(f"| {row['arm']} | {row['claim']} | **{row['verdict']}** | "
                      f'{c[claims.HOLDS]} / {c[claims.EQUAL]} / {c[claims.FAILS]} | '
                      f"{'; '.join(examples) or '-'} |")

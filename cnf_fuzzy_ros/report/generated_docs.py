@@ -180,6 +180,62 @@ def benchmark_table(root):
     return '\n'.join(lines) + '\n'
 
 
+def set_point_design_table(path):
+    """Render the set-point design table of a cnf_fuzzy_design JSON (core/cnf_design.py)."""
+    def render(root):
+        from cnf_fuzzy_ros.core.cnf_design import design_table
+        return design_table(_load_json(root, path))
+    return render
+
+
+def step_study_verdicts(paths):
+    """Render the step study's verdict table of each arm's steps.json, arm after arm."""
+    def render(root):
+        from cnf_fuzzy_ros.core.step_response import claims_markdown
+        return claims_markdown([row for path in paths
+                                for row in _load_json(root, path)['claims']])
+    return render
+
+
+def step_study_runs(paths, multiples=(1.0,)):
+    """Render each arm's step measurements at ``multiples`` x r_max, one table per arm."""
+    def render(root):
+        from cnf_fuzzy_ros.core.step_response import runs_markdown
+        parts = []
+        for path in paths:
+            document = _load_json(root, path)
+            parts.append(f"**{document['arm']}** ({', '.join(document['joints'])}; each cell "
+                         'spans the joints):\n\n' + runs_markdown(document, multiples))
+        return '\n'.join(parts)
+    return render
+
+
+def step_study_guarantee(paths):
+    """Render, per arm and variant, how the joint-steps inside the guarantee ended."""
+    def render(root):
+        lines = ['| arm | variant | joint-steps inside | left the ellipsoid | missed the target '
+                 '| sat_h active | outside the guarantee |', '|---|---|---|---|---|---|---|']
+        for path in paths:
+            document = _load_json(root, path)
+            for key, row in document['guarantee_checks'].items():
+                lines.append(f"| {document['arm']} | {key} | {row['inside_steps']} | "
+                             f"{row['left_ellipsoid']} | {row['missed_target']} | "
+                             f"{row['sat_h_active']} | {row['outside_steps']} |")
+        return '\n'.join(lines) + '\n'
+    return render
+
+
+STEP_STUDY_JSON = ('docs/step_study/paper/steps.json', 'docs/step_study/ur5e/steps.json')
+
+def montecarlo_table(path):
+    """Render a cnf_fuzzy_montecarlo campaign JSON: what ran, then RMS p50 / p95 / max."""
+    def render(root):
+        from cnf_fuzzy_ros.campaigns.montecarlo import campaign_caption, robustness_markdown
+        document = _load_json(root, path)
+        return campaign_caption(document) + '\n' + robustness_markdown(document)
+    return render
+
+
 #: name -> renderer(root); the order is the README's.
 BLOCKS = {
     'offline_paper_metrics': offline_metrics('docs/offline_paper/metrics.json'),
@@ -193,6 +249,10 @@ BLOCKS = {
         'paper': 'docs/offline_ur5e/metrics.json',
         'per_joint': 'docs/offline_ur5e_per_joint/metrics.json'}),
     'faults': fault_table,
+    'cnf_design_paper': set_point_design_table('docs/cnf_design/paper.json'),
+    'step_study_guarantee': step_study_guarantee(STEP_STUDY_JSON),
+    'step_study_verdicts': step_study_verdicts(STEP_STUDY_JSON),
+    'step_study_runs': step_study_runs(STEP_STUDY_JSON),
     'benchmarks': benchmark_table,
 }
 
