@@ -112,16 +112,23 @@ def bench_paper_run(cfg, repeats=5, duration=None):
     Wall time of one offline run per controller (median of ``repeats``).
 
     ``duration`` [s] defaults to simulation.duration (20 s at 1 kHz); the real-time
-    factor is the simulated time over that median.
+    factor is the simulated time over that median.  ``cpu_s_median`` is the process
+    time of the whole simulate() call (set-up and series included), which other
+    processes on a loaded machine inflate less than the wall time.
     """
     duration = float(cfg['simulation.duration'] if duration is None else duration)
     out = {}
     for name in CONTROLLERS:
-        results = [simulate(cfg, name, duration) for _ in range(repeats)]
+        results, cpus = [], []
+        for _ in range(repeats):
+            start = time.process_time()
+            results.append(simulate(cfg, name, duration))
+            cpus.append(time.process_time() - start)
         walls = [r.wall_time for r in results]
         median = statistics.median(walls)
         out[name] = {'wall_s_median': round(median, 4),
                      'wall_s_runs': [round(w, 4) for w in walls],
+                     'cpu_s_median': round(statistics.median(cpus), 4),
                      'real_time_factor': round(duration / median, 1),
                      'status': results[-1].status}
     return out
@@ -149,6 +156,7 @@ def bench_ur5e(quick=False):
                'ur5e_numpy_equations_us_median':
                    max(v['numpy_equations_us_median'] for v in steps),
                'ur5e_run_wall_s_median': max(v['wall_s_median'] for v in runs),
+               'ur5e_run_cpu_s_median': max(v['cpu_s_median'] for v in runs),
                'ur5e_run_real_time_factor': min(v['real_time_factor'] for v in runs),
                'ur5e_run_duration_s': duration}
     return block, summary
@@ -218,6 +226,7 @@ def main(argv=None):
     summary = {
         'controller_step_us_median': max(v['fast_us_median'] for v in step.values()),
         'paper_run_wall_s_median': max(v['wall_s_median'] for v in run.values()),
+        'paper_run_cpu_s_median': max(v['cpu_s_median'] for v in run.values()),
         **ur5e_summary,
         'note': 'worst controller (and fuzzy structure on the UR5e); medians; '
                 '2-core shared machine, expect noise',
