@@ -90,7 +90,7 @@ def _acceleration(t, q1, q2, qd1, qd2, tau1, tau2, a1, a2, a3, g1c, g2c, g1_on_q
 
 
 @njit(cache=True)
-def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series):
+def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series, logged):
     """Run one closed loop; returns (status, rows logged, plant time_ns at the end)."""
     ticks = times.shape[0]
     kp, kv = fp[KP], fp[KV]
@@ -254,6 +254,7 @@ def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series):
         # --- the logged row: metrics accumulated (core.metrics.compute_metrics) ---
         theta_series[k] = theta_norm
         rows = k + 1
+        logged[0], logged[1], logged[2], logged[3] = q1, q2, w1, w2
         ea1 = q1 - qr1
         ea2 = q2 - qr2
         swt = math.sin(fw * tk)
@@ -353,7 +354,7 @@ def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series):
 
 @njit(cache=True, parallel=True)
 def run_paper_arm(fparams, iparams, times, dt, period_ns, refs, noise, acc, theta_series,
-                  status, rows, time_ns):
+                  status, rows, time_ns, logged):
     """
     Run every row of ``fparams`` / ``iparams`` (:data:`F_FIELDS`, :data:`I_FIELDS`).
 
@@ -362,7 +363,8 @@ def run_paper_arm(fparams, iparams, times, dt, period_ns, refs, noise, acc, thet
     ticks, 6) the reference q_d, qdot_d, qddot_d per joint; ``noise`` (noisy runs,
     ticks, 4) the measurement noise added to q, qdot.  Writes ``acc`` (runs, 2,
     :data:`ACC_FIELDS`), ``theta_series`` (runs, ticks) and per run ``status``,
-    ``rows`` (ticks logged) and ``time_ns`` (the plant's clock at the end).
+    ``rows`` (ticks logged), ``time_ns`` (the plant's clock at the end) and ``logged``
+    (q1, q2, qd1, qd2 of the last row logged: a test compares them bit for bit).
     """
     for r in prange(fparams.shape[0]):
         for j in range(2):
@@ -371,7 +373,7 @@ def run_paper_arm(fparams, iparams, times, dt, period_ns, refs, noise, acc, thet
             acc[r, j, LAST_OUTSIDE] = -1.0
             acc[r, j, MAX_LATE] = -np.inf
         s, n, t = _run(fparams[r], iparams[r], times, dt, period_ns, refs, noise, acc[r],
-                       theta_series[r])
+                       theta_series[r], logged[r])
         status[r] = s
         rows[r] = n
         time_ns[r] = t

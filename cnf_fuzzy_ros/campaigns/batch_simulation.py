@@ -76,7 +76,8 @@ def run_batch(configs, controller=None, duration=None, model_errors=None, compil
     for (ticks, dt), members in groups.items():
         for start in range(0, len(members), CHUNK):
             chunk = members[start:start + CHUNK]
-            for (i, _), entry in zip(chunk, _run_chunk([run for _, run in chunk], ticks, dt)):
+            entries_of_chunk, _ = _run_chunk([run for _, run in chunk], ticks, dt)
+            for (i, _), entry in zip(chunk, entries_of_chunk):
                 if entry is None:     # a non-finite torque: simulate raises what it raises
                     entry = simulate(configs[i], names[i], duration,
                                      model_error=errors[i]).summary(configs[i])
@@ -158,7 +159,11 @@ def _parameters(run, kernels):
 
 
 def _run_chunk(chunk, ticks, dt):
-    """Run one chunk of kernel runs of ``ticks`` ticks of ``dt``; returns their entries."""
+    """
+    Run one chunk of kernel runs of ``ticks`` ticks of ``dt``.
+
+    Returns their entries and a (runs, 4) array of the last logged q1, q2, qd1, qd2.
+    """
     from cnf_fuzzy_ros.campaigns import batch_kernels as kernels
     times = np.arange(ticks) * dt
     references, ref_index, noises = [], {}, []
@@ -185,11 +190,13 @@ def _run_chunk(chunk, ticks, dt):
     status = np.zeros(len(chunk), dtype=np.int64)
     rows = np.zeros(len(chunk), dtype=np.int64)
     time_ns = np.zeros(len(chunk), dtype=np.int64)
+    logged = np.zeros((len(chunk), 4))
     kernels.run_paper_arm(fparams, iparams, times, dt, int(round(dt * 1e9)), refs, noise, acc,
-                          theta, status, rows, time_ns)
-    return [_entry(run, kernels, times, acc[r], theta[r], int(status[r]), int(rows[r]),
-                   int(time_ns[r]), fparams[r])
-            for r, run in enumerate(chunk)]
+                          theta, status, rows, time_ns, logged)
+    entries = [_entry(run, kernels, times, acc[r], theta[r], int(status[r]), int(rows[r]),
+                      int(time_ns[r]), fparams[r])
+               for r, run in enumerate(chunk)]
+    return entries, logged
 
 
 def _entry(run, kernels, times, acc, theta, status, rows, time_ns, fparams):

@@ -1,0 +1,174 @@
+"""run_batch equals simulate run for run; model error distributions are checked and seeded."""
+
+import math
+import os
+
+from cnf_fuzzy_ros.campaigns import batch_simulation
+from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
+from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+from cnf_fuzzy_ros.core.model_error import ModelError
+from cnf_fuzzy_ros.core.schema import ConfigError, make_config
+from cnf_fuzzy_ros.core.simulation import simulate
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+UR5E_URDF = os.path.join(ROOT, 'config', 'robots', 'ur5e.urdf')
+DURATION = 2.0
+
+
+def _differences(batch, single, path=''):
+    """Return where two run entries differ: floats by more than 1e-9 (relative above 1)."""
+    if isinstance(single, dict):
+        if set(batch) != set(single):
+            return [(path, sorted(set(batch) ^ set(single)))]
+        return [d for key in single for d in _differences(batch[key], single[key],
+                                                           f'{path}/{key}')]
+    if isinstance(single, list):
+        if len(batch) != len(single):
+            return [(path, len(batch), len(single))]
+        return [d for i, (x, y) in enumerate(zip(batch, single))
+                for d in _differences(x, y, f'{path}[{i}]')]
+    if isinstance(single, float) and isinstance(batch, float):
+        return [] if abs(batch - single) <= 1e-9 * max(1.0, abs(single)) else \
+            [(path, batch, single)]
+    return [] if batch == single else [(path, batch, single)]
+
+
+def _mixed_batch():
+    """Controllers, gains, gamma, rho, F readings, model errors, noise; two runs diverge."""
+    runs = [
+        ({}, 'cnf', None),
+        ({'control.alpha': 6.0, 'fuzzy.gamma': 50.0}, 'af',
+         ModelError(inertia_scale=1.2, viscous_scale=0.5)),
+        ({'control.rho_amplitude': [50.0, 80.0], 'control.rho_decay': [20.0, 60.0]},
+         'cnf_af1', ModelError(position_noise=1e-3, velocity_noise=1e-2, seed=4,
+                               initial_position_offset=(0.05, -0.02))),
+        ({'fuzzy.leakage_k1': 0.01}, 'cnf_af2',
+         ModelError(mass_scale=0.8, coulomb_scale=0.0, disturbance_amplitude_scale=2.0,
+                    disturbance_frequency_scale=1.3, initial_velocity_offset=(0.3, 0.0))),
+        ({}, 'cnf_af2', ModelError(inertia_scale=0.01)),               # diverges at once
+        ({'uncertainty.friction_sign': 'printed', 'uncertainty.coulomb_velocity': 'joint1',
+          'simulation.plant_substeps': 2}, 'cnf_af1', ModelError(inertia_scale=0.9)),
+        ({'control.alpha': [3.0, 4.0]}, 'cnf_af1', None),     # unequal gains: simulate's path
+        ({'model.gravity_first_angle': 'q1', 'model.coriolis_c21': 'printed',
+          'control.torque_limit': [20.0, 10.0]}, 'cnf', ModelError(inertia_scale=1.1)),
+    ]
+    return ([make_config(overrides) for overrides, _, _ in runs],
+            [name for _, name, _ in runs], [error for _, _, error in runs])
+
+
+@pytest.fixture(scope='module')
+def mixed():
+    configs, names, errors = _mixed_batch()
+    single = [simulate(cfg, name, DURATION, model_error=error).summary(cfg)
+              for cfg, name, error in zip(configs, names, errors)]
+    return configs, names, errors, single
+
+
+def test_a_mixed_batch_equals_single_runs_entry_for_entry(mixed, monkeypatch):
+    configs, names, errors, single = mixed
+    looped = []
+
+    def counted(cfg, *args, **kwargs):
+        looped.append(cfg)
+        return simulate(cfg, *args, **kwargs)
+    monkeypatch.setattr(batch_simulation, 'simulate', counted)
+    batch = run_batch(configs, names, DURATION, errors)
+    assert looped == [configs[6]]         # the rest ran in the compiled kernel
+    assert [entry['status'] for entry in single].count('diverged') == 2
+    for i, (b, s) in enumerate(zip(batch, single)):
+        assert not _differences(b, s), (i, names[i], _differences(b, s)[:5])
+    assert single[4]['diverged_at'] == 0.002 and 'qdot' in single[4]['reason']
+
+
+def test_the_kernel_runs_the_same_arithmetic_bit_for_bit(mixed):
+    configs, names, errors, _ = mixed
+    kernel = [i for i in range(len(configs)) if i != 6]
+    runs = [batch_simulation._kernel_run(configs[i], names[i], DURATION, errors[i])
+            for i in kernel]
+    entries, logged = batch_simulation._run_chunk(runs, runs[0]['ticks'], runs[0]['dt'])
+    for i, entry, state in zip(kernel, entries, logged):
+        series = simulate(configs[i], names[i], DURATION, model_error=errors[i]).series
+        assert entry['metrics']['samples'] == len(series)
+        assert state.tolist() == [*series.q[-1], *series.qdot[-1]], (i, names[i])
+
+
+def test_diverged_runs_do_not_touch_the_others(mixed, monkeypatch):
+    configs, names, errors, single = mixed
+    monkeypatch.setattr(batch_simulation, 'CHUNK', 3)       # several kernel calls too
+    healthy = [i for i, entry in enumerate(single) if entry['status'] == 'ok']
+    alone = run_batch([configs[i] for i in healthy], [names[i] for i in healthy], DURATION,
+                      [errors[i] for i in healthy])
+    for i, entry in zip(healthy, alone):
+        assert not _differences(entry, single[i]), (i, names[i])
+
+
+def test_a_urdf_batch_equals_single_runs():
+    cfg = make_config({'model.source': 'urdf', 'model.urdf': UR5E_URDF})
+    errors = [None, ModelError(inertia_scale=1.2, mass_scale=0.9, position_noise=1e-3,
+                               seed=2)]
+    batch = run_batch([cfg, cfg], ['cnf_af2', 'af'], 0.5, errors)
+    for entry, name, error in zip(batch, ['cnf_af2', 'af'], errors):
+        single = simulate(cfg, name, 0.5, model_error=error).summary(cfg)
+        assert not _differences(entry, single)
+        assert len(entry['metrics']['rms_error']) == 6
+
+
+def test_run_batch_refuses_mismatched_inputs():
+    cfg = make_config()
+    with pytest.raises(ValueError, match='1 model errors for 2 configurations'):
+        run_batch([cfg, cfg], 'cnf', 0.01, [None])
+    with pytest.raises(ValueError, match='unknown controller'):
+        run_batch([cfg], 'pid', 0.01)
+
+
+GOOD = {'inertia_scale': {'uniform': [0.8, 1.2]}, 'viscous_scale': {'loguniform': [0.5, 2.0]},
+        'position_noise': {'constant': 0.001},
+        'initial_position_offset': {'normal': [0.0, 0.01]}}
+
+
+def test_samples_are_the_same_whatever_the_chunking():
+    spec = ModelErrorDistribution.from_dict(GOOD)
+    whole = spec.sample(42, 10)
+    assert spec.sample(42, 4) + spec.sample(42, 6, start=4) == whole
+    assert spec.sample(43, 10) != whole
+    for error in whole:
+        assert 0.8 <= error.inertia_scale <= 1.2 and 0.5 <= error.viscous_scale <= 2.0
+        assert error.position_noise == 0.001 and error.mass_scale == 1.0
+        assert len(error.initial_position_offset) == 2
+    assert len({error.seed for error in whole}) == 10
+    assert len(spec.sample(1, 1, n_joints=6)[0].initial_position_offset) == 6
+    assert ModelErrorDistribution.from_dict(spec.as_dict()).sample(42, 10) == whole
+
+
+@pytest.mark.parametrize('spec, says', [
+    ({'stiffness_scale': {'uniform': [0.8, 1.2]}}, "'stiffness_scale': unknown field"),
+    ({'inertia_scale': {'beta': [2.0, 2.0]}}, "unknown distribution 'beta'"),
+    ({'inertia_scale': {'uniform': [1.2, 0.8]}}, 'low 1.2 > high 0.8'),
+    ({'initial_position_offset': {'normal': [0.0, -0.01]}}, 'std -0.01 must be >= 0'),
+    ({'viscous_scale': {'uniform': [0.5, math.inf]}}, 'must be finite'),
+    ({'viscous_scale': {'uniform': [0.5]}}, 'uniform takes 2 parameter'),
+    ({'mass_scale': {'uniform': [0.0, 1.0]}}, 'must be > 0'),
+    ({'inertia_scale': {'normal': [1.0, 0.1]}}, 'normal is unbounded'),
+    ({'coulomb_scale': 1.5}, 'must be a mapping of one kind'),
+])
+def test_bad_distributions_are_refused_in_one_line(spec, says):
+    with pytest.raises(ConfigError) as raised:
+        ModelErrorDistribution.from_dict(spec)
+    message = str(raised.value)
+    assert len(message.splitlines()) == 1 and says in message
+    assert repr(next(iter(spec))) in message
+
+
+def test_a_distribution_file_is_read_and_a_broken_one_refused(tmp_path):
+    good = tmp_path / 'errors.yaml'
+    good.write_text('inertia_scale: {uniform: [0.8, 1.2]}\n'
+                    'viscous_scale: {uniform: [0.5, 1.5]}\n')
+    assert set(ModelErrorDistribution.from_yaml(str(good)).as_dict()) == {
+        'inertia_scale', 'viscous_scale'}
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('inertia_scale: {uniform: [0.8, 1.2\n')
+    for path in (broken, tmp_path / 'missing.yaml'):
+        with pytest.raises(ConfigError) as raised:
+            ModelErrorDistribution.from_yaml(str(path))
+        assert len(str(raised.value).splitlines()) == 1
