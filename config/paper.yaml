@@ -56,6 +56,10 @@
       rho_amplitude: [600.0, 1500.0]
       # Decay rate of rho_i in |edot_i| [s/rad]; rule: one value for every joint or one per joint, >= 0, finite
       rho_decay: [60.0, 47.0]
+      # paper: rho_i = rho_amplitude_i exp(-rho_decay_i |edot_i|) (Section 3.1, errata E13); set_point: rho_i = rho_amplitude_i exp(-rho_error_decay_i |e_i| / |e_i(0)|), e(0) the error when the set point last changed (docs/cnf_design.md); rule: one of paper, set_point
+      rho_form: paper
+      # control.rho_form set_point: alpha_i of exp(-alpha_i |e_i| / |e_i(0)|); rho starts at rho_amplitude exp(-alpha) and rises to rho_amplitude at the target (our choice, not a paper value); rule: one value for every joint or one per joint, >= 0, finite
+      rho_error_decay: 5.0
       # h of sat_h: acceleration command limit per joint (errata E5) [rad/s^2]; rule: one value for every joint or one per joint, > 0, finite
       accel_limit: [47.5, 30.0]
       # u_max of the outer sat: joint torque limit (errata E5); the plant clamps too [N*m]; rule: one value for every joint or one per joint, > 0, finite

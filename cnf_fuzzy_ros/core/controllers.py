@@ -80,6 +80,7 @@ class TrackingController:
         'theta_initial': 'fuzzy.theta_initial', 'gamma': 'fuzzy.gamma',
         'leakage_k1': 'fuzzy.leakage_k1', 'leakage_sign': 'fuzzy.leakage_sign',
         'printed_double_kp': 'control.printed_double_kp', 'theta_max': 'fuzzy.theta_max',
+        'rho_form': 'control.rho_form', 'rho_error_decay': 'control.rho_error_decay',
     }
 
     def __init__(self, name, model=None, fast_path=None, **given):
@@ -109,6 +110,11 @@ class TrackingController:
         def per_joint(key):
             return cnf_law.broadcast_per_joint(value[key], n, self.SETTINGS[key])
         self._rho_a_vec, self._rho_b_vec = per_joint('rho_amplitude'), per_joint('rho_decay')
+        # rho_form set_point (docs/cnf_design.md) runs on the n-joint path only
+        self.rho_form = value['rho_form']
+        if self.rho_form not in cnf_law.RHO_FORMS:
+            raise ValueError(f'rho_form must be one of {cnf_law.RHO_FORMS}')
+        self._rho_c_vec = per_joint('rho_error_decay')
         self._h_vec = per_joint('accel_limit')
         self._limit_vec = per_joint('torque_limit')
         if not np.all(self._limit_vec > 0.0) or not np.all(self._h_vec > 0.0):
@@ -134,11 +140,11 @@ class TrackingController:
         self._rule_weights = fuzzy.rule_weights_of_sum(2 * n, self.fuzzy_centers,
                                                        self.fuzzy_width)
         can_be_fast = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
-                       and self._kp_vec[0] == self._kp_vec[1])
+                       and self._kp_vec[0] == self._kp_vec[1] and self.rho_form == 'paper')
         if fast_path and not can_be_fast:
             raise ValueError('TrackingController: the scalar fast path needs the paper arm '
-                             '(a 2-joint ManipulatorModel), equal gains and the paper '
-                             'fuzzy structure')
+                             '(a 2-joint ManipulatorModel), equal gains, the paper '
+                             'fuzzy structure and the paper rho')
         self.fast_path = can_be_fast if fast_path is None else bool(fast_path)
         if self.fast_path:
             self._p_rows = tuple(float(v) for v in self._btp.ravel())
@@ -170,9 +176,13 @@ class TrackingController:
         self.step = self._step_n
         self._dynamics = _inertia_and_bias(self.model)
         self._control_law = kernels.control_law
+        # set_point: the kernel's rho = a exp(-0 |edot|) = a, with a set before each tick
+        decay = self._rho_b_vec if self.rho_form == 'paper' else np.zeros(self.n_joints)
         self._gains = np.ascontiguousarray(np.vstack([
-            self._kp_vec, self._kv_vec, self._rho_a_vec, self._rho_b_vec, self._h_vec,
+            self._kp_vec, self._kv_vec, self._rho_a_vec, decay, self._h_vec,
             self._limit_vec]))
+        if self.rho_form == 'set_point':
+            self.step = self._step_set_point
         self._btp = np.ascontiguousarray(self._btp)
         self._centers_array = np.array(self.fuzzy_centers)
         law = {None: kernels.LAW_NONE, 'gradient': kernels.LAW_GRADIENT,
@@ -193,6 +203,7 @@ class TrackingController:
         else:
             self._theta = np.ascontiguousarray(self.theta_initial, dtype=float).copy()
             self._theta_norm = float(np.linalg.norm(self._theta))
+        self._set_point, self._e_start = None, np.zeros(n)
         self.error = (0.0,) * (2 * n)
         self.v = self.fhat = self.compensation = self.rho = (0.0,) * n
         self.accel_saturated = self.torque_saturated = (False,) * n
@@ -319,6 +330,16 @@ class TrackingController:
             raise self._torque_not_finite(q, qdot)
         return self._take_outputs(values)
 
+    def _step_set_point(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
+        """One tick with the set-point rho: e(0) taken when q_d changes, then the n-joint law."""
+        e = np.asarray(q, dtype=float) - np.asarray(q_ref, dtype=float)
+        reference = tuple(q_ref)
+        if reference != self._set_point:
+            self._set_point, self._e_start = reference, e
+        self._gains[2] = cnf_law.set_point_gain(e, self._e_start, self._rho_a_vec,
+                                                self._rho_c_vec)
+        return self._step_n(q, qdot, q_ref, qdot_ref, qddot_ref, dt)
+
     def _torque_not_finite(self, q, qdot):
         return FloatingPointError(f'{self.name}: torque is not finite for q={tuple(q)}, '
                                   f'qdot={tuple(qdot)}')
@@ -332,7 +353,7 @@ class TrackingController:
         core/simulation.py, which sets scalars[0] = dt; theta is updated in place.  None
         on the scalar fast path.  The caller hands the last ``out`` to :meth:`_take_outputs`.
         """
-        if self.fast_path:
+        if self.fast_path or self.rho_form == 'set_point':
             return None
         return (self._gains, self._btp, self._theta, self._centers_array, self._flags,
                 self._scalars, self._out)

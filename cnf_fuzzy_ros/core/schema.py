@@ -189,6 +189,17 @@ SCHEMA = (
     ParameterSpec('control.rho_decay', [60.0, 47.0], 's/rad',
                   'Decay rate of rho_i in |edot_i|', (CONTROLLER, SIM), minimum=0.0,
                   per_joint=True, any_arm=ANY_ARM_RHO_DECAY),
+    # Set-point rho of the CNF literature (docs/cnf_design.md; not in the paper)
+    ParameterSpec('control.rho_form', 'paper', '',
+                  'paper: rho_i = rho_amplitude_i exp(-rho_decay_i |edot_i|) (Section 3.1, '
+                  'errata E13); set_point: rho_i = rho_amplitude_i exp(-rho_error_decay_i '
+                  '|e_i| / |e_i(0)|), e(0) the error when the set point last changed '
+                  '(docs/cnf_design.md)', (CONTROLLER, SIM), choices=('paper', 'set_point')),
+    ParameterSpec('control.rho_error_decay', 5.0, '',
+                  'control.rho_form set_point: alpha_i of exp(-alpha_i |e_i| / |e_i(0)|); '
+                  'rho starts at rho_amplitude exp(-alpha) and rises to rho_amplitude at the '
+                  'target (our choice, not a paper value)', (CONTROLLER, SIM), minimum=0.0,
+                  per_joint=True, any_arm=5.0),
     ParameterSpec('control.accel_limit', [47.5, 30.0], 'rad/s^2',
                   'h of sat_h: acceleration command limit per joint (errata E5)',
                   (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True,

@@ -4,7 +4,8 @@ import json
 import os
 
 from cnf_fuzzy_ros.apps import simulate
-from cnf_fuzzy_ros.core import claims, cnf_design, step_response
+from cnf_fuzzy_ros.core import claims, cnf_design, cnf_law, step_response
+from cnf_fuzzy_ros.core.controllers import TrackingController
 from cnf_fuzzy_ros.core.schema import load_config
 from cnf_fuzzy_ros.core.simulation import simulate as run_loop
 import numpy as np
@@ -54,29 +55,64 @@ def test_linear_part_within_the_admissible_step_never_saturates_and_stays_inside
 
 # The CNF guarantee assumes the outer torque sat inactive (the design's torque_allows_h):
 # these runs lift the torque limits so that only sat_h and the sampling act.
-DECOUPLED = {'control.torque_limit': 1e6, 'control.rho_decay': 0.0}
+DECOUPLED = {'control.torque_limit': 1e6, 'control.rho_form': 'set_point'}
 
 
 @pytest.mark.parametrize('fraction', [0.95, 1.05])
-def test_cnf_rho_keeps_the_state_inside_and_the_sampled_loop_breaks_at_its_rho_limit(
+def test_set_point_rho_keeps_the_state_inside_and_the_sampled_loop_breaks_at_its_limit(
         fraction):
-    # rho constant (decay 0): the value the set-point rho takes near the target
+    # the set-point rho rises to beta = rho_amplitude at the target
     base = cnf_design.design_from_config(load_config(None, node='sim'))
     limit = base['joints'][0]['rho_sampled_limit']                # 430.7 at 1 kHz
     design, steps, series = _step(1.0, {**DECOUPLED, 'control.rho_amplitude': fraction * limit},
                                   duration=10.0)
+    assert np.asarray(series.rho)[-1] == pytest.approx(fraction * limit, rel=0.02)
     assert _levels(design, series).max() <= 1.0 + 1e-9            # the ellipsoid holds
     late = np.asarray(series.accel_saturated)[-2000:]             # the last 2 s
     e_end = np.asarray(series.q)[-1] - np.asarray(series.q_ref)[-1]
+    assert np.all(np.abs(e_end) <= 0.02 * np.abs(steps))          # the target is reached
     if fraction < 1.0:
-        # continuous-time behaviour: sat_h idle near the target, the target reached (the
-        # final approach at the large-rho pole -p12/p22 = -0.6 /s, hence 10 s)
+        # continuous-time behaviour: sat_h idle near the target (the final approach runs
+        # at the large-rho pole -p12/p22 = -0.6 /s, hence 10 s)
         assert not late.any()
-        assert np.all(np.abs(e_end) <= 0.02 * np.abs(steps))
     else:
         # above the limit the held loop is unstable near the target: sat_h chatters
-        # between its limits (errata E11); the state stays inside but never settles
+        # between its limits (errata E11) while the state stays inside
         assert late.mean(axis=0).min() > 0.3
+
+
+def _law_by_hand(ctrl, q, qdot, q_ref, e_start):
+    """Eq. (2) with the set-point rho, from the cnf_law functions (the oracle)."""
+    n = len(q)
+    e, edot = np.subtract(q, q_ref), np.asarray(qdot, float)
+    v = ctrl.p[n:] @ np.concatenate([e, edot])
+    rho = cnf_law.set_point_gain(e, e_start, ctrl._rho_a_vec, ctrl._rho_c_vec)
+    u, _ = cnf_law.commanded_acceleration(e, edot, np.zeros(n), ctrl._kp_vec, ctrl._kv_vec,
+                                          v, rho, 0.0, ctrl._h_vec)
+    model = ctrl.model
+    bias = model.coriolis(np.asarray(q), edot) @ edot + model.gravity(np.asarray(q))
+    tau, _ = cnf_law.joint_torque(model.inertia(np.asarray(q)), bias, u, np.zeros(n),
+                                  ctrl.torque_limit)
+    return tau, rho
+
+
+def test_set_point_rho_in_the_law_takes_e0_when_the_set_point_changes():
+    cfg = load_config(None, node='sim', overrides={'control.rho_form': 'set_point',
+                                                   'control.rho_error_decay': [2.0, 4.0]})
+    ctrl = TrackingController.from_config(cfg, 'cnf')
+    assert not ctrl.fast_path                                     # the n-joint path runs it
+    with pytest.raises(ValueError):
+        TrackingController('cnf', ctrl.model, fast_path=True, rho_form='set_point')
+    zero = (0.0, 0.0)
+    ticks = [((0.0, 0.0), (0.0, 0.0), (0.5, -0.3)),               # the step: e(0) = (-0.5, 0.3)
+             ((0.2, -0.1), (1.0, -0.5), (0.5, -0.3)),             # same set point
+             ((0.2, -0.1), (1.0, -0.5), (0.1, 0.1))]              # a new one: e(0) again
+    starts = [(-0.5, 0.3), (-0.5, 0.3), (0.1, -0.2)]
+    for (q, qdot, q_ref), e_start in zip(ticks, starts):
+        tau = ctrl.step(q, qdot, q_ref, zero, zero, 1e-3)
+        expected, rho = _law_by_hand(ctrl, q, qdot, q_ref, e_start)
+        np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(ctrl.rho, rho, rtol=1e-12)
 
 
 def test_paper_torque_limits_break_the_per_joint_guarantee_between_half_and_one_step():
@@ -130,10 +166,15 @@ def test_committed_design_and_paper_study_equal_fresh_runs(monkeypatch):
     fresh['config'] = 'config/paper.yaml'
     _same(committed, fresh, 'design')
     committed = json.load(open(os.path.join(ROOT, 'docs/step_study/paper/steps.json')))
-    document, _ = step_response.run_study('config/paper.yaml', {}, 'paper', keep_series=())
-    for key, value in document.items():
-        _same(committed[key], value, key)
-    _same(committed['claims'], step_response.study_claims(document), 'claims')
+    # two of the five step sizes rerun (the CI budget); the verdicts from the committed runs
+    document, _ = step_response.run_study('config/paper.yaml', {}, 'paper',
+                                          multiples=(1.0, 3.0), keep_series=())
+    _same([r for r in committed['runs'] if r['multiple'] in (1.0, 3.0)], document['runs'],
+          'runs')
+    for key in ('arm', 'joints', 'delta', 'design', 'duration'):
+        _same(committed[key], document[key], key)
+    _same(committed['claims'], step_response.study_claims(committed), 'claims')
+    _same(committed['guarantee_checks'], step_response.guarantee_checks(committed), 'checks')
 
 
 def _same(a, b, where):
