@@ -70,7 +70,7 @@ def run(runs=1000, duration=20.0, single_sample=20):
                  f"{cfg['simulation.control_rate']:g} Hz, controllers {', '.join(CONTROLLERS)} "
                  f'in turn, model error per run from {json.dumps(MODEL_ERROR)} (seed {SEED})'),
         'warm_up': {'wall_s': warm_wall, 'cpu_s': warm_cpu,
-                    'note': "one short run_batch first: loads (or compiles) the kernel"},
+                    'note': 'one short run_batch first: loads (or compiles) the kernel'},
         'batch': {'runs': runs, 'wall_s': wall, 'cpu_s': cpu, 'runs_per_s': runs / wall,
                   'diverged': sum(entry['status'] != 'ok' for entry in batch)},
         'single': {'runs_timed': len(sample), 'wall_s': single_wall, 'cpu_s': single_cpu,

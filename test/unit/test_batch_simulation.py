@@ -21,8 +21,8 @@ def _differences(batch, single, path=''):
     if isinstance(single, dict):
         if set(batch) != set(single):
             return [(path, sorted(set(batch) ^ set(single)))]
-        return [d for key in single for d in _differences(batch[key], single[key],
-                                                           f'{path}/{key}')]
+        return [d for key in single
+                for d in _differences(batch[key], single[key], f'{path}/{key}')]
     if isinstance(single, list):
         if len(batch) != len(single):
             return [(path, len(batch), len(single))]
@@ -35,7 +35,7 @@ def _differences(batch, single, path=''):
 
 
 def _mixed_batch():
-    """Controllers, gains, gamma, rho, F readings, model errors, noise; two runs diverge."""
+    """Return runs of mixed controllers, gains, gamma, rho, F readings, errors; two diverge."""
     runs = [
         ({}, 'cnf', None),
         ({'control.alpha': 6.0, 'fuzzy.gamma': 50.0}, 'af',
