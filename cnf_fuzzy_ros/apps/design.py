@@ -111,7 +111,7 @@ def draw_step_figure(document, kept, path, multiple=1.0, joints=None):
     fig, axes = plt.subplots(len(joints), 1, figsize=(8, 1.2 + 1.8 * len(joints)),
                              sharex=True, squeeze=False)
     colors = {'linear': 'k', 'cnf': 'tab:red', 'cnf_af1': 'tab:blue', 'cnf_af2': 'tab:green',
-              'cnf_sp': 'tab:purple'}
+              'cnf_set_point': 'tab:purple'}
     for row, j in enumerate(joints):
         ax = axes[row, 0]
         for (variant, with_f, m), series in kept.items():

@@ -6,10 +6,12 @@ offset q0 to q0 + m r_max,i, where r_max,i is joint i's admissible step
 (core/cnf_design.py) and m one of :data:`MULTIPLES`.  Each step runs for every variant of
 :data:`VARIANTS` with and without the configured uncertainty F:
 
-``linear``   the linear part alone: ``cnf`` with rho = 0 (u = sat_h(F x));
-``cnf``      CNF, Eq. (2), with the configured rho;
-``cnf_af1``  CNF with adaptive law 1 (Eq. (5), (9));
-``cnf_af2``  CNF with adaptive law 2 (Eq. (5), (10)).
+``linear``         the linear part alone: ``cnf`` with rho = 0 (u = sat_h(F x));
+``cnf``            CNF, Eq. (2), with the configured rho (the paper's rho(edot) by default);
+``cnf_set_point``  CNF with the set-point rho(e) of the CNF literature
+                   (``control.rho_form: set_point``, same rho_amplitude as beta);
+``cnf_af1``        CNF with adaptive law 1 (Eq. (5), (9)), the configured rho;
+``cnf_af2``        CNF with adaptive law 2 (Eq. (5), (10)), the configured rho.
 
 Measured per joint (:func:`step_metrics`): rise time 10-90 % of the step, overshoot
 (metrics.overshoot, in rad and as a fraction of the step), 2 % settling time
@@ -39,6 +41,7 @@ MULTIPLES = (0.25, 0.5, 1.0, 1.5, 3.0)
 VARIANTS = {
     'linear': ('cnf', {'control.rho_amplitude': 0.0}),
     'cnf': ('cnf', {}),
+    'cnf_set_point': ('cnf', {'control.rho_form': 'set_point'}),
     'cnf_af1': ('cnf_af1', {}),
     'cnf_af2': ('cnf_af2', {}),
 }
@@ -204,11 +207,13 @@ def _compare(document, metric, a, b, with_f, multiple, joint, not_worse=False):
                      'outcome': outcome}
 
 
-#: The study's claims: (label, variant(s) judged, with F, against).
+#: The study's claims: (label, variant(s) judged against the linear part, with F).
 STUDY_CLAIMS = (
-    ('CNF reduces overshoot against its linear part without a slower rise (no F)',
-     ('cnf',), False),
-    ('The same under the uncertainty F, CNF alone', ('cnf',), True),
+    ('CNF reduces overshoot against its linear part without a slower rise (no F), '
+     "the paper's rho(edot)", ('cnf',), False),
+    ('The same with the set-point rho(e)', ('cnf_set_point',), False),
+    ('The same under the uncertainty F, CNF alone (either rho)', ('cnf', 'cnf_set_point'),
+     True),
     ('The fuzzy compensator restores that behaviour under F (cnf_af1, cnf_af2 against '
      'the linear part under F)', ('cnf_af1', 'cnf_af2'), True),
 )
