@@ -425,7 +425,10 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
     A readable composition of cnf_law and fuzzy (Eq. (2), (4), (5), (9), (10)) used as
     the oracle for TrackingController.step in tests and as the numpy baseline in the
     benchmark.  ``theta`` is theta-hat before the tick; returns (tau, theta after).
+    The paper's rho only: the set-point rho needs e(0), a state of the controller.
     """
+    if ctrl.rho_form != 'paper':
+        raise ValueError('equation_step: rho_form paper only (the set-point rho keeps e(0))')
     q, qdot = np.asarray(q, float), np.asarray(qdot, float)
     n = q.size
     e, edot = q - np.asarray(q_ref, float), qdot - np.asarray(qdot_ref, float)
