@@ -53,6 +53,7 @@ def _agree(batch, single):
 
 def run(runs=1000, duration=20.0, single_sample=20):
     """Measure and return the record (a JSON-ready dict)."""
+    machine = machine_block()        # the load average before the measurements
     cfg = make_config()
     names = [list(CONTROLLERS)[i % len(CONTROLLERS)] for i in range(runs)]
     errors = ModelErrorDistribution.from_dict(MODEL_ERROR).sample(SEED, runs)
@@ -65,7 +66,7 @@ def run(runs=1000, duration=20.0, single_sample=20):
     agree = sum(_agree(batch[i], entry) for i, entry in zip(sample, singles))
     scale = runs / len(sample)
     record = {
-        'machine': machine_block(),
+        'machine': machine,
         'what': (f'{runs} paper-arm runs (config/paper.yaml) of {duration:g} s at '
                  f"{cfg['simulation.control_rate']:g} Hz, controllers {', '.join(CONTROLLERS)} "
                  f'in turn, model error per run from {json.dumps(MODEL_ERROR)} (seed {SEED})'),
