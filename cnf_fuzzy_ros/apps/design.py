@@ -142,9 +142,6 @@ def run(args):
     if problems:
         raise ConfigError(problems)
     document = cnf_design.design_from_config(cfg, delta)
-    document['config'] = args.config or 'paper defaults'
-    if args.urdf:
-        document['urdf'] = args.urdf
     if args.json:
         write_json(document, args.json)
     if args.out:

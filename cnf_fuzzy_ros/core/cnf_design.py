@@ -136,8 +136,8 @@ def design(alpha, accel_limit, lyapunov_q, delta=DEFAULT_DELTA, joints=None,
     Returns {'delta': delta, 'joints': [...]}, one entry per joint with: joint, alpha, kp,
     kv, F, A_cl, P (the joint's 2x2 block of the configured Lyapunov solve, checked by
     residual and definiteness), lyapunov_residual, p_eigenvalues, h, c_delta, max_step,
-    rho (see :func:`rho_description`), rho_sampled_limit (:func:`sampled_rho_limit`) and
-    rho_sampled_ok (the largest rho of the law below it).  Raises ConfigError with one
+    rho (see :func:`rho_description`), rho_sampled_limit (:func:`sampled_rho_limit`),
+    rho_sampled_ok (the largest rho of the law below it), high_rho_pole and dt.  Raises ConfigError with one
     line per bad input: delta outside (0, 1), a gain or h that is not finite and > 0, a Q
     that is not usable or couples joints.
     """
@@ -187,8 +187,8 @@ def design(alpha, accel_limit, lyapunov_q, delta=DEFAULT_DELTA, joints=None,
             'c_delta': c_delta, 'max_step': max_step(p, c_delta),
             'rho': rho_description(rho_form, rho_a[i], rho_b[i], rho_c[i]),
             'rho_sampled_limit': limit, 'rho_sampled_ok': bool(rho_a[i] < limit),
-            'high_rho_pole': high_rho_pole(p)})
-    return {'delta': delta, 'dt': float(dt), 'joints': entries}
+            'high_rho_pole': high_rho_pole(p), 'dt': float(dt)})
+    return {'delta': delta, 'joints': entries}
 
 
 def high_rho_pole(p):
@@ -230,7 +230,8 @@ def design_from_config(cfg, delta=DEFAULT_DELTA):
     :func:`design` for a schema Config (paper arm or URDF): its gains, h, Q and rho.
 
     Adds per joint torque_at_h (:func:`torque_at_h` at rest at reference.offset),
-    torque_limit and torque_allows_h, and the document's rest_position.
+    torque_limit, torque_allows_h and rest_position (reference.offset, where the step
+    starts).
 
     ``control.printed_double_kp: true`` is refused: the law's kp is then twice the one P
     is solved for, so P is no Lyapunov matrix of the law's linear part.
@@ -252,7 +253,8 @@ def design_from_config(cfg, delta=DEFAULT_DELTA):
             entry['torque_at_h'] = float(tau)
             entry['torque_limit'] = float(limit)
             entry['torque_allows_h'] = bool(tau <= limit)
-    document['rest_position'] = rest.tolist()
+    for entry, q0 in zip(document['joints'], rest):
+        entry['rest_position'] = float(q0)
     return document
 
 

@@ -95,7 +95,7 @@ def test_cli_writes_the_json_schema_and_the_figures(tmp_path, capsys):
     assert design_cli.main(['--json', str(path), '--out', str(tmp_path / 'fig'),
                             '--delta', '0.2']) == 0
     document = json.loads(path.read_text())
-    assert document['delta'] == 0.2
+    assert set(document) == {'delta', 'joints'} and document['delta'] == 0.2
     assert [j['joint'] for j in document['joints']] == ['joint1', 'joint2']
     for joint in document['joints']:
         assert {'joint', 'P', 'c_delta', 'max_step'} <= set(joint)

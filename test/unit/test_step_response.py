@@ -163,7 +163,6 @@ def test_committed_design_and_paper_study_equal_fresh_runs(monkeypatch):
     monkeypatch.chdir(ROOT)
     committed = json.load(open(os.path.join(ROOT, 'docs/cnf_design/paper.json')))
     fresh = cnf_design.design_from_config(load_config('config/paper.yaml', node='sim'))
-    fresh['config'] = 'config/paper.yaml'
     _same(committed, fresh, 'design')
     committed = json.load(open(os.path.join(ROOT, 'docs/step_study/paper/steps.json')))
     # two of the five step sizes rerun (the CI budget); the verdicts from the committed runs
