@@ -4,6 +4,8 @@ Regenerate the committed results under docs/ and the README tables made from the
     python -m cnf_fuzzy_ros.apps.regenerate_docs                 # offline reports, grid, README
     python -m cnf_fuzzy_ros.apps.regenerate_docs --bench         # also the benchmark record
     python -m cnf_fuzzy_ros.apps.regenerate_docs --faults        # also the fault-injection report
+    python -m cnf_fuzzy_ros.apps.regenerate_docs --campaign-bench  # also the batch throughput
+    python -m cnf_fuzzy_ros.apps.regenerate_docs --montecarlo    # also the Monte Carlo campaigns
     python -m cnf_fuzzy_ros.apps.regenerate_docs --readme-only   # only re-render the README
 
 Run from a source checkout (the repository root is found next to the package, or
@@ -19,6 +21,10 @@ given with ``--root``).  What it writes:
 * with ``--bench``: ``docs/benchmarks/record.json`` (cnf_fuzzy_bench --ros --bags; several
   minutes, and machine dependent);
 * with ``--faults``: ``docs/faults`` (test/support/fault_scenarios.py; realtime DDS runs);
+* with ``--campaign-bench``: ``docs/benchmarks/campaign_throughput.json``
+  (benchmarks/campaign_bench.py: 1000 batch runs against single runs; machine dependent);
+* with ``--montecarlo``: ``docs/montecarlo`` and ``docs/montecarlo_ur5e``
+  (cnf_fuzzy_montecarlo, :data:`MONTECARLO_CAMPAIGNS`; minutes, in-process);
 * the README blocks of report.generated_docs, from the files above.
 
 The offline parts are deterministic: test/unit/test_generated_docs.py reruns them and
@@ -85,11 +91,45 @@ def regenerate_set_point_design(root):
             raise SystemExit(f'regenerate_docs: the step study failed for {out_dir} ({code})')
 
 
+#: (output folder, cnf_fuzzy_montecarlo arguments) of the committed campaigns.  The UR5e:
+#: fewer, shorter runs (each goes through the single-run simulator).
+MONTECARLO_CAMPAIGNS = (
+    ('docs/montecarlo', ('--config', 'config/paper.yaml', 'config/tuned.yaml', '--controller',
+                         'all', '--runs', '1000', '--duration', '20', '--chunk-size', '100')),
+    ('docs/montecarlo_ur5e', ('--urdf', 'config/robots/ur5e.urdf', '--controller', 'all',
+                              '--runs', '100', '--duration', '10', '--chunk-size', '10')),
+)
+
+
+def montecarlo_args(out_dir, arguments):
+    """Return the cnf_fuzzy_montecarlo arguments that produce one committed campaign."""
+    return [*arguments, '--json', f'{out_dir}/montecarlo.json', '--out', out_dir]
+
+
+def regenerate_montecarlo(root):
+    """Rerun the committed Monte Carlo campaigns in ``root`` (the working directory)."""
+    from cnf_fuzzy_ros.apps import montecarlo
+    for out_dir, arguments in MONTECARLO_CAMPAIGNS:
+        os.makedirs(os.path.join(root, out_dir), exist_ok=True)
+        code = montecarlo.main(montecarlo_args(out_dir, arguments))
+        if code:
+            raise SystemExit(f'regenerate_docs: cnf_fuzzy_montecarlo failed for {out_dir} '
+                             f'({code})')
+
+
 def regenerate_bench(root):
     """Run the full benchmark and store it as docs/benchmarks/record.json."""
     os.makedirs(os.path.join(root, 'docs', 'benchmarks'), exist_ok=True)
     subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bench', '--ros', '--bags',
                     '--out', os.path.join('docs', 'benchmarks', 'record.json')],
+                   check=True, stdout=subprocess.DEVNULL, cwd=root)
+
+
+def regenerate_campaign_bench(root):
+    """Run the batch simulation benchmark into docs/benchmarks/campaign_throughput.json."""
+    os.makedirs(os.path.join(root, 'docs', 'benchmarks'), exist_ok=True)
+    subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.campaign_bench', '--out',
+                    os.path.join('docs', 'benchmarks', 'campaign_throughput.json')],
                    check=True, stdout=subprocess.DEVNULL, cwd=root)
 
 
@@ -120,6 +160,10 @@ def parse_args(argv):
                         help='also rerun the benchmarks (several minutes)')
     parser.add_argument('--faults', action='store_true',
                         help='also rerun the fault-injection scenarios (realtime, DDS)')
+    parser.add_argument('--campaign-bench', action='store_true',
+                        help='also rerun the batch simulation throughput benchmark')
+    parser.add_argument('--montecarlo', action='store_true',
+                        help='also rerun the Monte Carlo campaigns (minutes)')
     parser.add_argument('--readme-only', action='store_true',
                         help='only re-render the README tables from the committed files')
     return parser.parse_args(argv)
@@ -144,6 +188,10 @@ def main(argv=None):
             regenerate_bench(root)
         if args.faults:
             regenerate_faults(root)
+        if args.montecarlo:
+            regenerate_montecarlo(root)
+        if args.campaign_bench:
+            regenerate_campaign_bench(root)
     changed = regenerate_readme(root)
     print(f"regenerate_docs: README tables {'updated' if changed else 'unchanged'}",
           file=sys.stderr)

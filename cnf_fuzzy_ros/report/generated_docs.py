@@ -236,6 +236,31 @@ def montecarlo_table(path):
     return render
 
 
+def campaign_throughput_table(root):
+    """Render the batch simulator's throughput from docs/benchmarks/campaign_throughput.json."""
+    record = _load_json(root, 'docs/benchmarks/campaign_throughput.json')
+    batch, single, machine = record['batch'], record['single'], record['machine']
+    targets = record['targets']
+    runs = batch['runs']
+    rows = [
+        (f'{runs} runs through run_batch', f"<= {targets['batch_wall_s']:g} s",
+         f"{batch['wall_s']:.1f} s", f"{batch['cpu_s']:.1f} s"),
+        (f"{runs} single runs through simulate ({single['runs_timed']} timed, scaled)", '',
+         f"{single['scaled_wall_s']:.0f} s", f"{single['scaled_cpu_s']:.0f} s"),
+        ('throughput, batch / single', f">= {targets['speedup']:g} x",
+         f"{record['speedup_wall']:.0f} x", f"{record['speedup_cpu']:.0f} x"),
+    ]
+    lines = ['| measurement | target | wall time | CPU time |', '|---|---|---|---|']
+    lines += [f'| {name} | {target} | {wall} | {cpu} |' for name, target, wall, cpu in rows]
+    lines += ['', f"{record['what']}; {batch['diverged']} diverged; sampled single runs equal "
+              f"to their batch entries: {record['sampled_runs_equal_to_simulate']}. Record: "
+              f"`docs/benchmarks/campaign_throughput.json`, {machine.get('date', 'undated')}, "
+              f"commit {machine.get('git_commit', '?')}, {machine.get('cpus', '?')} CPUs, "
+              f"load average {machine.get('load_average_start', '?')} at the start and "
+              f"{machine.get('load_average_end', '?')} at the end."]
+    return '\n'.join(lines) + '\n'
+
+
 #: name -> renderer(root); the order is the README's.
 BLOCKS = {
     'offline_paper_metrics': offline_metrics('docs/offline_paper/metrics.json'),
@@ -253,6 +278,7 @@ BLOCKS = {
     'step_study_guarantee': step_study_guarantee(STEP_STUDY_JSON),
     'step_study_verdicts': step_study_verdicts(STEP_STUDY_JSON),
     'step_study_runs': step_study_runs(STEP_STUDY_JSON),
+    'campaign_throughput': campaign_throughput_table,
     'benchmarks': benchmark_table,
 }
 
