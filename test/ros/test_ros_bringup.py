@@ -25,7 +25,11 @@ from run_comparison import assert_series_equal, differing_metrics, same_to_1e9
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 BRINGUP = [sys.executable, '-m', 'cnf_fuzzy_ros.apps.bringup']
-PAPER_TICKS = 20000
+#: [s] of each lockstep run: the equality is tick by tick, so 8000 ticks of every
+#: controller test it as well as the paper's 20 s (which the README demo runs), at 40 %
+#: of the suite's time; 3 s after metrics.error_window_start remain for the tracking check
+LOCKSTEP_S = 8.0
+PAPER_TICKS = 8000
 REALTIME_S = 3.0
 #: realtime RMS <= factor * offline RMS + slack, per joint.  Measured here: 0.0637 /
 #: 0.332 rad realtime (also with two CPU hogs running), 0.0643 / 0.330 offline; at rest
@@ -37,7 +41,7 @@ REALTIME_SLACK = 0.02   # [rad]
 @pytest.fixture(scope='module')
 def offline_runs():
     cfg = make_config()
-    return {name: simulate(cfg, name) for name in CONTROLLERS}
+    return {name: simulate(cfg, name, duration=LOCKSTEP_S) for name in CONTROLLERS}
 
 
 @pytest.fixture(scope='module')
@@ -48,16 +52,17 @@ def offline(offline_runs):
 
 @pytest.fixture(scope='module')
 def lockstep_run(tmp_path_factory, ros_env):
-    """All four controllers, 20 s each, lockstep."""
+    """All four controllers, LOCKSTEP_S each, lockstep."""
     out = tmp_path_factory.mktemp('bringup')
     started = time.monotonic()
     # (no bag: test_bag_bringup covers recording; this one is about the run itself)
-    proc = subprocess.run(BRINGUP + ['--mode', 'lockstep', '--json', str(out / 'bringup.json'),
+    proc = subprocess.run(BRINGUP + ['--mode', 'lockstep', '--duration', str(LOCKSTEP_S),
+                                     '--json', str(out / 'bringup.json'),
                                      '--out', str(out / 'report'), '--no-bag'],
                           env=ros_env, capture_output=True, text=True, timeout=900)
     wall = time.monotonic() - started
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    print(f'bringup, 4 x 20 s lockstep: {wall:.1f} s wall')
+    print(f'bringup, 4 x {LOCKSTEP_S:g} s lockstep: {wall:.1f} s wall')
     return json.loads((out / 'bringup.json').read_text()), out / 'report', proc
 
 
