@@ -107,6 +107,8 @@ def _kernel_run(cfg, name, duration, error):
     dt = float(cfg.dt)
     ticks = int(round(float(duration if duration is not None
                             else cfg['simulation.duration']) / dt))
+    if ticks < 1:          # no samples: simulate's compute_metrics says so
+        return None
     return {'cfg': cfg, 'name': name, 'ctrl': ctrl, 'plant': plant, 'ticks': ticks, 'dt': dt,
             'error': error if perturbed else None,
             'reference': Reference.from_config(cfg)}
