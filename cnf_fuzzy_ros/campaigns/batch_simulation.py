@@ -15,6 +15,7 @@ structure) goes through simulate itself.  A caller never depends on which path r
 """
 
 import math
+import threading
 
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS, TrackingController
 from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
@@ -29,6 +30,10 @@ __all__ = ['run_batch']
 #: Runs per kernel call: bounds the memory of the noise and ||theta|| arrays.
 CHUNK = 64
 _LAWS = {None: 0, 'gradient': 1, 'leakage': 2}
+#: One kernel call at a time per process: each already runs on every core, and Numba's
+#: workqueue threading layer (where neither OpenMP nor TBB is present) aborts when two
+#: threads enter a parallel function at once (e.g. an Optuna study with n_jobs > 1).
+_KERNEL_LOCK = threading.Lock()
 
 
 def _per_run(value, runs, what):
@@ -193,8 +198,9 @@ def _run_chunk(chunk, ticks, dt):
     rows = np.zeros(len(chunk), dtype=np.int64)
     time_ns = np.zeros(len(chunk), dtype=np.int64)
     logged = np.zeros((len(chunk), 4))
-    kernels.run_paper_arm(fparams, iparams, times, dt, int(round(dt * 1e9)), refs, noise, acc,
-                          theta, status, rows, time_ns, logged)
+    with _KERNEL_LOCK:
+        kernels.run_paper_arm(fparams, iparams, times, dt, int(round(dt * 1e9)), refs, noise,
+                              acc, theta, status, rows, time_ns, logged)
     entries = [_entry(run, kernels, times, acc[r], theta[r], int(status[r]), int(rows[r]),
                       int(time_ns[r]), fparams[r])
                for r, run in enumerate(chunk)]
