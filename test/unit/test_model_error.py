@@ -152,3 +152,30 @@ def test_as_dict_round_trips():
     assert ModelError.from_dict(error.as_dict()) == error
     with pytest.raises(ConfigError, match="'stiffness'"):
         ModelError.from_dict({'stiffness': 2.0})
+
+
+def test_the_scaled_urdf_plant_is_what_simulate_integrates():
+    """Each tick of a perturbed UR5e run equals a textbook RK4 step of the scaled arm."""
+    cfg = make_config({'model.source': 'urdf', 'model.urdf': UR5E_URDF})
+    error = ModelError(inertia_scale=1.3, mass_scale=0.8, viscous_scale=2.0,
+                       disturbance_frequency_scale=1.5)
+    run = simulate(cfg, 'cnf_af2', 0.02, model_error=error)
+    arm = error.plant_model(cfg.model)
+    friction = error.plant_uncertainty(FrictionDisturbance.from_config(cfg, 6))
+    h = cfg.dt
+    for k in range(len(run.series) - 1):
+        tau = np.asarray(run.series.tau[k])
+
+        def f(t, x):
+            torque = tau + friction.joint_torque(t, x[:6], x[6:])
+            return np.concatenate([x[6:], arm.forward_dynamics(x[:6], x[6:], torque)])
+        t, x = run.series.t[k], np.concatenate([run.series.q[k], run.series.qdot[k]])
+        k1 = f(t, x)
+        k2 = f(t + h / 2, x + h / 2 * k1)
+        k3 = f(t + h / 2, x + h / 2 * k2)
+        k4 = f(t + h, x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        expected = np.concatenate([run.series.q[k + 1], run.series.qdot[k + 1]])
+        assert np.allclose(x, expected, rtol=0.0, atol=1e-12), k
+    nominal = simulate(cfg, 'cnf_af2', 0.02)
+    assert not np.allclose(nominal.series.q[-1], run.series.q[-1], rtol=0.0, atol=1e-9)
