@@ -179,3 +179,29 @@ def test_the_scaled_urdf_plant_is_what_simulate_integrates():
         assert np.allclose(x, expected, rtol=0.0, atol=1e-12), k
     nominal = simulate(cfg, 'cnf_af2', 0.02)
     assert not np.allclose(nominal.series.q[-1], run.series.q[-1], rtol=0.0, atol=1e-9)
+
+
+def test_the_scaled_paper_plant_is_what_simulate_integrates():
+    """Each tick of a perturbed paper-arm run equals a textbook RK4 step of the scaled arm."""
+    from cnf_fuzzy_ros.core.manipulator import forward_dynamics
+    cfg = make_config()
+    error = ModelError(inertia_scale=0.85, mass_scale=1.2, coulomb_scale=0.5,
+                       disturbance_amplitude_scale=1.5)
+    run = simulate(cfg, 'cnf_af1', 0.05, model_error=error)
+    arm = error.plant_model(cfg.model)
+    friction = error.plant_uncertainty(FrictionDisturbance.from_config(cfg, 2))
+    h = cfg.dt
+    for k in range(len(run.series) - 1):
+        tau = np.asarray(run.series.tau[k])
+
+        def f(t, x):
+            torque = tau + np.asarray(friction.joint_torque(t, x[:2], x[2:]))
+            return np.concatenate([x[2:], forward_dynamics(arm, x[:2], x[2:], torque)])
+        t, x = run.series.t[k], np.concatenate([run.series.q[k], run.series.qdot[k]])
+        k1 = f(t, x)
+        k2 = f(t + h / 2, x + h / 2 * k1)
+        k3 = f(t + h / 2, x + h / 2 * k2)
+        k4 = f(t + h, x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        expected = np.concatenate([run.series.q[k + 1], run.series.qdot[k + 1]])
+        assert np.allclose(x, expected, rtol=0.0, atol=1e-12), k
