@@ -11,7 +11,8 @@ fuzzy structure, the configured FrictionDisturbance) run together in the compile
 kernel of campaigns/batch_kernels.py, parallel over runs; the controller and the plant
 are built as simulate builds them and the kernel reads their parameters, so no setting
 is resolved twice.  Every other run (a URDF arm, per-joint gains, the per_joint fuzzy
-structure) goes through simulate itself.  A caller never depends on which path ran.
+structure) goes through simulate itself, and so does every run where Numba (the
+'campaigns' extra) is not installed.  A caller never depends on which path ran.
 """
 
 import math
@@ -72,6 +73,7 @@ def run_batch(configs, controller=None, duration=None, model_errors=None, compil
         errors = _per_run(model_errors, runs, 'model errors')
     entries = [None] * runs
     groups = {}
+    compiled = compiled and _kernels_available()
     for i, (cfg, name, error) in enumerate(zip(configs, names, errors)):
         run = _kernel_run(cfg, name, duration, error) if compiled else None
         if run is None:
@@ -88,6 +90,15 @@ def run_batch(configs, controller=None, duration=None, model_errors=None, compil
                                      model_error=errors[i]).summary(configs[i])
                 entries[i] = entry
     return entries
+
+
+def _kernels_available():
+    """Return True if Numba is installed (the 'campaigns' extra); else every run loops."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def _kernel_run(cfg, name, duration, error):
