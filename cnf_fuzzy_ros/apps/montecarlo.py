@@ -95,11 +95,26 @@ def build_campaign(args):
     return campaign, distribution_path
 
 
+def _without_scheduler(argv):
+    """Return ``argv`` without ``--scheduler ADDRESS`` (or ``--scheduler=ADDRESS``)."""
+    kept, skip = [], False
+    for word in argv:
+        if skip:
+            skip = False
+        elif word == '--scheduler':
+            skip = True
+        elif not word.startswith('--scheduler='):
+            kept.append(word)
+    return kept
+
+
 def campaign_header(args, argv, campaign, distribution_path):
     """Return the ``campaign`` part of the JSON: what was run, reproducibly."""
     first = campaign.sources[0].config()
     return {
-        'command': ' '.join([PROG, *map(shlex.quote, argv)]),
+        # where it ran does not change the results: the command leaves --scheduler out
+        'command': ' '.join([PROG, *map(shlex.quote, _without_scheduler(argv))]),
+        'ran_on': f'Dask scheduler {args.scheduler}' if args.scheduler else 'in-process',
         'seed': campaign.seed, 'runs': campaign.runs, 'duration': campaign.duration,
         'distribution_file': _shown_path(distribution_path),
         'distribution': campaign.distribution.as_dict(),

@@ -18,6 +18,7 @@ singly through core.simulation.simulate.
 from dataclasses import dataclass
 import functools
 import hashlib
+import io
 import json
 import math
 import os
@@ -404,17 +405,10 @@ def cases_markdown(cases):
 
 def report_markdown(document, cases, figures):
     """Return report.md of a campaign: the setting, the tables, the cases, the figures."""
-    campaign = document['campaign']
-    lines = ['# Monte Carlo over model error', '',
-             f"Command: `{campaign['command']}`", '',
-             f"{campaign['runs']} runs per controller and configuration, "
-             f"{_duration_text(campaign)}, seed {campaign['seed']}; arm "
-             f"{campaign['arm']} (joints {', '.join(campaign['joints'])}). Run i of every "
-             'controller and configuration meets the same sampled model error (paired). '
-             'Model error distribution (campaigns.distributions):', '', '```json',
-             json.dumps(campaign['distribution']), '```', '',
-             'Percentiles (numpy linear interpolation) are over the runs that did not '
-             'diverge; the diverged runs are counted in "diverged".', '',
+    lines = ['# Monte Carlo over model error', '', campaign_caption(document),
+             'Run i of every controller and configuration meets the same sampled model '
+             "error (paired). Percentiles use numpy's linear interpolation; the diverged "
+             'runs are counted in "diverged".', '',
              '## Summary', '', robustness_markdown(document)]
     for key in METRICS:
         lines += [f'## {METRIC_LABELS[key][0]}', '', percentile_markdown(document, key)]
@@ -438,7 +432,7 @@ def draw_figures(document, by_pair, out_dir):
     Draw ECDF and histogram figures, one PNG per metric (rows: joints); returns the names.
 
     Each (configuration, controller) is one line, the controller's colour of the paper
-    figures, a line style per configuration; log axes where a metric spans > 100x.
+    figures, a line style per configuration; log axes where a metric spans > 20x.
     """
     from cnf_fuzzy_ros.report.figures import _color, _pyplot
     pyplot = _pyplot()
@@ -461,7 +455,7 @@ def draw_figures(document, by_pair, out_dir):
             present = [s for s in samples if s.size]
             low = min((s[0] for s in present), default=0.0)
             high = max((s[-1] for s in present), default=1.0)
-            log = low > 0.0 and high > 100.0 * low
+            log = low > 0.0 and high > 20.0 * low
             edges = (np.geomspace(low, high, 31) if log else
                      np.linspace(low, high if high > low else low + 1.0, 31))
             for p, (result, values) in enumerate(zip(document['results'], samples)):
@@ -488,7 +482,46 @@ def draw_figures(document, by_pair, out_dir):
             axes[0, 0].legend(fontsize=7, loc='lower right')
         fig.tight_layout()
         name = f'{key}.png'
-        fig.savefig(os.path.join(out_dir, name), dpi=72)
+        _save_small_png(fig, os.path.join(out_dir, name))
         pyplot.close(fig)
         names.append(name)
     return names
+
+
+def _save_small_png(fig, path):
+    """Save ``fig`` as a 64-colour PNG: line plots lose nothing, the file a third the size."""
+    from PIL import Image       # matplotlib's own dependency
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format='png', dpi=72)
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        image.convert('RGB').quantize(colors=64).save(path, optimize=True)
+
+
+def distribution_text(distribution):
+    """Return a distribution mapping as text: 'inertia_scale uniform [0.8, 1.2]; ...'."""
+    parts = []
+    for name, spec in distribution.items():
+        (kind, params), = spec.items()
+        shown = ', '.join(f'{v:g}' for v in params) if isinstance(params, list) else f'{params:g}'
+        parts.append(f'{name} {kind} [{shown}]' if isinstance(params, list)
+                     else f'{name} {kind} {shown}')
+    return '; '.join(parts) or 'none (nominal plant)'
+
+
+def campaign_caption(document):
+    """Return one Markdown paragraph saying what a campaign ran, from its JSON."""
+    campaign = document['campaign']
+    return (f"{campaign['runs']} runs per controller and configuration, "
+            f"{_duration_text(campaign)}, seed {campaign['seed']}, arm {campaign['arm']} "
+            f"(joints {', '.join(campaign['joints'])}); model error: "
+            f"{distribution_text(campaign['distribution'])}; configurations: "
+            + '; '.join(_config_text(c) for c in campaign['configs'])
+            + '. Percentiles over the non-diverged runs; cells list one value per joint. '
+            f"Produced by `{campaign['command']}`.\n")
+
+
+def _config_text(config):
+    if not config['path']:
+        return f"{config['label']} = no parameter file (the defaults)"
+    return f"{config['label']} = {config['path']} (sha256 {config['sha256'][:12]})"

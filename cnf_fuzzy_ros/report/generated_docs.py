@@ -227,6 +227,7 @@ def step_study_guarantee(paths):
 
 STEP_STUDY_JSON = ('docs/step_study/paper/steps.json', 'docs/step_study/ur5e/steps.json')
 
+
 def montecarlo_table(path):
     """Render a cnf_fuzzy_montecarlo campaign JSON: what ran, then RMS p50 / p95 / max."""
     def render(root):
@@ -279,6 +280,8 @@ BLOCKS = {
     'step_study_verdicts': step_study_verdicts(STEP_STUDY_JSON),
     'step_study_runs': step_study_runs(STEP_STUDY_JSON),
     'campaign_throughput': campaign_throughput_table,
+    'montecarlo_paper': montecarlo_table('docs/montecarlo/montecarlo.json'),
+    'montecarlo_ur5e': montecarlo_table('docs/montecarlo_ur5e/montecarlo.json'),
     'benchmarks': benchmark_table,
 }
 

@@ -1,9 +1,11 @@
 """cnf_fuzzy_montecarlo: paired seeded runs, per-joint percentiles, replayable cases, bad input."""
 
+import hashlib
 import json
 import os
 
 from cnf_fuzzy_ros.apps import montecarlo as montecarlo_app
+from cnf_fuzzy_ros.apps import regenerate_docs
 from cnf_fuzzy_ros.campaigns import montecarlo
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.core.schema import load_config
@@ -226,3 +228,25 @@ def test_bad_options_are_refused_with_one_line(capsys, no_run, arguments, words)
     assert montecarlo_app.main(arguments) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and all(word in lines[0] for word in words), lines
+
+
+@pytest.mark.parametrize('out_dir, arguments', regenerate_docs.MONTECARLO_CAMPAIGNS)
+def test_committed_campaign_is_current_and_its_worst_case_replays(out_dir, arguments,
+                                                                  monkeypatch, tmp_path):
+    """docs/montecarlo*: made by regenerate_docs' command from today's files, and reproducible."""
+    monkeypatch.chdir(ROOT)     # the campaign names its files by the paths given
+    with open(os.path.join(out_dir, 'montecarlo.json'), encoding='utf-8') as stream:
+        document = json.load(stream)
+    assert document['campaign']['command'] == ' '.join(
+        ['cnf_fuzzy_montecarlo', *regenerate_docs.montecarlo_args(out_dir, arguments)])
+    for source in document['campaign']['configs']:
+        if source['path']:      # a changed file (e.g. a re-tuned config/tuned.yaml): rerun
+            with open(source['path'], 'rb') as stream:
+                digest = hashlib.sha256(stream.read()).hexdigest()
+            assert digest == source['sha256'], \
+                f"{source['path']} changed: python -m cnf_fuzzy_ros.apps.regenerate_docs " \
+                '--montecarlo'
+    path = tmp_path / 'replayed.json'
+    assert montecarlo_app.main(['--replay', os.path.join(out_dir, 'cases.json'), '--case', '1',
+                                '--json', str(path)]) == 0
+    assert json.loads(path.read_text())['same_as_campaign'] is True

@@ -96,4 +96,9 @@ def test_two_worker_local_cluster_gives_the_in_process_results(tmp_path, capsys)
     here = json.loads((tmp_path / 'here.json').read_text())
     cluster = json.loads((tmp_path / 'cluster.json').read_text())
     assert cluster['results'] == here['results']
+    # the recorded command reproduces the results in-process: it leaves --scheduler out
+    assert cluster['campaign']['command'] == here['campaign']['command'].replace(
+        ' --json ' + str(tmp_path / 'here.json'), ' --json ' + str(tmp_path / 'cluster.json'))
+    assert cluster['campaign']['ran_on'] == f'Dask scheduler {address}'
+    assert here['campaign']['ran_on'] == 'in-process'
     assert 'on the Dask cluster at ' + address in capsys.readouterr().err
