@@ -436,6 +436,7 @@ def draw_figures(document, by_pair, out_dir):
     """
     from cnf_fuzzy_ros.report.figures import _color, _pyplot
     pyplot = _pyplot()
+    from matplotlib.ticker import NullFormatter
     joints = document['campaign']['joints']
     configs = sorted({r['config'] for r in document['results']},
                      key=[r['config'] for r in document['results']].index)
@@ -473,6 +474,7 @@ def draw_figures(document, by_pair, out_dir):
                 ax.grid(True, alpha=0.3)
                 if log:
                     ax.set_xscale('log')
+                    ax.xaxis.set_minor_formatter(NullFormatter())   # labels would overlap
             axes[j, 0].set_ylim(0.0, 1.02)
             axes[j, 0].set_ylabel(f'{joint}: ECDF')
             axes[j, 1].set_ylabel('runs')
