@@ -72,6 +72,9 @@ def parse_args(argv):
                         help='start no batch that would end after S seconds')
     parser.add_argument('--batch', type=int, default=8,
                         help='trials asked and simulated together (default 8)')
+    parser.add_argument('--startup-trials', type=int, default=10,
+                        help='single objective: random trials before TPE models the results '
+                        '(default 10)')
     parser.add_argument('--population', type=int, default=20,
                         help='NSGA-II population size (multi-objective; default 20)')
     parser.add_argument('--seed', type=int, default=0, help='sampler and model-error seed')
@@ -117,6 +120,7 @@ def build_setup(args):
                               ('--timeout', args.timeout, lambda v: v > 0),
                               ('--trials', args.trials, lambda v: v >= 1),
                               ('--batch', args.batch, lambda v: v >= 1),
+                              ('--startup-trials', args.startup_trials, lambda v: v >= 1),
                               ('--population', args.population, lambda v: v >= 2)):
         if value is not None and not rule(value):
             raise ConfigError([f'{name} {value}: must be '
@@ -163,14 +167,14 @@ def build_setup(args):
         base_values=base_values, space=space, controller=controller, duration=duration,
         objectives=objectives, weights=weights, constraints=constraints,
         model_errors=_model_errors(args), aggregate=args.aggregate, seed=args.seed,
-        batch_size=args.batch, population_size=args.population, n_joints=cfg.n_joints)
+        batch_size=args.batch, population_size=args.population,
+        startup_trials=args.startup_trials, n_joints=cfg.n_joints)
     # every sampled value must make a valid config: check the range ends on this arm now
     for dim in space.dimensions:
         ends = dim.choices if dim.choices is not None else (dim.low, dim.high)
         for end in ends:
-            value = int(end) if dim.integer else end
-            tuning.trial_config(setup, {dim.name: [value] * cfg.n_joints if dim.per_joint
-                                        else value})
+            tuning.trial_config(setup, {dim.name: [end] * cfg.n_joints if dim.per_joint
+                                        else end})
     return setup
 
 

@@ -6,7 +6,6 @@ ranges (config/search_spaces/paper_arm.yaml), entries such as::
 
       control.alpha: {low: 1.0, high: 30.0, log: true, per_joint: true}
       fuzzy.gamma: {low: 1.0, high: 10000.0, log: true}
-      simulation.plant_substeps: {low: 1, high: 4}          # an integer parameter
       control.accel_limit: {low: 10.0, high: 500.0, step: 10.0}
       fuzzy.structure: {choices: [paper, per_joint]}
 
@@ -19,14 +18,21 @@ raised before any trial runs.
 from dataclasses import dataclass
 import math
 
-from cnf_fuzzy_ros.core.schema import check_value, ConfigError, SPECS
+from cnf_fuzzy_ros.core.schema import check_value, ConfigError, CONTROLLER, PLANT, SPECS
 import yaml
 
-#: Parameters a tuner may not vary: every run of a batch shares the arm, its joints and
-#: the control rate (campaigns.batch_simulation), and the metrics' own settings.
-FIXED = frozenset({'joints', 'model.source', 'model.urdf', 'robot_description',
-                   'simulation.control_rate', 'simulation.duration',
-                   'metrics.error_window_start', 'metrics.settling_band'})
+
+
+def tunable(spec):
+    """
+    Tell whether a tuner may vary a parameter: the controller's own, not the plant's.
+
+    A tuned configuration changes the controller, never the experiment it is judged on:
+    the arm, its torque limit, friction, reference, initial state and the metrics'
+    settings stay as given.  So only parameters the controller node declares and the
+    plant does not are tunable.
+    """
+    return CONTROLLER in spec.nodes and PLANT not in spec.nodes and not spec.read_only
 RANGE_KEYS = frozenset({'low', 'high', 'log', 'step', 'per_joint'})
 CHOICE_KEYS = frozenset({'choices', 'per_joint'})
 
@@ -40,7 +46,6 @@ class Dimension:
     high: float = None
     log: bool = False
     step: float = None
-    integer: bool = False
     choices: tuple = None
     per_joint: bool = False
 
@@ -77,8 +82,9 @@ def _dimension(name, entry):
     spec = SPECS.get(name)
     if spec is None:
         raise ConfigError([f'{where}: unknown parameter (not in core/schema.py)'])
-    if name in FIXED:
-        raise ConfigError([f'{where}: cannot be tuned (every run of a batch shares it)'])
+    if not tunable(spec):
+        raise ConfigError([f'{where}: cannot be tuned (only the controller\'s own parameters '
+                           'are: not the plant, reference, metrics or node settings)'])
     if not isinstance(entry, dict):
         raise ConfigError([f'{where}: must be a mapping {{low, high, log}} or {{choices}}'])
     per_joint = entry.get('per_joint', False)
@@ -107,7 +113,7 @@ def _dimension(name, entry):
     if unknown:
         raise ConfigError([f"{where}: unknown key {', '.join(sorted(unknown))} (allowed: "
                            'low, high, log, step, per_joint, or choices)'])
-    if spec.kind.rstrip('[]') not in ('float', 'int') or spec.length:
+    if spec.kind.rstrip('[]') != 'float' or spec.length:
         raise ConfigError([f'{where}: a {spec.kind} parameter has no numeric range '
                            '(give choices)'])
     for key in ('low', 'high'):
@@ -129,15 +135,12 @@ def _dimension(name, entry):
             raise ConfigError([f'{where}: step = {step!r}: must be a number > 0'])
         if log:
             raise ConfigError([f'{where}: step and log cannot be combined (Optuna)'])
-    integer = spec.kind.rstrip('[]') == 'int'
-    if integer and not (low == int(low) and high == int(high)):
-        raise ConfigError([f'{where}: an integer parameter needs integer low and high'])
     for key, value in (('low', low), ('high', high)):
-        problem = check_value(name, int(value) if integer else value)
+        problem = check_value(name, value)
         if problem:
             raise ConfigError([f'{where}: {key} {value:g} breaks the schema rule '
                                f'({spec.rule()}): {problem}'])
-    return Dimension(name, low, high, log, float(step) if step else None, integer,
+    return Dimension(name, low, high, log, float(step) if step else None,
                      per_joint=per_joint)
 
 
@@ -203,7 +206,4 @@ class SearchSpace:
 def _suggest_one(trial, dim, key):
     if dim.choices is not None:
         return trial.suggest_categorical(key, list(dim.choices))
-    if dim.integer:
-        return trial.suggest_int(key, int(dim.low), int(dim.high), log=dim.log,
-                                 step=int(dim.step or 1))
     return trial.suggest_float(key, dim.low, dim.high, log=dim.log, step=dim.step)

@@ -37,8 +37,6 @@ AGGREGATES = ('worst', 'p95')
 DIVERGED = 1.0e6
 #: Study attribute that records what the study optimises, checked when it is resumed.
 SETUP_ATTR = 'cnf_fuzzy_tune_setup'
-#: Evaluate through campaigns.batch_simulation.run_batch (else a loop over simulate).
-USE_RUN_BATCH = False
 _TERM = re.compile(r'^(?P<metric>[a-z_0-9]+)(\[(?P<joint>\d+)\])?$')
 
 
@@ -96,6 +94,17 @@ class Constraint:
             raise ConfigError([f'--constraint {text!r}: the bound must be a finite number'])
         return cls(term, value)
 
+    def violation(self, value):
+        """
+        Return Optuna's constraint value: ``value / bound - 1`` (``value - bound`` for 0).
+
+        Relative, so that the samplers, which rank infeasible trials by their summed
+        violation, weigh a torque bound in N*m and a fraction of ticks alike.
+        """
+        if self.bound == 0.0:
+            return value - self.bound
+        return value / abs(self.bound) - math.copysign(1.0, self.bound)
+
     @property
     def label(self):
         """Return the text form ``TERM<=BOUND``."""
@@ -125,6 +134,7 @@ class TuningSetup:
     seed: int = 0
     batch_size: int = 8
     population_size: int = 20        # NSGA-II
+    startup_trials: int = 10         # TPE: random trials before it models the results
     n_joints: int = field(default=0)
 
     @property
@@ -144,6 +154,7 @@ class TuningSetup:
                 'weights': None if self.weights is None else list(self.weights),
                 'constraints': [c.label for c in self.constraints],
                 'model_errors': 0 if self.model_errors is None else len(self.model_errors),
+                'startup_trials': self.startup_trials,
                 'aggregate': self.aggregate}
 
 
@@ -154,8 +165,6 @@ def base_config(base_values):
 
 def batch_runner():
     """Return campaigns.batch_simulation.run_batch, or None where it is not available."""
-    if not USE_RUN_BATCH:
-        return None
     try:
         from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
     except ImportError:
@@ -193,7 +202,7 @@ def score(setup, runs):
     Score one trial's runs; return (values, constraint values, per-joint metrics).
 
     ``values`` is the objective vector (a one-entry list for a single objective); the
-    constraint values are ``term - bound`` (feasible when <= 0); the metrics are each
+    constraint values are :meth:`Constraint.violation` (feasible when <= 0); the metrics are each
     METRIC per joint, reduced over the runs like the terms (JSON-ready).
     """
     def term_value(term):
@@ -204,7 +213,7 @@ def score(setup, runs):
     else:
         weights = setup.weights or (1.0,)
         values = [sum(w * v for w, v in zip(weights, terms))]
-    constraints = [term_value(c.term) - c.bound for c in setup.constraints]
+    constraints = [c.violation(term_value(c.term)) for c in setup.constraints]
     metrics = {}
     n = setup.n_joints
     for name in METRICS:
@@ -234,7 +243,8 @@ def _sampler(setup, n_existing):
                 population_size=setup.population_size, seed=seed,
                 constraints_func=constraints)
         return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
-                                          n_startup_trials=10, constraints_func=constraints)
+                                          n_startup_trials=setup.startup_trials,
+                                          constraints_func=constraints)
 
 
 def open_storage(url):
@@ -246,10 +256,32 @@ def open_storage(url):
             warnings.simplefilter('ignore')
             storage = optuna.storages.RDBStorage(url)
             storage.get_all_studies()       # touch it: a bad URL fails here, not later
+            if storage.engine.dialect.name == 'sqlite':
+                _fast_sqlite(storage.engine)
     except Exception as error:              # noqa: B902 - SQLAlchemy raises many kinds
         first = (str(error).strip().splitlines() or [type(error).__name__])[0]
         raise ConfigError([f'--storage {url}: cannot be opened ({first[:160]})']) from None
     return storage
+
+
+def _fast_sqlite(engine):
+    """
+    Commit to SQLite without an fsync per statement: WAL journal, synchronous NORMAL.
+
+    Optuna commits every suggested parameter and attribute; at ~18 ms per synchronous
+    commit on this machine's disk that was most of a trial's time.  With WAL and NORMAL
+    a crash of the machine (not of the process) may lose the last trials, never the file.
+    """
+    from sqlalchemy import event
+
+    def pragmas(connection, _record):
+        cursor = connection.cursor()
+        cursor.execute('PRAGMA synchronous=NORMAL')
+        cursor.close()
+    event.listen(engine, 'connect', pragmas)
+    engine.dispose()                        # connections made from now on get the pragma
+    with engine.connect() as connection:
+        connection.exec_driver_sql('PRAGMA journal_mode=WAL')
 
 
 def open_study(setup, storage, study_name):
@@ -437,7 +469,8 @@ def parameter_file(setup, trial, command, study_name, storage_label):
     metrics = trial.user_attrs.get('metrics', {})
 
     def joined(name):
-        return ' / '.join(f'{v:.4g}' for v in metrics.get(name, []))
+        return ' / '.join('-' if v is None else f'{v:.4g}' for v in metrics.get(name, []))
+    window = values.get('metrics.error_window_start', paper['metrics.error_window_start'])
     over = ('' if setup.model_errors is None else
             f', {setup.aggregate} of {len(setup.model_errors)} sampled model errors')
     lines = [
@@ -449,7 +482,7 @@ def parameter_file(setup, trial, command, study_name, storage_label):
         + (f'; constraints {", ".join(c.label for c in setup.constraints)}' if
            setup.constraints else '') + ')',
         f"# {values['control.controller']}, {setup.duration:g} s runs{over}, per joint:",
-        f'#   RMS e {joined("rms_error")} rad; max|e| after 5 s '
+        f'#   RMS e {joined("rms_error")} rad; max|e| after {window:g} s '
         f'{joined("max_abs_error_after_5s")} rad;',
         f'#   TV(tau) {joined("torque_total_variation")} N*m; at the torque limit '
         f'{joined("torque_limit_fraction")} of ticks.',
@@ -667,6 +700,8 @@ def _describe(entry):
 
 
 def _cell(value):
+    if value is None:
+        return '-'
     if isinstance(value, list):
         return ' / '.join(_cell(v) for v in value)
     if isinstance(value, float):

@@ -31,21 +31,20 @@ def test_paper_space_points_are_valid_paper_configs():
     for _ in range(5):
         cfg = make_config(space.suggest(study.ask(), 2))
         # a per-joint dimension gives each joint its own value
-        assert len(cfg['control.alpha']) == 2 and cfg['control.alpha'][0] != \
-            cfg['control.alpha'][1]
+        rho = cfg['control.rho_amplitude']
+        assert len(rho) == 2 and rho[0] != rho[1]
+        assert cfg['control.alpha'][0] == cfg['control.alpha'][1]
 
 
-def test_choices_integers_and_steps_are_sampled_as_given():
+def test_choices_and_steps_are_sampled_as_given():
     space = SearchSpace.from_dict({'parameters': {
         'fuzzy.structure': {'choices': ['paper', 'per_joint']},
-        'simulation.plant_substeps': {'low': 1, 'high': 3},
         'control.accel_limit': {'low': 10.0, 'high': 50.0, 'step': 10.0}}})
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     seen = set()
     for _ in range(30):
         o = space.suggest(study.ask(), 2)
         seen.add(o['fuzzy.structure'])
-        assert o['simulation.plant_substeps'] in (1, 2, 3)
         assert o['control.accel_limit'] in (10.0, 20.0, 30.0, 40.0, 50.0)
     assert seen == {'paper', 'per_joint'}
 
@@ -62,11 +61,19 @@ def test_choices_integers_and_steps_are_sampled_as_given():
     ({'fuzzy.gamma': {'low': 1.0, 'high': 3.0, 'per_joint': True}},
      ('fuzzy.gamma', 'not per joint')),
     ({'fuzzy.structure': {'choices': ['paper', 'bogus']}}, ('fuzzy.structure', "'bogus'")),
+    # the experiment is not the tuner's: plant, torque limit, reference, initial state
     ({'simulation.control_rate': {'low': 500.0, 'high': 2000.0}},
      ('simulation.control_rate', 'cannot be tuned')),
+    ({'control.torque_limit': {'low': 50.0, 'high': 200.0}},
+     ('control.torque_limit', 'cannot be tuned')),
+    ({'uncertainty.viscous': {'low': 0.0, 'high': 1.0}}, ('uncertainty.viscous', 'cannot be')),
+    ({'model.inertia_a1': {'low': 1.0, 'high': 4.0}}, ('model.inertia_a1', 'cannot be tuned')),
+    ({'simulation.initial_velocity': {'low': 0.0, 'high': 1.0}},
+     ('simulation.initial_velocity', 'cannot be tuned')),
+    ({'reference.amplitude': {'low': 0.1, 'high': 1.0}}, ('reference.amplitude', 'cannot be')),
     ({'fuzzy.gamma': {'low': 1.0, 'high': 3.0, 'logscale': True}}, ('fuzzy.gamma', 'logscale')),
-    ({'model.gravity_first_angle': {'low': 1.0, 'high': 3.0}},
-     ('model.gravity_first_angle', 'no numeric range')),
+    ({'fuzzy.leakage_sign': {'low': 1.0, 'high': 3.0}},
+     ('fuzzy.leakage_sign', 'no numeric range')),
 ])
 def test_bad_entries_are_refused_in_one_line_naming_entry_and_rule(entry, words):
     with pytest.raises(ConfigError) as caught:
