@@ -256,7 +256,8 @@ def open_storage(url):
             warnings.simplefilter('ignore')
             storage = optuna.storages.RDBStorage(url)
             storage.get_all_studies()       # touch it: a bad URL fails here, not later
-            if storage.engine.dialect.name == 'sqlite':
+            if storage.engine.dialect.name == 'sqlite' and \
+                    storage.engine.url.database not in (None, '', ':memory:'):
                 _fast_sqlite(storage.engine)
     except Exception as error:              # noqa: B902 - SQLAlchemy raises many kinds
         first = (str(error).strip().splitlines() or [type(error).__name__])[0]

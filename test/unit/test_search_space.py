@@ -21,7 +21,10 @@ def test_shipped_spaces_load_and_sample_inside_their_ranges(name, n_joints):
             values = overrides[dim.name]
             values = values if dim.per_joint else [values]
             assert len(values) == (n_joints if dim.per_joint else 1)
-            assert all(dim.low <= v <= dim.high for v in values), dim.name
+            if dim.choices is not None:
+                assert all(v in dim.choices for v in values), dim.name
+            else:
+                assert all(dim.low <= v <= dim.high for v in values), dim.name
 
 
 def test_paper_space_points_are_valid_paper_configs():
@@ -103,4 +106,7 @@ def test_the_paper_values_lie_inside_the_paper_space():
         values = value if isinstance(value, list) else [value]
         if dim.name == 'control.lyapunov_q':
             values = [max(values)]          # Q = 50 I: the number q
-        assert all(dim.low <= v <= dim.high for v in values), dim.name
+        if dim.choices is not None:
+            assert all(v in dim.choices for v in values), dim.name
+        else:
+            assert all(dim.low <= v <= dim.high for v in values), dim.name
