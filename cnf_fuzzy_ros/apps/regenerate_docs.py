@@ -1,7 +1,7 @@
 """
 Regenerate the committed results under docs/ and the README tables made from them.
 
-    python -m cnf_fuzzy_ros.apps.regenerate_docs                 # offline reports, grid, README
+    python -m cnf_fuzzy_ros.apps.regenerate_docs                 # offline reports, README
     python -m cnf_fuzzy_ros.apps.regenerate_docs --bench         # also the benchmark record
     python -m cnf_fuzzy_ros.apps.regenerate_docs --faults        # also the fault-injection report
     python -m cnf_fuzzy_ros.apps.regenerate_docs --campaign-bench  # also the batch throughput
@@ -11,7 +11,10 @@ Regenerate the committed results under docs/ and the README tables made from the
 Run from a source checkout (the repository root is found next to the package, or
 given with ``--root``).  What it writes:
 
-* ``docs/grid_search/results.json`` and ``config/tuned.yaml`` (apps.grid_search);
+* ``report.md`` and the plots of ``docs/tuning`` and ``docs/tuning_ur5e``, re-rendered
+  from their committed ``results.json`` (:data:`TUNING_REPORTS`).  The tuner itself
+  (cnf_fuzzy_tune, which wrote those and ``config/tuned.yaml``, ``config/tuned_ur5e.yaml``)
+  is not rerun here: it searches for up to 15 minutes; its command is in each file;
 * ``docs/offline_paper``, ``docs/offline_tuned``, ``docs/offline_paper_per_joint`` and the
   UR5e's ``docs/offline_ur5e`` and
   ``docs/offline_ur5e_per_joint`` (cnf_fuzzy_sim --out, without the ``.npz`` series,
@@ -33,11 +36,13 @@ fails when a committed file or README table differs from what the code produces.
 
 import argparse
 import glob
+import json
 import os
 import subprocess
 import sys
 
-from cnf_fuzzy_ros.apps import design, grid_search, simulate
+from cnf_fuzzy_ros.apps import design, simulate
+from cnf_fuzzy_ros.campaigns.tuning import write_report
 from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.report.generated_docs import render_blocks, replace_blocks
 
@@ -67,6 +72,17 @@ def regenerate_offline(root):
             raise SystemExit(f'regenerate_docs: cnf_fuzzy_sim failed for {out_dir} ({code})')
         for path in glob.glob(os.path.join(root, out_dir, '*.npz')):
             os.remove(path)
+
+
+#: The committed cnf_fuzzy_tune results (their commands are in results.json).
+TUNING_REPORTS = ('docs/tuning', 'docs/tuning_ur5e')
+
+
+def regenerate_tuning_reports(root):
+    """Re-render report.md and the plots of each tuning result from its results.json."""
+    for out_dir in TUNING_REPORTS:
+        with open(os.path.join(root, out_dir, 'results.json'), encoding='utf-8') as stream:
+            write_report(json.load(stream), os.path.join(root, out_dir))
 
 
 #: (output folder, cnf_fuzzy_sim arguments) of the committed step studies (--scenario steps).
@@ -178,10 +194,7 @@ def main(argv=None):
         return 2
     os.chdir(root)
     if not args.readme_only:
-        code = grid_search.main(['--json', 'docs/grid_search/results.json',
-                                 '--write', 'config/tuned.yaml'])
-        if code:
-            return code
+        regenerate_tuning_reports(root)
         regenerate_offline(root)
         regenerate_set_point_design(root)
         if args.bench:

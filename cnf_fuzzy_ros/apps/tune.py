@@ -26,7 +26,7 @@ from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
 from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
-from cnf_fuzzy_ros.report.outputs import output_problems, write_json
+from cnf_fuzzy_ros.report.outputs import output_problems
 
 PROG = 'cnf_fuzzy_tune'
 
@@ -235,11 +235,9 @@ def main(argv=None):
         'base': (args.config or 'paper defaults') + (f'; arm {args.urdf}' if args.urdf else ''),
         'parameter_file': write,
         'session': {'trials': done, 'wall_time_s': round(wall, 1), 'evaluator': _evaluator()}})
-    write_json(document, os.path.join(args.out, 'results.json'))
-    tuning.draw_history(document, os.path.join(args.out, 'history.png'))
-    tuning.draw_pareto(document, os.path.join(args.out, 'pareto.png'))
-    with open(os.path.join(args.out, 'report.md'), 'w', encoding='utf-8') as stream:
-        stream.write(tuning.report_markdown(document))
+    with open(os.path.join(args.out, 'results.json'), 'w', encoding='utf-8') as stream:
+        stream.write(tuning.dump_results(document))
+    tuning.write_report(document, args.out)
     best = tuning.best_trial(setup, study)
     if best is None:
         print(f'{PROG}: no trial completed; no parameter file written', file=sys.stderr)

@@ -21,6 +21,8 @@ import math
 from cnf_fuzzy_ros.core.schema import check_value, ConfigError, CONTROLLER, PLANT, SPECS
 import yaml
 
+RANGE_KEYS = frozenset({'low', 'high', 'log', 'step', 'per_joint'})
+CHOICE_KEYS = frozenset({'choices', 'per_joint'})
 
 
 def tunable(spec):
@@ -33,8 +35,6 @@ def tunable(spec):
     plant does not are tunable.
     """
     return CONTROLLER in spec.nodes and PLANT not in spec.nodes and not spec.read_only
-RANGE_KEYS = frozenset({'low', 'high', 'log', 'step', 'per_joint'})
-CHOICE_KEYS = frozenset({'choices', 'per_joint'})
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,7 @@ def _dimension(name, entry):
     if spec is None:
         raise ConfigError([f'{where}: unknown parameter (not in core/schema.py)'])
     if not tunable(spec):
-        raise ConfigError([f'{where}: cannot be tuned (only the controller\'s own parameters '
+        raise ConfigError([f"{where}: cannot be tuned (only the controller's own parameters "
                            'are: not the plant, reference, metrics or node settings)'])
     if not isinstance(entry, dict):
         raise ConfigError([f'{where}: must be a mapping {{low, high, log}} or {{choices}}'])

@@ -231,7 +231,7 @@ def _sampler(setup, n_existing):
     import optuna
     # a resumed study must not replay the first session's random draws: the seed moves
     # on with the trial count (still deterministic for the same command history)
-    seed = setup.seed + 1000003 * n_existing
+    seed = (setup.seed + 1000003 * n_existing) % 2 ** 32      # numpy's seed range
 
     def constraints_func(trial):
         return trial.user_attrs.get('constraints', [DIVERGED] * len(setup.constraints))
@@ -432,17 +432,78 @@ def best_overrides(setup, trial):
     return overrides
 
 
-def trial_record(trial):
-    """Return one trial of the results JSON."""
+#: Trials listed in full (parameters, per-joint metrics) in the results JSON, best first.
+LEADERS = 20
+
+
+def _short(value):
+    """Round a number to 6 significant digits (the per-trial history; the best is exact)."""
+    return None if value is None else float(f'{value:.6g}')
+
+
+#: The columns of the results JSON's trial history, one row per trial.
+HISTORY_COLUMNS = ('number', 'state', 'values', 'feasible', 'diverged_runs', *METRICS)
+
+
+def trial_row(trial):
+    """
+    Return one trial of the results JSON's history: values and worst-joint metrics.
+
+    One row of :data:`HISTORY_COLUMNS`, rounded to 6 significant digits and without the
+    parameters, so that thousands of trials stay small; the parameters of any trial are
+    in the study storage (and :data:`LEADERS` trials are listed in full).
+    """
     attrs = trial.user_attrs
-    return {'number': trial.number, 'state': trial.state.name,
-            'params': dict(trial.params),
-            'values': None if trial.values is None else list(trial.values),
-            'constraints': attrs.get('constraints'),
-            'feasible': trial.values is not None and feasible(trial),
-            'worst_joint': {name: None if None in values else max(values)
-                            for name, values in attrs.get('metrics', {}).items()},
-            'diverged_runs': attrs.get('diverged_runs'), 'error': attrs.get('error')}
+    metrics = attrs.get('metrics', {})
+    worst = [None if name not in metrics or None in metrics[name] else
+             _short(max(metrics[name])) for name in METRICS]
+    return [trial.number, trial.state.name,
+            None if trial.values is None else [_short(v) for v in trial.values],
+            trial.values is not None and feasible(trial), attrs.get('diverged_runs'), *worst]
+
+
+def history_records(document):
+    """Return the results JSON's trial history as dicts (worst-joint metrics in one)."""
+    records = []
+    for row in document['history']['rows']:
+        record = dict(zip(HISTORY_COLUMNS, row))
+        record['worst_joint'] = {name: record.pop(name) for name in METRICS}
+        records.append(record)
+    return records
+
+
+def leader_record(setup, trial):
+    """Return a trial in full: parameters, values, constraint values, per-joint metrics."""
+    attrs = trial.user_attrs
+    return {'number': trial.number, 'overrides': best_overrides(setup, trial),
+            'values': list(trial.values), 'feasible': feasible(trial),
+            'constraints': attrs.get('constraints'), 'metrics': attrs.get('metrics'),
+            'diverged_runs': attrs.get('diverged_runs')}
+
+
+def leaders(setup, study, count=LEADERS):
+    """
+    Return the ``count`` best completed trials, in the order :func:`best_trial` ranks.
+
+    Feasible ones first by value (multi-objective: by the sum of the values), then the
+    rest by their total violation.
+    """
+    def rank(trial):
+        ok = feasible(trial)
+        return (not ok, 0.0 if ok else _violation(trial), sum(trial.values), trial.number)
+    return sorted(completed(study), key=rank)[:count]
+
+
+def dump_results(document):
+    """Return the results JSON text: indented, one line per trial of the history."""
+    import json
+    head = {key: value for key, value in document.items() if key != 'history'}
+    text = json.dumps(head, indent=2, allow_nan=False)
+    rows = ',\n'.join(f'      {json.dumps(row, allow_nan=False)}'
+                      for row in document['history']['rows'])
+    columns = json.dumps(document['history']['columns'])
+    return (text[:-2] + ',\n  "history": {\n    "columns": ' + columns
+            + ',\n    "rows": [\n' + rows + '\n    ]\n  }\n}\n')
 
 
 def _changed(name, value, paper):
@@ -466,7 +527,9 @@ def parameter_file(setup, trial, command, study_name, storage_label):
     overrides = best_overrides(setup, trial)
     values.update(overrides)
     values['control.controller'] = overrides.get('control.controller', setup.controller)
-    changed = {k: v for k, v in values.items() if _changed(k, v, paper)}
+    # the controller is always named: the gains were tuned for it
+    changed = {k: v for k, v in values.items()
+               if _changed(k, v, paper) or k == 'control.controller'}
     metrics = trial.user_attrs.get('metrics', {})
 
     def joined(name):
@@ -475,8 +538,9 @@ def parameter_file(setup, trial, command, study_name, storage_label):
     over = ('' if setup.model_errors is None else
             f', {setup.aggregate} of {len(setup.model_errors)} sampled model errors')
     lines = [
-        "# A tuned configuration -- NOT the paper's. Parameters not listed keep the paper",
-        '# value (config/paper.yaml). Generated by cnf_fuzzy_tune:',
+        "# A tuned configuration -- NOT the paper's. Parameters not listed keep their",
+        '# defaults (config/paper.yaml; on a URDF arm the any-arm defaults of docs/robots.md).',
+        '# Generated by cnf_fuzzy_tune:',
         f'#   {command}',
         f"# study '{study_name}' ({storage_label}), trial {trial.number} "
         f'(objective {" + ".join(objective_labels(setup))}'
@@ -534,7 +598,11 @@ def results_document(setup, study, info):
                   'multi_objective': setup.multi_objective,
                   'model_error_samples': None if setup.model_errors is None else
                   [e.as_dict() for e in setup.model_errors]},
-        'trials': [trial_record(t) for t in study.trials],
+        'leaders': [leader_record(setup, t) for t in leaders(setup, study)],
+        'errors': {str(t.number): t.user_attrs['error'] for t in study.trials
+                   if t.user_attrs.get('error')},
+        'history': {'columns': list(HISTORY_COLUMNS),
+                    'rows': [trial_row(t) for t in study.trials]},
         'pareto_front': [t.number for t in front],
         'best': None if best is None else {
             'trial': best.number, 'values': list(best.values),
@@ -567,7 +635,7 @@ def draw_history(document, path):
               else [' + '.join(document['setup']['objective_labels'])])
     fig, axes = pyplot.subplots(len(labels), 1, figsize=(8, 1.5 + 2.5 * len(labels)),
                                 squeeze=False, sharex=True)
-    records = [r for r in document['trials'] if _plottable(r)]
+    records = [r for r in history_records(document) if _plottable(r)]
     for i, (ax, label) in enumerate(zip(axes[:, 0], labels)):
         for ok, style in ((True, {'color': 'tab:blue', 'marker': 'o', 'label': 'feasible'}),
                           (False, {'color': '0.6', 'marker': 'x', 'label': 'infeasible'})):
@@ -588,7 +656,7 @@ def draw_history(document, path):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel('trial')
-    diverged = sum(1 for r in document['trials'] if r['diverged_runs'])
+    diverged = sum(1 for r in history_records(document) if r['diverged_runs'])
     fig.suptitle(f"Optimisation history: study {document['study']['name']}"
                  + (f' ({diverged} trials with diverged runs not drawn)' if diverged else ''))
     fig.tight_layout()
@@ -606,7 +674,7 @@ def draw_pareto(document, path):
     from cnf_fuzzy_ros.report.figures import _pyplot
     pyplot = _pyplot()
     setup = document['setup']
-    records = [r for r in document['trials'] if _plottable(r)]
+    records = [r for r in history_records(document) if _plottable(r)]
     if setup['multi_objective']:
         names = setup['objectives'][:2]
 
@@ -634,7 +702,7 @@ def draw_pareto(document, path):
                     markersize=4, label='Pareto front')
     best = document['best']
     if best is not None:
-        record = next(r for r in document['trials'] if r['number'] == best['trial'])
+        record = next(r for r in history_records(document) if r['number'] == best['trial'])
         if _plottable(record):
             ax.scatter(*point(record), s=120, marker='*', color='tab:red', zorder=5,
                        label=f"chosen: trial {best['trial']}")
@@ -689,6 +757,15 @@ def report_markdown(document):
         lines += [f'| {k} | {_cell(v)} |' for k, v in (best['metrics'] or {}).items()]
     lines += ['', '![optimisation history](history.png)', '', '![trade-off](pareto.png)', '']
     return '\n'.join(lines)
+
+
+def write_report(document, out_dir):
+    """Write report.md, history.png and pareto.png of a results document into ``out_dir``."""
+    import os
+    draw_history(document, os.path.join(out_dir, 'history.png'))
+    draw_pareto(document, os.path.join(out_dir, 'pareto.png'))
+    with open(os.path.join(out_dir, 'report.md'), 'w', encoding='utf-8') as stream:
+        stream.write(report_markdown(document))
 
 
 def _describe(entry):

@@ -68,20 +68,72 @@ def arm_structures_table(paths):
     return render
 
 
-def grid_search_table(root):
-    """Render every grid point of docs/grid_search/results.json, the winner in bold."""
-    document = _load_json(root, 'docs/grid_search/results.json')
-    best = document['best']
-    lines = ['| alpha | gamma | rho scale | worst RMS e [rad] | worst TV(tau) [N*m] | chosen |',
-             '|---|---|---|---|---|---|']
-    for row in document['points']:
-        score = row['score']
-        chosen = all(row[k] == best[k] for k in ('alpha', 'gamma', 'rho_scale'))
-        rms, tv = score['worst_rms_error'], score['worst_torque_total_variation']
-        lines.append(f"| {row['alpha']:g} | {row['gamma']:g} | {row['rho_scale']:g} | "
-                     + ('diverged | - ' if rms is None else f'{rms:.4g} | {tv:.4g} ')
-                     + ('| **yes** |' if chosen else '| |'))
-    return '\n'.join(lines) + '\n'
+#: The metrics of a tuning table: (key, header, number format).
+TUNING_COLUMNS = (('rms_error', 'RMS e [rad]', '.4g'),
+                  ('max_abs_error_after_5s', 'max|e| t>5s [rad]', '.4g'),
+                  ('torque_total_variation', 'TV(tau) [N*m]', '.4g'),
+                  ('torque_limit_fraction', 'at limit', '.3g'))
+
+
+def _space_text(space):
+    parts = []
+    for name, entry in space['parameters'].items():
+        if 'choices' in entry:
+            text = 'one of ' + ', '.join(map(str, entry['choices']))
+        else:
+            text = f"[{entry['low']:g}, {entry['high']:g}]" + (' log' if entry['log'] else '')
+        parts.append(f'`{name}` {text}' + (' per joint' if entry.get('per_joint') else ''))
+    return '; '.join(parts)
+
+
+def tuning_table(results_path, reference_path, reference_label):
+    """
+    Render a cnf_fuzzy_tune result beside reference runs, against the tuner's bounds.
+
+    ``results_path``: the tuner's results.json; ``reference_path``: an offline report's
+    metrics.json whose cnf_af1 and cnf_af2 runs are shown above the tuned one.  A row
+    meets the target when every joint is within every bound the tuner was given.
+    """
+    def render(root):
+        document = _load_json(root, results_path)
+        setup, study, best = document['setup'], document['study'], document['best']
+        bounds = {b['term']: b['bound'] for b in setup['constraint_bounds']}
+
+        def row(label, metrics):
+            cells = [' / '.join('-' if v is None else f'{v:{spec}}' for v in metrics[key])
+                     for key, _, spec in TUNING_COLUMNS]
+            met = all(v is not None and v <= bound for key, bound in bounds.items()
+                      for v in metrics.get(key, [None]))
+            return f'| {label} | ' + ' | '.join(cells) + f" | {'**yes**' if met else 'no'} |"
+        lines = ['| run | ' + ' | '.join(h for _, h, _ in TUNING_COLUMNS)
+                 + ' | within every bound |', '|---' * (len(TUNING_COLUMNS) + 2) + '|']
+        for run in _load_json(root, reference_path)['runs']:
+            if run['controller'] in ('cnf_af1', 'cnf_af2'):
+                lines.append(row(f"{reference_label} {run['controller']} "
+                                 f"({run['metrics']['duration']:g} s, {run['status']})",
+                                 run['metrics']))
+        if best is not None:
+            controller = best['overrides'].get('control.controller', setup['controller'])
+            lines.append(row(f"**tuned** {controller} ({setup['duration']:g} s, trial "
+                             f"{best['trial']})", best['metrics']))
+        lines.append('| bound given to the tuner | ' + ' | '.join(
+            f'<= {bounds[key]:g}' if key in bounds else '' for key, _, _ in TUNING_COLUMNS)
+            + ' | |')
+        runs = (f"{setup['duration']:g} s runs" + (
+            '' if not setup['model_errors'] else
+            f", each trial the {setup['aggregate']} of {setup['model_errors']} sampled model "
+            'errors'))
+        session = document['session']
+        head = (f"Study `{study['name']}`: {study['trials']} trials ({study['feasible']} "
+                f"within every bound), the last session {session['trials']} trials in "
+                f"{session['wall_time_s']:.0f} s; {runs}; objective "
+                f"{' + '.join(setup['objective_labels'])}. Chosen: trial {best['trial']}"
+                + (' (within every bound)' if best and best['feasible'] else
+                   ' (NOT within every bound: the least violation)') + '. Produced by '
+                f"`{document['command']}`.\n\nSearch space: {_space_text(setup['space'])}."
+                '\n\n')
+        return head + '\n'.join(lines) + '\n'
+    return render
 
 
 def fault_table(root):
@@ -266,7 +318,6 @@ def campaign_throughput_table(root):
 BLOCKS = {
     'offline_paper_metrics': offline_metrics('docs/offline_paper/metrics.json'),
     'offline_paper_claims': offline_claims('docs/offline_paper/metrics.json'),
-    'grid_search': grid_search_table,
     'offline_tuned_metrics': offline_metrics('docs/offline_tuned/metrics.json'),
     'offline_paper_structures': arm_structures_table({
         'paper': 'docs/offline_paper/metrics.json',
@@ -280,6 +331,10 @@ BLOCKS = {
     'step_study_verdicts': step_study_verdicts(STEP_STUDY_JSON),
     'step_study_runs': step_study_runs(STEP_STUDY_JSON),
     'campaign_throughput': campaign_throughput_table,
+    'tuning': tuning_table('docs/tuning/results.json', 'docs/offline_paper/metrics.json',
+                           'paper'),
+    'tuning_ur5e': tuning_table('docs/tuning_ur5e/results.json',
+                                'docs/offline_ur5e/metrics.json', 'any-arm defaults'),
     'montecarlo_paper': montecarlo_table('docs/montecarlo/montecarlo.json'),
     'montecarlo_ur5e': montecarlo_table('docs/montecarlo_ur5e/montecarlo.json'),
     'benchmarks': benchmark_table,

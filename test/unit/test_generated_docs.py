@@ -4,7 +4,7 @@ import json
 import math
 import os
 
-from cnf_fuzzy_ros.apps import grid_search, regenerate_docs, simulate
+from cnf_fuzzy_ros.apps import regenerate_docs, simulate
 from cnf_fuzzy_ros.report.generated_docs import BLOCKS, blocks_in, render_blocks
 from cnf_fuzzy_ros.report.generated_docs import replace_blocks
 import pytest
@@ -73,28 +73,3 @@ def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_pat
         (fresh_dir / 'report.md').read_text(encoding='utf-8')
     committed_figures = {f for f in os.listdir(os.path.join(ROOT, out_dir)) if f.endswith('.png')}
     assert committed_figures == {f for f in os.listdir(fresh_dir) if f.endswith('.png')}
-
-
-@pytest.mark.slow
-def test_grid_search_reproduces_the_committed_grid_and_tuned_yaml():
-    rows, best = grid_search.search()
-    committed = json.loads(_read('docs/grid_search/results.json'))
-    assert_same(committed['points'], rows, 'points')
-    assert (committed['best']['alpha'], committed['best']['gamma'],
-            committed['best']['rho_scale']) == (best['alpha'], best['gamma'], best['rho_scale'])
-    assert _read('config/tuned.yaml') == grid_search.tuned_parameter_file(best)
-
-
-def test_grid_search_picks_the_smoothest_of_the_equally_accurate_points(monkeypatch):
-    # hand-made scores: b is 3 % less accurate than a (within the 5 % margin) but far
-    # smoother; c is smoother still but 20 % less accurate
-    scores = {(3.0, 20.0, 1.0): (0.100, 5000.0), (3.0, 20.0, 0.05): (0.103, 800.0),
-              (3.0, 200.0, 1.0): (0.120, 100.0)}
-
-    def fake(alpha, gamma, rho_scale, duration=None):
-        rms, tv = scores.get((alpha, gamma, rho_scale), (None, None))
-        return {'alpha': alpha, 'gamma': gamma, 'rho_scale': rho_scale, 'runs': {},
-                'score': {'worst_rms_error': rms, 'worst_torque_total_variation': tv}}
-    monkeypatch.setattr(grid_search, 'evaluate', fake)
-    _, best = grid_search.search()
-    assert (best['alpha'], best['gamma'], best['rho_scale']) == (3.0, 20.0, 0.05)

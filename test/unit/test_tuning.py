@@ -7,6 +7,8 @@ import shlex
 from cnf_fuzzy_ros.apps import tune
 from cnf_fuzzy_ros.campaigns import tuning
 from cnf_fuzzy_ros.core.schema import load_config, read_parameter_file
+from cnf_fuzzy_ros.core.simulation import simulate
+import numpy as np
 import optuna
 import pytest
 
@@ -36,6 +38,11 @@ def _results(tmp, out='out'):
     return json.loads((tmp / out / 'results.json').read_text(encoding='utf-8'))
 
 
+def _stored(tmp, out='out'):
+    return optuna.load_study(study_name='cnf_fuzzy_tune',
+                             storage=f"sqlite:///{tmp / out / 'study.db'}")
+
+
 def _bad(capsys, argv):
     code = tune.main(argv)
     err = capsys.readouterr().err.strip()
@@ -49,16 +56,18 @@ def test_single_objective_study_resumes_with_the_same_command(files, capsys):
     assert tune.main(argv) == 0
     first = _results(tmp)
     assert first['study']['trials'] == 2
+    first_params = [t.params for t in _stored(tmp).trials]
     assert tune.main(argv) == 0                     # the same command: resumed
     second = _results(tmp)
     assert second['study']['name'] == first['study']['name']
-    assert second['study']['trials'] == 4
-    stored = optuna.load_study(study_name='cnf_fuzzy_tune',
-                               storage=f"sqlite:///{tmp / 'out' / 'study.db'}")
+    assert second['study']['trials'] == 4 and len(second['history']['rows']) == 4
+    stored = _stored(tmp)
     assert len(stored.trials) == 4
     # the first session's trials are kept, and the second drew new points
-    assert [t['params'] for t in second['trials'][:2]] == [t['params'] for t in first['trials']]
-    assert second['trials'][2]['params'] != second['trials'][0]['params']
+    assert [t.params for t in stored.trials[:2]] == first_params
+    assert stored.trials[2].params not in first_params
+    assert len(second['leaders']) == 4
+    assert second['leaders'][0]['number'] == second['best']['trial']
     for name in ('report.md', 'history.png', 'pareto.png', 'tuned.yaml'):
         assert (tmp / 'out' / name).is_file(), name
     # feasibility and value, recomputed from the stored per-joint metrics
@@ -92,7 +101,7 @@ def test_the_seed_makes_the_sampled_parameters_deterministic(files):
     params = {}
     for out in ('a', 'b'):
         assert tune.main(_args(tmp, base, space, out, '--seed', '3')) == 0
-        params[out] = [t['params'] for t in _results(tmp, out)['trials']]
+        params[out] = [t.params for t in _stored(tmp, out).trials]
     assert params['a'] == params['b']
     # another seed draws other points (sampled only, nothing simulated)
     args = tune.parse_args(_args(tmp, base, space, 'c', '--seed', '4'))
@@ -110,7 +119,8 @@ def test_multi_objective_gives_a_pareto_front_and_weights_a_sum(files):
                            'rms_error,torque_total_variation[1]', '--trials', '4')) == 0
     document = _results(tmp, 'multi')
     assert document['setup']['multi_objective']
-    values = {t['number']: t['values'] for t in document['trials']}
+    values = {t.number: t.values for t in _stored(tmp, 'multi').trials}
+    assert [r['number'] for r in tuning.history_records(document)] == sorted(values)
     front = set(document['pareto_front'])
     assert front and document['best']['trial'] in front
     for n, v in values.items():      # on the front exactly when no trial is better on both
@@ -160,3 +170,50 @@ def test_each_bad_input_is_one_line_and_exit_2_before_any_work(files, capsys, ch
         assert word in err
     assert not (tmp / 'bad' / 'results.json').exists()
     assert not (tmp / 'bad' / 'study.db').exists() or option == '--storage'
+
+
+COMMITTED = [('docs/tuning', 'config/tuned.yaml'), ('docs/tuning_ur5e', 'config/tuned_ur5e.yaml')]
+
+
+def _committed(out_dir):
+    with open(os.path.join(ROOT, out_dir, 'results.json'), encoding='utf-8') as stream:
+        return json.load(stream)
+
+
+@pytest.mark.parametrize('out_dir, parameter_file', COMMITTED)
+def test_the_committed_parameter_file_is_the_chosen_trial_and_names_its_command(
+        out_dir, parameter_file):
+    document = _committed(out_dir)
+    path = os.path.join(ROOT, parameter_file)
+    with open(path, encoding='utf-8') as stream:
+        text = stream.read()
+    assert f"#   {document['command']}\n" in text
+    assert f"trial {document['best']['trial']} " in text
+    cfg = load_config(path)
+    for name, value in document['best']['overrides'].items():
+        if isinstance(value, str):
+            assert cfg[name] == value, name
+        elif name == 'control.lyapunov_q':      # the number q stands for Q = q I
+            expected = (value * np.eye(2 * cfg.n_joints)).ravel().tolist()
+        else:       # a per-joint number stands for every joint
+            expected = value if isinstance(value, list) or not isinstance(cfg[name], list) \
+                else [value] * cfg.n_joints
+            assert cfg[name] == pytest.approx(expected, rel=1e-12), name
+    assert read_parameter_file(path)['control.controller'] == cfg['control.controller']
+    with open(os.path.join(ROOT, out_dir, 'report.md'), encoding='utf-8') as stream:
+        assert stream.read() == tuning.report_markdown(document)
+
+
+@pytest.mark.parametrize('out_dir, parameter_file', COMMITTED)
+def test_a_single_run_of_the_committed_file_gives_the_tuners_metrics(out_dir, parameter_file):
+    # the tuner scored its trials through run_batch; one simulate run of the written file
+    # must give the same numbers (nominal studies only: no model error to replay)
+    document = _committed(out_dir)
+    assert not document['setup']['model_errors']
+    cfg = load_config(os.path.join(ROOT, parameter_file))
+    entry = simulate(cfg, None, document['setup']['duration']).summary(cfg)
+    assert entry['controller'] == document['best']['overrides'].get(
+        'control.controller', document['setup']['controller'])
+    for name in tuning.METRICS:
+        assert entry['metrics'][name] == pytest.approx(document['best']['metrics'][name],
+                                                       rel=1e-9, abs=1e-12), name
