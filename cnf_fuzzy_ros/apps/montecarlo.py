@@ -32,8 +32,9 @@ PROG = 'cnf_fuzzy_montecarlo'
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[1])
     parser.add_argument('--config', nargs='+', action='extend', metavar='FILE',
-                        help='ROS 2 parameter file(s); several run side by side '
-                        '(default: the paper values)')
+                        help='ROS 2 parameter file(s); several run side by side; the '
+                        'word defaults stands for no file (default: defaults, the paper '
+                        'values; with --urdf the any-arm defaults)')
     parser.add_argument('--controller', default=None,
                         help='one of ' + ', '.join(CONTROLLERS) + ', several joined '
                         'by commas, or all (default: control.controller of each config)')
@@ -89,7 +90,8 @@ def build_campaign(args):
     """Read and check every input of the campaign; ConfigError before any run."""
     distribution_path = args.distribution or montecarlo.default_distribution_path()
     distribution = ModelErrorDistribution.from_yaml(distribution_path)
-    sources = [montecarlo.config_source(path, args.urdf) for path in (args.config or [None])]
+    sources = [montecarlo.config_source(None if path == montecarlo.DEFAULTS else path,
+                                        args.urdf) for path in (args.config or [None])]
     campaign = montecarlo.make_campaign(sources, args.controller, args.runs, args.duration,
                                         args.seed, distribution)
     return campaign, distribution_path

@@ -108,11 +108,13 @@ def regenerate_set_point_design(root):
 
 
 #: (output folder, cnf_fuzzy_montecarlo arguments) of the committed campaigns.  The UR5e:
-#: fewer, shorter runs (each goes through the single-run simulator).
+#: its any-arm defaults beside config/tuned_ur5e.yaml, fewer and shorter runs (each goes
+#: through the single-run simulator).
 MONTECARLO_CAMPAIGNS = (
     ('docs/montecarlo', ('--config', 'config/paper.yaml', 'config/tuned.yaml', '--controller',
                          'all', '--runs', '1000', '--duration', '20', '--chunk-size', '100')),
-    ('docs/montecarlo_ur5e', ('--urdf', 'config/robots/ur5e.urdf', '--controller', 'all',
+    ('docs/montecarlo_ur5e', ('--urdf', 'config/robots/ur5e.urdf', '--config', 'defaults',
+                              'config/tuned_ur5e.yaml', '--controller', 'cnf_af1,cnf_af2',
                               '--runs', '100', '--duration', '10', '--chunk-size', '10')),
 )
 

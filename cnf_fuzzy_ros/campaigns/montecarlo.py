@@ -123,9 +123,13 @@ def config_source(path=None, urdf=None, label=None):
     return source
 
 
+#: The name of 'no parameter file' in ``--config`` and in the results.
+DEFAULTS = 'defaults'
+
+
 def config_label(path):
     """Return the name of a parameter file in the results: its base name, or 'defaults'."""
-    return os.path.splitext(os.path.basename(path))[0] if path else 'defaults'
+    return os.path.splitext(os.path.basename(path))[0] if path else DEFAULTS
 
 
 @dataclass(frozen=True)
