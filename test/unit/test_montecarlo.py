@@ -179,10 +179,12 @@ def test_same_seed_same_json_whatever_the_chunking_and_another_seed_other_sample
 def test_six_joint_arm_has_one_entry_per_joint(tmp_path):
     path = tmp_path / 'ur5e.json'
     assert montecarlo_app.main(['--urdf', os.path.join(ROOT, 'config', 'robots', 'ur5e.urdf'),
-                                '--controller', 'cnf_af2', '--runs', '2', '--duration', '0.2',
-                                '--json', str(path)]) == 0
+                                '--config', 'defaults', '--controller', 'cnf_af2', '--runs',
+                                '2', '--duration', '0.2', '--json', str(path)]) == 0
     document = json.loads(path.read_text())
     assert len(document['campaign']['joints']) == 6
+    assert document['campaign']['configs'][0]['path'] is None     # 'defaults': no file
+    assert document['results'][0]['config'] == 'defaults'
     for stats in document['results'][0]['metrics'].values():
         assert all(len(values) == 6 for values in stats.values())
 
