@@ -137,9 +137,9 @@ def design(alpha, accel_limit, lyapunov_q, delta=DEFAULT_DELTA, joints=None,
     kv, F, A_cl, P (the joint's 2x2 block of the configured Lyapunov solve, checked by
     residual and definiteness), lyapunov_residual, p_eigenvalues, h, c_delta, max_step,
     rho (see :func:`rho_description`), rho_sampled_limit (:func:`sampled_rho_limit`),
-    rho_sampled_ok (the largest rho of the law below it), high_rho_pole and dt.  Raises ConfigError with one
-    line per bad input: delta outside (0, 1), a gain or h that is not finite and > 0, a Q
-    that is not usable or couples joints.
+    rho_sampled_ok (the largest rho of the law below it), high_rho_pole and dt.  Raises
+    ConfigError with one line per bad input: delta outside (0, 1), a gain or h that is not
+    finite and > 0, a Q that is not usable or couples joints.
     """
     delta = check_delta(delta)
     alpha_arr = np.atleast_1d(np.asarray(alpha, dtype=float))

@@ -378,7 +378,8 @@ def report_markdown(document):
     lines = [f"# Step-response study: {document['arm']}", '',
              f"Joints: {', '.join(document['joints'])}.  Each run: every joint steps at t = 0 "
              'from rest at its reference offset by the given multiple of its admissible '
-             f"step r_max; {document['duration']:g} s at {1.0 / document['design']['joints'][0]['dt']:.0f} Hz.",
+             f"step r_max; {document['duration']:g} s at "
+             f"{1.0 / document['design']['joints'][0]['dt']:.0f} Hz.",
              '', '## Design', '', cnf_design.design_table(document['design']),
              '## The guarantee along the runs', '',
              'Joint-steps inside the guarantee (|r| <= r_max), and how many of them left the '
