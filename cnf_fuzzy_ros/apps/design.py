@@ -16,11 +16,11 @@ import math
 import os
 import sys
 
+from cnf_fuzzy_ros.apps.simulate import set_overrides
 from cnf_fuzzy_ros.core import cnf_design
 from cnf_fuzzy_ros.core.schema import ConfigError, load_config
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json
 import numpy as np
-import yaml
 
 
 def parse_args(argv):
@@ -43,12 +43,7 @@ def parse_args(argv):
 
 def overrides_of(pairs, urdf=None):
     """``--set`` pairs and ``--urdf`` as schema overrides (ConfigError on a bad pair)."""
-    values = {}
-    for pair in pairs:
-        name, sep, text = pair.partition('=')
-        if not sep:
-            raise ConfigError([f'--set {pair!r}: expected NAME=VALUE'])
-        values[name.strip()] = yaml.safe_load(text)
+    values = set_overrides(pairs)
     if urdf is not None:
         values.update({'model.source': 'urdf', 'model.urdf': urdf})
     return values

@@ -50,7 +50,8 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
-def _overrides(pairs):
+def set_overrides(pairs):
+    """Return the schema overrides of ``--set NAME=VALUE`` pairs (ConfigError on a bad one)."""
     values = {}
     for pair in pairs:
         name, sep, text = pair.partition('=')
@@ -102,7 +103,7 @@ def run_steps(args, overrides):
 
 def run(args):
     """Run the requested controllers; returns (exit code, JSON document)."""
-    overrides = _overrides(args.set)
+    overrides = set_overrides(args.set)
     if args.urdf is not None:
         overrides.update({'model.source': 'urdf', 'model.urdf': args.urdf})
     if args.scenario == 'steps':

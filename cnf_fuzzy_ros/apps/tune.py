@@ -25,23 +25,15 @@ from cnf_fuzzy_ros.campaigns import tuning
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
-from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
+from cnf_fuzzy_ros.core.schema import shipped_file
 from cnf_fuzzy_ros.report.outputs import output_problems
 
 PROG = 'cnf_fuzzy_tune'
 
 
 def default_space():
-    """Return config/search_spaces/paper_arm.yaml: the source tree's, else the share dir's."""
-    source = os.path.join(SOURCE_ROOT, 'config', 'search_spaces', 'paper_arm.yaml')
-    if os.path.isfile(source):
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return os.path.join(get_package_share_directory('cnf_fuzzy_ros'), 'config',
-                            'search_spaces', 'paper_arm.yaml')
-    except (ImportError, LookupError, OSError, ValueError):
-        return source
+    """Return config/search_spaces/paper_arm.yaml (schema.shipped_file)."""
+    return shipped_file('config', 'search_spaces', 'paper_arm.yaml', option='--space')
 
 
 def parse_args(argv):

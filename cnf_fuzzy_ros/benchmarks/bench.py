@@ -28,7 +28,7 @@ import sys
 import time
 
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS, equation_step, TrackingController
-from cnf_fuzzy_ros.core.schema import make_config, SOURCE_ROOT
+from cnf_fuzzy_ros.core.schema import make_config, shipped_file, SOURCE_ROOT
 from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
 
@@ -42,12 +42,8 @@ FUZZY_STRUCTURES = ('paper', 'per_joint')
 
 
 def robot_file(name):
-    """Return config/robots/``name``: from the source tree next to the package, else share/."""
-    source = os.path.join(SOURCE_ROOT, 'config', 'robots', name)
-    if os.path.isfile(source):
-        return source
-    from ament_index_python.packages import get_package_share_directory
-    return os.path.join(get_package_share_directory('cnf_fuzzy_ros'), 'config', 'robots', name)
+    """Return config/robots/``name`` (schema.shipped_file)."""
+    return shipped_file('config', 'robots', name)
 
 
 def ur5e_config(structure='paper', **values):

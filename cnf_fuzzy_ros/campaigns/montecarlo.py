@@ -28,7 +28,7 @@ from cnf_fuzzy_ros.campaigns.scale_out import map_runs
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.model_error import ModelError
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
-from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
+from cnf_fuzzy_ros.core.schema import shipped_file
 from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
 
@@ -44,17 +44,8 @@ DIVERGED_CASES = 20
 
 
 def default_distribution_path():
-    """Return config/campaigns/robustness.yaml: the source tree's, else the share one."""
-    source = os.path.join(SOURCE_ROOT, 'config', 'campaigns', 'robustness.yaml')
-    if os.path.isfile(source):
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return os.path.join(get_package_share_directory('cnf_fuzzy_ros'), 'config',
-                            'campaigns', 'robustness.yaml')
-    except (ImportError, LookupError, OSError, ValueError):
-        raise ConfigError(['no config/campaigns/robustness.yaml next to the package or in '
-                           'its share directory; pass --distribution']) from None
+    """Return config/campaigns/robustness.yaml (schema.shipped_file)."""
+    return shipped_file('config', 'campaigns', 'robustness.yaml', option='--distribution')
 
 
 def _file_digest(path):

@@ -595,21 +595,32 @@ def render_parameter_file():
     return '\n'.join(lines) + '\n'
 
 
-def default_config():
-    """Return config/paper.yaml: from the source tree next to the package, else share/."""
-    source = os.path.join(SOURCE_ROOT,
-                          'config', 'paper.yaml')
+def shipped_file(*parts, option=None):
+    """
+    Return a file the package ships under config/: the source tree's, else share/'s.
+
+    ``parts`` are the path below the repository root (``'config', 'paper.yaml'``).  A
+    source checkout finds it next to the package; a colcon or pip install under
+    share/cnf_fuzzy_ros.  Neither: ConfigError, which names ``option`` to pass instead.
+    """
+    source = os.path.join(SOURCE_ROOT, *parts)
     if os.path.isfile(source):
         return source
     try:
         from ament_index_python.packages import get_package_share_directory
-        share = os.path.join(get_package_share_directory('cnf_fuzzy_ros'), 'config', 'paper.yaml')
+        share = os.path.join(get_package_share_directory('cnf_fuzzy_ros'), *parts)
     except (ImportError, LookupError, OSError, ValueError):
         share = None
     if share and os.path.isfile(share):
         return share
-    raise ConfigError(['no config/paper.yaml next to the package or in its share directory; '
-                       'pass --config'])
+    hint = f'; pass {option}' if option else ''
+    raise ConfigError([f"no {'/'.join(parts)} next to the package or in its share "
+                       f'directory{hint}'])
+
+
+def default_config():
+    """Return config/paper.yaml (see :func:`shipped_file`)."""
+    return shipped_file('config', 'paper.yaml', option='--config')
 
 
 def main(argv=None):

@@ -95,3 +95,13 @@ def test_core_settings_name_schema_parameters_and_unknown_ones_are_refused():
         TwoLinkArm(a4=1.0)
     with pytest.raises(TypeError, match='TrackingController: unknown setting.*gama'):
         TrackingController('cnf_af2', gama=1.0)
+
+
+def test_a_shipped_file_is_found_in_the_source_tree_or_refused_in_one_line():
+    from cnf_fuzzy_ros.core.schema import shipped_file, SOURCE_ROOT
+    found = shipped_file('config', 'robots', 'ur5e.urdf')
+    assert found == os.path.join(SOURCE_ROOT, 'config', 'robots', 'ur5e.urdf')
+    with pytest.raises(ConfigError) as error:
+        shipped_file('config', 'no_such_file.yaml', option='--space')
+    assert str(error.value).count('\n') == 0
+    assert 'config/no_such_file.yaml' in str(error.value) and 'pass --space' in str(error.value)
