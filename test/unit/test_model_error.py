@@ -154,21 +154,14 @@ def test_as_dict_round_trips():
         ModelError.from_dict({'stiffness': 2.0})
 
 
-def test_the_scaled_urdf_plant_is_what_simulate_integrates():
-    """Each tick of a perturbed UR5e run equals a textbook RK4 step of the scaled arm."""
-    cfg = make_config({'model.source': 'urdf', 'model.urdf': UR5E_URDF})
-    error = ModelError(inertia_scale=1.3, mass_scale=0.8, viscous_scale=2.0,
-                       disturbance_frequency_scale=1.5)
-    run = simulate(cfg, 'cnf_af2', 0.02, model_error=error)
-    arm = error.plant_model(cfg.model)
-    friction = error.plant_uncertainty(FrictionDisturbance.from_config(cfg, 6))
-    h = cfg.dt
+def assert_every_tick_is_a_textbook_rk4_step(run, h, acceleration):
+    """Check each logged tick of ``run`` against one classical RK4 step of qdd = acceleration."""
+    n = len(run.series.q[0])
     for k in range(len(run.series) - 1):
         tau = np.asarray(run.series.tau[k])
 
         def f(t, x):
-            torque = tau + friction.joint_torque(t, x[:6], x[6:])
-            return np.concatenate([x[6:], arm.forward_dynamics(x[:6], x[6:], torque)])
+            return np.concatenate([x[n:], acceleration(t, x[:n], x[n:], tau)])
         t, x = run.series.t[k], np.concatenate([run.series.q[k], run.series.qdot[k]])
         k1 = f(t, x)
         k2 = f(t + h / 2, x + h / 2 * k1)
@@ -177,6 +170,19 @@ def test_the_scaled_urdf_plant_is_what_simulate_integrates():
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         expected = np.concatenate([run.series.q[k + 1], run.series.qdot[k + 1]])
         assert np.allclose(x, expected, rtol=0.0, atol=1e-12), k
+
+
+def test_the_scaled_urdf_plant_is_what_simulate_integrates():
+    """Each tick of a perturbed UR5e run equals a textbook RK4 step of the scaled arm."""
+    cfg = make_config({'model.source': 'urdf', 'model.urdf': UR5E_URDF})
+    error = ModelError(inertia_scale=1.3, mass_scale=0.8, viscous_scale=2.0,
+                       disturbance_frequency_scale=1.5)
+    run = simulate(cfg, 'cnf_af2', 0.02, model_error=error)
+    arm = error.plant_model(cfg.model)
+    friction = error.plant_uncertainty(FrictionDisturbance.from_config(cfg, 6))
+    assert_every_tick_is_a_textbook_rk4_step(
+        run, cfg.dt, lambda t, q, w, tau: arm.forward_dynamics(
+            q, w, tau + friction.joint_torque(t, q, w)))
     nominal = simulate(cfg, 'cnf_af2', 0.02)
     assert not np.allclose(nominal.series.q[-1], run.series.q[-1], rtol=0.0, atol=1e-9)
 
@@ -190,18 +196,6 @@ def test_the_scaled_paper_plant_is_what_simulate_integrates():
     run = simulate(cfg, 'cnf_af1', 0.05, model_error=error)
     arm = error.plant_model(cfg.model)
     friction = error.plant_uncertainty(FrictionDisturbance.from_config(cfg, 2))
-    h = cfg.dt
-    for k in range(len(run.series) - 1):
-        tau = np.asarray(run.series.tau[k])
-
-        def f(t, x):
-            torque = tau + np.asarray(friction.joint_torque(t, x[:2], x[2:]))
-            return np.concatenate([x[2:], forward_dynamics(arm, x[:2], x[2:], torque)])
-        t, x = run.series.t[k], np.concatenate([run.series.q[k], run.series.qdot[k]])
-        k1 = f(t, x)
-        k2 = f(t + h / 2, x + h / 2 * k1)
-        k3 = f(t + h / 2, x + h / 2 * k2)
-        k4 = f(t + h, x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        expected = np.concatenate([run.series.q[k + 1], run.series.qdot[k + 1]])
-        assert np.allclose(x, expected, rtol=0.0, atol=1e-12), k
+    assert_every_tick_is_a_textbook_rk4_step(
+        run, cfg.dt, lambda t, q, w, tau: forward_dynamics(
+            arm, q, w, tau + np.asarray(friction.joint_torque(t, q, w))))
