@@ -115,6 +115,8 @@
       wait_for_subscribers: 1
       # lockstep: the first step also waits until ~/internals has this many subscribers (the bringup counts its monitor and recorder, so no step goes unrecorded); rule: >= 0
       wait_for_internals_subscribers: 0
+      # realtime: the controller's ~/internals and the plant's ~/uncertainty are published every N-th period (0: not at all), off the control path; lockstep: every period regardless; rule: >= 0
+      realtime_diagnostics_decimation: 10
       # The plant does not advance while true (it also holds t = 0 until false); rule: any
       paused: false
       # The plant publishes no state stamped at or after this simulated time (0: runs forever) [s]; rule: >= 0, finite

@@ -289,6 +289,11 @@ SCHEMA = (
                   'subscribers (the bringup counts its monitor and recorder, so no step '
                   'goes unrecorded)', (CONTROLLER,), minimum=0, integer=True,
                   read_only=True),
+    ParameterSpec('simulation.realtime_diagnostics_decimation', 10, '',
+                  "realtime: the controller's ~/internals and the plant's ~/uncertainty are "
+                  'published every N-th period (0: not at all), off the control path; '
+                  'lockstep: every period regardless', (PLANT, CONTROLLER), minimum=0,
+                  integer=True, read_only=True),
     ParameterSpec('simulation.paused', False, '',
                   'The plant does not advance while true (it also holds t = 0 until false)',
                   (PLANT,)),
