@@ -8,89 +8,105 @@ import pytest
 MS = 1_000_000   # [ns]
 
 
-def test_points_are_kept_in_time_order_whatever_the_arrival_order():
+def point(value):
+    """A one-joint reference point (q, qdot, qddot) that is constant ``value``."""
+    return (value,), (0.0,), (0.0,)
+
+
+def test_a_window_replaces_every_stored_point_at_or_after_its_first_point():
     buffer = ReferenceBuffer(lockstep=False)
-    order = [5, 1, 9, 3, 7]
-    for k in order:
-        buffer.add(k * MS, f'p{k}')
-    assert buffer.stamps == [1 * MS, 3 * MS, 5 * MS, 7 * MS, 9 * MS]
-    assert buffer.points == ['p1', 'p3', 'p5', 'p7', 'p9']
+    buffer.add_window([k * MS for k in range(0, 10)], [f'old{k}' for k in range(0, 10)])
+    buffer.add_window([k * MS for k in range(4, 7)], [f'new{k}' for k in range(4, 7)])
+    # the old points 4..9 are gone, those before the new window's start stay
+    assert buffer.stamps == [k * MS for k in range(0, 7)]
+    assert buffer.points == [f'old{k}' for k in range(4)] + [f'new{k}' for k in range(4, 7)]
+    # a window that starts between two stored points cuts at its start too
+    buffer.add_window([int(2.5 * MS), 3 * MS], ['a', 'b'])
+    assert buffer.stamps == [0, MS, 2 * MS, int(2.5 * MS), 3 * MS]
+    assert buffer.points[-2:] == ['a', 'b']
 
 
-def test_an_equal_stamp_replaces_the_point_without_a_second_entry():
-    buffer = ReferenceBuffer(lockstep=False)
-    buffer.add(2 * MS, 'old')
-    buffer.add(4 * MS, 'later')
-    buffer.add(2 * MS, 'new')
-    assert len(buffer) == 2
-    assert buffer.at(3 * MS) == 'new'
-
-
-def test_beyond_capacity_the_oldest_point_is_dropped():
-    buffer = ReferenceBuffer(lockstep=False, capacity=3)
-    for k in (4, 2, 3, 1):   # 1 arrives last but is the oldest: it is the one to go
-        buffer.add(k * MS, k)
-    assert buffer.stamps == [2 * MS, 3 * MS, 4 * MS]
-    buffer.add(5 * MS, 5)
-    assert buffer.points == [3, 4, 5]
-
-
-def test_lockstep_waits_until_a_point_at_or_after_the_state_is_known():
-    buffer = ReferenceBuffer(lockstep=True)
-    assert buffer.at(0) is None
-    buffer.add(0, 'p0')
-    assert buffer.at(0) == 'p0'
-    assert buffer.at(1 * MS) is None          # a point for (0, 1 ms] may still come
-    buffer.add(2 * MS, 'p2')
-    assert buffer.at(1 * MS) == 'p0'          # p2 is later: p0 applies until 2 ms
-    assert buffer.at(2 * MS) == 'p2'
-
-
-def test_realtime_takes_the_newest_point_that_applies():
-    buffer = ReferenceBuffer(lockstep=False)
-    assert buffer.at(5 * MS) is None
-    buffer.add(1 * MS, 'p1')
-    buffer.add(3 * MS, 'p3')
-    assert buffer.at(10 * MS) == 'p3'         # no later point needed
-    buffer.add(20 * MS, 'p20')
-    assert buffer.at(10 * MS) == 'p3'
-    # every point is later than the state: the oldest known one
-    early = ReferenceBuffer(lockstep=False)
-    early.add(7 * MS, 'p7')
-    assert early.at(1 * MS) == 'p7'
-
-
-def test_realtime_pairing_agrees_with_a_linear_scan():
-    """Oracle: the latest stamp <= t of every point added (else the earliest), by a scan."""
+def test_windows_agree_with_a_replace_from_the_start_oracle():
+    """Oracle: a dict of every point, cleared from each window's start, by a scan."""
     rng = random.Random(3)
     buffer = ReferenceBuffer(lockstep=False, capacity=10_000)
-    added = {}
-    t = 0
-    for _ in range(400):
-        stamp = rng.randrange(0, 2000) * MS
-        added[stamp] = stamp // MS
-        buffer.add(stamp, stamp // MS)
-        t += rng.randrange(0, 8) * MS     # states come in time order
-        applicable = [s for s in added if s <= t]
-        expected = added[max(applicable)] if applicable else added[min(added)]
-        assert buffer.at(t) == expected
-        # pruning: what is kept is the applying point and later ones
-        assert all(s >= max(applicable, default=0) for s in buffer.stamps)
+    expected = {}
+    for n in range(300):
+        start = rng.randrange(0, 500)
+        stamps = [(start + i * rng.randrange(1, 4)) * MS for i in range(rng.randrange(1, 12))]
+        stamps = sorted(set(stamps))
+        expected = {s: p for s, p in expected.items() if s < stamps[0]}
+        expected.update({s: (n, s) for s in stamps})
+        buffer.add_window(stamps, [(n, s) for s in stamps])
+        assert buffer.stamps == sorted(expected)
+        assert buffer.points == [expected[s] for s in sorted(expected)]
 
 
-def test_pairing_prunes_the_points_before_the_one_that_applies():
+def test_a_point_at_the_state_stamp_is_returned_as_stored():
     buffer = ReferenceBuffer(lockstep=True)
-    for k in range(6):
-        buffer.add(k * MS, k)
-    assert buffer.at(3 * MS) == 3
+    stored = ((0.1, 0.2), (0.3, 0.4), (0.5, 0.6))
+    buffer.add_window([0, 10 * MS], [point(1.0), stored])
+    assert buffer.at(10 * MS) is stored
+
+
+def test_a_long_window_is_kept_whole_beyond_the_capacity():
+    buffer = ReferenceBuffer(lockstep=True, capacity=4)
+    buffer.add_window([k * MS for k in range(10)], list(range(10)))
+    assert len(buffer) == 10
+    buffer.add_window([k * MS for k in range(10, 13)], [10, 11, 12])
+    # 13 points, more than max(capacity 4, 2 x 3): the oldest go down to 6
+    assert buffer.points == list(range(7, 13))
+
+
+def test_single_points_in_lockstep_wait_until_a_point_at_or_after_the_state_is_known():
+    buffer = ReferenceBuffer(lockstep=True)
+    assert buffer.at(0) is None
+    buffer.add(0, point(0.0))
+    assert buffer.at(0) == point(0.0)
+    assert buffer.at(1 * MS) is None          # a point for (0, 1 ms] may still come
+    buffer.add(2 * MS, point(2.0))
+    q, qdot, _ = buffer.at(1 * MS)            # between two streamed points: the quintic
+    assert q == pytest.approx((1.0,)) and qdot[0] > 0.0
+    assert buffer.at(2 * MS) == point(2.0)
+
+
+def test_single_points_in_realtime_hold_the_newest_point_when_no_later_one_is_known():
+    buffer = ReferenceBuffer(lockstep=False)
+    assert buffer.at(5 * MS) is None
+    buffer.add(1 * MS, point(1.0))
+    buffer.add(3 * MS, point(3.0))
+    assert buffer.at(10 * MS) == point(3.0)   # no later point: hold the newest
+    buffer.add(20 * MS, point(20.0))
+    s = 7 / 17   # rest to rest from 3 to 20: the smoothstep 10 s^3 - 15 s^4 + 6 s^5
+    assert buffer.at(10 * MS)[0] == pytest.approx((3.0 + 17.0 * (10 * s**3 - 15 * s**4
+                                                                   + 6 * s**5),))
+    early = ReferenceBuffer(lockstep=False)   # every point is later than the state
+    early.add(7 * MS, point(7.0))
+    assert early.at(1 * MS) == point(7.0)
+
+
+def test_a_single_point_replaces_the_later_points_of_a_window():
+    """MoveIt Servo style after a window: the streamed point wins from its time on."""
+    buffer = ReferenceBuffer(lockstep=False)
+    buffer.add_window([k * MS for k in range(5)], [point(float(k)) for k in range(5)])
+    buffer.add(2 * MS, point(-1.0))
+    assert buffer.stamps == [0, MS, 2 * MS]
+    assert buffer.at(4 * MS) == point(-1.0)
+
+
+def test_pairing_prunes_the_points_before_the_interval_that_applies():
+    buffer = ReferenceBuffer(lockstep=True)
+    buffer.add_window([k * MS for k in range(6)], [point(float(k)) for k in range(6)])
+    assert buffer.at(3 * MS) == point(3.0)
     assert buffer.stamps == [3 * MS, 4 * MS, 5 * MS]
-    assert buffer.at(3 * MS) == 3             # the applying point itself stays
+    assert buffer.at(3 * MS) == point(3.0)    # the applying point itself stays
+    buffer.at(int(4.5 * MS))
+    assert buffer.stamps == [4 * MS, 5 * MS]  # the bracketing pair stays
 
 
 def test_clear_forgets_every_point_for_a_restarted_timeline():
     buffer = ReferenceBuffer(lockstep=True)
-    for k in range(10, 15):
-        buffer.add(k * MS, k)
+    buffer.add_window([k * MS for k in range(10, 15)], list(range(10, 15)))
     buffer.clear()
     assert len(buffer) == 0 and buffer.at(12 * MS) is None
     buffer.add(0, 'restart')                  # an older stamp after the restart
