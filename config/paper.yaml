@@ -98,8 +98,12 @@
       step_target: [1.0, 1.0]
       # Time of the step; before it q_d = offset [s]; rule: >= 0, finite
       step_time: 0.0
-      # Reference publishing rate in the trajectory node [Hz]; rule: > 0, finite
+      # Rate of the reference point grid t_j = j / publish_rate (the points of the windows, or one message per point with window_duration 0) [Hz]; rule: > 0, finite
       publish_rate: 1000.0
+      # Span of the grid points in one JointTrajectory window (from the point at or before now); 0: single-point streaming, one message per grid point.  Windows must overlap: window_duration >= 2 / window_rate and >= 1 / publish_rate [s]; rule: >= 0, finite
+      window_duration: 0.1
+      # Windows published per second (simulated time with use_sim_time, else wall time); unused with window_duration 0 [Hz]; rule: > 0, finite
+      window_rate: 20.0
     simulation:
       # Control rate: plant step period and controller tick [Hz]; rule: > 0, finite
       control_rate: 1000.0

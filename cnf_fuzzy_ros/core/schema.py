@@ -254,8 +254,18 @@ SCHEMA = (
     ParameterSpec('reference.step_time', 0.0, 's',
                   'Time of the step; before it q_d = offset', (TRAJECTORY, SIM), minimum=0.0),
     ParameterSpec('reference.publish_rate', 1000.0, 'Hz',
-                  'Reference publishing rate in the trajectory node', (TRAJECTORY,),
-                  minimum=0.0, exclusive_minimum=True, read_only=True),
+                  'Rate of the reference point grid t_j = j / publish_rate (the points of '
+                  'the windows, or one message per point with window_duration 0)',
+                  (TRAJECTORY,), minimum=0.0, exclusive_minimum=True, read_only=True),
+    ParameterSpec('reference.window_duration', 0.1, 's',
+                  'Span of the grid points in one JointTrajectory window (from the point at '
+                  'or before now); 0: single-point streaming, one message per grid point.  '
+                  'Windows must overlap: window_duration >= 2 / window_rate and >= 1 / '
+                  'publish_rate', (TRAJECTORY,), minimum=0.0, read_only=True),
+    ParameterSpec('reference.window_rate', 20.0, 'Hz',
+                  'Windows published per second (simulated time with use_sim_time, else '
+                  'wall time); unused with window_duration 0', (TRAJECTORY,), minimum=0.0,
+                  exclusive_minimum=True, read_only=True),
     # Simulation
     ParameterSpec('simulation.control_rate', 1000.0, 'Hz',
                   'Control rate: plant step period and controller tick', (PLANT, CONTROLLER, SIM),
@@ -452,6 +462,32 @@ def cross_check(values):
         if a1 * a2 - a2 * a2 - a3 * a3 <= 0.0:
             problems.append("parameters 'model.inertia_a1..a3': M(q) must be positive "
                             'definite for all q (need a1 a2 - a2^2 - a3^2 > 0)')
+    problems.extend(window_problems(values))
+    return problems
+
+
+def window_problems(values):
+    """
+    Return the problems of the reference windows: they must overlap.
+
+    With reference.window_duration > 0 every window holds at least two grid points
+    (window_duration >= 1 / publish_rate), and every grid time lies in at least two
+    windows (window_duration >= 2 / window_rate), so one late window leaves the
+    controller with points to go on.
+    """
+    duration = values['reference.window_duration']
+    if not duration > 0:
+        return []
+    rate, grid = values['reference.window_rate'], values['reference.publish_rate']
+    problems = []
+    if duration * rate < 2.0 - 1e-9:
+        problems.append(f"parameter 'reference.window_duration' = {duration:g}: windows must "
+                        f'overlap, need window_duration >= 2 / reference.window_rate '
+                        f'= {2.0 / rate:g} s (or 0 for single points)')
+    if duration * grid < 1.0 - 1e-9:
+        problems.append(f"parameter 'reference.window_duration' = {duration:g}: a window "
+                        f'needs two grid points, need window_duration >= 1 / '
+                        f'reference.publish_rate = {1.0 / grid:g} s')
     return problems
 
 
