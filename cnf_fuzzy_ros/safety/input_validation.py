@@ -14,8 +14,11 @@ ROS-free: the controller node passes message fields in and gets floats back, or 
 - Values beyond ``plausible_limit`` are 'implausible' (a stuck encoder or garbage).
 """
 
+from array import array
 from collections import Counter
 import math
+from operator import itemgetter
+import sys
 
 from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
 
@@ -39,6 +42,43 @@ def _finite(values, limit):
     return all(math.isfinite(v) and -limit <= v <= limit for v in values)
 
 
+def _within(values, bound):
+    """
+    Return True if every value lies in [-bound, bound] (a NaN never does).
+
+    With a finite ``bound`` this is _finite(values, bound) in one comparison chain per
+    value: the per-message check, with no generator.
+    """
+    for value in values:
+        if not -bound <= value <= bound:
+            return False
+    return True
+
+
+def _bound(limit):
+    """Return the finite bound that _within checks for ``limit`` (inf: the largest float)."""
+    return min(float(limit), sys.float_info.max)
+
+
+def _picker(index):
+    """
+    Return values -> tuple of the floats at ``index``, built once per joint-name list.
+
+    A message's float64[] field is an array('d') (its items are floats already); any
+    other sequence (a list in the tests, numpy) goes through float() as before.
+    """
+    if len(index) == 1:
+        (only,) = index
+        return lambda values: (float(values[only]),)
+    get = itemgetter(*index)
+
+    def pick(values):
+        if type(values) is array and values.typecode == 'd':
+            return get(values)
+        return tuple(map(float, get(values)))
+    return pick
+
+
 class JointStateInput:
     """Selects the configured joints from JointState fields and checks them."""
 
@@ -53,6 +93,9 @@ class JointStateInput:
         self.order = JointOrder(joints)
         self.joints = self.order.joints
         self.plausible_limit = float(plausible_limit)
+        self._bound = _bound(plausible_limit)
+        # a driver sends one name list: its index and picker are kept for the next state
+        self._names, self._pick = None, None
 
     def _indices(self, names):
         try:
@@ -78,17 +121,22 @@ class JointStateInput:
             raise RejectedInput('length_mismatch',
                                 f'joint state has {len(names)} names, {len(position)} '
                                 f'positions and {len(velocity)} velocities')
-        index = self._indices(names)
-        q = tuple(float(position[i]) for i in index)
-        qdot = tuple(float(velocity[i]) for i in index)
+        if names != self._names:
+            self._pick = _picker(self._indices(names))
+            self._names = list(names)
+        q, qdot = self._pick(position), self._pick(velocity)
+        if not (_within(q, self._bound) and _within(qdot, self._bound)):
+            self._refuse_values(q, qdot)
+        self._check_stamp(stamp_ns, restart)
+        return q, qdot
+
+    def _refuse_values(self, q, qdot):
+        """Raise the RejectedInput for values that failed the fast check: its reason."""
         if not (_finite(q, math.inf) and _finite(qdot, math.inf)):
             raise RejectedInput('non_finite', f'non-finite position or velocity: q={q}, '
                                 f'qdot={qdot}')
-        if not (_finite(q, self.plausible_limit) and _finite(qdot, self.plausible_limit)):
-            raise RejectedInput('implausible', f'|q| or |qdot| > {self.plausible_limit:g}: '
-                                f'q={q}, qdot={qdot}')
-        self._check_stamp(stamp_ns, restart)
-        return q, qdot
+        raise RejectedInput('implausible', f'|q| or |qdot| > {self.plausible_limit:g}: '
+                            f'q={q}, qdot={qdot}')
 
     def _check_stamp(self, stamp_ns, restart=False):
         if restart and self.last_stamp is not None and stamp_ns < self.last_stamp:
@@ -114,9 +162,12 @@ class ReferenceInput:
         self.order = JointOrder(joints)
         self.joints = self.order.joints
         self.plausible_limit = float(plausible_limit)
+        self._bound = _bound(plausible_limit)
+        self._names, self._pick = None, None   # the last accepted joint_names, its picker
+        self._zeros = (0.0,) * len(self.joints)
 
-    def select(self, names, positions, velocities, accelerations):
-        """Return (q_d, qdot_d, qddot_d) tuples, or raise RejectedInput."""
+    def _check_names(self, names):
+        """Index a joint_names list not seen last time (a trajectory's points share it)."""
         try:
             index = self.order.indices(names)
         except MissingJoints:
@@ -126,19 +177,27 @@ class ReferenceInput:
             raise RejectedInput('reference_joint_names',
                                 f'reference joint_names {list(names)} do not name each of '
                                 f'{list(self.joints)} exactly once')
+        self._pick = _picker(index)
+        self._names = list(names)
+
+    def select(self, names, positions, velocities, accelerations):
+        """Return (q_d, qdot_d, qddot_d) tuples, or raise RejectedInput."""
+        if names != self._names:
+            self._check_names(names)
+        count = len(names)
         out = []
         for field, values, required in (('positions', positions, True),
                                         ('velocities', velocities, False),
                                         ('accelerations', accelerations, False)):
             if len(values) == 0 and not required:
-                out.append((0.0,) * len(index))
+                out.append(self._zeros)
                 continue
-            if len(values) != len(names):
+            if len(values) != count:
                 raise RejectedInput('reference_values',
                                     f'reference has {len(values)} {field} for '
-                                    f'{len(names)} joints')
-            picked = tuple(float(values[i]) for i in index)
-            if not _finite(picked, self.plausible_limit):
+                                    f'{count} joints')
+            picked = self._pick(values)
+            if not _within(picked, self._bound):
                 raise RejectedInput('reference_values',
                                     f'reference {field} not finite or beyond '
                                     f'{self.plausible_limit:g}: {picked}')
