@@ -120,17 +120,30 @@ class GuardedController:
         self.pending = (key, tuple(stamp), q, qdot)
 
     def take_reference(self, names, points, now):
-        """Store reference points: (time [ns] it applies from, positions, velocities, accel.)."""
+        """
+        Store one message's points: (time [ns], positions, velocities, accelerations).
+
+        The message is one window (ReferenceBuffer.add_window: it replaces the stored
+        points from its first on); a point that fails the checks, or times that do not
+        increase, refuse the whole message, as joint_trajectory_controller refuses a
+        trajectory.
+        """
         if not points:
             return self.reject(JOINT_REFERENCE, RejectedInput('reference_values',
                                                               'reference has no points'))
-        for applies_from, positions, velocities, accelerations in points:
-            try:
-                sample = self.reference_input.select(names, positions, velocities,
-                                                     accelerations)
-            except RejectedInput as error:
-                return self.reject(JOINT_REFERENCE, error)
-            self.references.add(applies_from, sample)
+        select = self.reference_input.select
+        stamps, samples = [], []
+        try:
+            for applies_from, positions, velocities, accelerations in points:
+                if stamps and applies_from <= stamps[-1]:
+                    raise RejectedInput('reference_values',
+                                        f'reference point times do not increase: '
+                                        f'{applies_from} ns after {stamps[-1]} ns')
+                samples.append(select(names, positions, velocities, accelerations))
+                stamps.append(applies_from)
+        except RejectedInput as error:
+            return self.reject(JOINT_REFERENCE, error)
+        self.references.add_window(stamps, samples)
         self.watchdog.observe_reference(now)
 
     def reject(self, topic, error):
