@@ -1,4 +1,4 @@
-"""GuardedController.take_reference: one JointTrajectory message is one window, whole or not at all."""
+"""GuardedController.take_reference: one JointTrajectory message is one window, all or nothing."""
 
 import math
 
