@@ -10,7 +10,8 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-@pytest.mark.parametrize('name, n_joints', [('paper_arm', 2), ('ur5e', 6)])
+@pytest.mark.parametrize('name, n_joints', [('paper_arm', 2), ('paper_arm_start', 2),
+                                             ('ur5e', 6)])
 def test_shipped_spaces_load_and_sample_inside_their_ranges(name, n_joints):
     space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces', f'{name}.yaml'))
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
@@ -96,10 +97,11 @@ def test_a_file_without_the_parameters_mapping_is_refused(tmp_path):
         SearchSpace.from_yaml(str(tmp_path / 'missing.yaml'))
 
 
-def test_the_paper_values_lie_inside_the_paper_space():
+@pytest.mark.parametrize('name', ['paper_arm', 'paper_arm_start'])
+def test_the_paper_values_lie_inside_the_paper_space(name):
     # the tuner can always find the paper's own point (or a better one)
     space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces',
-                                               'paper_arm.yaml'))
+                                               f'{name}.yaml'))
     paper = defaults()
     for dim in space.dimensions:
         value = paper[dim.name]
@@ -110,3 +112,19 @@ def test_the_paper_values_lie_inside_the_paper_space():
             assert all(v in dim.choices for v in values), dim.name
         else:
             assert all(dim.low <= v <= dim.high for v in values), dim.name
+
+
+def test_the_start_space_widens_every_range_of_the_paper_space():
+    # paper_arm_start.yaml asks what a wider search finds: it must hold all of paper_arm's
+    def load(name):
+        return {d.name: d for d in SearchSpace.from_yaml(
+            os.path.join(ROOT, 'config', 'search_spaces', f'{name}.yaml')).dimensions}
+    narrow, wide = load('paper_arm'), load('paper_arm_start')
+    assert set(narrow) == set(wide)
+    for name, dim in narrow.items():
+        other = wide[name]
+        assert other.per_joint == dim.per_joint, name
+        if dim.choices is not None:
+            assert set(dim.choices) <= set(other.choices), name
+        else:
+            assert other.low < dim.low and other.high >= dim.high, name
