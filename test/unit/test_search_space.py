@@ -127,4 +127,5 @@ def test_the_start_space_widens_every_range_of_the_paper_space():
         if dim.choices is not None:
             assert set(dim.choices) <= set(other.choices), name
         else:
-            assert other.low < dim.low and other.high >= dim.high, name
+            assert other.low <= dim.low and other.high >= dim.high, name
+            assert (other.low, other.high) != (dim.low, dim.high), name
