@@ -65,6 +65,7 @@ class GuardedController:
         self.last_q = None               # q of the last accepted joint state
         self.pending = None              # (stamp_ns, (sec, nanosec), q, qdot) awaiting a step
         self.last_step_ns = None         # stamp of the state the last step answered
+        self.last_state_ns = None        # stamp of the last accepted state
 
     @property
     def n_joints(self):
@@ -108,6 +109,7 @@ class GuardedController:
             return self.reject(JOINT_STATES, error)
         self.watchdog.observe_state(now)
         self.last_q = q
+        self.last_state_ns = key
         if self.state_input.restarted:   # older stamps after a gap: a restarted driver
             self.counters['timeline_restarts'] += 1
             self.references.clear()
@@ -144,7 +146,7 @@ class GuardedController:
         except RejectedInput as error:
             return self.reject(JOINT_REFERENCE, error)
         self.references.add_window(stamps, samples)
-        self.watchdog.observe_reference(now)
+        self.watchdog.observe_reference(now, (stamps[-1] - stamps[0]) * 1e-9)
 
     def reject(self, topic, error):
         """Count a refused input and report it (throttled) with the reason and the counts."""
@@ -208,6 +210,9 @@ class GuardedController:
 
     def check_watchdog(self, now):
         """Update the watchdog; on a switch report it and restart dt after the gap."""
+        newest = self.references.newest   # the points ran out: watchdog.py's third rule
+        self.watchdog.observe_coverage(None if newest is None or self.last_state_ns is None
+                                       else (self.last_state_ns - newest) * 1e-9)
         change = self.watchdog.check(now, self.last_command)
         if change:
             if change == 'engaged':

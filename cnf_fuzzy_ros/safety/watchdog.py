@@ -4,6 +4,12 @@ Input watchdog of the controller: safe output when inputs go stale, bumpless res
 ROS-free.  Times are seconds on whatever clock the caller uses (the node's clock).
 States: 'waiting' (no input yet), 'active', 'engaged' (safe output), 'resuming'
 (blending from the last safe output to the controller's torque over ``ramp_time``).
+
+Stale means: no joint state for more than ``timeout``; or no reference message for
+more than ``timeout`` plus the time the last message's points span (a trajectory
+window of 0.1 s stays good for 0.1 s + timeout, a single point for ``timeout``, as
+before windows); or the newest joint state's stamp more than ``timeout`` past the
+newest known reference point (the points ran out: the generator stopped).
 """
 
 import math
@@ -24,6 +30,8 @@ class Watchdog:
         self.mode = 'waiting'
         self.last_state = None
         self.last_reference = None
+        self.reference_span = 0.0   # [s] the last reference message's points span
+        self.reference_lag = None   # [s] newest state stamp - newest reference point
         self.reason = 'no joint state or reference yet'
         self._release_time = None
         self._release_from = (0.0, 0.0)
@@ -34,9 +42,14 @@ class Watchdog:
         """Record that a valid joint state arrived at ``now``."""
         self.last_state = now
 
-    def observe_reference(self, now):
-        """Record that a valid reference arrived at ``now``."""
+    def observe_reference(self, now, span=0.0):
+        """Record that a valid reference arrived at ``now``; its points span ``span`` [s]."""
         self.last_reference = now
+        self.reference_span = float(span)
+
+    def observe_coverage(self, lag):
+        """Record how far [s] the newest state's stamp lies past the newest reference point."""
+        self.reference_lag = lag
 
     def configure(self, timeout, ramp_time):
         """Change the timeout and ramp time (runtime parameters), keeping the mode."""
@@ -50,11 +63,17 @@ class Watchdog:
                      for last in (self.last_state, self.last_reference))
 
     def _stale(self, now):
-        for name, last in (('joint states', self.last_state), ('reference', self.last_reference)):
+        for name, last, limit in (
+                ('joint states', self.last_state, self.timeout),
+                ('reference', self.last_reference, self.timeout + self.reference_span)):
             if last is None:
                 return f'no {name} yet'
-            if now - last > self.timeout:
-                return f'{name} older than {self.timeout:g} s ({now - last:.3f} s)'
+            if now - last > limit:
+                return f'{name} older than {limit:g} s ({now - last:.3f} s)'
+        lag = self.reference_lag
+        if lag is not None and lag > self.timeout:
+            return (f'reference points end {lag:.3f} s before the joint state (more than '
+                    f'{self.timeout:g} s)')
         return None
 
     def check(self, now, last_output=(0.0, 0.0)):
