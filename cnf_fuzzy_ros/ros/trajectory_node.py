@@ -1,17 +1,25 @@
 r"""
-trajectory_generator: stream the reference q_d(t) as single-point JointTrajectory messages.
+trajectory_generator: publish the reference q_d(t) as JointTrajectory windows or points.
 
-On /joint_reference, one point per message (positions, velocities, accelerations,
-time_from_start = 0) with header.stamp = the time t_j = j / reference.publish_rate the
-point is for, as MoveIt Servo streams to a trajectory controller.  The grid points are
-published one period ahead of the clock, so in lockstep the controller already holds
-the point for the next state before it arrives.  With use_sim_time every /clock message
-publishes the points up to one period past it (a reliable subscription of its own: a
-sim-time timer of the events executor was seen to skip a clock step now and then, which
-stalls a lockstep run); on wall time a timer at the publish rate does.  When a new
-subscriber appears (a controller that starts late or restarts), and at the first /clock,
-the current points are sent again.  reference.mode selects the sine (default,
-q_d = sin t) or the step task.
+The points lie on the grid t_j = j / reference.publish_rate, each with positions,
+velocities and accelerations from reference.Reference.sample(t_j).  On
+/joint_reference, with reference.window_duration > 0 (the default, 0.1 s), one message
+is a window: the grid points from the one at or before now to window_duration later,
+header.stamp = the first point's time and time_from_start = t_j - header.stamp, as a
+joint_trajectory_controller takes a trajectory.  A window goes out at
+reference.window_rate (default 20 Hz) and the schema makes windows overlap
+(window_duration >= 2 / window_rate), so the controller always holds points at least
+one window period ahead.  With window_duration 0 the node streams single points, one
+message per grid point (time_from_start = 0, header.stamp = t_j), as MoveIt Servo
+streams to a trajectory controller, one period ahead of the clock.
+
+With use_sim_time every /clock message publishes what is due (a reliable subscription
+of its own: a sim-time timer of the events executor was seen to skip a clock step now
+and then, which stalls a lockstep run), so in lockstep windows go out every
+1 / window_rate of simulated time, deterministically; on wall time a timer does.  When
+a new subscriber appears (a controller that starts late or restarts), and at the first
+/clock, the current window (points) is sent again.  reference.mode selects the sine
+(default, q_d = sin t) or the step task.  docs/ros_interface.md states the contract.
 
 The joints are the arm's (model.source paper: joint1, joint2; urdf: the URDF's actuated
 joints, or the configured subset), one amplitude, frequency, phase and offset each; on a
@@ -23,11 +31,13 @@ robot_description parameter or the /robot_description topic (it waits for it).
         -p use_sim_time:=true
 """
 
+import math
 import sys
 
+from builtin_interfaces.msg import Duration
 from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.core.schema import TRAJECTORY
-from cnf_fuzzy_ros.core.topic_contract import CLOCK, JOINT_REFERENCE, stamp_ns
+from cnf_fuzzy_ros.core.topic_contract import CLOCK, JOINT_REFERENCE, split_ns, stamp_ns
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
 from cnf_fuzzy_ros.ros.robot_description import node_with_model
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, run_node, time_msg
@@ -37,7 +47,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-#: Grid points published ahead of the clock.
+#: Single points: grid points published ahead of the clock.
 LOOKAHEAD = 1
 SUBSCRIBER_POLL_PERIOD = 0.05   # [s] wall time
 #: Every clock step counts (the plant publishes one per period).
@@ -55,7 +65,13 @@ class TrajectoryNode(Node):
         self.joints = list(cfg['joints'])
         self.period = 1.0 / cfg['reference.publish_rate']
         self.period_ns = int(round(1e9 * self.period))
-        self.next_index = 0       # grid index of the next point to publish
+        self.next_index = 0       # single points: grid index of the next point to publish
+        duration = cfg['reference.window_duration']
+        # grid intervals in one window: its points are j .. j + window_span
+        self.window_span = int(math.floor(duration * cfg['reference.publish_rate'] + 1e-9))
+        self.window_period_ns = int(round(1e9 / cfg['reference.window_rate']))
+        self.next_window_ns = None   # clock time the next window is due (sim time)
+        self.last_window_ns = None   # clock time of the last window (sim time)
         self.subscribers = 0
         self.publisher = self.create_publisher(
             JointTrajectory, JOINT_REFERENCE.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
@@ -64,14 +80,22 @@ class TrajectoryNode(Node):
             self.timer = None
             self.clock_subscription = self.create_subscription(
                 ClockMsg, CLOCK, self.on_clock, CLOCK_QOS)
+        elif self.window_span:
+            self.timer = self.create_timer(self.window_period_ns * 1e-9, self.publish_now)
         else:
             self.timer = self.create_timer(self.period, self.on_timer)
         self.subscriber_timer = self.create_timer(
             SUBSCRIBER_POLL_PERIOD, self.on_subscriber_poll,
             clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.msg = JointTrajectory(joint_names=self.joints, points=[JointTrajectoryPoint()])
-        self.get_logger().info(f'{self.reference.mode} reference for {self.joints} at '
-                               f'{1.0 / self.period:g} Hz (arm {cfg.arm.source})')
+        # time_from_start is the same in every window: only stamps and values change
+        self.msg = JointTrajectory(joint_names=self.joints, points=[
+            JointTrajectoryPoint(time_from_start=Duration(
+                **dict(zip(('sec', 'nanosec'), split_ns(i * self.period_ns)))))
+            for i in range(self.window_span + 1)])
+        what = (f'windows of {self.window_span + 1} points at '
+                f"{cfg['reference.window_rate']:g} Hz" if self.window_span else 'single points')
+        self.get_logger().info(f'{self.reference.mode} reference for {self.joints}: {what} '
+                               f'on a {1.0 / self.period:g} Hz grid (arm {cfg.arm.source})')
 
     def _rebuild(self, cfg):
         """Apply accepted runtime parameters: a new Reference from the next point on."""
@@ -95,6 +119,14 @@ class TrajectoryNode(Node):
         """Sim time: a clock step; publish what is due."""
         first = self.clock_ns is None
         self.clock_ns = stamp_ns(msg.clock.sec, msg.clock.nanosec)
+        if self.window_span:
+            # due, the first clock, or the clock went back (a restarted simulation)
+            if first or self.clock_ns >= self.next_window_ns \
+                    or self.clock_ns < self.last_window_ns:
+                self.last_window_ns = self.clock_ns
+                self.next_window_ns = self.clock_ns + self.window_period_ns
+                self.publish_now()
+            return
         if first:
             # The start of simulated time: the current points again, though a new
             # subscriber got them already (a controller still waiting for its URDF then
@@ -114,12 +146,27 @@ class TrajectoryNode(Node):
     def on_subscriber_poll(self):
         """Send the current points again to a subscriber that just appeared."""
         count = self.publisher.get_subscription_count()
-        if count > self.subscribers:
+        if count > self.subscribers and self.window_span:
+            self.publish_now()
+        elif count > self.subscribers:
             current = self.now_index()
             for index in range(current, current + LOOKAHEAD + 1):
                 self.publish_point(index)
             self.next_index = max(self.next_index, current + LOOKAHEAD + 1)
         self.subscribers = count
+
+    def publish_now(self):
+        """Publish the window that starts at the grid point at or before the clock."""
+        self.publish_window(self.now_index())
+
+    def publish_window(self, first):
+        """Publish the points t_j, j = first .. first + window_span, stamped t_first."""
+        msg = self.msg
+        msg.header.stamp = time_msg(first * self.period_ns)
+        sample, period = self.reference.sample, self.period
+        for index, point in enumerate(msg.points, first):
+            point.positions, point.velocities, point.accelerations = sample(index * period)
+        self.publisher.publish(msg)
 
     def publish_point(self, index):
         """Publish the reference at t_j = index * period, stamped t_j."""

@@ -9,7 +9,7 @@ MS = 1_000_000   # [ns]
 
 
 def point(value):
-    """A one-joint reference point (q, qdot, qddot) that is constant ``value``."""
+    """Return (q, qdot, qddot) of one joint at rest at ``value``."""
     return (value,), (0.0,), (0.0,)
 
 
@@ -78,15 +78,15 @@ def test_single_points_in_realtime_hold_the_newest_point_when_no_later_one_is_kn
     assert buffer.at(10 * MS) == point(3.0)   # no later point: hold the newest
     buffer.add(20 * MS, point(20.0))
     s = 7 / 17   # rest to rest from 3 to 20: the smoothstep 10 s^3 - 15 s^4 + 6 s^5
-    assert buffer.at(10 * MS)[0] == pytest.approx((3.0 + 17.0 * (10 * s**3 - 15 * s**4
-                                                                   + 6 * s**5),))
+    smoothstep = 10 * s**3 - 15 * s**4 + 6 * s**5
+    assert buffer.at(10 * MS)[0] == pytest.approx((3.0 + 17.0 * smoothstep,))
     early = ReferenceBuffer(lockstep=False)   # every point is later than the state
     early.add(7 * MS, point(7.0))
     assert early.at(1 * MS) == point(7.0)
 
 
 def test_a_single_point_replaces_the_later_points_of_a_window():
-    """MoveIt Servo style after a window: the streamed point wins from its time on."""
+    """Take a MoveIt Servo style point after a window: it wins from its time on."""
     buffer = ReferenceBuffer(lockstep=False)
     buffer.add_window([k * MS for k in range(5)], [point(float(k)) for k in range(5)])
     buffer.add(2 * MS, point(-1.0))
