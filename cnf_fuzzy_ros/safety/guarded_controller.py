@@ -145,6 +145,15 @@ class GuardedController:
                 stamps.append(applies_from)
         except RejectedInput as error:
             return self.reject(JOINT_REFERENCE, error)
+        self.store_reference(stamps, samples, now)
+
+    def store_reference(self, stamps, samples, now):
+        """
+        Store one message's points that passed the checks: times [ns], (q, qdot, qddot).
+
+        take_reference ends here; the node calls it directly for a window that
+        trajectory_cdr.checked_points checked at once.
+        """
         self.references.add_window(stamps, samples)
         self.watchdog.observe_reference(now, (stamps[-1] - stamps[0]) * 1e-9)
 
