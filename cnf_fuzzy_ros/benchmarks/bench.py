@@ -4,6 +4,7 @@ Benchmarks (not timed tests): print JSON with medians, alternatives compared in 
     python -m cnf_fuzzy_ros.benchmarks.bench            # controller step and offline run
     python -m cnf_fuzzy_ros.benchmarks.bench --quick    # fewer repeats, 2 s 6-DOF runs
     python -m cnf_fuzzy_ros.benchmarks.bench --ros      # also the DDS measurements (ros_bench)
+    python -m cnf_fuzzy_ros.benchmarks.bench --ros-extended   # and SCHED_FIFO, single executor
     python -m cnf_fuzzy_ros.benchmarks.bench --bags     # also bag recording and analysis
     python -m cnf_fuzzy_ros.benchmarks.bench --out docs/bench.json   # also store the record
 
@@ -201,7 +202,10 @@ def out_problem(path):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog='cnf_fuzzy_bench', description=__doc__.split('\n')[1])
-    parser.add_argument('--ros', action='store_true', help='also measure over DDS')
+    parser.add_argument('--ros', action='store_true',
+                        help="also measure over DDS (issue 11's set, medians of 3 rounds)")
+    parser.add_argument('--ros-extended', action='store_true',
+                        help='--ros and also SCHED_FIFO and the SingleThreadedExecutor')
     parser.add_argument('--bags', action='store_true', help='also measure bag record/analyse')
     parser.add_argument('--quick', action='store_true', help='fewer repeats (smoke run)')
     parser.add_argument('--out', metavar='PATH',
@@ -229,9 +233,9 @@ def main(argv=None):
     }
     summary['met'] = met(summary)
     report['summary'] = summary
-    if args.ros:
+    if args.ros or args.ros_extended:
         from cnf_fuzzy_ros.benchmarks import ros_bench
-        report['ros'] = ros_bench.run(quick=args.quick)
+        report['ros'] = ros_bench.run(quick=args.quick, extended=args.ros_extended)
     if args.bags:
         from cnf_fuzzy_ros.benchmarks import bag_bench
         report['bags'] = bag_bench.run()

@@ -1,67 +1,101 @@
 """
-DDS measurements of the ROS nodes, for ``python -m cnf_fuzzy_ros.benchmarks.bench --ros``.
+DDS measurements of the ROS nodes, for ``cnf_fuzzy_bench --ros`` (issue 11's set).
 
-:func:`run` returns a JSON-ready dict.  The plant runs in this process (a PlantNode, so
-its counters and timings can be read); the controller and the trajectory generator run
-as their own processes, exactly as the bringup starts them, on a private ROS domain with
-localhost discovery.  Measured:
+:func:`run` returns a JSON-ready dict.  Every measurement of issue 11 is taken
+``repeats`` times (3; 1 with ``quick``) in rounds, each round in this order, so that the
+floor is measured beside what it bounds:
 
-* ``lockstep``: plant steps per second over DDS for the 20 s paper run (cnf_af2), and
-  the state -> command latency seen by the plant;
-* ``lockstep_ur5e``: the same on the 6-DOF UR5e (config/robots/ur5e.urdf, model.source
-  urdf, every other parameter at its default), right after the paper arm's;
-* ``bringup_lockstep``: the same with the bringup's monitor listening (a subprocess
-  running ``cnf_fuzzy_ros.apps.bringup``), from the monitor's first to last state;
-* ``realtime``: 60 s at 1 kHz on the plant's wall-clock timer: the fraction of periods
-  whose command arrived before the next plant step, the latency state -> command (at
-  the plant) and state -> internals (matched by stamp, an upper bound), and the timer's
-  period jitter;
-* ``realtime_sched_fifo``: realtime again with the plant and the controller at
-  thread_priority 50 (SCHED_FIFO, controller_manager's default), where permitted;
-* ``single_threaded_executor``: lockstep and realtime again with every node on rclpy's
-  SingleThreadedExecutor (``CNF_FUZZY_EXECUTOR=single``) instead of the events executor
-  the nodes spin on by default;
-* ``ping_pong`` and ``ping_pong_single``: the floor, a bare JointState ->
-  Float64MultiArray round trip between two rclpy processes (benchmarks/ping_pong.py),
-  on the events executor and on the SingleThreadedExecutor.
+* ``floor``: a bare JointState -> Float64MultiArray round trip between two rclpy
+  processes on the events executor (benchmarks/ping_pong.py);
+* ``pair_lockstep``: the plant (here, a PlantNode, so its counters and timings can be
+  read) and the controller (its own process) alone: the reference is one window over the
+  whole run, published once from here before t_0 (the controller's watchdog.timeout is
+  set past the run so that a reference sent once never counts as stale);
+* ``lockstep``: plant, trajectory generator and controller (three nodes; trajectory and
+  controller as processes started with the bringup's command lines,
+  apps.bringup.node_specs): plant steps per second over DDS for a 20 s run;
+* ``bringup_recording`` and ``bringup_no_bag``: ``cnf_fuzzy_bringup --mode lockstep``
+  (a subprocess: three node processes, its monitor, and the bag recorder or not), steps
+  per second from the monitor's first to last state, and the bag's completeness;
+* ``pair_realtime``: the pair again on the plant's 1 kHz wall-clock timer (20 s);
+* ``realtime``: 60 s at 1 kHz on the plant's wall-clock timer with the trajectory
+  generator, the controller and the bag recorder as the bringup starts them (node_specs
+  and extra_specs), no SCHED_FIFO: the fraction of periods whose command came before the
+  next plant step, state -> command at the plant (p50, p99 over every period: a period
+  whose command came late counts as over one period), and the bag's messages per topic
+  against bags.completeness.expected_counts.
+
+Then once: ``lockstep_ur5e``, the three nodes on the 6-DOF UR5e (config/robots/ur5e.urdf).
+With ``extended`` (``--ros-extended``) also what issue 11 does not ask for: realtime with
+the plant and the controller at SCHED_FIFO 50 (``realtime_sched_fifo``), lockstep and
+realtime with every node on rclpy's SingleThreadedExecutor
+(``single_threaded_executor``) and the floor on it (``floor_single``).
+
+``medians`` holds, per measured value, the median and the values of the rounds;
+``summary`` the medians issue 11 names and ``met``, its targets (:func:`targets_met`).
 """
 
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
-from cnf_fuzzy_ros.apps.node_processes import node_command, NodeProcesses, ProcessSpec
-from cnf_fuzzy_ros.apps.node_processes import signal_group
+from cnf_fuzzy_ros.apps.bringup import extra_specs, node_specs
+from cnf_fuzzy_ros.apps.node_processes import NodeProcesses, signal_group
+from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incomplete_lines
+from cnf_fuzzy_ros.bags.completeness import topic_tally
+from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.benchmarks.bench import robot_file, UR5E_URDF
-from cnf_fuzzy_ros.core.schema import CONTROLLER, default_config, TRAJECTORY
-from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, internals_index, stamp_ns
+from cnf_fuzzy_ros.core.reference import Reference
+from cnf_fuzzy_ros.core.schema import CONTROLLER, default_config, load_config, PLANT
+from cnf_fuzzy_ros.core.schema import TRAJECTORY
+from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, internals_index
+from cnf_fuzzy_ros.core.topic_contract import JOINT_REFERENCE, split_ns, stamp_ns
 from cnf_fuzzy_ros.ros.environment import ros_environment
 from cnf_fuzzy_ros.ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros.transport import executor_name, EXECUTOR_VARIABLE, make_executor
-from cnf_fuzzy_ros.ros.transport import set_thread_priority
+from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, set_thread_priority, time_msg
 import rclpy
+from rclpy.duration import Duration
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+import yaml
 
-TARGETS = {'lockstep_steps_per_s': 2000.0, 'realtime_on_time_fraction': 0.999,
-           'latency_p50_ms': 0.5, 'latency_p99_ms': 2.0, 'ur5e_lockstep_steps_per_s': 1000.0}
+#: Issue 11's targets (the late-command bound also depends on the floor: targets_met).
+TARGETS = {'lockstep_steps_per_s': 3000.0, 'bringup_lockstep_steps_per_s': 2000.0,
+           'realtime_late_fraction': 0.001, 'realtime_state_to_command_p99_ms': 1.0,
+           'ur5e_lockstep_steps_per_s': 1000.0}
+#: The late-command bound is max(TARGETS['realtime_late_fraction'], this x the floor's).
+FLOOR_MULTIPLE = 2.0
 CONTROLLER_NAME = 'cnf_af2'
 FIFO_PRIORITY = 50
+REPEATS = 3
+RECORDER_TAIL_S = 1.5    # after the last state: the recorder flushes every 0.25 s
+REFERENCE_ACK_S = 10.0   # the pair's whole-run window must reach the controller first
 
 
-def percentiles(values, points=(50, 90, 99, 99.9)):
-    """Return {'p50': ..., ...} of ``values`` in ms (None when empty)."""
-    if not values:
+def percentiles(values, points=(50, 90, 99, 99.9), over=0):
+    """
+    Return {'p50': ..., ...} of ``values`` [s] in ms (None when empty).
+
+    ``over``: further samples known only to exceed every value (a command that came
+    after the next period); a percentile that falls among them is None.
+    """
+    if not values and not over:
         return {f'p{p:g}': None for p in points}
     ordered = sorted(values)
-    last = len(ordered) - 1
-    return {f'p{p:g}': round(1e3 * ordered[min(last, int(round(p / 100.0 * last)))], 4)
-            for p in points}
+    last = len(ordered) + over - 1
+    out = {}
+    for p in points:
+        at = min(last, int(round(p / 100.0 * last)))
+        out[f'p{p:g}'] = round(1e3 * ordered[at], 4) if at < len(ordered) else None
+    return out
 
 
 def _environment():
@@ -74,14 +108,14 @@ def ur5e_model():
     return {'model.source': 'urdf', 'model.urdf': robot_file(UR5E_URDF)}
 
 
-def _peer_specs(config, mode, priority=0, model=None):
-    model = model or {}
-    controller = node_command('controller_node', config, {
-        **model, 'control.controller': CONTROLLER_NAME, 'simulation.mode': mode,
-        'use_sim_time': True, 'thread_priority': priority})
-    return [ProcessSpec(TRAJECTORY, node_command('trajectory_node', config,
-                                                 {**model, 'use_sim_time': True})),
-            ProcessSpec(CONTROLLER, controller)]
+def spec_parameters(argv):
+    """Return {name: value} of the ``-p name:=value`` pairs of a node command line."""
+    out = {}
+    for flag, pair in zip(argv, argv[1:]):
+        if flag == '-p':
+            name, _, text = pair.partition(':=')
+            out[name] = yaml.safe_load(text)
+    return out
 
 
 class TimedPlant(PlantNode):
@@ -103,9 +137,56 @@ class TimedPlant(PlantNode):
         super().on_tick()
 
 
-def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0, model=None):
+def whole_run_window(config, duration, model=None):
+    """Return one JointTrajectory with the reference on the 1 kHz grid over ``duration``."""
+    cfg = load_config(config, TRAJECTORY, model)
+    reference = Reference.from_config(cfg)
+    period_ns = int(round(1e9 / cfg['reference.publish_rate']))
+    msg = JointTrajectory(joint_names=list(cfg.joints))
+    msg.header.stamp = time_msg(0)
+    for j in range(int(round(duration * 1e9 / period_ns)) + 2):
+        q, qdot, qddot = reference.sample(j * period_ns * 1e-9)
+        sec, nanosec = split_ns(j * period_ns)
+        point = JointTrajectoryPoint(positions=q, velocities=qdot, accelerations=qddot)
+        point.time_from_start.sec, point.time_from_start.nanosec = sec, nanosec
+        msg.points.append(point)
+    return msg
+
+
+def _peers(config, mode, duration, peers, bag_dir=None, priority=0, model=None):
     """
-    Run a PlantNode here against controller and trajectory processes; return stats.
+    Return (process specs, /joint_states subscribers) for ``peers``.
+
+    'pair': the controller alone; 'three': trajectory generator and controller;
+    'recording': those and the bag recorder.  The commands are the bringup's
+    (node_specs, extra_specs); ``priority`` > 0 adds thread_priority to the controller.
+    """
+    recording = peers == 'recording'
+    specs = node_specs(config, CONTROLLER_NAME, mode, duration, recording=recording,
+                       model=model)
+    plant = next(s for s in specs if s.name == PLANT)
+    specs = [s for s in specs if s.name != PLANT and (peers != 'pair' or s.name != TRAJECTORY)]
+    for spec in specs:
+        if spec.name == CONTROLLER:
+            extra = []
+            if priority:
+                extra += ['-p', f'thread_priority:={priority}']
+            if peers == 'pair':   # one reference message for the whole run
+                extra += ['-p', f'watchdog.timeout:={float(duration) + 600.0}']
+            spec.argv = spec.argv + extra
+    if recording:
+        specs += extra_specs(CONTROLLER_NAME, bag_dir)
+    parameters = spec_parameters(plant.argv)
+    # the bench starts at once (no monitor to wait for); its /joint_states subscribers
+    parameters['simulation.paused'] = False
+    parameters['simulation.wait_for_subscribers'] = 1 + recording
+    return specs, parameters
+
+
+def _run_plant(config, mode, duration, env, log_dir, peers='three', executor=None,
+               priority=0, model=None):
+    """
+    Run a PlantNode here against the ``peers`` processes (:func:`_peers`); return stats.
 
     ``executor`` ('events' or 'single', default executor_name()) is the one every node
     spins on, this process included.  ``priority`` > 0 is the thread_priority
@@ -116,21 +197,36 @@ def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0, 
     env = dict(env, **{EXECUTOR_VARIABLE: executor})
     os.environ.update(env)
     os.makedirs(log_dir, exist_ok=True)
+    bag_dir = os.path.join(log_dir, 'bag') if peers == 'recording' else None
+    specs, parameters = _peers(config, mode, duration, peers, bag_dir, priority, model)
+    parameters['thread_priority'] = priority
+    window = whole_run_window(config, duration, model) if peers == 'pair' else None
     context = rclpy.Context()
     rclpy.init(context=context)
-    processes = NodeProcesses(_peer_specs(config, mode, priority, model), env, log_dir)
+    processes = NodeProcesses(specs, env, log_dir)
     try:
+        probe = rclpy.create_node('ros_bench_probe', context=context)
+        spinner = make_executor(context, executor)
+        spinner.add_node(probe)
+        processes.start()
+        deadline = time.monotonic() + duration * 20 + 120
+        if window is not None:
+            reference = probe.create_publisher(JointTrajectory, JOINT_REFERENCE.lstrip('/'),
+                                               PUBLISHER_QOS)
+            while reference.get_subscription_count() < 1:
+                spinner.spin_once(timeout_sec=0.05)
+                if processes.exited() or time.monotonic() > deadline:
+                    raise RuntimeError('the controller did not subscribe; logs in ' + log_dir)
+            reference.publish(window)
+            if not reference.wait_for_all_acked(Duration(seconds=REFERENCE_ACK_S)):
+                raise RuntimeError('the whole-run reference window was not acknowledged')
         plant = TimedPlant(context=context,
                            cli_args=['--ros-args', '--params-file', config] if config else [],
-                           parameter_overrides=[
-                               *(Parameter(k, value=v) for k, v in (model or {}).items()),
-                               Parameter('simulation.mode', value=mode),
-                               Parameter('thread_priority', value=priority),
-                               Parameter('simulation.stop_time', value=float(duration))])
+                           parameter_overrides=[Parameter(k, value=v)
+                                                for k, v in parameters.items()])
         stamp_at = internals_index(plant.n_joints)
         fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
         arrivals = {}
-        probe = rclpy.create_node('ros_bench_probe', context=context)
 
         def on_internals(msg):
             data = msg.data
@@ -139,19 +235,15 @@ def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0, 
         probe.create_subscription(Float64MultiArray, CONTROLLER_INTERNALS, on_internals,
                                   QoSProfile(depth=1000,
                                              reliability=ReliabilityPolicy.RELIABLE))
-        spinner = make_executor(context, executor)
         spinner.add_node(plant)
-        spinner.add_node(probe)
-        processes.start()
-        deadline = time.monotonic() + duration * 20 + 120
         while not plant.finished:
             spinner.spin_once(timeout_sec=0.1)
             if processes.exited() or time.monotonic() > deadline:
                 raise RuntimeError('a peer exited or the run did not finish; logs in '
                                    + log_dir)
         finished_at = time.perf_counter()
-        # let the last internals arrive
-        end = time.monotonic() + 0.5
+        # let the last internals arrive, and the recorder flush them
+        end = time.monotonic() + (RECORDER_TAIL_S if bag_dir else 0.5)
         while time.monotonic() < end:
             spinner.spin_once(timeout_sec=0.05)
     finally:
@@ -162,45 +254,65 @@ def _run_plant(config, mode, duration, env, log_dir, executor=None, priority=0, 
             set_thread_priority(0)
     started_at = plant.published[0]
     stats = plant.stats
+    periods_n = stats['periods']
     matched = [arrivals[k] - t for k, t in plant.published.items() if k in arrivals]
     periods = [b - a for a, b in zip(plant.ticks, plant.ticks[1:])]
-    return {
-        'joints': list(plant.joints),
-        'executor': executor,
-        'thread_priority': priority,
-        'sched_fifo': fifo,
-        'periods': stats['periods'], 'answered': stats['answered'], 'missed': stats['missed'],
+    late = max(0, periods_n - len(stats['latencies']))
+    out = {
+        'peers': peers, 'joints': list(plant.joints), 'executor': executor,
+        'thread_priority': priority, 'sched_fifo': fifo, 'duration_s': duration,
+        'periods': periods_n, 'answered': stats['answered'], 'missed': stats['missed'],
         'rejected_commands': stats['rejected_commands'],
         'wall_s': round(finished_at - started_at, 3),
-        'steps_per_s': round(stats['periods'] / (finished_at - started_at), 1),
-        'simulated_per_wall': round(stats['periods'] * plant.period
-                                    / (finished_at - started_at), 4),
-        'on_time_fraction': round(1.0 - stats['missed'] / max(1, stats['periods']), 6),
-        'state_to_command_ms': percentiles(stats['latencies']),
+        'steps_per_s': round(periods_n / (finished_at - started_at), 1),
+        'simulated_per_wall': round(periods_n * plant.period / (finished_at - started_at), 4),
+        'on_time_fraction': round(1.0 - stats['missed'] / max(1, periods_n), 6),
+        'late_fraction': round(stats['missed'] / max(1, periods_n), 6),
+        # every period: one whose command came after the next period counts as over it
+        'state_to_command_ms': percentiles(stats['latencies'], over=late),
         'state_to_internals_ms': percentiles(matched),
         'internals_received': len(matched),
         'timer_period_ms': percentiles(periods) if periods else None,
     }
+    if bag_dir:
+        out['bag'] = bag_completeness(bag_dir, periods_n, len(arrivals))
+    return out
 
 
-def bench_bringup(config, env, duration=20.0):
-    """Run the bringup (monitor included) for one controller; return its transport info."""
+def bag_completeness(bag_dir, periods, steps):
+    """Return the bag's messages per topic against expected_counts, and what is short."""
+    try:
+        counts = bag_counts(expected_counts(periods, steps), topic_tally(bag_dir))
+    except BagError as error:
+        return {'error': str(error), 'complete': False}
+    missing = incomplete_lines(counts)
+    return {'counts': counts, 'incomplete': missing, 'complete': not missing}
+
+
+def bench_bringup(config, env, duration=20.0, record=True):
+    """Run ``cnf_fuzzy_bringup`` in lockstep for one controller; return its transport info."""
     with tempfile.TemporaryDirectory(prefix='ros_bench_bringup_') as out:
         path = os.path.join(out, 'run.json')
+        bag = ['--bag', os.path.join(out, 'bags')] if record else ['--no-bag']
         started = time.monotonic()
         proc = subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.apps.bringup', '--mode',
                                'lockstep', '--controller', CONTROLLER_NAME, '--duration',
-                               str(duration), '--config', config, '--json', path, '--no-bag',
+                               str(duration), '--config', config, '--json', path, *bag,
                                '--out', os.path.join(out, 'report')],
                               env=env, capture_output=True,
-                              text=True, timeout=duration * 30 + 120)
+                              text=True, timeout=duration * 30 + 180)
         wall = time.monotonic() - started
         if proc.returncode != 0:
-            return {'error': proc.stderr[-2000:]}
+            return {'error': proc.stderr[-2000:], 'recording': record}
         with open(path, encoding='utf-8') as stream:
             (entry,) = json.load(stream)['runs']
     transport = entry['transport']
+    transport['recording'] = record
     transport['process_wall_s'] = round(wall, 2)
+    if record:
+        transport['bag_incomplete'] = entry.get('bag_incomplete', [])
+        transport['bag_complete'] = entry.get('bag_counts') is not None \
+            and not transport['bag_incomplete']
     return transport
 
 
@@ -236,68 +348,158 @@ def bench_ping_pong(env, count=5000):
             'round_trips_per_s': round(len(times) / sum(times), 1) if times else None}
 
 
-def run(quick=False):
+#: (name in ``medians``, the round's measurement, keys into it)
+MEDIANS = (
+    ('floor_round_trips_over_1ms_fraction', 'floor', ('fraction_over_1ms',)),
+    ('floor_round_trips_per_s', 'floor', ('round_trips_per_s',)),
+    ('pair_lockstep_steps_per_s', 'pair_lockstep', ('steps_per_s',)),
+    ('lockstep_steps_per_s', 'lockstep', ('steps_per_s',)),
+    ('lockstep_state_to_command_p50_ms', 'lockstep', ('state_to_command_ms', 'p50')),
+    ('bringup_lockstep_steps_per_s', 'bringup_recording', ('steps_per_s',)),
+    ('bringup_no_bag_lockstep_steps_per_s', 'bringup_no_bag', ('steps_per_s',)),
+    ('pair_realtime_on_time_fraction', 'pair_realtime', ('on_time_fraction',)),
+    ('realtime_on_time_fraction', 'realtime', ('on_time_fraction',)),
+    ('realtime_state_to_command_p50_ms', 'realtime', ('state_to_command_ms', 'p50')),
+    ('realtime_state_to_command_p99_ms', 'realtime', ('state_to_command_ms', 'p99')),
+)
+
+
+def _dig(document, keys):
+    for key in keys:
+        if not isinstance(document, dict) or key not in document:
+            return None
+        document = document[key]
+    return document
+
+
+def medians(rounds):
+    """Return {name: {'median', 'runs'}} over the rounds (None where no round has it)."""
+    out = {}
+    for name, measurement, keys in MEDIANS:
+        values = [_dig(r.get(measurement), keys) for r in rounds]
+        known = [v for v in values if v is not None]
+        out[name] = {'median': statistics.median(known) if known else None, 'runs': values}
+    return out
+
+
+def late_bound(floor_fraction):
+    """Return issue 11's bound on late commands: max(0.1 %, 2 x the floor's over 1 ms)."""
+    base = TARGETS['realtime_late_fraction']
+    return base if floor_fraction is None else max(base, FLOOR_MULTIPLE * floor_fraction)
+
+
+def targets_met(summary):
+    """Return {target: met} of issue 11's targets for ``summary`` (None: not measured)."""
+    def at_least(value, bound):
+        return None if value is None else value >= bound
+
+    def at_most(value, bound):
+        return None if value is None else value <= bound
+    on_time = summary.get('realtime_on_time_fraction')
+    p99 = (summary.get('realtime_state_to_command_ms') or {}).get('p99')
+    return {
+        'lockstep_steps_per_s': at_least(summary.get('lockstep_steps_per_s'),
+                                         TARGETS['lockstep_steps_per_s']),
+        'bringup_lockstep_steps_per_s': at_least(summary.get('bringup_lockstep_steps_per_s'),
+                                                 TARGETS['bringup_lockstep_steps_per_s']),
+        'realtime_late_fraction': at_most(None if on_time is None else 1.0 - on_time,
+                                          summary['realtime_late_fraction_bound']),
+        # a p99 that falls among late commands (None in a measured run) is over 1 ms
+        'realtime_state_to_command_p99_ms':
+            None if on_time is None else at_most(1e9 if p99 is None else p99,
+                                                 TARGETS['realtime_state_to_command_p99_ms']),
+        'ur5e_lockstep_steps_per_s': at_least(summary.get('ur5e_lockstep_steps_per_s'),
+                                              TARGETS['ur5e_lockstep_steps_per_s']),
+    }
+
+
+def one_round(config, env, logs, index, quick):
+    """Measure each of issue 11's set once; return {measurement: result}."""
+    lockstep_s, pair_realtime_s, realtime_s = (3.0, 3.0, 5.0) if quick else (20.0, 20.0, 60.0)
+    where = os.path.join(logs, f'round{index}')
+    out = {'floor': bench_ping_pong(env, 2000 if quick else 20000)}
+    out['pair_lockstep'] = _run_plant(config, 'lockstep', lockstep_s, env,
+                                      os.path.join(where, 'pair_lockstep'), 'pair')
+    out['lockstep'] = _run_plant(config, 'lockstep', lockstep_s, env,
+                                 os.path.join(where, 'lockstep'), 'three')
+    out['bringup_recording'] = bench_bringup(config, env, lockstep_s, record=True)
+    out['bringup_no_bag'] = bench_bringup(config, env, lockstep_s, record=False)
+    out['pair_realtime'] = _run_plant(config, 'realtime', pair_realtime_s, env,
+                                      os.path.join(where, 'pair_realtime'), 'pair')
+    out['realtime'] = _run_plant(config, 'realtime', realtime_s, env,
+                                 os.path.join(where, 'realtime'), 'recording')
+    return out
+
+
+def extended_measurements(config, env, logs, quick):
+    """Return what issue 11 does not ask for: SCHED_FIFO and the SingleThreadedExecutor."""
+    lockstep_s, realtime_s = (3.0, 5.0) if quick else (20.0, 60.0)
+    single = dict(env, **{EXECUTOR_VARIABLE: 'single'})
+    return {
+        'floor_single': bench_ping_pong(single, 2000 if quick else 20000),
+        # SCHED_FIFO 50 (controller_manager's default) for the plant and the controller
+        'realtime_sched_fifo': _run_plant(config, 'realtime', realtime_s, env,
+                                          os.path.join(logs, 'realtime_fifo'), 'recording',
+                                          priority=FIFO_PRIORITY),
+        'single_threaded_executor': {
+            'lockstep': _run_plant(config, 'lockstep', lockstep_s, env,
+                                   os.path.join(logs, 'lockstep_single'), 'three', 'single'),
+            'realtime': _run_plant(config, 'realtime', realtime_s, env,
+                                   os.path.join(logs, 'realtime_single'), 'recording',
+                                   'single')},
+    }
+
+
+def run(quick=False, extended=False, repeats=None):
     """Run every measurement; return the JSON-ready report with targets and a summary."""
     config = default_config()
     env = _environment()
+    repeats = repeats or (1 if quick else REPEATS)
     report = {'targets': TARGETS, 'ros_domain_id': int(env['ROS_DOMAIN_ID']),
-              'controller': CONTROLLER_NAME}
+              'controller': CONTROLLER_NAME, 'repeats': repeats,
+              'late_fraction_rule': f'max({TARGETS["realtime_late_fraction"]:g}, '
+                                    f'{FLOOR_MULTIPLE:g} x floor fraction over 1 ms)'}
     with tempfile.TemporaryDirectory(prefix='ros_bench_') as logs:
-        report['ping_pong'] = bench_ping_pong(env, 2000 if quick else 20000)
-        report['ping_pong_single'] = bench_ping_pong(dict(env, **{EXECUTOR_VARIABLE: 'single'}),
-                                                     2000 if quick else 20000)
-        report['lockstep'] = _run_plant(config, 'lockstep', 5.0 if quick else 20.0, env,
-                                        os.path.join(logs, 'lockstep'))
-        # the 6-DOF arm from its URDF, in the same run as the paper arm's
-        report['lockstep_ur5e'] = _run_plant(None, 'lockstep', 5.0 if quick else 20.0, env,
+        rounds = [one_round(config, env, logs, i, quick) for i in range(repeats)]
+        report['lockstep_ur5e'] = _run_plant(None, 'lockstep', 3.0 if quick else 20.0, env,
                                              os.path.join(logs, 'lockstep_ur5e'),
                                              model=ur5e_model())
-        report['bringup_lockstep'] = bench_bringup(config, env, 5.0 if quick else 20.0)
-        report['realtime'] = _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
-                                        os.path.join(logs, 'realtime'))
-        # realtime again with SCHED_FIFO 50 (controller_manager's default) for the plant
-        # and the controller
-        report['realtime_sched_fifo'] = _run_plant(
-            config, 'realtime', 10.0 if quick else 60.0, env,
-            os.path.join(logs, 'realtime_fifo'), priority=FIFO_PRIORITY)
-        # the same two runs with every node on the SingleThreadedExecutor
-        report['single_threaded_executor'] = {
-            'lockstep': _run_plant(config, 'lockstep', 5.0 if quick else 20.0, env,
-                                   os.path.join(logs, 'lockstep_single'), 'single'),
-            'realtime': _run_plant(config, 'realtime', 10.0 if quick else 60.0, env,
-                                   os.path.join(logs, 'realtime_single'), 'single')}
-    lockstep, realtime = report['lockstep'], report['realtime']
+        if extended:
+            report['extended'] = extended_measurements(config, env, logs, quick)
+    report['rounds'] = rounds
+    middle = report['medians'] = medians(rounds)
     ur5e = report['lockstep_ur5e']
-    report['summary'] = {
-        'lockstep_steps_per_s': lockstep['steps_per_s'],
+    floor = middle['floor_round_trips_over_1ms_fraction']['median']
+    summary = {
+        'lockstep_steps_per_s': middle['lockstep_steps_per_s']['median'],
+        'bringup_lockstep_steps_per_s': middle['bringup_lockstep_steps_per_s']['median'],
+        'bringup_no_bag_lockstep_steps_per_s':
+            middle['bringup_no_bag_lockstep_steps_per_s']['median'],
+        'pair_lockstep_steps_per_s': middle['pair_lockstep_steps_per_s']['median'],
+        'pair_realtime_on_time_fraction': middle['pair_realtime_on_time_fraction']['median'],
+        'realtime_on_time_fraction': middle['realtime_on_time_fraction']['median'],
+        'realtime_state_to_command_ms': {
+            'p50': middle['realtime_state_to_command_p50_ms']['median'],
+            'p99': middle['realtime_state_to_command_p99_ms']['median']},
+        'floor_round_trips_over_1ms_fraction': floor,
+        'realtime_late_fraction_bound': late_bound(floor),
+        'realtime_bags_complete': all(_dig(r, ('realtime', 'bag', 'complete')) is True
+                                      for r in rounds),
+        'bringup_bags_complete': all(_dig(r, ('bringup_recording', 'bag_complete')) is True
+                                     for r in rounds),
         'ur5e_lockstep_steps_per_s': ur5e['steps_per_s'],
         'ur5e_lockstep_latency_p50_ms': ur5e['state_to_command_ms']['p50'],
-        'bringup_lockstep_steps_per_s': report['bringup_lockstep'].get('steps_per_s'),
-        'realtime_on_time_fraction': realtime['on_time_fraction'],
-        'realtime_sched_fifo_on_time_fraction':
-            report['realtime_sched_fifo']['on_time_fraction'],
-        'latency_p50_ms': realtime['state_to_command_ms']['p50'],
-        'latency_p99_ms': realtime['state_to_command_ms']['p99'],
-        'lockstep_latency_p50_ms': lockstep['state_to_command_ms']['p50'],
-        'lockstep_latency_p99_ms': lockstep['state_to_command_ms']['p99'],
-        'met': {
-            'lockstep_steps_per_s': lockstep['steps_per_s'] >= TARGETS['lockstep_steps_per_s'],
-            'ur5e_lockstep_steps_per_s':
-                ur5e['steps_per_s'] >= TARGETS['ur5e_lockstep_steps_per_s'],
-            'realtime_on_time_fraction':
-                realtime['on_time_fraction'] >= TARGETS['realtime_on_time_fraction'],
-            'latency_p50_ms':
-                (realtime['state_to_command_ms']['p50'] or 1e9) <= TARGETS['latency_p50_ms'],
-            'latency_p99_ms':
-                (realtime['state_to_command_ms']['p99'] or 1e9) <= TARGETS['latency_p99_ms'],
-        },
         'cpus': os.cpu_count(),
-        'executor': lockstep['executor'],
+        'executor': executor_name(env),
         'load_average_at_end': [round(v, 2) for v in os.getloadavg()],
+        'note': f'medians of {repeats} rounds; 2-core machine shared with other work',
     }
+    summary['met'] = targets_met(summary)
+    report['summary'] = summary
     return report
 
 
 if __name__ == '__main__':
-    json.dump(run(quick='--quick' in sys.argv), sys.stdout, indent=2)
+    json.dump(run(quick='--quick' in sys.argv, extended='--extended' in sys.argv),
+              sys.stdout, indent=2)
     sys.stdout.write('\n')
