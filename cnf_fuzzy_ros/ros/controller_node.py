@@ -1,14 +1,20 @@
 """
 cnf_controller: one step of a controllers.TrackingController per joint state.
 
-Subscribes to /joint_states (joints picked by name) and /joint_reference (single-point
-JointTrajectory streaming), publishes the torque on /effort_controller/commands
+Subscribes to /joint_states (joints picked by name) and /joint_reference
+(JointTrajectory: windows of points, or single points streamed; docs/ros_interface.md,
+"The reference contract"), publishes the torque on /effort_controller/commands
 (Float64MultiArray in the configured joint order, the JointGroupEffortController
 contract) and the step's internals on ~/internals (topic_contract.internals_row, for n
-joints).  What happens between the messages is safety.guarded_controller: inputs
-checked and counted, each state paired with the reference point that applies at its
-stamp (in lockstep the step waits until that point is known), dt from the stamps,
-commands never NaN and within control.torque_limit.
+joints; in realtime only for the states with k mod
+simulation.realtime_diagnostics_decimation = 0, k = stamp / period, 0: never, as the
+plant decimates ~/uncertainty; in lockstep every step).  What happens between the
+messages is safety.guarded_controller: inputs checked and counted, each state paired
+with the reference at its stamp (the stored point, or the quintic between the two that
+bracket it; in lockstep the step waits until a point at or after it is known), dt from
+the stamps, commands never NaN and within control.torque_limit.  The reference is
+taken serialized and read by safety.trajectory_cdr (a 101-point window costs ~0.15 ms
+there instead of ~4 ms of rclpy message conversion, a stall of the control loop).
 
 The arm.  ``model.source: paper`` is the paper's closed-form 2-joint arm.  With
 ``model.source: urdf`` the URDF comes, as ros2_control takes it, from ``model.urdf`` (a
@@ -60,6 +66,7 @@ from cnf_fuzzy_ros.ros.transport import apply_thread_priority, joint_states_qos
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, ROBOT_DESCRIPTION
 from cnf_fuzzy_ros.ros.transport import ROBOT_DESCRIPTION_QOS, run_node, STATE_QOS
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController, THROTTLE_REJECTED
+from cnf_fuzzy_ros.safety.trajectory_cdr import CdrError, checked_points, WindowReader
 from cnf_fuzzy_ros.safety.watchdog import ERROR, OK, WARN
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -67,6 +74,7 @@ from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import qos_policy_name_from_kind
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
@@ -115,6 +123,11 @@ class ControllerNode(Node):
         values = self.parameters.values
         apply_thread_priority(self, values['thread_priority'])
         self.lockstep = values['simulation.mode'] == 'lockstep'
+        # ~/internals for the states with k mod decimation = 0 (0: none); lockstep: all
+        self.decimation = 1 if self.lockstep else \
+            values['simulation.realtime_diagnostics_decimation']
+        self.period_ns = int(round(1e9 / values['simulation.control_rate']))
+        self.window_reader = WindowReader()
         self.internals_listeners = \
             values['simulation.wait_for_internals_subscribers'] if self.lockstep else 0
         self.command_matched = False     # the command publisher has reached a subscriber
@@ -132,7 +145,7 @@ class ControllerNode(Node):
             event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self.on_incompatible_joint_states))
         self.create_subscription(JointTrajectory, JOINT_REFERENCE.lstrip('/'),
-                                 self.on_reference, STATE_QOS)
+                                 self.on_reference, STATE_QOS, raw=True)
         if values['model.source'] == 'urdf' and not values['model.urdf']:
             self.create_subscription(String, ROBOT_DESCRIPTION, self.on_robot_description,
                                      ROBOT_DESCRIPTION_QOS)
@@ -301,14 +314,25 @@ class ControllerNode(Node):
         self.report('error', f'a {JOINT_STATES} publisher offers an incompatible QoS '
                     f'{policy}: its states never reach the controller{hint}')
 
-    def on_reference(self, msg):
-        """Store each point at the time it applies from (header.stamp + time_from_start)."""
+    def on_reference(self, raw):
+        """Store the message's points at their times (header.stamp + time_from_start)."""
         if self.core is None:
             return
-        start = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        points = [(start + stamp_ns(p.time_from_start.sec, p.time_from_start.nanosec),
-                   p.positions, p.velocities, p.accelerations) for p in msg.points]
-        self.core.take_reference(msg.joint_names, points, time.monotonic())
+        now = time.monotonic()
+        try:
+            window = self.window_reader.read(raw)
+        except CdrError:   # another encoding: the rclpy message
+            msg = deserialize_message(raw, JointTrajectory)
+            start = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+            points = [(start + stamp_ns(p.time_from_start.sec, p.time_from_start.nanosec),
+                       p.positions, p.velocities, p.accelerations) for p in msg.points]
+            self.core.take_reference(msg.joint_names, points, now)
+        else:
+            checked = checked_points(self.core.reference_input, window)
+            if checked is not None:
+                self.core.store_reference(*checked, now)
+            else:   # point by point: the checks name the problem
+                self.core.take_reference(window.names, window.points(), now)
         self.step_if_ready()
 
     def step_if_ready(self):
@@ -320,7 +344,9 @@ class ControllerNode(Node):
             return
         command, internals = result
         self.publish_command(command)
-        if internals is not None:
+        decimation = self.decimation
+        if internals is not None and decimation and (
+                decimation == 1 or self.core.last_step_ns // self.period_ns % decimation == 0):
             self.internals_msg.data = internals
             self.internals_publisher.publish(self.internals_msg)
 
