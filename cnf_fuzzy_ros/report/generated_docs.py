@@ -199,20 +199,7 @@ def benchmark_table(root):
         ('one 20 s / 1 kHz offline run, worst of the four (median)', '<= 0.2 s',
          _fmt(_get(record, 'summary', 'paper_run_wall_s_median'), ' s')),
         *ur5e_offline,
-        ('lockstep over DDS, plant + trajectory + controller', '>= 2000 steps/s',
-         _fmt(_get(ros, 'summary', 'lockstep_steps_per_s'), ' steps/s')),
-        *ur5e_dds,
-        ('bringup in lockstep (monitor and recorder listening)', '',
-         _fmt(_get(ros, 'summary', 'bringup_lockstep_steps_per_s'), ' steps/s')),
-        ('realtime 1 kHz, 60 s: commands on time', '>= 99.9 %',
-         _percent(_get(ros, 'summary', 'realtime_on_time_fraction'))),
-        ('the same with SCHED_FIFO 50', '',
-         _percent(_get(ros, 'summary', 'realtime_sched_fifo_on_time_fraction'))),
-        ('realtime state -> command latency p50 / p99', '<= 0.5 / 2 ms',
-         f"{_fmt(_get(ros, 'summary', 'latency_p50_ms'))} / "
-         f"{_fmt(_get(ros, 'summary', 'latency_p99_ms'))} ms"),
-        ('floor: bare rclpy ping-pong, round trips over 1 ms', '',
-         _percent(_get(ros, 'ping_pong', 'fraction_over_1ms'))),
+        *ros_rows(ros, ur5e_dds),
         ('a 20 s / 1 kHz bag read into metrics (best of 3)', '<= 2 s',
          _fmt(_get(record, 'bags', 'analysis', 'bag_to_metrics_s'), ' s')),
         ('the same with the report and figures', '',
@@ -223,13 +210,66 @@ def benchmark_table(root):
     machine = record.get('machine', {})
     lines = ['| measurement | target | measured |', '|---|---|---|']
     lines += [f'| {name} | {target} | {value} |' for name, target, value in rows]
-    lines += ['', 'One run, medians within it. Record: `docs/benchmarks/record.json`, '
+    repeats = ros.get('repeats')
+    how = (f'DDS rows: medians of {repeats} rounds, the floor measured in each round; '
+           'other rows: medians within one run.' if repeats else
+           'One run, medians within it.')
+    lines += ['', f'{how} Record: `docs/benchmarks/record.json`, '
               f"{machine.get('date', 'undated')}, commit {machine.get('git_commit', '?')}, "
               f"{machine.get('cpus', '?')} CPUs ({machine.get('platform', 'unknown platform')}, "
               f"Python {machine.get('python', '?')}), load average "
               f"{machine.get('load_average_start', '?')} at the start and "
               f"{machine.get('load_average_end', '?')} at the end."]
     return '\n'.join(lines) + '\n'
+
+
+def ros_rows(ros, ur5e_dds=()):
+    """
+    Return the DDS rows of the performance table: issue 11's set (ros_bench.run).
+
+    A record from before issue 11 lacks these keys: its cells read 'not measured'.
+    ``ur5e_dds`` (rows) follow the three-node lockstep row.  SCHED_FIFO appears only
+    for a record made with --ros-extended.
+    """
+    # before issue 11 the keys meant other runs (the bringup without a bag, say)
+    summary = ros.get('summary', {}) if 'repeats' in ros else {}
+    on_time = summary.get('realtime_on_time_fraction')
+    latency = summary.get('realtime_state_to_command_ms')
+    bound = summary.get('realtime_late_fraction_bound')
+
+    def flag(key):
+        value = summary.get(key)
+        return 'not measured' if value is None else ('yes' if value else 'no')
+
+    def over_period(value):   # a p99 among the late commands: over one period
+        return '> 1' if value is None and on_time is not None else _fmt(value)
+    fifo = _get(ros, 'extended', 'realtime_sched_fifo', 'on_time_fraction')
+    return [
+        ('lockstep over DDS, plant + trajectory + controller (three nodes)',
+         '>= 3000 steps/s', _fmt(summary.get('lockstep_steps_per_s'), ' steps/s')),
+        *ur5e_dds,
+        ('lockstep, the plant-controller pair alone (reference sent once)', '',
+         _fmt(summary.get('pair_lockstep_steps_per_s'), ' steps/s')),
+        ('bringup in lockstep with the recorder (and its monitor)', '>= 2000 steps/s',
+         _fmt(summary.get('bringup_lockstep_steps_per_s'), ' steps/s')),
+        ('the same without recording', '',
+         _fmt(summary.get('bringup_no_bag_lockstep_steps_per_s'), ' steps/s')),
+        ('realtime 1 kHz, 60 s, trajectory + controller + recorder: commands late',
+         '<= max(0.1 %, 2 x floor)' + ('' if bound is None else f' = {_percent(bound)}'),
+         _percent(None if on_time is None else 1.0 - on_time)),
+        ('realtime state -> command p50 / p99 (every period)', 'p99 <= 1 ms',
+         f"{over_period(latency.get('p50'))} / {over_period(latency.get('p99'))} ms"
+         if latency else 'not measured'),
+        *([('the same with SCHED_FIFO 50: commands on time', '', _percent(fifo))]
+          if fifo is not None else []),
+        ('realtime 1 kHz, the pair alone: commands on time', '',
+         _percent(summary.get('pair_realtime_on_time_fraction'))),
+        ('floor: bare rclpy ping-pong, round trips over 1 ms', '',
+         _percent(summary.get('floor_round_trips_over_1ms_fraction'))),
+        ('bags of the realtime runs: one message per period per topic', 'yes',
+         flag('realtime_bags_complete')),
+        ('bags of the bringup runs: complete', 'yes', flag('bringup_bags_complete')),
+    ]
 
 
 def set_point_design_table(path):

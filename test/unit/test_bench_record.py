@@ -114,3 +114,84 @@ def test_an_unwritable_out_is_refused_before_any_measurement(tmp_path):
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.startswith('cnf_fuzzy_bench: --out ') and words in proc.stderr
         assert 'Traceback' not in proc.stderr and proc.stdout == ''
+
+
+def _issue11_ros(**summary):
+    """Return a ``ros`` block of issue 11's shape (ros_bench.run) with these summary values."""
+    return {'repeats': 3, 'summary': summary}
+
+
+def test_a_record_from_before_issue_11_renders_its_dds_rows_as_not_measured(tmp_path):
+    stored = json.loads((REPO / 'docs' / 'benchmarks' / 'record.json').read_text())
+    stored.get('ros', {}).pop('repeats', None)
+    rows = [line for line in _table(tmp_path, stored).splitlines()
+            if line.startswith('| ') and ('DDS' in line or 'realtime' in line
+                                          or 'bringup' in line or 'floor' in line)]
+    assert rows and all(line.endswith('| not measured |') for line in rows
+                        if 'UR5e' not in line)
+
+
+def test_issue_11_rows_show_the_summary_medians_and_the_floor_bound(tmp_path):
+    record = {'ros': _issue11_ros(
+        lockstep_steps_per_s=3120.0, pair_lockstep_steps_per_s=3400.0,
+        bringup_lockstep_steps_per_s=2100.0, bringup_no_bag_lockstep_steps_per_s=2050.0,
+        realtime_on_time_fraction=0.9985, realtime_state_to_command_ms={'p50': 0.31, 'p99': None},
+        pair_realtime_on_time_fraction=0.9991, floor_round_trips_over_1ms_fraction=0.0008,
+        realtime_late_fraction_bound=0.0016, realtime_bags_complete=True,
+        bringup_bags_complete=False)}
+    table = _table(tmp_path, record)
+    expected = [
+        '| lockstep over DDS, plant + trajectory + controller (three nodes) '
+        '| >= 3000 steps/s | 3120 steps/s |',
+        '| lockstep, the plant-controller pair alone (reference sent once) |  | 3400 steps/s |',
+        '| bringup in lockstep with the recorder (and its monitor) | >= 2000 steps/s '
+        '| 2100 steps/s |',
+        '| the same without recording |  | 2050 steps/s |',
+        # late = 1 - 0.9985; the bound is max(0.1 %, 2 x 0.08 %)
+        '| realtime 1 kHz, 60 s, trajectory + controller + recorder: commands late '
+        '| <= max(0.1 %, 2 x floor) = 0.16 % | 0.15 % |',
+        # a p99 that falls among commands later than one period
+        '| realtime state -> command p50 / p99 (every period) | p99 <= 1 ms | 0.31 / > 1 ms |',
+        '| realtime 1 kHz, the pair alone: commands on time |  | 99.91 % |',
+        '| floor: bare rclpy ping-pong, round trips over 1 ms |  | 0.08 % |',
+        '| bags of the realtime runs: one message per period per topic | yes | yes |',
+        '| bags of the bringup runs: complete | yes | no |']
+    lines = table.splitlines()
+    assert [line for line in lines if line in expected] == expected
+    assert 'SCHED_FIFO' not in table and 'medians of 3 rounds' in table
+    record['ros']['extended'] = {'realtime_sched_fifo': {'on_time_fraction': 0.995}}
+    assert '| the same with SCHED_FIFO 50: commands on time |  | 99.50 % |' in _table(
+        tmp_path, record).splitlines()
+
+
+def test_ros_bench_percentiles_count_late_commands_above_every_value():
+    from cnf_fuzzy_ros.benchmarks.ros_bench import percentiles
+    values = [i * 1e-5 for i in range(1, 99)]   # 98 on time, 0.01 .. 0.98 ms
+    # the 99th and 100th of 100 periods came late: p50 in the values, p99 among the late
+    got = percentiles(values, points=(50, 99), over=2)
+    assert got['p50'] == pytest.approx(sorted(values)[50] * 1e3) and got['p99'] is None
+    assert percentiles(values, points=(99,))['p99'] == pytest.approx(0.97)
+    assert percentiles([], over=3)['p50'] is None
+
+
+def test_ros_bench_judges_issue_11_targets_with_the_floor_rule():
+    from cnf_fuzzy_ros.benchmarks.ros_bench import late_bound, medians, targets_met
+    assert late_bound(None) == 0.001 and late_bound(0.0004) == 0.001
+    assert late_bound(0.0009) == pytest.approx(0.0018)
+    summary = {'lockstep_steps_per_s': 3000.0, 'bringup_lockstep_steps_per_s': 1999.0,
+               'realtime_on_time_fraction': 0.9983,
+               'realtime_state_to_command_ms': {'p50': 0.3, 'p99': 0.95},
+               'realtime_late_fraction_bound': late_bound(0.0009),
+               'ur5e_lockstep_steps_per_s': None}
+    assert targets_met(summary) == {
+        'lockstep_steps_per_s': True, 'bringup_lockstep_steps_per_s': False,
+        'realtime_late_fraction': True,   # 0.17 % late against 0.18 %
+        'realtime_state_to_command_p99_ms': True, 'ur5e_lockstep_steps_per_s': None}
+    summary['realtime_state_to_command_ms']['p99'] = None   # among the late commands
+    summary['realtime_late_fraction_bound'] = late_bound(0.0)
+    met = targets_met(summary)
+    assert not met['realtime_state_to_command_p99_ms'] and not met['realtime_late_fraction']
+    rounds = [{'lockstep': {'steps_per_s': v}} for v in (2900.0, 3100.0, 3050.0)]
+    rounds.append({'lockstep': {'error': 'a peer exited'}})
+    assert medians(rounds)['lockstep_steps_per_s'] == {
+        'median': 3050.0, 'runs': [2900.0, 3100.0, 3050.0, None]}
