@@ -13,11 +13,11 @@ floor is measured beside what it bounds:
   set past the run so that a reference sent once never counts as stale);
 * ``lockstep``: plant, trajectory generator and controller (three nodes; trajectory and
   controller as processes started with the bringup's command lines,
-  apps.bringup.node_specs): plant steps per second over DDS for a 20 s run;
+  apps.bringup.node_specs): plant steps per second over DDS;
 * ``bringup_recording`` and ``bringup_no_bag``: ``cnf_fuzzy_bringup --mode lockstep``
   (a subprocess: three node processes, its monitor, and the bag recorder or not), steps
   per second from the monitor's first to last state, and the bag's completeness;
-* ``pair_realtime``: the pair again on the plant's 1 kHz wall-clock timer (20 s);
+* ``pair_realtime``: the pair again on the plant's 1 kHz wall-clock timer;
 * ``realtime``: 60 s at 1 kHz on the plant's wall-clock timer with the trajectory
   generator, the controller and the bag recorder as the bringup starts them (node_specs
   and extra_specs), no SCHED_FIFO: the fraction of periods whose command came before the
@@ -414,17 +414,23 @@ def targets_met(summary):
 
 
 def one_round(config, env, logs, index, quick):
-    """Measure each of issue 11's set once; return {measurement: result}."""
-    lockstep_s, pair_realtime_s, realtime_s = (3.0, 3.0, 5.0) if quick else (20.0, 20.0, 60.0)
+    """
+    Measure each of issue 11's set once; return {measurement: result}.
+
+    Durations: the three nodes 20 s in lockstep, the realtime run with the recorder
+    60 s (issue 11's); the pair and the bringup runs 10 s, which is enough for a rate
+    and keeps three rounds within about ten minutes on this machine.
+    """
+    lockstep_s, short_s, realtime_s = (3.0, 3.0, 5.0) if quick else (20.0, 10.0, 60.0)
     where = os.path.join(logs, f'round{index}')
-    out = {'floor': bench_ping_pong(env, 2000 if quick else 20000)}
-    out['pair_lockstep'] = _run_plant(config, 'lockstep', lockstep_s, env,
+    out = {'floor': bench_ping_pong(env, 2000 if quick else 10000)}
+    out['pair_lockstep'] = _run_plant(config, 'lockstep', short_s, env,
                                       os.path.join(where, 'pair_lockstep'), 'pair')
     out['lockstep'] = _run_plant(config, 'lockstep', lockstep_s, env,
                                  os.path.join(where, 'lockstep'), 'three')
-    out['bringup_recording'] = bench_bringup(config, env, lockstep_s, record=True)
-    out['bringup_no_bag'] = bench_bringup(config, env, lockstep_s, record=False)
-    out['pair_realtime'] = _run_plant(config, 'realtime', pair_realtime_s, env,
+    out['bringup_recording'] = bench_bringup(config, env, short_s, record=True)
+    out['bringup_no_bag'] = bench_bringup(config, env, short_s, record=False)
+    out['pair_realtime'] = _run_plant(config, 'realtime', short_s, env,
                                       os.path.join(where, 'pair_realtime'), 'pair')
     out['realtime'] = _run_plant(config, 'realtime', realtime_s, env,
                                  os.path.join(where, 'realtime'), 'recording')
