@@ -46,7 +46,7 @@ import time
 from cnf_fuzzy_ros.apps.node_processes import log_tail, node_command, NodeProcesses
 from cnf_fuzzy_ros.apps.node_processes import ProcessSpec, RECORDER, ros_value, STOP_GRACE_S
 from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incomplete_lines
-from cnf_fuzzy_ros.bags.completeness import topic_tally, topics_behind
+from cnf_fuzzy_ros.bags.completeness import RunRates, topic_tally, topics_behind
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import recorder_command, run_bag_dir
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
@@ -93,6 +93,9 @@ def node_specs(config, controller, mode, duration, recording=False, model=None):
     return [
         ProcessSpec(PLANT, node_command('plant_node', config, {
             **model, 'simulation.mode': mode, 'simulation.stop_time': float(duration),
+            # the trajectory generator follows the plant's simulated time, so the plant
+            # publishes /clock in realtime too (in lockstep it always does)
+            'use_sim_time': True,
             # the bringup releases it once its monitor listens (see run_one)
             'simulation.paused': True, 'simulation.wait_for_subscribers': listeners,
             # a slow answer on a busy machine must not become a miss (a dead node ends
@@ -104,7 +107,9 @@ def node_specs(config, controller, mode, duration, recording=False, model=None):
             **model, 'control.controller': controller, 'simulation.mode': mode,
             # the monitor (and the recorder) get the internals of the first step too
             'simulation.wait_for_internals_subscribers': listeners - 1,
-            'use_sim_time': True})),
+            # the law runs on the stamps and the watchdog on the steady clock: wall time
+            # spares the controller a /clock callback per period
+            'use_sim_time': False})),
     ]
 
 
@@ -160,13 +165,15 @@ def run_one(args, controller, label, cfg, env, log_dir):
     from rclpy.parameter_client import AsyncParameterClient
 
     from cnf_fuzzy_ros.ros.transport import make_executor
-    from cnf_fuzzy_ros.ros.run_monitor import RunMonitor
+    from cnf_fuzzy_ros.ros.run_monitor import MonitorError, RunMonitor
     period_ns = int(round(1e9 * cfg.dt))
     last_index = int(round(args.duration / cfg.dt)) - 1
     bag_dir = None if args.no_bag else run_bag_dir(args.bag, controller)
+    rates = run_rates(args, period_ns)
     # a URDF arm's controller may get its model after its publishers are up
     monitor = RunMonitor(cfg['joints'], last_index * period_ns, bag_path=bag_dir,
-                         wait_for_model=cfg['model.source'] == 'urdf')
+                         wait_for_model=cfg['model.source'] == 'urdf',
+                         last_diagnostics_ns=rates.last_diagnostic_ns(last_index + 1))
     executor = make_executor()
     executor.add_node(monitor)
     extra = extra_specs(controller, bag_dir, cfg.joints)
@@ -229,7 +236,8 @@ def run_one(args, controller, label, cfg, env, log_dir):
                 executor.spin_once(timeout_sec=0.02)
         progress.show((newest or 0) / 1e9 + cfg.dt, final=True)
         if extra:
-            behind = wait_for_recorder(executor, monitor, processes, period_ns)
+            behind = wait_for_recorder(executor, monitor, processes, period_ns, rates,
+                                       args.mode)
             if behind:
                 print(f'cnf_fuzzy_bringup: {label}: the recorder has not got the last '
                       f'messages of {", ".join(behind)}; stopping the nodes anyway',
@@ -242,7 +250,10 @@ def run_one(args, controller, label, cfg, env, log_dir):
         executor.remove_node(monitor)
         monitor.destroy_node()
         executor.shutdown()
-    series, unmatched = monitor.series()
+    try:
+        series, unmatched = monitor.series()
+    except MonitorError as error:
+        raise RunFailed(str(error)) from None
     if len(series) == 0:
         raise RunFailed('no control step crossed the topics')
     if diverged is not None:
@@ -253,8 +264,9 @@ def run_one(args, controller, label, cfg, env, log_dir):
     entry['label'] = label
     if bag_dir is not None:
         entry['bag'] = bag_dir
+        periods, steps, decimated = run_steps(monitor, rates, args.mode)
         entry['bag_counts'], entry['bag_incomplete'] = recorded_counts(
-            bag_dir, len(monitor.states), len(monitor.internals))
+            bag_dir, periods, steps, rates, decimated)
         for line in entry['bag_incomplete']:
             print(f'cnf_fuzzy_bringup: {label}: bag {bag_dir} is incomplete: {line}',
                   file=sys.stderr)
@@ -264,22 +276,50 @@ def run_one(args, controller, label, cfg, env, log_dir):
                           # (without F for each state, the compensation error is None)
                           'states_without_uncertainty': sum(
                               1 for key in monitor.states if key not in monitor.uncertainty),
+                          'diagnostics_decimation': rates.decimation,
                           'wall_s': round(wall, 3),
                           'steps_per_s': round(len(monitor.states) / wall, 1) if wall else None}
     return entry, series
 
 
-def wait_for_recorder(executor, monitor, processes, period_ns, timeout=RECORDER_CATCHUP_S):
+def run_rates(args, period_ns):
+    """Return the bags.completeness.RunRates of the run's node configurations."""
+    plant, trajectory = args.node_configs[PLANT], args.node_configs[TRAJECTORY]
+    return RunRates.of_run(args.mode, period_ns,
+                           plant['simulation.realtime_diagnostics_decimation'],
+                           use_sim_time=True,   # node_specs: the plant publishes /clock
+                           window_rate=trajectory['reference.window_rate'],
+                           window_duration=trajectory['reference.window_duration'])
+
+
+def run_steps(monitor, rates, mode):
+    """
+    Return (periods, steps, decimated steps) the nodes have sent, from the monitor.
+
+    Periods: the joint states it received.  Lockstep: every internals row is a step.
+    Realtime: every state is answered (the plant does not wait), and the internals
+    answer the states k with k mod N = 0.
+    """
+    periods = len(monitor.states)
+    if mode == 'lockstep':
+        return periods, len(monitor.internals), len(monitor.internals)
+    return periods, periods, rates.diagnostic_periods(periods)
+
+
+def wait_for_recorder(executor, monitor, processes, period_ns, rates=None, mode='lockstep',
+                      timeout=RECORDER_CATCHUP_S):
     """
     Spin until the recorder reports the last message of every topic; return those behind.
 
     What the nodes have sent is what the monitor received: its joint states (periods)
-    and internals (control steps), with the rule of bags.completeness.topics_behind.
+    and internals (control steps, :func:`run_steps`), with the rule of
+    bags.completeness.topics_behind at the run's ``rates``.
     Returns [] once all are flushed to the bag; the topics still behind when the
     recorder exits, its report stays the same for RECORDER_STALL_S or ``timeout`` [s]
     passes.
     """
-    periods, steps = len(monitor.states), len(monitor.internals)
+    rates = rates or RunRates(period_ns=period_ns)
+    periods, steps, decimated = run_steps(monitor, rates, mode)
     deadline = time.monotonic() + timeout
     recorders = [p for p in processes.procs if p.spec.name == RECORDER]
     seen, changed_at = None, time.monotonic()
@@ -287,25 +327,25 @@ def wait_for_recorder(executor, monitor, processes, period_ns, timeout=RECORDER_
         now = time.monotonic()
         if monitor.recorder_progress != seen:
             seen, changed_at = dict(monitor.recorder_progress), now
-        behind = topics_behind(seen, periods, steps, period_ns)
+        behind = topics_behind(seen, periods, steps, period_ns, rates, decimated)
         if not behind or now > deadline or now - changed_at > RECORDER_STALL_S or any(
                 p.poll() is not None for p in recorders):
             return behind
         executor.spin_once(timeout_sec=SPIN_SLICE_S)
 
 
-def recorded_counts(bag_dir, periods, steps):
+def recorded_counts(bag_dir, periods, steps, rates=None, decimated_steps=None):
     """
     Return ({topic: {'expected', 'recorded', 'messages'}}, [line per incomplete topic]).
 
-    Counted from the closed bag (bags.completeness); an unreadable bag gives no counts
-    and one line saying why.
+    Counted from the closed bag against bags.completeness.expected_counts at the run's
+    ``rates``; an unreadable bag gives no counts and one line saying why.
     """
     try:
         tally = topic_tally(bag_dir)
     except BagError as error:
         return None, [f'cannot count its messages: {error}']
-    counts = bag_counts(expected_counts(periods, steps), tally)
+    counts = bag_counts(expected_counts(periods, steps, rates, decimated_steps), tally)
     return counts, incomplete_lines(counts)
 
 
@@ -408,7 +448,7 @@ def check_args(args):
         given, args.urdf = args.urdf, os.path.abspath(args.urdf)
         model = {**FROM_TOPIC, 'model.urdf': args.urdf}
         try:
-            cfg = _check_configs(args.config, model)
+            cfg = _check_configs(args.config, model, args)
             with open(args.urdf, encoding='utf-8') as stream:
                 args.urdf_text = stream.read()
         except ConfigError as error:
@@ -418,13 +458,19 @@ def check_args(args):
         except (OSError, UnicodeDecodeError) as error:
             raise ConfigError([f'--urdf {given}: cannot be read ({error})']) from None
         return cfg
-    return _check_configs(args.config, model)
+    return _check_configs(args.config, model, args)
 
 
-def _check_configs(config, model):
-    """Load the configuration of every node and of the run; return the run's (SIM)."""
-    for node in (PLANT, TRAJECTORY, CONTROLLER):
-        load_config(config, node, model)
+def _check_configs(config, model, args=None):
+    """
+    Load the configuration of every node and of the run; return the run's (SIM).
+
+    With ``args``, the nodes' configurations go to ``args.node_configs`` (run_rates).
+    """
+    nodes = {node: load_config(config, node, model)
+             for node in (PLANT, TRAJECTORY, CONTROLLER)}
+    if args is not None:
+        args.node_configs = nodes
     return load_config(config, SIM, model)
 
 

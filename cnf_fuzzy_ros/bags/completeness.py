@@ -1,62 +1,145 @@
 """
 Is a recorded run complete?  Expected and recorded messages per topic (ROS-free).
 
-What the nodes publish in a run of ``periods`` joint states answered by ``steps``
-control steps (a complete lockstep run of D s at rate r: periods = steps = D r):
+"One message per period on every recorded topic at its configured rate."  What the
+nodes publish in a run of ``periods`` joint states t_0 .. t_{N-1} answered by ``steps``
+control steps (a complete run of D s at rate r: periods = steps = D r), with the rates
+of :class:`RunRates` (N the diagnostics decimation: 1 in lockstep, and in realtime
+simulation.realtime_diagnostics_decimation, 0 = off):
 
-| topic                        | expected                                        |
-|------------------------------|-------------------------------------------------|
-| /joint_states                | periods (t_0 .. t_{N-1})                         |
-| /plant_sim/uncertainty       | periods (with each state)                        |
-| /clock                       | periods (with each state)                        |
-| /cnf_controller/internals    | steps (one per control step)                     |
-| /effort_controller/commands  | steps + 1 (the zero effort at shutdown)          |
-| /joint_reference             | periods + 1 stamps (t_0 .. t_N: one period ahead)|
+| topic                        | expected                                              |
+|------------------------------|-------------------------------------------------------|
+| /joint_states                | periods (t_0 .. t_{N-1})                               |
+| /plant_sim/uncertainty       | the periods k with k mod N = 0 (every one in lockstep) |
+| /clock                       | periods when simulated time is in use, else none       |
+| /cnf_controller/internals    | the steps answering a state k with k mod N = 0         |
+| /effort_controller/commands  | steps + 1 (the zero effort at shutdown)                |
+| /joint_reference             | single points: periods + 1 stamps (t_0 .. t_N, one    |
+|                              | period ahead); windows: one per window period of       |
+|                              | simulated time, stamped 0, T_w, 2 T_w .. <= t_{N-1}    |
 
 On stamped topics (a std_msgs/Header or a Time first) the recorded count is the number
 of distinct stamps: the trajectory generator sends its current points again to every
-subscriber that appears before t_0, so a recorder may hold t_0 and t_1 twice.
+subscriber that appears before t_0, so a recorder may hold t_0 and t_1 twice.  The
+internals are counted by message: a row is stamped in its data.
 """
+
+from dataclasses import dataclass
 
 from cnf_fuzzy_ros.bags.storage import BagError, open_bag
 from cnf_fuzzy_ros.bags.writer import header_stamp_ns, starts_with_stamp, TYPESTORE
 from cnf_fuzzy_ros.core import topic_contract
 from rosbags.typesys import get_typestore
 
-__all__ = ['bag_counts', 'expected_counts', 'incomplete_lines', 'topic_tally', 'topics_behind']
+__all__ = ['bag_counts', 'decimated_count', 'expected_counts', 'incomplete_lines', 'RunRates',
+           'topic_tally', 'topics_behind']
 
 #: Published by the controller only when it stops: not there before the nodes stop.
 SHUTDOWN_MESSAGES = {topic_contract.EFFORT_COMMANDS: 1}
 
 
-def expected_counts(periods, steps):
-    """Return {topic: messages (distinct stamps on stamped topics)} of a finished run."""
+@dataclass(frozen=True)
+class RunRates:
+    """
+    The configured rates of a run's diagnostics, clock and reference.
+
+    ``decimation``: ~/uncertainty and ~/internals for the periods k with k mod N = 0
+    (1: every period, as in lockstep; 0: none).  ``clock``: /clock published every
+    period (simulated time in use).  ``window_period_ns``: the reference's window
+    period 1 / reference.window_rate in simulated time (0: single-point streaming).
+    ``period_ns``: the control period.  The default is a lockstep run with single
+    points at 1 kHz.
+    """
+
+    period_ns: int = 1_000_000
+    decimation: int = 1
+    clock: bool = True
+    window_period_ns: int = 0
+
+    @classmethod
+    def of_run(cls, mode, period_ns, decimation, use_sim_time, window_rate, window_duration):
+        """Return the rates of a run of ``mode`` with these parameter values."""
+        realtime = mode == 'realtime'
+        return cls(period_ns=int(period_ns), decimation=int(decimation) if realtime else 1,
+                   clock=not realtime or bool(use_sim_time),
+                   window_period_ns=int(round(1e9 / window_rate)) if window_duration > 0
+                   else 0)
+
+    def diagnostic_periods(self, periods):
+        """Return how many of the periods k = 0 .. periods - 1 have k mod N = 0."""
+        return decimated_count(periods, self.decimation)
+
+    def reference_stamps(self, periods):
+        """Return the distinct reference stamps of a run of ``periods`` states."""
+        if not self.window_period_ns:
+            return periods + 1
+        if periods == 0:
+            return 0
+        return (periods - 1) * self.period_ns // self.window_period_ns + 1
+
+    def last_reference_ns(self, periods):
+        """Return the newest reference stamp a run of ``periods`` states has sent."""
+        if not self.window_period_ns:
+            return periods * self.period_ns
+        return ((periods - 1) * self.period_ns // self.window_period_ns) * self.window_period_ns
+
+    def last_diagnostic_ns(self, periods):
+        """Return the stamp of the last decimated period, or None if there is none."""
+        if not self.decimation or periods == 0:
+            return None
+        k = periods - 1
+        return (k - k % self.decimation) * self.period_ns
+
+
+def decimated_count(periods, decimation):
+    """Return how many of k = 0 .. periods - 1 have k mod decimation = 0 (0: none)."""
+    if decimation <= 0 or periods <= 0:
+        return 0
+    return (periods - 1) // decimation + 1
+
+
+def expected_counts(periods, steps, rates=None, decimated_steps=None):
+    """
+    Return {topic: messages (distinct stamps on stamped topics)} of a finished run.
+
+    ``rates``: RunRates (default: lockstep, single points).  ``decimated_steps``: the
+    steps that answered a state with k mod N = 0 (default: ``steps`` at N = 1, else
+    the decimated periods, every state answered).
+    """
+    rates = rates or RunRates()
+    if decimated_steps is None:
+        decimated_steps = steps if rates.decimation == 1 else rates.diagnostic_periods(periods)
     return {
         topic_contract.JOINT_STATES: periods,
-        topic_contract.PLANT_UNCERTAINTY: periods,
-        topic_contract.CLOCK: periods,
-        topic_contract.CONTROLLER_INTERNALS: steps,
+        topic_contract.PLANT_UNCERTAINTY: rates.diagnostic_periods(periods),
+        topic_contract.CLOCK: periods if rates.clock else 0,
+        topic_contract.CONTROLLER_INTERNALS: decimated_steps,
         topic_contract.EFFORT_COMMANDS: steps + SHUTDOWN_MESSAGES[topic_contract.EFFORT_COMMANDS],
-        topic_contract.JOINT_REFERENCE: periods + 1,
+        topic_contract.JOINT_REFERENCE: rates.reference_stamps(periods),
     }
 
 
-def topics_behind(progress, periods, steps, period_ns):
+def topics_behind(progress, periods, steps, period_ns, rates=None, decimated_steps=None):
     """
     Return the topics whose messages the recorder does not hold yet, before the stop.
 
     ``progress``: {topic: (messages, newest stamp [ns] or None)} as the recorder reports
-    it.  The stamped topics are judged by their newest stamp (t_{N-1}, the references
-    t_N), the others by their count, without the messages sent at shutdown.  Returns []
-    when every topic of :func:`expected_counts` is there.
+    it.  The stamped topics are judged by their newest stamp (t_{N-1}; the references
+    t_N or the last window; F the last decimated period), the others by their count,
+    without the messages sent at shutdown; a topic with nothing expected is never
+    behind.  Returns [] when every topic of :func:`expected_counts` is there.
     """
-    last_ns = {topic_contract.JOINT_STATES: (periods - 1) * period_ns,
-               topic_contract.PLANT_UNCERTAINTY: (periods - 1) * period_ns,
-               topic_contract.CLOCK: (periods - 1) * period_ns,
-               topic_contract.JOINT_REFERENCE: periods * period_ns}
+    rates = rates or RunRates(period_ns=period_ns)
+    last = (periods - 1) * period_ns
+    last_ns = {topic_contract.JOINT_STATES: last,
+               topic_contract.PLANT_UNCERTAINTY: rates.last_diagnostic_ns(periods),
+               topic_contract.CLOCK: last,
+               topic_contract.JOINT_REFERENCE: rates.last_reference_ns(periods)}
     behind = []
-    for topic, expected in expected_counts(periods, steps).items():
+    for topic, expected in expected_counts(periods, steps, rates, decimated_steps).items():
         messages, newest = progress.get(topic, (0, None))
+        if expected == 0 and topic != topic_contract.EFFORT_COMMANDS:
+            continue
         if topic in last_ns:
             done = periods == 0 or (newest is not None and newest >= last_ns[topic])
         else:

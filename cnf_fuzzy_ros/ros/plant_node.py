@@ -9,7 +9,8 @@ output to hold.  The arm's joints cannot change while it runs.
 
 Publishes /joint_states (sensor_msgs/JointState: the arm's joints, position, velocity,
 and the effort actually applied over the last period), ~/uncertainty (the true F at the
-same state and stamp) and /clock; takes effort commands on /effort_controller/commands
+same state and stamp) and, when simulated time is in use, /clock; takes effort commands
+on /effort_controller/commands
 (std_msgs/Float64MultiArray, one entry per joint in the configured order), clamped to
 control.torque_limit.  A non-finite or wrong-length command is rejected and counted;
 the last good one is held.
@@ -21,6 +22,16 @@ timer at simulation.control_rate and counts the periods whose command came too l
 after simulation.command_timeout without a good command it applies zero effort (torque
 off, as a drive's watchdog does) until commands come again.
 In both modes the stamps and /clock are the simulated time t_k = k / control_rate.
+
+Diagnostics stay off the control path.  In lockstep every period publishes its
+~/uncertainty and /clock.  In realtime ~/uncertainty goes out only for the periods k
+with k mod simulation.realtime_diagnostics_decimation = 0 (0: never; the controller
+decimates its ~/internals by the same rule, so both pair by stamp), and /clock only if
+the plant's use_sim_time parameter is true (a run whose other nodes follow the
+simulated time); a realtime run without it publishes no /clock at all, and its nodes
+use wall time.  The plant is the clock: it never listens to /clock itself.  Joint
+states, F and /clock are serialized once and then rewritten in place each period
+(bags.cdr.FixedLayout), a third of the cost of converting a Python message.
 While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
 once simulation.wait_for_subscribers joint state subscribers and a command publisher
 are matched, and each subscriber of its topics that the graph shows is matched too (at
@@ -33,14 +44,16 @@ import math
 import sys
 import time
 
+from cnf_fuzzy_ros.bags.cdr import FixedLayout
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.core.schema import PLANT
 from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT, EFFORT_COMMANDS, JOINT_STATES
+from cnf_fuzzy_ros.core.topic_contract import split_ns
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
 from cnf_fuzzy_ros.ros.robot_description import node_with_model
 from cnf_fuzzy_ros.ros.transport import apply_thread_priority, PUBLISHER_QOS, QUIET
-from cnf_fuzzy_ros.ros.transport import run_node, STATE_QOS, time_msg
+from cnf_fuzzy_ros.ros.transport import run_node, STATE_QOS
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -67,6 +80,15 @@ class PlantNode(Node):
         self._warm_up(cfg)
         self.mode = cfg['simulation.mode']
         self.period_ns = int(round(1e9 * self.period))
+        # realtime: ~/uncertainty every N-th period (0: never); lockstep: every period
+        self.decimation = cfg['simulation.realtime_diagnostics_decimation'] \
+            if self.mode == 'realtime' else 1
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.publishes_clock = self.mode == 'lockstep' or self.sim_time
+        if self.sim_time:
+            # the plant makes the simulated time: its own /clock would only come back as
+            # one more callback per period (its timers run on the steady clock anyway)
+            self._time_source.detach_node()
         self.stop_time = cfg['simulation.stop_time']
         self.wait_for_subscribers = cfg['simulation.wait_for_subscribers']
         self.paused = cfg['simulation.paused']
@@ -87,11 +109,13 @@ class PlantNode(Node):
         self.uncertainty_publisher = self.create_publisher(
             JointState, '~/uncertainty', PUBLISHER_QOS, event_callbacks=QUIET)
         self.clock_publisher = self.create_publisher(
-            ClockMsg, '/clock', PUBLISHER_QOS, event_callbacks=QUIET)
+            ClockMsg, '/clock', PUBLISHER_QOS, event_callbacks=QUIET) \
+            if self.publishes_clock else None
         self.command_subscription = self.create_subscription(
             Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), self.on_command, STATE_QOS)
-        self.publishers_before_start = (self.state_publisher, self.uncertainty_publisher,
-                                        self.clock_publisher)
+        self.publishers_before_start = tuple(
+            publisher for publisher in (self.state_publisher, self.uncertainty_publisher,
+                                        self.clock_publisher) if publisher is not None)
         self.connected_at = None   # time.monotonic() when the peers were first connected
         # The plant is the time source: its timers run on wall time whatever use_sim_time says.
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -101,13 +125,22 @@ class PlantNode(Node):
                                             autostart=False)   # realtime; started at t_0
         self.timeout_timer = None
         self._make_timeout_timer(cfg['simulation.lockstep_timeout'])
-        self.state_msg = JointState(name=self.joints)
-        self.uncertainty_msg = JointState(name=self.joints)
-        self.clock_msg = ClockMsg()
+        self._make_layouts()
+        self.clock_layout = FixedLayout.clock()
+        diagnostics = ('~/uncertainty and /clock every period' if self.mode == 'lockstep'
+                       else (f'~/uncertainty every {self.decimation}. period'
+                             if self.decimation else 'no ~/uncertainty')
+                       + (', /clock every period' if self.publishes_clock else ', no /clock'))
         self.get_logger().info(
             f'{self.mode} at {1.0 / self.period:g} Hz, arm {cfg.arm.source}, joints '
-            f'{self.joints}; waiting for '
+            f'{self.joints}, {diagnostics}; waiting for '
             f'{self.wait_for_subscribers} joint state subscriber(s) and a command publisher')
+
+    def _make_layouts(self):
+        """Serialize the joint state and F messages once, for the arm's joints."""
+        self.state_layout = FixedLayout.joint_state(self.joints)
+        self.uncertainty_layout = FixedLayout.joint_state(self.joints, position=False,
+                                                          velocity=False)
 
     def _make_plant(self, cfg):
         return ArmPlant.from_config(cfg, cfg.model,
@@ -149,8 +182,7 @@ class PlantNode(Node):
             self.plant.applied
         self.plant = plant
         self.joints = list(cfg['joints'])
-        self.state_msg.name = self.joints
-        self.uncertainty_msg.name = self.joints
+        self._make_layouts()
         self.stop_time = cfg['simulation.stop_time']
         self.wait_for_subscribers = cfg['simulation.wait_for_subscribers']
         self.command_timeout_steps = self._timeout_steps(cfg)
@@ -271,30 +303,25 @@ class PlantNode(Node):
         if self.stop_time > 0.0 and t >= self.stop_time - 0.5 * self.period:
             self.finish()
             return
-        stamp = time_msg(k * self.period_ns)
+        sec, nanosec = split_ns(k * self.period_ns)
         plant = self.plant
-        state = self.state_msg
-        state.header.stamp = stamp
+        with_f = self.decimation and not k % self.decimation
         if self.n_joints == 2:   # the paper arm at 1 kHz: the scalar path
-            q1, q2, w1, w2 = plant.state
-            state.position = (q1, q2)
-            state.velocity = (w1, w2)
-            true_f = plant.uncertainty.torque(t, q1, q2, w1, w2)
+            q1, q2, w1, w2 = state = plant.state
+            position, velocity = state[:2], state[2:]
+            true_f = plant.uncertainty.torque(t, q1, q2, w1, w2) if with_f else None
         else:
-            q, w = plant.position, plant.velocity
-            state.position = q
-            state.velocity = w
-            true_f = plant.uncertainty.joint_torque(t, q, w).tolist()
-        state.effort = plant.applied
-        uncertainty = self.uncertainty_msg
-        uncertainty.header.stamp = stamp
-        uncertainty.effort = true_f
+            position, velocity = plant.position, plant.velocity
+            true_f = plant.uncertainty.joint_torque(t, position, velocity) if with_f else None
         self.awaiting = True
         self.published_at = time.perf_counter()
-        self.state_publisher.publish(state)
-        self.uncertainty_publisher.publish(uncertainty)
-        self.clock_msg.clock = stamp
-        self.clock_publisher.publish(self.clock_msg)
+        self.state_publisher.publish(self.state_layout.pack(
+            sec, nanosec, position, velocity, plant.applied))
+        if with_f:
+            self.uncertainty_publisher.publish(self.uncertainty_layout.pack(
+                sec, nanosec, (), (), true_f))
+        if self.clock_publisher is not None:
+            self.clock_publisher.publish(self.clock_layout.pack(sec, nanosec))
         if self.timeout_timer is not None:
             self.timeout_timer.reset()
 

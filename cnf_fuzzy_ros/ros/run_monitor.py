@@ -3,7 +3,11 @@ run_monitor: the bringup's in-process node that collects what crossed the topics
 
 Subscribes to /joint_states, /cnf_controller/internals and /plant_sim/uncertainty and
 keeps, per state stamp, the configured joints' q and qdot (n joints, picked by name),
-the true F and every internals row, for topic_contract.series_from_records.
+the true F and every internals row, for topic_contract.series_from_records.  It takes
+them serialized (raw subscriptions) and reads only each message's stamp while the run
+goes: a 1 kHz run costs the bringup process three callbacks per period and no
+deserialization; :meth:`RunMonitor.series` decodes everything at the end with
+bags.cdr.TopicDecoder, as a bag is read.
 :attr:`ready` turns true once all three subscriptions have seen their publishers, and
 the trajectory generator's reference publisher is there, for SETTLE_S; the bringup
 starts the plant (simulation.paused := false) only then, so no early message is lost.
@@ -16,13 +20,17 @@ It also keeps the bag recorder's latest progress report (recorder_node.STATUS_TO
 """
 
 import os
+import struct
 import time
 
-from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
+from cnf_fuzzy_ros.bags.cdr import internals_stamp_offset, TopicDecoder
+from cnf_fuzzy_ros.bags.storage import BagError
+from cnf_fuzzy_ros.bags.writer import header_stamp_ns
 from cnf_fuzzy_ros.core.schema import CONTROLLER
 from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, DIAGNOSTICS
 from cnf_fuzzy_ros.core.topic_contract import internals_index, JOINT_REFERENCE, JOINT_STATES
 from cnf_fuzzy_ros.core.topic_contract import PLANT_UNCERTAINTY, series_from_records, stamp_ns
+from cnf_fuzzy_ros.core.topic_contract import TOPIC_TYPES
 from cnf_fuzzy_ros.ros.recorder_node import STATUS_QOS, STATUS_TOPIC
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
@@ -40,34 +48,44 @@ SETTLE_S = 1.0             # [s] wall time
 #: cnf_controller's status of its model on /diagnostics (OK once it has a valid one).
 MODEL_STATUS = f'{CONTROLLER}: model'
 DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+_TWO_DOUBLES = struct.Struct('<2d')
+
+
+class MonitorError(RuntimeError):
+    """What the monitor received cannot be decoded (the message says why)."""
 
 
 class RunMonitor(Node):
     """Records one run: states and F by stamp [ns], internals rows in arrival order."""
 
     def __init__(self, joints, last_stamp_ns, name='run_monitor', bag_path=None,
-                 wait_for_model=False, **node_options):
+                 wait_for_model=False, last_diagnostics_ns=-1, **node_options):
         super().__init__(name, **node_options)
         # the recorder names its bag in each status: reports about another bag are ignored
         self.bag_path = None if bag_path is None else os.path.abspath(bag_path)
         self.joints = list(joints)
-        self.joint_order = JointOrder(self.joints)
         index = internals_index(len(self.joints))
-        self._stamp_fields = (index['state_stamp_sec'], index['state_stamp_nanosec'])
+        # the internals rows start with the answered state's stamp (sec, nanosec)
+        assert (index['state_stamp_sec'], index['state_stamp_nanosec']) == (0, 1)
         self.last_stamp_ns = int(last_stamp_ns)
-        self.states = {}
-        self.uncertainty = {}
-        self.internals = []
+        # the last state whose F and internals are published (realtime decimates them;
+        # None: none are); -1: the last state
+        self.last_diagnostics_ns = self.last_stamp_ns if last_diagnostics_ns == -1 \
+            else last_diagnostics_ns
+        self.states = {}        # stamp [ns] -> serialized JointState
+        self.uncertainty = {}   # stamp [ns] -> serialized JointState (F in effort)
+        self.internals = []     # serialized internals rows, in arrival order
+        self._internals_offsets = {}   # message length -> offset of its data
         self.newest_state_ns = None
         self.newest_internals_ns = None
         self.first_state_at = self.last_state_at = None   # perf_counter() [s]
         self.subscriptions_of_run = [
             self.create_subscription(Float64MultiArray, CONTROLLER_INTERNALS,
-                                     self.on_internals, MONITOR_QOS),
+                                     self.on_internals, MONITOR_QOS, raw=True),
             self.create_subscription(JointState, PLANT_UNCERTAINTY, self.on_uncertainty,
-                                     MONITOR_QOS),
+                                     MONITOR_QOS, raw=True),
             self.create_subscription(JointState, JOINT_STATES, self.on_joint_state,
-                                     MONITOR_QOS)]
+                                     MONITOR_QOS, raw=True)]
         self.recorder_progress = {}
         self.recorder_status = self.create_subscription(
             DiagnosticArray, STATUS_TOPIC, self.on_recorder_status, STATUS_QOS)
@@ -104,43 +122,37 @@ class RunMonitor(Node):
             if status.name == MODEL_STATUS:
                 self.model_ok = status.level == DiagnosticStatus.OK
 
-    def _of_this_run(self, msg):
-        """Return (stamp [ns], index of each configured joint), or None for another run's."""
-        key = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if key > self.last_stamp_ns:
-            return None
-        try:
-            return key, self.joint_order.indices(msg.name)
-        except MissingJoints:
-            return None   # not the configured joints: not part of this run
-
-    def on_joint_state(self, msg):
-        found = self._of_this_run(msg)
-        if found is None:
-            return
-        key, where = found
-        p, v = msg.position, msg.velocity
-        self.states[key] = (tuple([p[i] for i in where]), tuple([v[i] for i in where]))
+    def on_joint_state(self, raw):
+        """Keep a serialized joint state of this run by its stamp."""
+        key = header_stamp_ns(raw)
+        if key is None or key > self.last_stamp_ns:
+            return   # not a state of this run
+        self.states[key] = raw
         if self.newest_state_ns is None or key > self.newest_state_ns:
             self.newest_state_ns = key
         self.last_state_at = time.perf_counter()
         if self.first_state_at is None:
             self.first_state_at = self.last_state_at
 
-    def on_uncertainty(self, msg):
-        found = self._of_this_run(msg)
-        if found is not None:
-            key, where = found
-            effort = msg.effort
-            self.uncertainty[key] = tuple([effort[i] for i in where])
+    def on_uncertainty(self, raw):
+        """Keep a serialized F of this run by its stamp."""
+        key = header_stamp_ns(raw)
+        if key is not None and key <= self.last_stamp_ns:
+            self.uncertainty[key] = raw
 
-    def on_internals(self, msg):
-        data = msg.data
-        sec, nanosec = self._stamp_fields
-        key = stamp_ns(data[sec], data[nanosec])
+    def on_internals(self, raw):
+        """Keep a serialized internals row of this run; note the newest state it answers."""
+        offset = self._internals_offsets.get(len(raw))
+        if offset is None:
+            try:
+                offset = self._internals_offsets[len(raw)] = internals_stamp_offset(raw)
+            except struct.error:
+                return   # too short to be an internals row
+        sec, nanosec = _TWO_DOUBLES.unpack_from(raw, offset)
+        key = stamp_ns(sec, nanosec)
         if key > self.last_stamp_ns:
             return
-        self.internals.append(data)
+        self.internals.append(raw)
         if self.newest_internals_ns is None or key > self.newest_internals_ns:
             self.newest_internals_ns = key
 
@@ -160,11 +172,25 @@ class RunMonitor(Node):
     @property
     def complete(self):
         """Return True once the last state of the run, its F and its internals arrived."""
-        last = self.last_stamp_ns
-        return (last in self.states and last in self.uncertainty
-                and self.newest_internals_ns is not None and self.newest_internals_ns >= last)
+        last, diagnostics = self.last_stamp_ns, self.last_diagnostics_ns
+        return last in self.states and (diagnostics is None or (
+            diagnostics in self.uncertainty and self.newest_internals_ns is not None
+            and self.newest_internals_ns >= diagnostics))
 
     def series(self):
-        """Return (RunSeries, unmatched internals count) of what arrived."""
-        return series_from_records(self.states, self.internals, self.uncertainty,
-                                   n_joints=len(self.joints))
+        """
+        Return (RunSeries, unmatched internals count) of what arrived, decoded now.
+
+        Raises MonitorError when a message cannot be decoded or lacks a configured joint.
+        """
+        def decoder(topic):
+            return TopicDecoder('the run monitor', topic,
+                                TOPIC_TYPES[topic], self.joints)
+        try:
+            states = decoder(JOINT_STATES).joint_states(list(self.states.values()), 'state')
+            uncertainty = decoder(PLANT_UNCERTAINTY).joint_states(
+                list(self.uncertainty.values()), 'effort')
+            internals = decoder(CONTROLLER_INTERNALS).internals(self.internals)
+        except BagError as error:
+            raise MonitorError(str(error)) from None
+        return series_from_records(states, internals, uncertainty, n_joints=len(self.joints))
