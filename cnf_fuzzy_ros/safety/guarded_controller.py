@@ -155,7 +155,7 @@ class GuardedController:
         trajectory_cdr.checked_points checked at once.
         """
         self.references.add_window(stamps, samples)
-        self.watchdog.observe_reference(now, (stamps[-1] - stamps[0]) * 1e-9)
+        self.watchdog.observe_reference(now)
 
     def reject(self, topic, error):
         """Count a refused input and report it (throttled) with the reason and the counts."""
@@ -219,9 +219,10 @@ class GuardedController:
 
     def check_watchdog(self, now):
         """Update the watchdog; on a switch report it and restart dt after the gap."""
-        newest = self.references.newest   # the points ran out: watchdog.py's third rule
-        self.watchdog.observe_coverage(None if newest is None or self.last_state_ns is None
-                                       else (self.last_state_ns - newest) * 1e-9)
+        # the reference rule counts in state stamps (watchdog.py)
+        newest, state = self.references.newest, self.last_state_ns
+        self.watchdog.observe_coverage(None if newest is None or state is None
+                                       else (state - newest) * 1e-9)
         change = self.watchdog.check(now, self.last_command)
         if change:
             if change == 'engaged':

@@ -5,11 +5,15 @@ ROS-free.  Times are seconds on whatever clock the caller uses (the node's clock
 States: 'waiting' (no input yet), 'active', 'engaged' (safe output), 'resuming'
 (blending from the last safe output to the controller's torque over ``ramp_time``).
 
-Stale means: no joint state for more than ``timeout``; or no reference message for
-more than ``timeout`` plus the time the last message's points span (a trajectory
-window of 0.1 s stays good for 0.1 s + timeout, a single point for ``timeout``, as
-before windows); or the newest joint state's stamp more than ``timeout`` past the
-newest known reference point (the points ran out: the generator stopped).
+Stale means: no joint state for more than ``timeout`` (wall time), no reference yet,
+or the newest joint state's stamp more than ``timeout`` past the newest known reference
+point.  The newest window replaces the stored points from its start on, so the newest
+point is the end of the last message: a window of 0.1 s stays good until 0.1 s +
+``timeout`` after its start, a streamed single point (one period ahead) for about
+``timeout``, as before windows.  When the generator stops, the points run out and the
+watchdog engages.  The reference rule counts in the states' stamps, the time the
+reference is for: in lockstep, or when simulated time lags wall time, windows 50 ms of
+simulated time apart may be far more than 50 ms of wall time apart.
 """
 
 import math
@@ -30,7 +34,6 @@ class Watchdog:
         self.mode = 'waiting'
         self.last_state = None
         self.last_reference = None
-        self.reference_span = 0.0   # [s] the last reference message's points span
         self.reference_lag = None   # [s] newest state stamp - newest reference point
         self.reason = 'no joint state or reference yet'
         self._release_time = None
@@ -42,13 +45,12 @@ class Watchdog:
         """Record that a valid joint state arrived at ``now``."""
         self.last_state = now
 
-    def observe_reference(self, now, span=0.0):
-        """Record that a valid reference arrived at ``now``; its points span ``span`` [s]."""
+    def observe_reference(self, now):
+        """Record that a valid reference arrived at ``now``."""
         self.last_reference = now
-        self.reference_span = float(span)
 
     def observe_coverage(self, lag):
-        """Record how far [s] the newest state's stamp lies past the newest reference point."""
+        """Record how far [s of stamps] the newest state lies past the newest reference point."""
         self.reference_lag = lag
 
     def configure(self, timeout, ramp_time):
@@ -63,13 +65,12 @@ class Watchdog:
                      for last in (self.last_state, self.last_reference))
 
     def _stale(self, now):
-        for name, last, limit in (
-                ('joint states', self.last_state, self.timeout),
-                ('reference', self.last_reference, self.timeout + self.reference_span)):
-            if last is None:
-                return f'no {name} yet'
-            if now - last > limit:
-                return f'{name} older than {limit:g} s ({now - last:.3f} s)'
+        if self.last_state is None:
+            return 'no joint states yet'
+        if now - self.last_state > self.timeout:
+            return f'joint states older than {self.timeout:g} s ({now - self.last_state:.3f} s)'
+        if self.last_reference is None:
+            return 'no reference yet'
         lag = self.reference_lag
         if lag is not None and lag > self.timeout:
             return (f'reference points end {lag:.3f} s before the joint state (more than '
