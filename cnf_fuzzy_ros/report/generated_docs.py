@@ -266,7 +266,7 @@ def ros_rows(ros, ur5e_dds=()):
          _percent(summary.get('pair_realtime_on_time_fraction'))),
         ('floor: bare rclpy ping-pong, round trips over 1 ms', '',
          _percent(summary.get('floor_round_trips_over_1ms_fraction'))),
-        ('bags of the realtime runs: one message per period per topic', 'yes',
+        ('bags of the realtime runs: every topic complete at its rate', 'yes',
          flag('realtime_bags_complete')),
         ('bags of the bringup runs: complete', 'yes', flag('bringup_bags_complete')),
     ]

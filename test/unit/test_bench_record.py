@@ -154,7 +154,7 @@ def test_issue_11_rows_show_the_summary_medians_and_the_floor_bound(tmp_path):
         '| realtime state -> command p50 / p99 (every period) | p99 <= 1 ms | 0.31 / > 1 ms |',
         '| realtime 1 kHz, the pair alone: commands on time |  | 99.91 % |',
         '| floor: bare rclpy ping-pong, round trips over 1 ms |  | 0.08 % |',
-        '| bags of the realtime runs: one message per period per topic | yes | yes |',
+        '| bags of the realtime runs: every topic complete at its rate | yes | yes |',
         '| bags of the bringup runs: complete | yes | no |']
     lines = table.splitlines()
     assert [line for line in lines if line in expected] == expected
