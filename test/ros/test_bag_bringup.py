@@ -1,11 +1,18 @@
 """
-The bringup's bags, all four controllers: one message per period on every topic.
+The bringup's bag: one message per period on every topic.
 
-One lockstep bringup of DURATION s per controller, recording, on the test run's
-isolated domain.  The bags are checked by deserializing every message (rosbags), not
-with the bringup's own counting; the run JSON's ``bag_counts`` must agree with that.
+One lockstep bringup of DURATION s of CONTROLLER, recording, on the test run's isolated
+domain.  The bag is checked by deserializing every message (rosbags), not with the
+bringup's own counting; the run JSON's ``bag_counts`` must agree with that.
+
+One controller: the recorder and the monitor do not know which law runs.  The other
+three are recorded by test_urdf_bringup (all four controllers with bags, every period of
+every bag counted, ``bag_incomplete`` empty), and cnf_fuzzy_analyze on the bags of all
+four by test/unit/test_bag_analyze.py; cnf_af2 has both the CNF term and an adaptive
+law, so every metric of the analysis has a value here.
 """
 
+import functools
 import glob
 import json
 import os
@@ -24,6 +31,7 @@ from rosbags.typesys import get_typestore, Stores
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DURATION = 3.0
+CONTROLLER = 'cnf_af2'
 #: What a clean shutdown never prints (logging after rclpy's context is gone).
 ROSOUT_NOISE = ('Failed to publish log message to rosout', 'context is invalid')
 STAMPED = (topic_contract.JOINT_STATES, topic_contract.PLANT_UNCERTAINTY,
@@ -32,11 +40,11 @@ STAMPED = (topic_contract.JOINT_STATES, topic_contract.PLANT_UNCERTAINTY,
 
 @pytest.fixture(scope='module')
 def bringup(tmp_path_factory, ros_env):
-    """Run the bringup for all four controllers with bags; return (root, JSON, stderr)."""
+    """Run the bringup for CONTROLLER with a bag; return (root, JSON, stderr)."""
     root = tmp_path_factory.mktemp('bringup')
     out_json = root / 'bringup.json'
     command = [sys.executable, '-m', 'cnf_fuzzy_ros.apps.bringup', '--duration', str(DURATION),
-               '--controller', 'all', '--json', str(out_json), '--out', str(root / 'out'),
+               '--controller', CONTROLLER, '--json', str(out_json), '--out', str(root / 'out'),
                '--bag', str(root / 'bags')]
     proc = subprocess.run(command, env=ros_env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -48,6 +56,7 @@ def _bag_of(entry):
     return entry['bag']
 
 
+@functools.lru_cache(maxsize=None)
 def messages_per_topic(bag):
     """
     Count each topic of ``bag`` by deserializing every message.
@@ -79,9 +88,10 @@ def messages_per_topic(bag):
     return {topic: (count, sorted(stamps)) for topic, (count, stamps) in found.items()}
 
 
-def test_four_runs_each_with_a_bag(bringup):
+def test_the_run_has_a_bag(bringup):
     _, document, _ = bringup
-    assert [e['controller'] for e in document['runs']] == list(CONTROLLERS)
+    assert CONTROLLER in CONTROLLERS
+    assert [e['controller'] for e in document['runs']] == [CONTROLLER]
     for entry in document['runs']:
         assert entry['status'] == 'ok'
         _bag_of(entry)
@@ -133,13 +143,13 @@ def test_run_json_counts_agree_with_the_bag_and_say_complete(bringup):
     assert 'incomplete' not in stderr
     report = (root / 'out' / 'report.md').read_text()
     assert 'Every bag is complete.' in report
-    assert f'| cnf | {periods} / {periods} |' in report
+    assert f'| {CONTROLLER} | {periods} / {periods} |' in report
 
 
 def test_node_logs_end_without_rosout_errors(bringup):
-    root, _, _ = bringup
+    root, document, _ = bringup
     logs = glob.glob(str(root / 'out' / 'logs' / '*' / '*.log'))
-    assert len(logs) == 4 * len(CONTROLLERS), logs
+    assert len(logs) == 4 * len(document['runs']), logs
     for path in logs:
         with open(path, encoding='utf-8', errors='replace') as stream:
             text = stream.read()
