@@ -47,6 +47,7 @@ from cnf_fuzzy_ros.apps.node_processes import log_tail, node_command, NodeProces
 from cnf_fuzzy_ros.apps.node_processes import ProcessSpec, RECORDER, ros_value, STOP_GRACE_S
 from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incomplete_lines
 from cnf_fuzzy_ros.bags.completeness import RunRates, topic_tally, topics_behind
+from cnf_fuzzy_ros.bags.run_reading import read_run
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import recorder_command, run_bag_dir
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
@@ -105,8 +106,9 @@ def node_specs(config, controller, mode, duration, recording=False, model=None):
             **model, 'use_sim_time': True})),
         ProcessSpec(CONTROLLER, node_command('controller_node', config, {
             **model, 'control.controller': controller, 'simulation.mode': mode,
-            # the monitor (and the recorder) get the internals of the first step too
-            'simulation.wait_for_internals_subscribers': listeners - 1,
+            # the monitor (without a bag) or the recorder gets the internals of the first
+            # step too
+            'simulation.wait_for_internals_subscribers': 1,
             # the law runs on the stamps and the watchdog on the steady clock: wall time
             # spares the controller a /clock callback per period
             'use_sim_time': False})),
@@ -171,9 +173,12 @@ def run_one(args, controller, label, cfg, env, log_dir):
     bag_dir = None if args.no_bag else run_bag_dir(args.bag, controller)
     rates = run_rates(args, period_ns)
     # a URDF arm's controller may get its model after its publishers are up
+    # with a bag, F and internals are read from it afterwards: the monitor counts periods
     monitor = RunMonitor(cfg['joints'], last_index * period_ns, bag_path=bag_dir,
                          wait_for_model=cfg['model.source'] == 'urdf',
-                         last_diagnostics_ns=rates.last_diagnostic_ns(last_index + 1))
+                         last_diagnostics_ns=rates.last_diagnostic_ns(last_index + 1),
+                         states_only=bag_dir is not None,
+                         diagnostic_steps=rates.diagnostic_periods(last_index + 1))
     executor = make_executor()
     executor.add_node(monitor)
     extra = extra_specs(controller, bag_dir, cfg.joints)
@@ -251,8 +256,14 @@ def run_one(args, controller, label, cfg, env, log_dir):
         monitor.destroy_node()
         executor.shutdown()
     try:
-        series, unmatched = monitor.series()
-    except MonitorError as error:
+        if bag_dir is None:
+            series, unmatched = monitor.series()
+            with_f = monitor.uncertainty
+        else:
+            recorded = read_run(bag_dir, cfg.joints)
+            series, unmatched = recorded.series()
+            with_f = recorded.uncertainty or {}
+    except (MonitorError, BagError) as error:
         raise RunFailed(str(error)) from None
     if len(series) == 0:
         raise RunFailed('no control step crossed the topics')
@@ -275,7 +286,7 @@ def run_one(args, controller, label, cfg, env, log_dir):
                           'steps': len(series), 'unmatched_internals': unmatched,
                           # (without F for each state, the compensation error is None)
                           'states_without_uncertainty': sum(
-                              1 for key in monitor.states if key not in monitor.uncertainty),
+                              1 for key in monitor.states if key not in with_f),
                           'diagnostics_decimation': rates.decimation,
                           'wall_s': round(wall, 3),
                           'steps_per_s': round(len(monitor.states) / wall, 1) if wall else None}
@@ -296,13 +307,16 @@ def run_steps(monitor, rates, mode):
     """
     Return (periods, steps, decimated steps) the nodes have sent, from the monitor.
 
-    Periods: the joint states it received.  Lockstep: every internals row is a step.
-    Realtime: every state is answered (the plant does not wait), and the internals
-    answer the states k with k mod N = 0.
+    Periods: the joint states it received.  Lockstep: every internals row the monitor
+    received is a step; with a bag (the monitor counts states only) every state is
+    answered, as the plant advances only then.  Realtime: every state is answered (the
+    plant does not wait for it, the run waits REALTIME_TAIL_S for the last answers),
+    and the internals answer the states k with k mod N = 0.
     """
     periods = len(monitor.states)
-    if mode == 'lockstep':
+    if mode == 'lockstep' and not monitor.states_only:
         return periods, len(monitor.internals), len(monitor.internals)
+    # (lockstep with a bag: the plant advances only once a state is answered)
     return periods, periods, rates.diagnostic_periods(periods)
 
 

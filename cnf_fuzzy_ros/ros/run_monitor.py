@@ -7,7 +7,10 @@ the true F and every internals row, for topic_contract.series_from_records.  It 
 them serialized (raw subscriptions) and reads only each message's stamp while the run
 goes: a 1 kHz run costs the bringup process three callbacks per period and no
 deserialization; :meth:`RunMonitor.series` decodes everything at the end with
-bags.cdr.TopicDecoder, as a bag is read.
+bags.cdr.TopicDecoder, as a bag is read.  With ``states_only`` (the bringup records a
+bag, whose F and internals it reads afterwards) it listens to /joint_states alone, for
+the periods and the progress, and the run is complete once the recorder reports the F
+and internals up to the last ones due.
 :attr:`ready` turns true once all three subscriptions have seen their publishers, and
 the trajectory generator's reference publisher is there, for SETTLE_S; the bringup
 starts the plant (simulation.paused := false) only then, so no early message is lost.
@@ -59,7 +62,8 @@ class RunMonitor(Node):
     """Records one run: states and F by stamp [ns], internals rows in arrival order."""
 
     def __init__(self, joints, last_stamp_ns, name='run_monitor', bag_path=None,
-                 wait_for_model=False, last_diagnostics_ns=-1, **node_options):
+                 wait_for_model=False, last_diagnostics_ns=-1, states_only=False,
+                 diagnostic_steps=None, **node_options):
         super().__init__(name, **node_options)
         # the recorder names its bag in each status: reports about another bag are ignored
         self.bag_path = None if bag_path is None else os.path.abspath(bag_path)
@@ -79,13 +83,16 @@ class RunMonitor(Node):
         self.newest_state_ns = None
         self.newest_internals_ns = None
         self.first_state_at = self.last_state_at = None   # perf_counter() [s]
-        self.subscriptions_of_run = [
+        self.states_only = states_only
+        # states_only: the internals rows due (the F is judged by its last stamp)
+        self.diagnostic_steps = diagnostic_steps
+        self.subscriptions_of_run = [] if states_only else [
             self.create_subscription(Float64MultiArray, CONTROLLER_INTERNALS,
                                      self.on_internals, MONITOR_QOS, raw=True),
             self.create_subscription(JointState, PLANT_UNCERTAINTY, self.on_uncertainty,
-                                     MONITOR_QOS, raw=True),
-            self.create_subscription(JointState, JOINT_STATES, self.on_joint_state,
                                      MONITOR_QOS, raw=True)]
+        self.subscriptions_of_run.append(self.create_subscription(
+            JointState, JOINT_STATES, self.on_joint_state, MONITOR_QOS, raw=True))
         self.recorder_progress = {}
         self.recorder_status = self.create_subscription(
             DiagnosticArray, STATUS_TOPIC, self.on_recorder_status, STATUS_QOS)
@@ -173,9 +180,17 @@ class RunMonitor(Node):
     def complete(self):
         """Return True once the last state of the run, its F and its internals arrived."""
         last, diagnostics = self.last_stamp_ns, self.last_diagnostics_ns
-        return last in self.states and (diagnostics is None or (
-            diagnostics in self.uncertainty and self.newest_internals_ns is not None
-            and self.newest_internals_ns >= diagnostics))
+        if last not in self.states:
+            return False
+        if diagnostics is None:
+            return True
+        if self.states_only:
+            rows, _ = self.recorder_progress.get(CONTROLLER_INTERNALS, (0, None))
+            _, newest_f = self.recorder_progress.get(PLANT_UNCERTAINTY, (0, None))
+            return rows >= self.diagnostic_steps and newest_f is not None \
+                and newest_f >= diagnostics
+        return (diagnostics in self.uncertainty and self.newest_internals_ns is not None
+                and self.newest_internals_ns >= diagnostics)
 
     def series(self):
         """
