@@ -1,19 +1,31 @@
-"""cnf_fuzzy_sim --urdf: a URDF alone runs an arm; each bad URDF gets one line and exit 2."""
+"""
+cnf_fuzzy_sim --urdf: a URDF alone runs an arm; each bad URDF gets one line and exit 2.
+
+cnf_fuzzy_sim's main runs in this process (a subprocess per case would spend most of its
+time importing and loading the compiled kernels); test_simulate_cli.py runs it as a
+process.  A traceback here would be an exception out of main and fail the test.
+"""
 
 import json
 import os
-import subprocess
-import sys
+from types import SimpleNamespace
 
+from cnf_fuzzy_ros.apps import simulate
 from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
 import pytest
 
 UR5E = os.path.join(SOURCE_ROOT, 'config', 'robots', 'ur5e.urdf')
 
 
-def sim(*args, cwd=None):
-    return subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.apps.simulate', *args],
-                          capture_output=True, text=True, timeout=120, cwd=cwd)
+@pytest.fixture
+def sim(capsys):
+    """Return sim(*args): cnf_fuzzy_sim's main with args; (returncode, stdout, stderr)."""
+    def run(*args):
+        capsys.readouterr()
+        code = simulate.main(list(args))
+        captured = capsys.readouterr()
+        return SimpleNamespace(returncode=code, stdout=captured.out, stderr=captured.err)
+    return run
 
 
 def link(name):
@@ -36,7 +48,7 @@ def chain(efforts, kind='revolute'):
     return ''.join(parts) + '</robot>'
 
 
-def test_a_three_joint_arm_not_shipped_here_runs_from_its_urdf_alone(tmp_path):
+def test_a_three_joint_arm_not_shipped_here_runs_from_its_urdf_alone(sim, tmp_path):
     """Item 7: no other file, every per-joint parameter at its any-arm default."""
     urdf = tmp_path / 'three.urdf'
     urdf.write_text(chain([20.0, 10.0, 5.0]))
@@ -52,7 +64,7 @@ def test_a_three_joint_arm_not_shipped_here_runs_from_its_urdf_alone(tmp_path):
         assert max(run['metrics']['rms_error']) < 0.5      # it tracks the 0.5 rad sine
 
 
-def test_the_ur5e_with_the_per_joint_structure_reports_six_joints(tmp_path):
+def test_the_ur5e_with_the_per_joint_structure_reports_six_joints(sim):
     result = sim('--urdf', UR5E, '--controller', 'cnf_af2', '--duration', '1',
                  '--set', 'fuzzy.structure=per_joint')
     assert result.returncode == 0, result.stderr
@@ -85,7 +97,7 @@ def bad_cases(tmp_path):
 @pytest.mark.parametrize('case', ['missing', 'unparsable', 'unknown joint', 'effort 0',
                                   'no actuated joint', 'two values for six joints',
                                   'reference beyond the limits'])
-def test_each_bad_urdf_input_is_one_line_and_exit_2(case, tmp_path):
+def test_each_bad_urdf_input_is_one_line_and_exit_2(sim, case, tmp_path):
     args, words = bad_cases(tmp_path)[case]
     result = sim(*args, '--duration', '0.01')
     assert result.returncode == 2, result.stderr
