@@ -130,7 +130,9 @@ def test_realtime_run_tracks_like_the_offline_loop(ros_env, tmp_path):
     # loop does not have: the RMS error may exceed the offline loop's by a factor.
     transport = entry['transport']
     assert transport['states'] >= 2990 and 2.5 < transport['wall_s'] < 6.0, transport
-    assert entry['metrics']['samples'] >= 0.3 * 3000, transport
+    # realtime: the internals (the metrics' samples) of every N-th period only
+    decimation = max(1, transport['diagnostics_decimation'])
+    assert entry['metrics']['samples'] >= 0.3 * 3000 / decimation, transport
     cfg = make_config()
     run = simulate(cfg, 'cnf_af2', duration=REALTIME_S)
     offline_rms = run.summary(cfg)['metrics']['rms_error']
