@@ -6,6 +6,8 @@ import shlex
 
 from cnf_fuzzy_ros.apps import tune
 from cnf_fuzzy_ros.campaigns import tuning
+from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
+from cnf_fuzzy_ros.core.model_error import ModelError
 from cnf_fuzzy_ros.core.schema import load_config, read_parameter_file
 from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
@@ -205,15 +207,33 @@ def test_the_committed_parameter_file_is_the_chosen_trial_and_names_its_command(
 
 
 @pytest.mark.parametrize('out_dir, parameter_file', COMMITTED)
-def test_a_single_run_of_the_committed_file_gives_the_tuners_metrics(out_dir, parameter_file):
-    # the tuner scored its trials through run_batch; one simulate run of the written file
-    # must give the same numbers (nominal studies only: no model error to replay)
+def test_single_runs_of_the_committed_file_give_the_tuners_metrics(out_dir, parameter_file):
+    # the tuner scored its trials through run_batch; runs of the written file must give
+    # the same numbers: one nominal run, or one run per stored model error reduced as the
+    # study did (the worst run or the p95, each joint on its own).  The first run goes
+    # through simulate, the others through run_batch, checked equal to simulate on it
+    # here (and in test_batch_simulation), so the 8 runs of 20 s stay cheap.
     document = _committed(out_dir)
-    assert not document['setup']['model_errors']
+    setup = document['setup']
+    samples = setup.get('model_error_samples') or [None]
+    assert len(samples) == (setup['model_errors'] or 1)
     cfg = load_config(os.path.join(ROOT, parameter_file))
-    entry = simulate(cfg, None, document['setup']['duration']).summary(cfg)
-    assert entry['controller'] == document['best']['overrides'].get(
-        'control.controller', document['setup']['controller'])
+    errors = [None if s is None else ModelError.from_dict(s) for s in samples]
+    entries = [simulate(cfg, None, setup['duration'], model_error=errors[0]).summary(cfg)]
+    if len(errors) > 1:
+        batch = run_batch([cfg] * len(errors), None, setup['duration'], errors)
+        for name in tuning.METRICS:
+            assert batch[0]['metrics'][name] == pytest.approx(entries[0]['metrics'][name],
+                                                              rel=1e-9, abs=1e-12), name
+        entries += batch[1:]
+    for entry in entries:
+        assert entry['status'] == 'ok'
+        assert entry['controller'] == document['best']['overrides'].get(
+            'control.controller', setup['controller'])
+    reduce = (lambda v: max(v)) if setup['aggregate'] == 'worst' else \
+        (lambda v: float(np.percentile(v, 95.0)))
     for name in tuning.METRICS:
-        assert entry['metrics'][name] == pytest.approx(document['best']['metrics'][name],
-                                                       rel=1e-9, abs=1e-12), name
+        replayed = [reduce([e['metrics'][name][j] for e in entries])
+                    for j in range(cfg.n_joints)]
+        assert replayed == pytest.approx(document['best']['metrics'][name],
+                                         rel=1e-9, abs=1e-12), name
