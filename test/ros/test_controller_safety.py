@@ -34,7 +34,9 @@ THETA0_NORM = math.sqrt(20.0)
 
 def controller_argv(*ros_args):
     return [sys.executable, '-m', 'cnf_fuzzy_ros.ros.controller_node', '--ros-args',
-            '-p', 'simulation.mode:=realtime', *ros_args]
+            '-p', 'simulation.mode:=realtime',
+            # every step's internals: the checks read theta from them
+            '-p', 'simulation.realtime_diagnostics_decimation:=1', *ros_args]
 
 
 @pytest.mark.parametrize('content, words', [

@@ -196,6 +196,8 @@ class Loop:
     def controller_argv(self, sim_time, extra=()):
         return node_argv('controller_node', '-p', 'simulation.mode:=realtime',
                          '-p', f'simulation.control_rate:={RATE}',
+                         # every step's internals: the fault checks read the steps
+                         '-p', 'simulation.realtime_diagnostics_decimation:=1',
                          '-p', f'use_sim_time:={str(sim_time).lower()}',
                          '-p', f'adaptive.theta_file:={self.theta_file}',
                          '-p', 'adaptive.save_period:=0.25', *self.arm.controller_args(),
