@@ -6,6 +6,7 @@ Regenerate the committed results under docs/ and the README tables made from the
     python -m cnf_fuzzy_ros.apps.regenerate_docs --faults        # also the fault-injection report
     python -m cnf_fuzzy_ros.apps.regenerate_docs --campaign-bench  # also the batch throughput
     python -m cnf_fuzzy_ros.apps.regenerate_docs --montecarlo    # also the Monte Carlo campaigns
+    python -m cnf_fuzzy_ros.apps.regenerate_docs --torque-bound  # also the torque witness
     python -m cnf_fuzzy_ros.apps.regenerate_docs --readme-only   # only re-render the README
 
 Run from a source checkout (the repository root is found next to the package, or
@@ -26,6 +27,8 @@ given with ``--root``).  What it writes:
 * with ``--faults``: ``docs/faults`` (test/support/fault_scenarios.py; realtime DDS runs);
 * with ``--campaign-bench``: ``docs/benchmarks/campaign_throughput.json``
   (benchmarks/campaign_bench.py: 1000 batch runs against single runs; machine dependent);
+* with ``--torque-bound``: ``docs/tuning_torque_bound`` (campaigns/torque_bound.py, the
+  exact-model witness of the paper start; deterministic);
 * with ``--montecarlo``: ``docs/montecarlo`` and ``docs/montecarlo_ur5e``
   (cnf_fuzzy_montecarlo, :data:`MONTECARLO_CAMPAIGNS`; minutes, in-process);
 * the README blocks of report.generated_docs, from the files above.
@@ -151,6 +154,16 @@ def regenerate_campaign_bench(root):
                    check=True, stdout=subprocess.DEVNULL, cwd=root)
 
 
+def regenerate_torque_bound(root):
+    """Rerun campaigns.torque_bound into docs/tuning_torque_bound (deterministic, seconds)."""
+    from cnf_fuzzy_ros.campaigns import torque_bound
+    out_dir = 'docs/tuning_torque_bound'
+    code = torque_bound.main(['--json', f'{out_dir}/witness.json', '--report',
+                              f'{out_dir}/report.md'])
+    if code:
+        raise SystemExit(f'regenerate_docs: the torque-bound witness failed ({code})')
+
+
 def regenerate_faults(root):
     """Run the fault-injection scenarios into docs/faults."""
     subprocess.run([sys.executable, os.path.join('test', 'support', 'fault_scenarios.py'),
@@ -182,6 +195,8 @@ def parse_args(argv):
                         help='also rerun the batch simulation throughput benchmark')
     parser.add_argument('--montecarlo', action='store_true',
                         help='also rerun the Monte Carlo campaigns (minutes)')
+    parser.add_argument('--torque-bound', action='store_true',
+                        help='also rerun the exact-model torque witness (seconds)')
     parser.add_argument('--readme-only', action='store_true',
                         help='only re-render the README tables from the committed files')
     return parser.parse_args(argv)
@@ -207,6 +222,8 @@ def main(argv=None):
             regenerate_montecarlo(root)
         if args.campaign_bench:
             regenerate_campaign_bench(root)
+        if args.torque_bound:
+            regenerate_torque_bound(root)
     changed = regenerate_readme(root)
     print(f"regenerate_docs: README tables {'updated' if changed else 'unchanged'}",
           file=sys.stderr)

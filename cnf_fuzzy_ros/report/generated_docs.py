@@ -146,6 +146,18 @@ def fault_table(root):
     return '\n'.join(lines[start:end]) + '\n'
 
 
+def torque_bound_table(root):
+    """Return the witness table of docs/tuning_torque_bound (campaigns.torque_bound)."""
+    from cnf_fuzzy_ros.campaigns.torque_bound import report_markdown
+    lines = report_markdown(_load_json(root, TORQUE_BOUND_JSON)).splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith('|'))
+    return '\n'.join(line for line in lines[start:] if line) + '\n'
+
+
+#: The committed sweep of campaigns.torque_bound (regenerate_docs.regenerate_torque_bound).
+TORQUE_BOUND_JSON = 'docs/tuning_torque_bound/witness.json'
+
+
 def _get(document, *keys):
     for key in keys:
         if not isinstance(document, dict) or key not in document:

@@ -10,8 +10,8 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-@pytest.mark.parametrize('name, n_joints', [('paper_arm', 2), ('paper_arm_start', 2),
-                                             ('ur5e', 6)])
+@pytest.mark.parametrize('name, n_joints',
+                         [('paper_arm', 2), ('paper_arm_start', 2), ('ur5e', 6)])
 def test_shipped_spaces_load_and_sample_inside_their_ranges(name, n_joints):
     space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces', f'{name}.yaml'))
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
