@@ -56,6 +56,7 @@ _INFINITE_NS = 2 ** 63 - 1
 #: Types whose first field holds the stamp: std_msgs/Header or builtin_interfaces/Time.
 _STAMP_FIRST = ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
 _STAMP = struct.Struct('<iI')
+_YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 
 def header_stamp_ns(raw):
@@ -283,7 +284,9 @@ class BagWriter:
         }
         path = os.path.join(self.path, 'metadata.yaml')
         with open(path + '.tmp', 'w', encoding='utf-8') as stream:
-            yaml.safe_dump({'rosbag2_bagfile_information': info}, stream, sort_keys=False)
+            # libyaml's emitter when there is one: the Python one took 90 % of a flush
+            yaml.dump({'rosbag2_bagfile_information': info}, stream, Dumper=_YAML_DUMPER,
+                      sort_keys=False)
         os.replace(path + '.tmp', path)
 
 

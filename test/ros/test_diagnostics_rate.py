@@ -1,0 +1,108 @@
+"""
+plant_sim's diagnostics off the control path: ~/uncertainty decimated and /clock only with sim time.
+
+Each case runs plant_sim and bag_recorder as processes on the test run's isolated domain,
+answered by a command publisher of this process, for RUN_S of simulated time.  The bag is
+read back by deserializing every message (rosbags), not with the package's counting, and
+the stamps of each plant topic are compared with the rule written out here: the F of the
+periods k with k mod N = 0 in realtime, every period in lockstep; /clock every period in
+lockstep or with use_sim_time, otherwise no /clock publisher at all.  The package's own
+completeness rule (bags.completeness.expected_counts at RunRates.of_run) must give the
+same counts.
+"""
+
+import time
+
+from cnf_fuzzy_ros.apps.node_processes import node_command
+from cnf_fuzzy_ros.bags.completeness import expected_counts, RunRates
+from cnf_fuzzy_ros.bags.writer import recorder_command
+from cnf_fuzzy_ros.core import topic_contract
+import pytest
+from ros_isolation import in_process_node, wait_for_log
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+
+pytestmark = pytest.mark.ros
+
+RUN_S = 0.5
+PERIOD_NS = 1_000_000
+PLANT_TOPICS = (topic_contract.JOINT_STATES, topic_contract.PLANT_UNCERTAINTY,
+                topic_contract.CLOCK)
+
+
+def _bag_stamps(bag):
+    """Return {topic: sorted stamps [ns]} of the plant's topics, every message deserialized."""
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    stamps = {topic: [] for topic in PLANT_TOPICS}
+    with Reader(bag) as reader:
+        for connection, _, raw in reader.messages():
+            if connection.topic not in stamps:
+                continue
+            message = ts.deserialize_cdr(raw, connection.msgtype)
+            stamp = message.clock if connection.topic == topic_contract.CLOCK \
+                else message.header.stamp
+            stamps[connection.topic].append(stamp.sec * 1_000_000_000 + stamp.nanosec)
+    return {topic: sorted(values) for topic, values in stamps.items()}
+
+
+def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time):
+    """Run plant_sim (and the recorder) for RUN_S; return (bag stamps, /clock publishers)."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from cnf_fuzzy_ros.ros.transport import STATE_QOS
+    bag = tmp_path / 'bag'
+    recorder = spawn(recorder_command(bag), env=ros_env)
+    wait_for_log(spawn, recorder, 'recording ')
+    plant = spawn(node_command('plant_node', None, {
+        'simulation.mode': mode, 'simulation.stop_time': RUN_S,
+        'simulation.realtime_diagnostics_decimation': decimation,
+        'use_sim_time': use_sim_time,
+        # this process and the recorder
+        'simulation.wait_for_subscribers': 2}), env=ros_env)
+    clock_publishers = None
+    for node, executor in in_process_node('diagnostics_rate_commands'):
+        commands = node.create_publisher(Float64MultiArray, topic_contract.EFFORT_COMMANDS,
+                                         STATE_QOS)
+        # answer every state with zero effort, as a controller answers (lockstep waits)
+        node.create_subscription(JointState, topic_contract.JOINT_STATES,
+                                 lambda msg: commands.publish(Float64MultiArray(
+                                     data=[0.0] * len(msg.name))), STATE_QOS)
+        deadline = time.monotonic() + 60.0
+        while 'stop time' not in spawn.read_log(plant):
+            assert plant.poll() is None, spawn.read_log(plant)
+            assert time.monotonic() < deadline, spawn.read_log(plant)
+            executor.spin_once(timeout_sec=0.01)
+        clock_publishers = node.count_publishers(topic_contract.CLOCK)
+    spawn.stop(recorder)
+    assert recorder.wait(timeout=30) == 0, spawn.read_log(recorder)
+    return _bag_stamps(bag), clock_publishers, spawn.read_log(plant)
+
+
+@pytest.mark.parametrize('mode, decimation, use_sim_time', [
+    ('realtime', 4, False),    # F every 4th period, no /clock
+    ('realtime', 0, True),     # no F, /clock for the nodes that follow sim time
+    ('lockstep', 4, False),    # lockstep ignores the decimation: F and /clock every period
+])
+def test_uncertainty_and_clock_follow_the_mode_rule(spawn, ros_env, tmp_path, mode,
+                                                    decimation, use_sim_time):
+    stamps, clock_publishers, log = _run_plant(spawn, ros_env, tmp_path, mode, decimation,
+                                               use_sim_time)
+    periods = int(round(RUN_S * 1e9 / PERIOD_NS))
+    every_period = [k * PERIOD_NS for k in range(periods)]
+    assert stamps[topic_contract.JOINT_STATES] == every_period, log
+    if mode == 'lockstep':
+        want_f, want_clock = every_period, every_period
+    else:
+        want_f = [k * PERIOD_NS for k in range(periods) if decimation and k % decimation == 0]
+        want_clock = every_period if use_sim_time else []
+    assert stamps[topic_contract.PLANT_UNCERTAINTY] == want_f
+    assert stamps[topic_contract.CLOCK] == want_clock
+    # without simulated time the plant has no /clock publisher at all (its log says so;
+    # the graph may show another test run's on a shared domain)
+    assert ('no /clock' in log) == (not want_clock), log
+    assert clock_publishers > 0 or not want_clock
+    rates = RunRates.of_run(mode, PERIOD_NS, decimation, use_sim_time, window_rate=20.0,
+                            window_duration=0.1)
+    expected = expected_counts(periods, periods, rates)
+    assert {topic: len(stamps[topic]) for topic in PLANT_TOPICS} == {
+        topic: expected[topic] for topic in PLANT_TOPICS}
