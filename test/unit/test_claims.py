@@ -6,9 +6,9 @@ from cnf_fuzzy_ros.core.claims import (better, claims_markdown, compare, EQUAL_M
                                        evaluate_claims, growth_ratio, LOG_GROWTH_RATIO,
                                        theta_bounded, theta_envelope, verdict)
 from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
 import pytest
+import shared_runs
 
 #: A hand-made run set in which every claim holds clearly (differences >= 20 %).
 CLEAR = {
@@ -185,11 +185,16 @@ def test_missing_controller_gives_no_table_and_markdown_states_the_rules():
 
 @pytest.mark.slow
 def test_theta_verdict_is_the_same_at_100_150_and_200_s():
-    """Paper parameters.  A run of horizon T is the first T s of the 200 s run (causal)."""
+    """
+    Paper parameters.  A run of horizon T is the first T s of the 200 s run (causal).
+
+    The two laws' runs are kept for test_generated_docs: they are the long runs of
+    docs/offline_paper (shared_runs).
+    """
     outcomes = {}
     for label, name, over in (('law 1', 'cnf_af1', {}), ('law 2', 'cnf_af2', {}),
                               ('law 2 printed +', 'cnf_af2', {'fuzzy.leakage_sign': 'printed'})):
-        result = simulate(make_config(over), name, duration=200.0)
+        result = shared_runs.simulate(make_config(over), name, duration=200.0)
         assert result.status == 'ok'
         t, norm = result.series.t, result.series.theta_norm
         for horizon in (100.0, 150.0, 200.0):

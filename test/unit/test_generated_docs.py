@@ -8,6 +8,7 @@ from cnf_fuzzy_ros.apps import regenerate_docs, simulate
 from cnf_fuzzy_ros.report.generated_docs import BLOCKS, blocks_in, render_blocks
 from cnf_fuzzy_ros.report.generated_docs import replace_blocks
 import pytest
+import shared_runs
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 #: Keys whose values are measurements of the machine, not results of the code.
@@ -63,6 +64,9 @@ def test_replace_blocks_touches_only_the_named_block():
 @pytest.mark.parametrize('out_dir, arguments', regenerate_docs.OFFLINE_REPORTS)
 def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)   # the report names its config by the path given
+    # the same runs as core.simulation.simulate, each kept: the paper's 200 s theta runs
+    # are test_claims' (one run of a deterministic loop, read by both tests)
+    monkeypatch.setattr(simulate, 'simulate', shared_runs.simulate)
     fresh_dir = tmp_path / 'report'
     args = regenerate_docs.offline_report_args(str(fresh_dir), arguments)
     assert simulate.main(args) == 0
