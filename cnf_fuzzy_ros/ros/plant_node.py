@@ -201,6 +201,8 @@ class PlantNode(Node):
 
     def on_start_poll(self):
         """Before t_0: start once the controller side is connected (and not paused)."""
+        if self.start_timer is None:
+            return   # a tick the events executor had queued before the timer was destroyed
         if (self.paused or self.state_publisher.get_subscription_count()
                 < self.wait_for_subscribers
                 or self.command_subscription.get_publisher_count() < 1):

@@ -45,13 +45,21 @@ def _bag_stamps(bag):
     return {topic: sorted(values) for topic, values in stamps.items()}
 
 
-def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time):
-    """Run plant_sim (and the recorder) for RUN_S; return (bag stamps, /clock publishers)."""
+def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts):
+    """
+    Run plant_sim (and the recorder) for RUN_S; return (bag stamps, /clock publishers, log).
+
+    The recorder is stopped once its ~/status reports ``counts`` ({topic: messages})
+    flushed, as the bringup waits for it.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
+    from cnf_fuzzy_ros.ros.recorder_node import STATUS_QOS, STATUS_TOPIC
     from cnf_fuzzy_ros.ros.transport import STATE_QOS
     bag = tmp_path / 'bag'
     recorder = spawn(recorder_command(bag), env=ros_env)
+    # (subscribed to every topic: the plant's t_0 waits for its joint state subscription)
     wait_for_log(spawn, recorder, 'recording ')
     plant = spawn(node_command('plant_node', None, {
         'simulation.mode': mode, 'simulation.stop_time': RUN_S,
@@ -67,10 +75,18 @@ def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time):
         node.create_subscription(JointState, topic_contract.JOINT_STATES,
                                  lambda msg: commands.publish(Float64MultiArray(
                                      data=[0.0] * len(msg.name))), STATE_QOS)
+        flushed = {}
+
+        def on_status(msg):
+            for entry in msg.status:
+                values = {kv.key: kv.value for kv in entry.values}
+                flushed[entry.name] = int(values['messages'])
+        node.create_subscription(DiagnosticArray, STATUS_TOPIC, on_status, STATUS_QOS)
         deadline = time.monotonic() + 60.0
-        while 'stop time' not in spawn.read_log(plant):
+        while 'stop time' not in spawn.read_log(plant) or any(
+                flushed.get(topic, 0) < count for topic, count in counts.items()):
             assert plant.poll() is None, spawn.read_log(plant)
-            assert time.monotonic() < deadline, spawn.read_log(plant)
+            assert time.monotonic() < deadline, (flushed, spawn.read_log(plant))
             executor.spin_once(timeout_sec=0.01)
         clock_publishers = node.count_publishers(topic_contract.CLOCK)
     spawn.stop(recorder)
@@ -85,16 +101,18 @@ def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time):
 ])
 def test_uncertainty_and_clock_follow_the_mode_rule(spawn, ros_env, tmp_path, mode,
                                                     decimation, use_sim_time):
-    stamps, clock_publishers, log = _run_plant(spawn, ros_env, tmp_path, mode, decimation,
-                                               use_sim_time)
     periods = int(round(RUN_S * 1e9 / PERIOD_NS))
     every_period = [k * PERIOD_NS for k in range(periods)]
-    assert stamps[topic_contract.JOINT_STATES] == every_period, log
     if mode == 'lockstep':
         want_f, want_clock = every_period, every_period
     else:
         want_f = [k * PERIOD_NS for k in range(periods) if decimation and k % decimation == 0]
         want_clock = every_period if use_sim_time else []
+    stamps, clock_publishers, log = _run_plant(
+        spawn, ros_env, tmp_path, mode, decimation, use_sim_time,
+        {topic_contract.JOINT_STATES: periods, topic_contract.PLANT_UNCERTAINTY: len(want_f),
+         topic_contract.CLOCK: len(want_clock)})
+    assert stamps[topic_contract.JOINT_STATES] == every_period, log
     assert stamps[topic_contract.PLANT_UNCERTAINTY] == want_f
     assert stamps[topic_contract.CLOCK] == want_clock
     # without simulated time the plant has no /clock publisher at all (its log says so;
