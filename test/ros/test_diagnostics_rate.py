@@ -1,10 +1,11 @@
 """
 plant_sim's diagnostics off the control path: ~/uncertainty decimated and /clock only with sim time.
 
-Each case runs plant_sim and bag_recorder as processes on the test run's isolated domain,
-answered by a command publisher of this process, for RUN_S of simulated time.  The bag is
-read back by deserializing every message (rosbags), not with the package's counting, and
-the stamps of each plant topic are compared with the rule written out here: the F of the
+Each case runs plant_sim as a process on the test run's isolated domain, answered by a
+command publisher of this process, for RUN_S of simulated time; one case records with
+bag_recorder, whose bag is read back by deserializing every message (rosbags), not with
+the package's counting, the others take the messages here.  The stamps of each plant
+topic are compared with the rule written out here: the F of the
 periods k with k mod N = 0 in realtime, every period in lockstep; /clock every period in
 lockstep or with use_sim_time, otherwise no /clock publisher at all.  The package's own
 completeness rule (bags.completeness.expected_counts at RunRates.of_run) must give the
@@ -45,36 +46,52 @@ def _bag_stamps(bag):
     return {topic: sorted(values) for topic, values in stamps.items()}
 
 
-def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts):
+def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts, record):
     """
-    Run plant_sim (and the recorder) for RUN_S; return (bag stamps, /clock publishers, log).
+    Run plant_sim for RUN_S; return ({topic: sorted stamps}, /clock publishers, its log).
 
-    The recorder is stopped once its ~/status reports ``counts`` ({topic: messages})
-    flushed, as the bringup waits for it.
+    ``record``: the stamps are those of the bag of a bag_recorder, stopped once its
+    ~/status reports ``counts`` ({topic: messages}) flushed, as the bringup waits for
+    it; else those this process received (deserialized) until it has ``counts``.
     """
     from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from cnf_fuzzy_ros.ros.recorder_node import STATUS_QOS, STATUS_TOPIC
     from cnf_fuzzy_ros.ros.transport import STATE_QOS
     bag = tmp_path / 'bag'
-    recorder = spawn(recorder_command(bag), env=ros_env)
-    # (subscribed to every topic: the plant's t_0 waits for its joint state subscription)
-    wait_for_log(spawn, recorder, 'recording ')
+    if record:
+        recorder = spawn(recorder_command(bag), env=ros_env)
+        # (subscribed to every topic: the plant's t_0 waits for its joint state subscription)
+        wait_for_log(spawn, recorder, 'recording ')
     plant = spawn(node_command('plant_node', None, {
         'simulation.mode': mode, 'simulation.stop_time': RUN_S,
         'simulation.realtime_diagnostics_decimation': decimation,
         'use_sim_time': use_sim_time,
-        # this process and the recorder
-        'simulation.wait_for_subscribers': 2}), env=ros_env)
+        # this process (and the recorder)
+        'simulation.wait_for_subscribers': 2 if record else 1}), env=ros_env)
     clock_publishers = None
+    received = {topic: [] for topic in PLANT_TOPICS}
     for node, executor in in_process_node('diagnostics_rate_commands'):
         commands = node.create_publisher(Float64MultiArray, topic_contract.EFFORT_COMMANDS,
                                          STATE_QOS)
-        # answer every state with zero effort, as a controller answers (lockstep waits)
-        node.create_subscription(JointState, topic_contract.JOINT_STATES,
-                                 lambda msg: commands.publish(Float64MultiArray(
-                                     data=[0.0] * len(msg.name))), STATE_QOS)
+        keep_all = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+
+        def on_state(msg):
+            # answer every state with zero effort, as a controller answers (lockstep waits)
+            commands.publish(Float64MultiArray(data=[0.0] * len(msg.name)))
+            received[topic_contract.JOINT_STATES].append(msg.header.stamp)
+        node.create_subscription(JointState, topic_contract.JOINT_STATES, on_state, keep_all)
+        if not record:
+            node.create_subscription(
+                JointState, topic_contract.PLANT_UNCERTAINTY,
+                lambda msg: received[topic_contract.PLANT_UNCERTAINTY].append(msg.header.stamp),
+                keep_all)
+            node.create_subscription(
+                Clock, topic_contract.CLOCK,
+                lambda msg: received[topic_contract.CLOCK].append(msg.clock), keep_all)
         flushed = {}
 
         def on_status(msg):
@@ -82,25 +99,30 @@ def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts)
                 values = {kv.key: kv.value for kv in entry.values}
                 flushed[entry.name] = int(values['messages'])
         node.create_subscription(DiagnosticArray, STATUS_TOPIC, on_status, STATUS_QOS)
+        have = flushed if record else received
         deadline = time.monotonic() + 60.0
         while 'stop time' not in spawn.read_log(plant) or any(
-                flushed.get(topic, 0) < count for topic, count in counts.items()):
+                (have.get(topic, 0) if record else len(have[topic])) < count
+                for topic, count in counts.items()):
             assert plant.poll() is None, spawn.read_log(plant)
             assert time.monotonic() < deadline, (flushed, spawn.read_log(plant))
             executor.spin_once(timeout_sec=0.01)
         clock_publishers = node.count_publishers(topic_contract.CLOCK)
+    if not record:
+        return ({topic: sorted(s.sec * 1_000_000_000 + s.nanosec for s in stamps)
+                 for topic, stamps in received.items()}, clock_publishers, spawn.read_log(plant))
     spawn.stop(recorder)
     assert recorder.wait(timeout=30) == 0, spawn.read_log(recorder)
     return _bag_stamps(bag), clock_publishers, spawn.read_log(plant)
 
 
-@pytest.mark.parametrize('mode, decimation, use_sim_time', [
-    ('realtime', 4, False),    # F every 4th period, no /clock
-    ('realtime', 0, True),     # no F, /clock for the nodes that follow sim time
-    ('lockstep', 4, False),    # lockstep ignores the decimation: F and /clock every period
+@pytest.mark.parametrize('mode, decimation, use_sim_time, record', [
+    ('realtime', 4, False, True),    # F every 4th period, no /clock; the bag is complete
+    ('realtime', 0, True, False),    # no F, /clock for the nodes that follow sim time
+    ('lockstep', 4, False, False),   # lockstep ignores the decimation: F and /clock always
 ])
 def test_uncertainty_and_clock_follow_the_mode_rule(spawn, ros_env, tmp_path, mode,
-                                                    decimation, use_sim_time):
+                                                    decimation, use_sim_time, record):
     periods = int(round(RUN_S * 1e9 / PERIOD_NS))
     every_period = [k * PERIOD_NS for k in range(periods)]
     if mode == 'lockstep':
@@ -111,7 +133,7 @@ def test_uncertainty_and_clock_follow_the_mode_rule(spawn, ros_env, tmp_path, mo
     stamps, clock_publishers, log = _run_plant(
         spawn, ros_env, tmp_path, mode, decimation, use_sim_time,
         {topic_contract.JOINT_STATES: periods, topic_contract.PLANT_UNCERTAINTY: len(want_f),
-         topic_contract.CLOCK: len(want_clock)})
+         topic_contract.CLOCK: len(want_clock)}, record)
     assert stamps[topic_contract.JOINT_STATES] == every_period, log
     assert stamps[topic_contract.PLANT_UNCERTAINTY] == want_f
     assert stamps[topic_contract.CLOCK] == want_clock
