@@ -44,11 +44,9 @@ import sys
 import tempfile
 import time
 
-from cnf_fuzzy_ros.apps.bringup import extra_specs, node_specs
+from cnf_fuzzy_ros.apps.bringup import extra_specs, node_specs, recorded_counts
 from cnf_fuzzy_ros.apps.node_processes import NodeProcesses, signal_group
-from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incomplete_lines
-from cnf_fuzzy_ros.bags.completeness import topic_tally
-from cnf_fuzzy_ros.bags.storage import BagError
+from cnf_fuzzy_ros.bags.completeness import RunRates
 from cnf_fuzzy_ros.benchmarks.bench import robot_file, UR5E_URDF
 from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.core.schema import CONTROLLER, default_config, load_config, PLANT
@@ -125,6 +123,12 @@ class TimedPlant(PlantNode):
         super().__init__(**options)
         self.published = {}   # stamp [ns] -> perf_counter() at publication
         self.ticks = []
+        self.commands = 0     # every command that arrived, late ones included
+
+    def on_command(self, msg):
+        """Count the command, then take it as the plant does."""
+        self.commands += 1
+        super().on_command(msg)
 
     def publish_state(self):
         """Note the time, then publish as the plant does."""
@@ -200,6 +204,7 @@ def _run_plant(config, mode, duration, env, log_dir, peers='three', executor=Non
     bag_dir = os.path.join(log_dir, 'bag') if peers == 'recording' else None
     specs, parameters = _peers(config, mode, duration, peers, bag_dir, priority, model)
     parameters['thread_priority'] = priority
+    trajectory = next((spec_parameters(s.argv) for s in specs if s.name == TRAJECTORY), {})
     window = whole_run_window(config, duration, model) if peers == 'pair' else None
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -275,18 +280,32 @@ def _run_plant(config, mode, duration, env, log_dir, peers='three', executor=Non
         'timer_period_ms': percentiles(periods) if periods else None,
     }
     if bag_dir:
-        out['bag'] = bag_completeness(bag_dir, periods_n, len(arrivals))
+        out['bag'] = bag_completeness(bag_dir, plant, trajectory, config, model,
+                                      len(arrivals))
     return out
 
 
-def bag_completeness(bag_dir, periods, steps):
-    """Return the bag's messages per topic against expected_counts, and what is short."""
-    try:
-        counts = bag_counts(expected_counts(periods, steps), topic_tally(bag_dir))
-    except BagError as error:
-        return {'error': str(error), 'complete': False}
-    missing = incomplete_lines(counts)
-    return {'counts': counts, 'incomplete': missing, 'complete': not missing}
+def bag_completeness(bag_dir, plant, trajectory, config, model, internals):
+    """
+    Return the bag's messages per topic against the run's rates, and what is short.
+
+    As the bringup counts them (bringup.recorded_counts, bags.completeness.RunRates):
+    every state, the diagnostics at their decimation, /clock when the plant publishes
+    it, the reference windows at their rate, every command the plant received (plus
+    the controller's zero command at shutdown), the internals this process received.
+    """
+    given = {k: v for k, v in trajectory.items() if k.startswith('reference.')}
+    reference = load_config(config, TRAJECTORY, {**(model or {}), **given})
+    values = plant.parameters.values
+    rates = RunRates.of_run(values['simulation.mode'], plant.period_ns,
+                            values['simulation.realtime_diagnostics_decimation'],
+                            use_sim_time=plant.publishes_clock,
+                            window_rate=reference['reference.window_rate'],
+                            window_duration=reference['reference.window_duration'])
+    counts, missing = recorded_counts(bag_dir, plant.stats['periods'], plant.commands, rates,
+                                      internals)
+    return {'counts': counts, 'incomplete': missing, 'complete': counts is not None
+            and not missing}
 
 
 def bench_bringup(config, env, duration=20.0, record=True):
