@@ -89,8 +89,8 @@ class Watchdog:
             self.engagements += 1
             self.engaged_since = now
             return 'engaged'
-        if stale and self.mode == 'waiting':
-            self.reason = stale
+        if stale and self.mode in ('waiting', 'engaged'):
+            self.reason = stale   # the current cause, for /diagnostics
             return None
         if not stale and self.mode in ('waiting', 'engaged'):
             was_engaged = self.mode == 'engaged'

@@ -1,0 +1,122 @@
+"""
+trajectory_generator's windows and cnf_controller following them, over DDS (own domain).
+
+The generator on wall time (its realtime use) publishes overlapping 101-point windows;
+a realtime controller fed joint states stamped off the grid steps with the quintic
+between the window's points (its internals' q_d against the analytic sine); when the
+generator stops, the points run out and the watchdog engages.
+"""
+
+import math
+import sys
+import time
+
+from cnf_fuzzy_ros.core.reference import Reference
+from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX, stamp_ns
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_isolation import in_process_node, wait_for_log
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+pytestmark = pytest.mark.ros
+
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+NS = '/ref_windows'
+MS = 1_000_000
+
+
+def node_argv(module, *ros_args):
+    return [sys.executable, '-m', f'cnf_fuzzy_ros.ros.{module}', '--ros-args',
+            '-r', f'__ns:={NS}', *ros_args]
+
+
+@pytest.fixture
+def ros():
+    yield from in_process_node('test_reference_windows')
+
+
+def spin_until(executor, condition, timeout, explain=str):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f'timed out; {explain()}'
+        executor.spin_once(timeout_sec=0.005)
+
+
+def test_windows_are_followed_between_points_and_a_stopped_generator_engages_the_watchdog(
+        ros, ros_env, spawn):
+    node, executor = ros
+    windows, internals, watchdog = [], [], []
+    node.create_subscription(JointTrajectory, f'{NS}/joint_reference', windows.append, QOS)
+    node.create_subscription(Float64MultiArray, f'{NS}/cnf_controller/internals',
+                             lambda m: internals.append(list(m.data)), QOS)
+    node.create_subscription(
+        DiagnosticArray, '/diagnostics', lambda m: watchdog.extend(
+            (s.level, s.message) for s in m.status if s.name.endswith('input watchdog')), QOS)
+    commands = []   # the controller steps once its command reaches a subscriber
+    node.create_subscription(Float64MultiArray, f'{NS}/effort_controller/commands',
+                             commands.append, QOS)
+    states = node.create_publisher(JointState, f'{NS}/joint_states', QOS)
+    controller = spawn(node_argv('controller_node', '-p', 'simulation.mode:=realtime',
+                                 '-p', 'simulation.realtime_diagnostics_decimation:=1'),
+                       ros_env)
+    generator = spawn(node_argv('trajectory_node'), ros_env)
+    wait_for_log(spawn, generator, 'windows of 101 points at 20 Hz')
+    spin_until(executor, lambda: len(windows) >= 3 and states.get_subscription_count(), 30,
+               lambda: spawn.read_log(controller))
+    # the windows: 101 grid points 1 ms apart from their stamp, the reference's samples,
+    # each overlapping the next
+    reference = Reference()
+    for msg in windows[:3]:
+        start = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        assert start % MS == 0 and len(msg.points) == 101
+        for i, point in enumerate(msg.points):
+            offset = stamp_ns(point.time_from_start.sec, point.time_from_start.nanosec)
+            assert offset == i * MS
+            expected = reference.sample((start + offset) // MS * 1e-3)
+            assert (tuple(point.positions), tuple(point.velocities),
+                    tuple(point.accelerations)) == expected
+    ends = [stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec) + 100 * MS for m in windows]
+    assert all(stamp_ns(b.header.stamp.sec, b.header.stamp.nanosec) < end
+               for b, end in zip(windows[1:3], ends))
+    # states stamped on the generator's (wall) clock, off the 1 ms grid
+    stamps = []
+    deadline = time.monotonic() + 20
+    while len(internals) < 100:
+        assert time.monotonic() < deadline, spawn.read_log(controller)
+        stamp = time.time_ns() // MS * MS + 370_000
+        msg = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0], velocity=[0.0, 0.0])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        states.publish(msg)
+        stamps.append(stamp)
+        end = time.monotonic() + 0.002
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.0005)
+    # the controller's q_d at each answered stamp: the sine within 1e-6 rad
+    q_ref = INTERNALS_INDEX['q_ref1']
+    for row in internals[-50:]:
+        t = stamp_ns(row[0], row[1]) * 1e-9
+        assert stamp_ns(row[0], row[1]) % MS == 370_000
+        assert abs(row[q_ref] - math.sin(t)) <= 1e-6, (t, row[q_ref])
+    # the generator stops: the states go on, the points run out, the watchdog engages
+    spawn.stop(generator)
+    assert generator.wait(timeout=20) == 0
+    # (a busy machine may also stall this test's states for more than the timeout, an
+    # engagement for another reason: /diagnostics names the current one, 1 Hz)
+    watchdog.clear()
+    deadline = time.monotonic() + 10
+    while not any(level == b'\x02' and 'reference points end' in message
+                  for level, message in watchdog):
+        assert time.monotonic() < deadline, (watchdog, spawn.read_log(controller))
+        for _ in range(50):
+            stamp = time.time_ns()
+            msg = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0],
+                             velocity=[0.0, 0.0])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            states.publish(msg)
+            end = time.monotonic() + 0.002
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.0005)
+    assert 'watchdog engaged' in spawn.read_log(controller)
