@@ -1,5 +1,5 @@
 """
-plant_sim's diagnostics off the control path: ~/uncertainty decimated and /clock only with sim time.
+plant_sim's diagnostics off the control path: decimated ~/uncertainty, /clock only with sim time.
 
 Each case runs plant_sim as a process on the test run's isolated domain, answered by a
 command publisher of this process, for RUN_S of simulated time; one case records with
