@@ -167,31 +167,54 @@ class Loop:
         self.recorder = self.controller = self.plant = self.trajectory = self.relay = None
         self.description = None
         self.events = []   # (label, time.time_ns())
+        self.starting = []   # (process, its start-up line) not waited for yet
         if arm.urdf is not None:
-            self.start_description()
+            self.start_description(wait=False)
 
     def event(self, label):
         """Record the wall-clock time of a kill or restart, for the figures and checks."""
         self.events.append((label, time.time_ns()))
 
-    def start_description(self):
+    def start_description(self, wait=True):
         """Latch the arm's URDF on /robot_description, as robot_state_publisher does."""
         self.description = self.spawn(
             [PYTHON, '-m', 'cnf_fuzzy_ros.ros.robot_description', self.arm.urdf], self.env,
             cwd=str(REPO))
-        wait_for_log(self.spawn, self.description, 'published')
+        self.started(self.description, 'published', wait)
 
-    def start_recorder(self):
+    def started(self, proc, text, wait):
+        """Wait for ``text`` in the log of ``proc`` now, or (``wait`` False) in wait_started."""
+        if wait:
+            wait_for_log(self.spawn, proc, text)
+        else:
+            self.starting.append((proc, text))
+        return proc
+
+    def wait_started(self):
+        """
+        Wait for the start-up line of every process started with ``wait`` False.
+
+        The processes of a scenario start together: one after the other, each waited for,
+        they took 15-18 s per scenario on the loaded two-core machine, mostly Python and
+        rclpy start-up.  The order they come up in does not matter: the plant sets t = 0
+        once the controller is connected, the controller answers only states that have a
+        reference, and the RMS window opens SETTLE_S after its first command.
+        """
+        for proc, text in self.starting:
+            wait_for_log(self.spawn, proc, text)
+        self.starting = []
+
+    def start_recorder(self, wait=True):
         self.recorder = self.spawn(recorder_command(self.bag, topics=RECORDED_TOPICS),
                                    self.env, cwd=str(REPO))
-        wait_for_log(self.spawn, self.recorder, 'recording')
+        self.started(self.recorder, 'recording', wait)
 
-    def start_trajectory(self, sim_time):
+    def start_trajectory(self, sim_time, wait=True):
         self.trajectory = self.spawn(node_argv(
             'trajectory_node', '-p', f'use_sim_time:={str(sim_time).lower()}',
             '-p', f'reference.publish_rate:={RATE}', *self.arm.node_args()), self.env,
             cwd=str(REPO))
-        wait_for_log(self.spawn, self.trajectory, 'reference for')
+        self.started(self.trajectory, 'reference for', wait)
 
     def controller_argv(self, sim_time, extra=()):
         return node_argv('controller_node', '-p', 'simulation.mode:=realtime',
@@ -203,11 +226,10 @@ class Loop:
                          '-p', 'adaptive.save_period:=0.25', *self.arm.controller_args(),
                          *extra)
 
-    def start_controller(self, sim_time, extra=(), wait_for='watchdog'):
+    def start_controller(self, sim_time, extra=(), wait_for='watchdog', wait=True):
         self.controller = self.spawn(self.controller_argv(sim_time, extra), self.env,
                                      cwd=str(REPO))
-        wait_for_log(self.spawn, self.controller, wait_for)
-        return self.controller
+        return self.started(self.controller, wait_for, wait)
 
     def start_plant(self, wait=True):
         """
@@ -217,8 +239,9 @@ class Loop:
         :meth:`wait_for_plant_start`): the trajectory node then already knows the
         /clock publisher when t = 0 comes (discovery can take seconds on a busy machine).
         """
+        # use_sim_time: the plant publishes /clock, which the reference and controller follow
         self.plant = self.spawn(node_argv(
-            'plant_node', '-p', 'simulation.mode:=realtime',
+            'plant_node', '-p', 'simulation.mode:=realtime', '-p', 'use_sim_time:=true',
             '-p', f'simulation.control_rate:={RATE}', *self.arm.node_args()), self.env,
             cwd=str(REPO))
         if wait:
@@ -391,10 +414,11 @@ def summarise(bag, duration, logs, arm=PAPER):
 def run_clean(spawn, env, workdir, duration, name='clean', arm=PAPER):
     """Run plant_sim in realtime without faults: the reference run."""
     loop = Loop(spawn, env, workdir, name + arm.suffix(), arm)
-    loop.start_recorder()
+    loop.start_recorder(wait=False)
     loop.start_plant(wait=False)
-    loop.start_trajectory(sim_time=True)
-    loop.start_controller(sim_time=True)
+    loop.start_trajectory(sim_time=True, wait=False)
+    loop.start_controller(sim_time=True, wait=False)
+    loop.wait_started()
     loop.run_window(duration)
     return summarise(loop.bag, duration, loop.finish(), arm)
 
@@ -402,10 +426,11 @@ def run_clean(spawn, env, workdir, duration, name='clean', arm=PAPER):
 def run_driver(spawn, env, workdir, duration, arm=PAPER):
     """Run the loop on the joint_state_broadcaster-shaped stand-in driver."""
     loop = Loop(spawn, env, workdir, 'driver' + arm.suffix(), arm)
-    loop.start_recorder()
-    loop.start_trajectory(sim_time=False)
+    loop.start_recorder(wait=False)
+    loop.start_trajectory(sim_time=False, wait=False)
     loop.start_driver()
-    loop.start_controller(sim_time=False)
+    loop.start_controller(sim_time=False, wait=False)
+    loop.wait_started()
     loop.run_window(duration)
     logs = loop.finish()
     stop(spawn, loop.plant)
@@ -416,11 +441,13 @@ def run_driver(spawn, env, workdir, duration, arm=PAPER):
 def run_disturbed(spawn, env, workdir, duration, name, arm=PAPER):
     """Run the loop with the fault relay between the plant and the controller."""
     loop = Loop(spawn, env, workdir, name + arm.suffix(), arm)
-    loop.start_recorder()
+    loop.start_recorder(wait=False)
     loop.start_plant(wait=False)
-    loop.start_trajectory(sim_time=True)
+    loop.start_trajectory(sim_time=True, wait=False)
     loop.start_relay(DISTURBED[name])
-    loop.start_controller(sim_time=True, extra=['-r', 'joint_states:=/joint_states_faulty'])
+    loop.start_controller(sim_time=True, extra=['-r', 'joint_states:=/joint_states_faulty'],
+                          wait=False)
+    loop.wait_started()
     loop.run_window(duration)
     return summarise(loop.bag, duration, loop.finish(), arm)
 
@@ -428,10 +455,11 @@ def run_disturbed(spawn, env, workdir, duration, name, arm=PAPER):
 def run_restarts(spawn, env, workdir, phase=4.0, outage=1.0, recovery=5.0):
     """Kill and restart the plant, then the controller (theta from its periodic save)."""
     loop = Loop(spawn, env, workdir, 'restarts')
-    loop.start_recorder()
+    loop.start_recorder(wait=False)
     loop.start_plant(wait=False)
-    loop.start_trajectory(sim_time=True)
-    first = loop.start_controller(sim_time=True)
+    loop.start_trajectory(sim_time=True, wait=False)
+    first = loop.start_controller(sim_time=True, wait=False)
+    loop.wait_started()
     wait_for_log(spawn, first, FIRST_COMMAND)
     time.sleep(SETTLE_S)   # the recorder has found the controller; the transient is over
     loop.event('start')
@@ -592,7 +620,8 @@ def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0, arm=PAPER):
     """
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     loop = Loop(spawn, env, workdir, 'garbage' + arm.suffix(), arm)
-    controller = loop.start_controller(sim_time=False)
+    controller = loop.start_controller(sim_time=False, wait=False)
+    loop.wait_started()
     joints, n_joints = list(arm.joints), arm.n_joints
     context = rclpy.Context()
     rclpy.init(context=context)
