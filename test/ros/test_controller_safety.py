@@ -39,23 +39,32 @@ def controller_argv(*ros_args):
             '-p', 'simulation.realtime_diagnostics_decimation:=1', *ros_args]
 
 
-@pytest.mark.parametrize('content, words', [
-    ('{', 'not valid JSON'),
-    (None, "joints is ['a', 'b']"),
-])
+#: case -> (theta file content, None: a valid file of other joints; words of the refusal)
+UNUSABLE_THETA_FILES = {
+    'not_json': ('{', 'not valid JSON'),
+    'other_joints': (None, "joints is ['a', 'b']"),
+}
+
+
 def test_an_unusable_theta_file_refuses_the_start_without_a_traceback(ros_env, spawn,
-                                                                      tmp_path, content,
-                                                                      words):
-    path = tmp_path / 'theta.json'
-    if content is None:
-        save_theta(str(path), TrackingController('cnf_af2'), ['a', 'b'])
-    else:
-        path.write_text(content)
-    proc = spawn(controller_argv('-p', f'adaptive.theta_file:={path}'), ros_env)
-    assert proc.wait(timeout=60) == 2
-    log = spawn.read_log(proc)
-    assert 'Traceback' not in log
-    assert "refusing to start: parameter 'adaptive.theta_file'" in log and words in log, log
+                                                                      tmp_path):
+    """Each case in its own controller process; all start at once (start-up is most of it)."""
+    procs = {}
+    for case, (content, _) in UNUSABLE_THETA_FILES.items():
+        path = tmp_path / f'{case}.json'
+        if content is None:
+            save_theta(str(path), TrackingController('cnf_af2'), ['a', 'b'])
+        else:
+            path.write_text(content)
+        procs[case] = spawn(controller_argv('-p', f'adaptive.theta_file:={path}',
+                                            '-r', f'__ns:=/theta_{case}'), ros_env)
+    for case, proc in procs.items():
+        assert proc.wait(timeout=60) == 2, (case, spawn.read_log(proc))
+        log = spawn.read_log(proc)
+        words = UNUSABLE_THETA_FILES[case][1]
+        assert 'Traceback' not in log, (case, log)
+        assert "refusing to start: parameter 'adaptive.theta_file'" in log and words in log, \
+            (case, log)
 
 
 @pytest.fixture

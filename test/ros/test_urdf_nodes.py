@@ -140,11 +140,11 @@ def test_plant_and_trajectory_take_the_urdf_from_the_topic_and_run_its_joints(
     assert all(len(s.position) == len(s.velocity) == len(s.effort) == 6 for s in states)
     assert all(math.isfinite(v) for s in states for v in s.position)
     lower, upper = cfg.arm.lower, cfg.arm.upper
-    for msg in references:
-        assert list(msg.joint_names) == joints
-        (point,) = msg.points
-        assert len(point.positions) == len(point.velocities) == 6
-        assert all(lo <= q <= hi for q, lo, hi in zip(point.positions, lower, upper))
+    for msg in references:   # (a window of points, or one point: every point is checked)
+        assert list(msg.joint_names) == joints and msg.points
+        for point in msg.points:
+            assert len(point.positions) == len(point.velocities) == 6
+            assert all(lo <= q <= hi for q, lo, hi in zip(point.positions, lower, upper))
     for proc in (plant, trajectory):
         spawn.stop(proc)
         assert proc.wait(timeout=20) == 0, spawn.read_log(proc)
