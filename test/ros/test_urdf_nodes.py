@@ -153,22 +153,31 @@ def test_plant_and_trajectory_take_the_urdf_from_the_topic_and_run_its_joints(
     assert 'Traceback' not in log + spawn.read_log(trajectory)
 
 
-@pytest.mark.parametrize('module, name', [('plant_node', 'plant_sim'),
-                                          ('trajectory_node', 'trajectory_generator')])
-def test_a_bad_urdf_on_the_topic_is_one_line_and_exit_2(ros, ros_env, spawn, module, name):
+#: node module -> its node name
+NODES = {'plant_node': 'plant_sim', 'trajectory_node': 'trajectory_generator'}
+
+
+def test_a_bad_urdf_on_the_topic_is_one_line_and_exit_2(ros, ros_env, spawn):
+    """Each node in its own namespace; both start at once (start-up is most of it)."""
     node, executor = ros
-    ns = f'/bad_urdf_{name}'
-    proc = spawn(node_argv(module, '-p', 'model.source:=urdf', '-r', f'__ns:={ns}'), ros_env)
-    wait_for_log(spawn, proc, 'waiting for')
-    description = node.create_publisher(String, f'{ns}/robot_description',
-                                        ROBOT_DESCRIPTION_QOS)
+    procs, descriptions = {}, []
+    for module, name in NODES.items():
+        procs[module] = spawn(node_argv(module, '-p', 'model.source:=urdf',
+                                        '-r', f'__ns:=/bad_urdf_{name}'), ros_env)
     try:
-        description.publish(String(data='<robot name="broken"><link name="a"></robot>'))
-        spin_until(executor, lambda: proc.poll() is not None)
+        for module, name in NODES.items():
+            wait_for_log(spawn, procs[module], 'waiting for')
+            description = node.create_publisher(String, f'/bad_urdf_{name}/robot_description',
+                                                ROBOT_DESCRIPTION_QOS)
+            descriptions.append(description)
+            description.publish(String(data='<robot name="broken"><link name="a"></robot>'))
+        spin_until(executor, lambda: all(p.poll() is not None for p in procs.values()))
     finally:
-        node.destroy_publisher(description)
-    log = spawn.read_log(proc)
-    assert proc.returncode == 2, log
-    lines = [line for line in log.splitlines() if 'refusing to start' in line]
-    assert len(lines) == 1 and "'robot_description'" in lines[0], log
-    assert 'not well-formed XML' in lines[0] and 'Traceback' not in log
+        for description in descriptions:
+            node.destroy_publisher(description)
+    for module, proc in procs.items():
+        log = spawn.read_log(proc)
+        assert proc.returncode == 2, (module, log)
+        lines = [line for line in log.splitlines() if 'refusing to start' in line]
+        assert len(lines) == 1 and "'robot_description'" in lines[0], (module, log)
+        assert 'not well-formed XML' in lines[0] and 'Traceback' not in log, (module, log)
