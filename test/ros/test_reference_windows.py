@@ -120,3 +120,42 @@ def test_windows_are_followed_between_points_and_a_stopped_generator_engages_the
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.0005)
     assert 'watchdog engaged' in spawn.read_log(controller)
+
+
+def test_on_sim_time_a_window_goes_out_every_50_ms_of_clock_and_again_when_it_goes_back(
+        ros, ros_env, spawn):
+    """
+    Windows follow /clock: at the first clock step, then every 1 / window_rate of it.
+
+    A clock that goes back (a restarted plant) gets a window at once.  Oracle: the
+    stamps of the windows, from the clock steps sent here.
+    """
+    node, executor = ros
+    ns = f'{NS}_clock'
+    proc = spawn([sys.executable, '-m', 'cnf_fuzzy_ros.ros.trajectory_node', '--ros-args',
+                  '-p', 'use_sim_time:=true', '-r', f'__ns:={ns}',
+                  '-r', f'/clock:={ns}/clock'], ros_env)
+    windows = []
+    sub = node.create_subscription(
+        JointTrajectory, f'{ns}/joint_reference',
+        lambda m: windows.append((stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec) // MS,
+                                  len(m.points))), QOS)
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    clock_pub = node.create_publisher(ClockMsg, f'{ns}/clock', QOS)
+    wait_for_log(spawn, proc, 'reference for')
+    spin_until(executor, lambda: sub.get_publisher_count() > 0
+               and clock_pub.get_subscription_count() > 0 and windows, 30)
+    windows.clear()   # the resend to this new subscriber
+
+    def clock(ms):
+        msg = ClockMsg()
+        msg.clock.sec, msg.clock.nanosec = divmod(ms * MS, 1_000_000_000)
+        clock_pub.publish(msg)
+    for ms in [*range(1, 121), 30, 31]:     # 120 -> 30: the clock went back
+        clock(ms)
+        executor.spin_once(timeout_sec=0.001)
+    spin_until(executor, lambda: len(windows) >= 4, 20, lambda: windows)
+    spin_until(executor, lambda: False if len(windows) < 4 else True, 1)
+    assert windows == [(1, 101), (51, 101), (101, 101), (30, 101)], windows
+    spawn.stop(proc)
+    assert proc.wait(timeout=20) == 0

@@ -418,7 +418,9 @@ def test_trajectory_publishes_every_point_once_for_each_clock_step(ros, ros_env,
     node, executor = ros
     ns = '/trajectory_clock'
     proc = spawn(node_argv('trajectory_node', '-p', 'use_sim_time:=true',
-                           '-p', 'reference.publish_rate:=1000.0', '-r', f'__ns:={ns}',
+                           '-p', 'reference.publish_rate:=1000.0',
+                           '-p', 'reference.window_duration:=0.0',   # single points
+                           '-r', f'__ns:={ns}',
                            '-r', f'/clock:={ns}/clock'), ros_env)
     points = []
     sub = node.create_subscription(
