@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_isolation import in_process_node, wait_for_log
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -140,7 +141,6 @@ def test_on_sim_time_a_window_goes_out_every_50_ms_of_clock_and_again_when_it_go
         JointTrajectory, f'{ns}/joint_reference',
         lambda m: windows.append((stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec) // MS,
                                   len(m.points))), QOS)
-    from rosgraph_msgs.msg import Clock as ClockMsg
     clock_pub = node.create_publisher(ClockMsg, f'{ns}/clock', QOS)
     wait_for_log(spawn, proc, 'reference for')
     spin_until(executor, lambda: sub.get_publisher_count() > 0
@@ -155,7 +155,7 @@ def test_on_sim_time_a_window_goes_out_every_50_ms_of_clock_and_again_when_it_go
         clock(ms)
         executor.spin_once(timeout_sec=0.001)
     spin_until(executor, lambda: len(windows) >= 4, 20, lambda: windows)
-    spin_until(executor, lambda: False if len(windows) < 4 else True, 1)
+    executor.spin_once(timeout_sec=0.5)   # nothing more comes
     assert windows == [(1, 101), (51, 101), (101, 101), (30, 101)], windows
     spawn.stop(proc)
     assert proc.wait(timeout=20) == 0
