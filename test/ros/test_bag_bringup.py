@@ -103,6 +103,14 @@ def _period_and_count():
     return dt_ns, int(round(DURATION * 1e9 / dt_ns))
 
 
+def _windows():
+    """Return the reference's window period [ns] and its windows in a run of DURATION."""
+    dt_ns, periods = _period_and_count()
+    window_ns = int(round(1e9 / make_config()['reference.window_rate']))
+    # one window per window period of simulated time, stamped 0 .. <= t_{N-1}
+    return window_ns, (periods - 1) * dt_ns // window_ns + 1
+
+
 def test_every_topic_of_every_bag_has_one_message_per_period(bringup):
     _, document, _ = bringup
     dt_ns, periods = _period_and_count()
@@ -111,12 +119,14 @@ def test_every_topic_of_every_bag_has_one_message_per_period(bringup):
         name = entry['controller']
         assert set(counted) == set(topic_contract.TOPIC_TYPES) - {topic_contract.DIAGNOSTICS}
         for topic, (count, stamps) in counted.items():
-            # a re-sent reference point counts once: one per period is about stamps
+            # a re-sent reference window counts once: one per window period is about stamps
             per_period = len(stamps) if topic == topic_contract.JOINT_REFERENCE else count
-            assert abs(per_period - periods) <= 1, f'{name} {topic}: {per_period} messages'
+            step_ns, want = _windows() if topic == topic_contract.JOINT_REFERENCE \
+                else (dt_ns, periods)
+            assert abs(per_period - want) <= 1, f'{name} {topic}: {per_period} messages'
             if stamps:
                 gaps = np.diff(stamps)
-                assert stamps[0] == 0 and np.all(gaps == dt_ns), \
+                assert stamps[0] == 0 and np.all(gaps == step_ns), \
                     f'{name} {topic}: a period is missing or doubled'
 
 
@@ -132,12 +142,12 @@ def test_run_json_counts_agree_with_the_bag_and_say_complete(bringup):
             assert counts[topic]['messages'] == messages, topic
             assert counts[topic]['recorded'] == recorded, topic
         # the rule: N states, F, clocks and steps; the commands add the shutdown zero,
-        # the references one period of look-ahead
+        # the references are one window per window period
         assert {t: c['expected'] for t, c in counts.items()} == {
             topic_contract.JOINT_STATES: periods, topic_contract.PLANT_UNCERTAINTY: periods,
             topic_contract.CLOCK: periods, topic_contract.CONTROLLER_INTERNALS: periods,
             topic_contract.EFFORT_COMMANDS: periods + 1,
-            topic_contract.JOINT_REFERENCE: periods + 1}
+            topic_contract.JOINT_REFERENCE: _windows()[1]}
         assert all(c['recorded'] == c['expected'] for c in counts.values()), counts
         assert entry['bag_incomplete'] == []
     assert 'incomplete' not in stderr
