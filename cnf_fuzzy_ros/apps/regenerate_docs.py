@@ -12,7 +12,8 @@ Regenerate the committed results under docs/ and the README tables made from the
 Run from a source checkout (the repository root is found next to the package, or
 given with ``--root``).  What it writes:
 
-* ``report.md`` and the plots of ``docs/tuning`` and ``docs/tuning_ur5e``, re-rendered
+* ``report.md`` and the plots of ``docs/tuning``, ``docs/tuning_ur5e`` and
+  ``docs/tuning_torque_limit``, re-rendered
   from their committed ``results.json`` (:data:`TUNING_REPORTS`).  The tuner itself
   (cnf_fuzzy_tune, which wrote those and ``config/tuned.yaml``, ``config/tuned_ur5e.yaml``)
   is not rerun here: it searches for up to 15 minutes; its command is in each file;
@@ -78,7 +79,7 @@ def regenerate_offline(root):
 
 
 #: The committed cnf_fuzzy_tune results (their commands are in results.json).
-TUNING_REPORTS = ('docs/tuning', 'docs/tuning_ur5e')
+TUNING_REPORTS = ('docs/tuning', 'docs/tuning_ur5e', 'docs/tuning_torque_limit')
 
 
 def regenerate_tuning_reports(root):
