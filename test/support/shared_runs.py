@@ -27,7 +27,7 @@ def run_key(cfg, controller=None, duration=None, dt=None):
 
 def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
              model_error=None):
-    """Return core.simulation.simulate(...), run once per key in this process."""
+    """Run core.simulation.simulate once per key in this process; return its result."""
     if uncertainty is not None or model_error is not None:
         return simulation.simulate(cfg, controller, duration, dt, uncertainty, model_error)
     key = run_key(cfg, controller, duration, dt)

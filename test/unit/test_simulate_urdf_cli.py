@@ -19,7 +19,7 @@ UR5E = os.path.join(SOURCE_ROOT, 'config', 'robots', 'ur5e.urdf')
 
 @pytest.fixture
 def sim(capsys):
-    """Return sim(*args): cnf_fuzzy_sim's main with args; (returncode, stdout, stderr)."""
+    """Return a runner of cnf_fuzzy_sim's main: its exit code, stdout and stderr."""
     def run(*args):
         capsys.readouterr()
         code = simulate.main(list(args))
