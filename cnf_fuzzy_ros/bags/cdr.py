@@ -1,5 +1,5 @@
 """
-Decoding the CDR messages of a bag into numpy arrays, fast (ROS-free); fixed-layout encoding.
+Decoding the CDR messages of a bag into numpy arrays, fast (ROS-free).
 
 Messages of one publisher share their layout (length, joint names, array label), so one
 message per layout is parsed, its field offsets are checked against rosbags'
@@ -7,15 +7,12 @@ deserializer, and the numbers of all messages whose other bytes are the same are
 as arrays at once.  A message that differs is deserialized on its own.  Joint states
 are mapped by joint name (core.joint_order.JointOrder) into the configured joint order.
 
-The same offsets serve the other way (:class:`FixedLayout`): a publisher whose messages
-keep one layout (plant_sim's joint states, F and /clock) serializes one message, then
-rewrites only its stamp and numbers in place and publishes the bytes, at a third of the
-cost of converting a Python message each period.  :func:`internals_stamp_offset` finds
-where an internals row's state stamp sits, so a listener reads it without decoding.
+The field offsets come from bags.cdr_layout, which also writes such messages.
 """
 
 import struct
 
+from cnf_fuzzy_ros.bags.cdr_layout import _CDR_LE, _joint_state_fields, _multiarray_fields
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import TYPESTORE
 from cnf_fuzzy_ros.core import topic_contract
@@ -23,58 +20,7 @@ from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
 import numpy as np
 from rosbags.typesys import get_typestore
 
-__all__ = ['FixedLayout', 'internals_stamp_offset', 'TopicDecoder']
-
-_U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
-_CDR_LE = b'\x00\x01\x00\x00'
-
-
-def _align(position, size):
-    return position + (-position % size)
-
-
-def _skip_string(body, position):
-    position = _align(position, 4)
-    return position + 4 + _U32.unpack_from(body, position)[0]
-
-
-def _float_sequence(body, position):
-    """Return (position after it, (data offset, count)) of the float64[] at ``position``."""
-    position = _align(position, 4)
-    count = _U32.unpack_from(body, position)[0]
-    position += 4
-    if count:
-        position = _align(position, 8)
-    return position + 8 * count, (position, count)
-
-
-def _joint_state_fields(raw):
-    """Return [(offset in raw, count)] of JointState's position, velocity, effort."""
-    body = memoryview(raw)[4:]
-    position = _align(_skip_string(body, 8), 4)  # after stamp and frame_id
-    names = _U32.unpack_from(body, position)[0]
-    position += 4
-    for _ in range(names):
-        position = _skip_string(body, position)
-    fields = []
-    for _ in range(3):
-        position, (offset, count) = _float_sequence(body, position)
-        fields.append((offset + 4, count))
-    return fields
-
-
-def _multiarray_fields(raw):
-    """Return [(offset in raw, count)] of Float64MultiArray's data."""
-    body = memoryview(raw)[4:]
-    dims = _U32.unpack_from(body, 0)[0]
-    position = 4
-    for _ in range(dims):
-        position = _align(_skip_string(body, position), 4) + 8  # label, size, stride
-    position = _align(position, 4) + 4  # data_offset
-    _, (offset, count) = _float_sequence(body, position)
-    return [(offset + 4, count)]
-
+__all__ = ['TopicDecoder']
 
 def _take_fields(raws, fields, stamped):
     """
@@ -234,68 +180,3 @@ def _check_layout(path, topic, message, index, n_joints):
         raise BagError(f'{path}: {topic} message {index + 1} holds the internals of '
                        f'{found} joints, its other messages those of {n_joints}')
     return found
-
-
-class FixedLayout:
-    """
-    A serialized message of fixed layout whose stamp and float64[] fields are rewritten.
-
-    ``raw``: one little-endian CDR message whose first field is a std_msgs/Header or a
-    builtin_interfaces/Time; ``fields``: [(offset in raw, count)] of its float64[]
-    fields.  :meth:`pack` returns the bytes of the same message with a new stamp and new
-    numbers: what rosbags serializes for those values (a unit test checks it, and that
-    rclpy reads them back).  Build one with :meth:`joint_state` or :meth:`clock`.
-    """
-
-    def __init__(self, raw, fields=()):
-        if bytes(raw[:4]) != _CDR_LE:
-            raise ValueError('not a little-endian CDR message')
-        self.buffer = bytearray(raw)
-        self.fields = tuple((struct.Struct(f'<{count}d'), offset) for offset, count in fields)
-
-    @classmethod
-    def joint_state(cls, names, position=True, velocity=True):
-        """
-        Return the layout of a sensor_msgs/JointState of ``names``.
-
-        Its fields are position, velocity and effort, one entry per name; without
-        ``position`` (``velocity``) that sequence is empty, as in plant_sim's F message.
-        """
-        ts = get_typestore(TYPESTORE)
-        types = ts.types
-        n = len(names)
-        header = types['std_msgs/msg/Header'](
-            stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id='')
-        message = types['sensor_msgs/msg/JointState'](
-            header=header, name=list(names), position=np.zeros(n if position else 0),
-            velocity=np.zeros(n if velocity else 0), effort=np.zeros(n))
-        raw = ts.serialize_cdr(message, 'sensor_msgs/msg/JointState')
-        return cls(raw, _joint_state_fields(raw))
-
-    @classmethod
-    def clock(cls):
-        """Return the layout of a rosgraph_msgs/Clock (the stamp is all of it)."""
-        ts = get_typestore(TYPESTORE)
-        types = ts.types
-        message = types['rosgraph_msgs/msg/Clock'](
-            clock=types['builtin_interfaces/msg/Time'](sec=0, nanosec=0))
-        return cls(ts.serialize_cdr(message, 'rosgraph_msgs/msg/Clock'))
-
-    def pack(self, sec, nanosec, *values):
-        """Return the message stamped (sec, nanosec) with ``values`` (one per field)."""
-        buffer = self.buffer
-        _STAMP.pack_into(buffer, 4, sec, nanosec)
-        for (layout, offset), numbers in zip(self.fields, values):
-            layout.pack_into(buffer, offset, *numbers)
-        return bytes(buffer)
-
-
-def internals_stamp_offset(raw):
-    """
-    Return the offset in ``raw`` of a Float64MultiArray's data (its first float64).
-
-    An internals row (topic_contract.internals_fields) starts with the state stamp's sec
-    and nanosec, so ``struct.unpack_from('<2d', raw, offset)`` reads them; the offset is
-    the same for every message of one layout (one length).
-    """
-    return _multiarray_fields(raw)[0][0]

@@ -31,7 +31,7 @@ the plant's use_sim_time parameter is true (a run whose other nodes follow the
 simulated time); a realtime run without it publishes no /clock at all, and its nodes
 use wall time.  The plant is the clock: it never listens to /clock itself.  Joint
 states, F and /clock are serialized once and then rewritten in place each period
-(bags.cdr.FixedLayout), a third of the cost of converting a Python message.
+(bags.cdr_layout.FixedLayout), a third of the cost of converting a Python message.
 While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
 once simulation.wait_for_subscribers joint state subscribers and a command publisher
 are matched, and each subscriber of its topics that the graph shows is matched too (at
@@ -44,7 +44,7 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.bags.cdr import FixedLayout
+from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.core.schema import PLANT
 from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT, EFFORT_COMMANDS, JOINT_STATES

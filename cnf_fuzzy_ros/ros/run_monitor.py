@@ -26,7 +26,8 @@ import os
 import struct
 import time
 
-from cnf_fuzzy_ros.bags.cdr import internals_stamp_offset, TopicDecoder
+from cnf_fuzzy_ros.bags.cdr import TopicDecoder
+from cnf_fuzzy_ros.bags.cdr_layout import internals_stamp_offset
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import header_stamp_ns
 from cnf_fuzzy_ros.core.schema import CONTROLLER

@@ -1,9 +1,9 @@
-"""bags.cdr.FixedLayout: a message rewritten in place is the message serialized anew."""
+"""bags.cdr_layout.FixedLayout: a message rewritten in place is the message serialized anew."""
 
 import struct
 
 from builtin_interfaces.msg import Time
-from cnf_fuzzy_ros.bags.cdr import FixedLayout, internals_stamp_offset
+from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout, internals_stamp_offset
 from cnf_fuzzy_ros.bags.writer import TYPESTORE
 from cnf_fuzzy_ros.core import topic_contract
 import numpy as np

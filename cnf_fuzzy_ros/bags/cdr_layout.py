@@ -1,0 +1,144 @@
+"""
+The CDR layout of the package's fixed-layout messages: field offsets, and writing them.
+
+ROS-free and light (struct only; no rosbags, no numpy), so that plant_sim can import
+it.  Little-endian CDR as rclpy sends it: a 4-byte encapsulation header, then the
+fields, each aligned to its size from the end of that header; a string is a uint32
+length (with the NUL) and its bytes and NUL; a sequence a uint32 count and its items.
+
+bags.cdr reads bags with the offsets found here.  :class:`FixedLayout` goes the other
+way: a publisher whose messages keep one layout (plant_sim's joint states, F and
+/clock) lays one message out once, then rewrites only its stamp and numbers in place and
+publishes the bytes, at a third of the cost of converting a Python message each period.
+:func:`internals_stamp_offset` finds where an internals row's state stamp sits, so a
+listener reads it without decoding.
+"""
+
+import struct
+
+__all__ = ['FixedLayout', 'internals_stamp_offset']
+
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_CDR_LE = b'\x00\x01\x00\x00'
+
+
+def _align(position, size):
+    return position + (-position % size)
+
+
+def _skip_string(body, position):
+    position = _align(position, 4)
+    return position + 4 + _U32.unpack_from(body, position)[0]
+
+
+def _float_sequence(body, position):
+    """Return (position after it, (data offset, count)) of the float64[] at ``position``."""
+    position = _align(position, 4)
+    count = _U32.unpack_from(body, position)[0]
+    position += 4
+    if count:
+        position = _align(position, 8)
+    return position + 8 * count, (position, count)
+
+
+def _joint_state_fields(raw):
+    """Return [(offset in raw, count)] of JointState's position, velocity, effort."""
+    body = memoryview(raw)[4:]
+    position = _align(_skip_string(body, 8), 4)  # after stamp and frame_id
+    names = _U32.unpack_from(body, position)[0]
+    position += 4
+    for _ in range(names):
+        position = _skip_string(body, position)
+    fields = []
+    for _ in range(3):
+        position, (offset, count) = _float_sequence(body, position)
+        fields.append((offset + 4, count))
+    return fields
+
+
+def _multiarray_fields(raw):
+    """Return [(offset in raw, count)] of Float64MultiArray's data."""
+    body = memoryview(raw)[4:]
+    dims = _U32.unpack_from(body, 0)[0]
+    position = 4
+    for _ in range(dims):
+        position = _align(_skip_string(body, position), 4) + 8  # label, size, stride
+    position = _align(position, 4) + 4  # data_offset
+    _, (offset, count) = _float_sequence(body, position)
+    return [(offset + 4, count)]
+
+
+def _put_u32(body, value):
+    body.extend(bytes(-len(body) % 4))
+    body.extend(_U32.pack(value))
+
+
+def _put_string(body, text):
+    data = text.encode() + b'\x00'
+    _put_u32(body, len(data))
+    body.extend(data)
+
+
+class FixedLayout:
+    """
+    A serialized message of fixed layout whose stamp and float64[] fields are rewritten.
+
+    ``raw``: one little-endian CDR message whose first field is a std_msgs/Header or a
+    builtin_interfaces/Time; ``fields``: [(offset in raw, count)] of its float64[]
+    fields.  :meth:`pack` returns the bytes of the same message with a new stamp and new
+    numbers: what rosbags serializes for those values (a unit test checks it, and that
+    rclpy reads them back).  Build one with :meth:`joint_state` or :meth:`clock`.
+    """
+
+    def __init__(self, raw, fields=()):
+        if bytes(raw[:4]) != _CDR_LE:
+            raise ValueError('not a little-endian CDR message')
+        self.buffer = bytearray(raw)
+        self.fields = tuple((struct.Struct(f'<{count}d'), offset) for offset, count in fields)
+
+    @classmethod
+    def joint_state(cls, names, position=True, velocity=True):
+        """
+        Return the layout of a sensor_msgs/JointState of ``names``, stamp 0, frame ''.
+
+        Its fields are position, velocity and effort, one entry per name; without
+        ``position`` (``velocity``) that sequence is empty, as in plant_sim's F message.
+        """
+        n = len(names)
+        body = bytearray(_STAMP.pack(0, 0))
+        _put_string(body, '')                       # header.frame_id
+        _put_u32(body, n)
+        for name in names:
+            _put_string(body, name)
+        for count in (n if position else 0, n if velocity else 0, n):
+            _put_u32(body, count)
+            if count:
+                body.extend(bytes(-len(body) % 8))   # float64 aligned to 8 in the body
+                body.extend(bytes(8 * count))
+        raw = _CDR_LE + bytes(body)
+        return cls(raw, _joint_state_fields(raw))
+
+    @classmethod
+    def clock(cls):
+        """Return the layout of a rosgraph_msgs/Clock (the stamp is all of it)."""
+        return cls(_CDR_LE + _STAMP.pack(0, 0))
+
+    def pack(self, sec, nanosec, *values):
+        """Return the message stamped (sec, nanosec) with ``values`` (one per field)."""
+        buffer = self.buffer
+        _STAMP.pack_into(buffer, 4, sec, nanosec)
+        for (layout, offset), numbers in zip(self.fields, values):
+            layout.pack_into(buffer, offset, *numbers)
+        return bytes(buffer)
+
+
+def internals_stamp_offset(raw):
+    """
+    Return the offset in ``raw`` of a Float64MultiArray's data (its first float64).
+
+    An internals row (topic_contract.internals_fields) starts with the state stamp's sec
+    and nanosec, so ``struct.unpack_from('<2d', raw, offset)`` reads them; the offset is
+    the same for every message of one layout (one length).
+    """
+    return _multiarray_fields(raw)[0][0]
