@@ -22,6 +22,7 @@ from rosbags.typesys import get_typestore
 
 __all__ = ['TopicDecoder']
 
+
 def _take_fields(raws, fields, stamped):
     """
     Take float64 fields (and the header stamp) of same-length messages as arrays.
