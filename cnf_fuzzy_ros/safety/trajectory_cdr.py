@@ -11,7 +11,8 @@ skipped) are read straight from the CDR bytes:
 - :class:`WindowReader`: the windows of one publisher share their layout (lengths of
   frame_id, names and every array), so the first message of a layout is decoded point
   by point and its offsets kept; a later message whose length, names and every count
-  match is read as numpy arrays at those offsets at once;
+  match is read as numpy arrays at those offsets at once (a short message, a single
+  point say, is decoded point by point: cheaper there);
 - :func:`checked_points`: the controller's input checks (input_validation
   ReferenceInput) for a whole window at once when they all pass, else None so that the
   caller takes the point-by-point path that names the problem.
@@ -32,6 +33,12 @@ _U32 = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')
 _CDR_LE = (0, 1)      # encapsulation kind CDR_LE (XCDR1 little endian)
 _CODECS = {}          # joint count -> struct of that many float64
+
+
+#: Shorter messages (single points, windows of a few points) are decoded point by point:
+#: up to about 11 points of 2 joints (1020 bytes) numpy's per-call overhead costs as
+#: much as it saves (measured on the development machine).
+SMALL_MESSAGE_BYTES = 1100
 
 
 class CdrError(ValueError):
@@ -56,26 +63,9 @@ def decode_joint_trajectory(raw, offsets=None):
     positions, velocities and accelerations (None when empty) and of time_from_start,
     and at the end the offset where the points begin.
     """
-    if len(raw) < 4 or tuple(raw[:2]) != _CDR_LE:
-        raise CdrError('not a little-endian CDR message')
     body = memoryview(raw)[4:]
+    stamp, names, count, at = _head(raw, body)
     try:
-        sec, nanosec = _STAMP.unpack_from(body, 0)
-        stamp = sec * 1_000_000_000 + nanosec
-        at = 8
-        at += 4 + _U32.unpack_from(body, at)[0]           # frame_id
-        at += -at % 4
-        (count,) = _U32.unpack_from(body, at)
-        at += 4
-        names = []
-        for _ in range(count):
-            at += -at % 4
-            (length,) = _U32.unpack_from(body, at)
-            names.append(bytes(body[at + 4:at + 3 + length]).decode())
-            at += 4 + length
-        at += -at % 4
-        (count,) = _U32.unpack_from(body, at)
-        at += 4
         points_at = at
         points = []
         unpack_u32 = _U32.unpack_from
@@ -102,9 +92,33 @@ def decode_joint_trajectory(raw, offsets=None):
             points.append((stamp + sec * 1_000_000_000 + nanosec, *fields[:3]))
         if offsets is not None:
             offsets.append(points_at)
-    except (struct.error, UnicodeDecodeError) as error:
+    except struct.error as error:
         raise CdrError(f'truncated or malformed JointTrajectory: {error}') from None
     return stamp, names, points
+
+
+def _head(raw, body):
+    """Return (stamp [ns], joint_names, point count, body offset of the first point)."""
+    if len(raw) < 4 or tuple(raw[:2]) != _CDR_LE:
+        raise CdrError('not a little-endian CDR message')
+    try:
+        sec, nanosec = _STAMP.unpack_from(body, 0)
+        at = 8
+        at += 4 + _U32.unpack_from(body, at)[0]           # frame_id
+        at += -at % 4
+        (count,) = _U32.unpack_from(body, at)
+        at += 4
+        names = []
+        for _ in range(count):
+            at += -at % 4
+            (length,) = _U32.unpack_from(body, at)
+            names.append(bytes(body[at + 4:at + 3 + length]).decode())
+            at += 4 + length
+        at += -at % 4
+        (count,) = _U32.unpack_from(body, at)
+    except (struct.error, UnicodeDecodeError) as error:
+        raise CdrError(f'truncated or malformed JointTrajectory: {error}') from None
+    return sec * 1_000_000_000 + nanosec, names, count, at + 4
 
 
 class Window:
@@ -132,8 +146,8 @@ class _Layout:
 
     def __init__(self, raw, offsets, names):
         per_point, points_at = offsets[:-1], offsets[-1]
-        self.length, self.names = len(raw), names
-        self.head = bytes(raw[12:4 + points_at])        # frame_id .. point count
+        # (padding bytes are not part of a layout: the serializer leaves them as they were)
+        self.length, self.names, self.points_at = len(raw), names, points_at
         self.count_words = np.array([c for c, _, _ in per_point], dtype=np.intp) // 4
         self.sec_words = np.array([s for _, _, s in per_point], dtype=np.intp) // 4
         self.nanosec_words = self.sec_words + 1
@@ -157,12 +171,15 @@ class WindowReader:
 
     def read(self, raw):
         """Return the message ``raw`` (bytes) as a :class:`Window`; CdrError if unreadable."""
+        if len(raw) < SMALL_MESSAGE_BYTES:   # a few points: numpy would cost more
+            return _window_of(*decode_joint_trajectory(raw))
         layout = self.layout
-        if (layout is not None and len(raw) == layout.length
-                and raw[12:12 + len(layout.head)] == layout.head):
+        if layout is not None and len(raw) == layout.length:
+            stamp, names, _, points_at = _head(raw, memoryview(raw)[4:])
             words = np.frombuffer(raw, dtype='<u4', offset=4, count=(len(raw) - 4) // 4)
-            if np.array_equal(words[layout.count_words], self.expected_counts):
-                return self._arrays(raw, words, layout)
+            if (points_at == layout.points_at and names == layout.names
+                    and np.array_equal(words[layout.count_words], self.expected_counts)):
+                return self._arrays(stamp, words, raw, layout)
         offsets = []
         stamp, names, points = decode_joint_trajectory(raw, offsets)
         self.layout = layout = _Layout(raw, offsets, names)
@@ -172,12 +189,10 @@ class WindowReader:
         if not layout.uniform or len(sizes) > 1:
             self.layout = None
             return _window_of(stamp, names, points)
-        return self._arrays(raw, words, layout)
+        return self._arrays(stamp, words, raw, layout)
 
     @staticmethod
-    def _arrays(raw, words, layout):
-        stamp_sec, stamp_nanosec = _STAMP.unpack_from(raw, 4)
-        stamp = stamp_sec * 1_000_000_000 + stamp_nanosec
+    def _arrays(stamp, words, raw, layout):
         sec = words[layout.sec_words].astype(np.int64)
         sec[sec >= 2 ** 31] -= 2 ** 32                     # int32
         times = stamp + sec * 1_000_000_000 + words[layout.nanosec_words].astype(np.int64)

@@ -42,7 +42,7 @@ def expected_points(msg):
 def test_decoding_and_the_array_reader_agree_with_the_message_fields(names, frame_id, fields):
     rng = np.random.default_rng(len(names))
     reader = WindowReader()
-    for count, points in enumerate((1, 5, 5, 30)):
+    for count, points in enumerate((20, 40, 40, 60)):
         msg = message(rng, names, points, fields, frame_id)
         raw = serialize_message(msg)
         stamp, got_names, got = decode_joint_trajectory(raw)
@@ -55,9 +55,16 @@ def test_decoding_and_the_array_reader_agree_with_the_message_fields(names, fram
         assert [(t, tuple(q), tuple(v), tuple(a)) for t, q, v, a in window.points()] == got
 
 
+@pytest.mark.parametrize('points', [1, 3])
+def test_a_short_message_is_decoded_point_by_point(points):
+    msg = message(np.random.default_rng(points), ['joint1', 'joint2'], points)
+    window = WindowReader().read(serialize_message(msg))
+    assert window.positions is None and window.points() == expected_points(msg)
+
+
 def test_points_of_different_lengths_in_one_message_are_kept_as_decoded():
     rng = np.random.default_rng(1)
-    msg = message(rng, ['joint1', 'joint2'], 4)
+    msg = message(rng, ['joint1', 'joint2'], 30)
     msg.points[2].velocities = []
     window = WindowReader().read(serialize_message(msg))
     assert window.positions is None and window.points() == expected_points(msg)
