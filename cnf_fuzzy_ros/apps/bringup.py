@@ -58,8 +58,9 @@ from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT
 from cnf_fuzzy_ros.report.outputs import metrics_markdown, output_problems, write_outputs
 from cnf_fuzzy_ros.ros.environment import ros_environment as isolated_environment
 
-RECORDER_READY = b'recording '   # the recorder's log line once it has subscribed
-RECORDER_SETTLE_S = 1.0          # then let discovery finish before the plant starts
+#: After the recorder reports a publisher on every topic of the run, let the publishers'
+#: side of the matching finish before the plant starts.
+RECORDER_SETTLE_S = 1.0
 MODES = ('lockstep', 'realtime')
 START_TIMEOUT_S = 60.0   # from process start to the first joint state
 STALL_TIMEOUT_S = 20.0   # no new joint state for this long: the run is stuck
@@ -202,7 +203,7 @@ def run_one(args, controller, label, cfg, env, log_dir):
             while not monitor.complete and time.monotonic() < slice_end:
                 executor.spin_once(timeout_sec=SPIN_SLICE_S)
             now = time.monotonic()
-            if recorder_ready_at is None and _recorder_started(processes):
+            if recorder_ready_at is None and _recorder_hears_all(monitor, rates, last_index):
                 recorder_ready_at = now
             if (release is None and monitor.ready and plant_parameters.services_are_ready()
                     and recorder_ready_at is not None
@@ -384,16 +385,16 @@ def bag_counts_markdown(entries):
     return '\n'.join(lines)
 
 
-def _recorder_started(processes):
-    """Return True once the recorder's log says it has subscribed and opened its bag."""
-    for proc in processes.procs:
-        if proc.spec.name == RECORDER:
-            try:
-                with open(proc.log_path, 'rb') as stream:
-                    return RECORDER_READY in stream.read()
-            except OSError:
-                return False
-    return True
+def _recorder_hears_all(monitor, rates, last_index):
+    """
+    Return True once the recorder's subscription of every topic due in the run has matched
+    its publisher (its ~/status), so that no first message of a topic is lost to a late
+    match (the reference windows: the trajectory generator's publisher may meet the
+    recorder after the plant's t_0 on a busy machine).
+    """
+    due = [topic for topic, count in expected_counts(last_index + 1, last_index + 1,
+                                                     rates).items() if count]
+    return all(monitor.recorder_publishers.get(topic, 0) >= 1 for topic in due)
 
 
 def _diverged_reason(log_path):

@@ -10,9 +10,11 @@ controller that ran and the joints, in the order of the internals and commands (
 ``controller`` and ``joints`` parameters, else asked from ``controller_node``).  After
 each flush it publishes on ``~/status`` (diagnostic_msgs/DiagnosticArray, reliable,
 transient local, keep last 1) one status per topic: name = the topic, values
-``messages`` (flushed so far) and ``newest_stamp_ns`` (the newest header stamp of a
-stamped topic, else empty), so the bringup can stop the nodes once the bag holds their
-last messages.  On SIGINT or SIGTERM the recorder writes what is still queued (until
+``messages`` (flushed so far), ``newest_stamp_ns`` (the newest header stamp of a
+stamped topic, else empty) and ``publishers`` (the publishers its subscription has
+matched), so the bringup can start a run once the recorder hears every publisher and
+stop the nodes once the bag holds their last messages; a change of the publishers is
+reported at once (the discovery timer, every 0.1 s).  On SIGINT or SIGTERM the recorder writes what is still queued (until
 the topics are quiet for 0.1 s, at most 2 s; a second signal stops at once), closes the
 bag and reports the message counts per topic.
 
@@ -118,6 +120,7 @@ class BagRecorder(Node):
         self.subscribed = {}  # topic -> (subscription, reliability)
         self.offered = {}  # topic -> last seen publisher QoS profiles
         self.status_publisher = self.create_publisher(DiagnosticArray, '~/status', STATUS_QOS)
+        self.publisher_counts = {}   # topic -> publishers matched, as last reported
         self._discover()
         self.create_timer(param('flush_period').value, self.flush)
         self.create_timer(0.1, self._discover)
@@ -167,6 +170,11 @@ class BagRecorder(Node):
             self.types[topic] = msgtype
             self.subscribed[topic] = (subscription, reliability)
         self._ask_controller()
+        counts = {topic: subscription.get_publisher_count()
+                  for topic, (subscription, _) in self.subscribed.items()}
+        if counts != self.publisher_counts:
+            self.publisher_counts = counts
+            self.publish_status()
 
     def flush(self):
         """Timer: flush the bag; if anything was flushed, publish the progress per topic."""
@@ -177,7 +185,8 @@ class BagRecorder(Node):
         """Publish the flushed message count and newest stamp of every recorded topic."""
         bag = self.bag
         array = DiagnosticArray(status=[
-            topic_status(topic, bag.counts.get(topic, 0), bag.newest_stamp.get(topic), bag.path)
+            topic_status(topic, bag.counts.get(topic, 0), bag.newest_stamp.get(topic), bag.path,
+                         self.publisher_counts.get(topic, 0))
             for topic in self.topics])
         array.header.stamp = self.get_clock().now().to_msg()
         self.status_publisher.publish(array)
@@ -269,14 +278,15 @@ class BagRecorder(Node):
         return counts
 
 
-def topic_status(topic, messages, newest_stamp_ns, bag_path):
-    """One topic's entry of ``~/status``: its flushed messages and newest stamp [ns]."""
+def topic_status(topic, messages, newest_stamp_ns, bag_path, publishers=0):
+    """One topic's entry of ``~/status``: flushed messages, newest stamp [ns], publishers."""
     return DiagnosticStatus(
         level=DiagnosticStatus.OK, name=topic, message=f'{messages} messages',
         hardware_id=bag_path, values=[
             KeyValue(key='messages', value=str(messages)),
             KeyValue(key='newest_stamp_ns',
-                     value='' if newest_stamp_ns is None else str(newest_stamp_ns))])
+                     value='' if newest_stamp_ns is None else str(newest_stamp_ns)),
+            KeyValue(key='publishers', value=str(publishers))])
 
 
 def main(args=None):

@@ -19,7 +19,8 @@ never reach it.)  With ``wait_for_model`` (the nodes take the URDF from the
 /robot_description topic) it also waits until cnf_controller reports its model OK on
 /diagnostics: before that the controller answers a state with zero effort, not the law.
 It also keeps the bag recorder's latest progress report (recorder_node.STATUS_TOPIC):
-{topic: (messages flushed, newest stamp [ns] or None)}.
+{topic: (messages flushed, newest stamp [ns] or None)}, and the publishers the
+recorder's subscription of each topic has matched (:attr:`recorder_publishers`).
 """
 
 import os
@@ -95,6 +96,7 @@ class RunMonitor(Node):
         self.subscriptions_of_run.append(self.create_subscription(
             JointState, JOINT_STATES, self.on_joint_state, MONITOR_QOS, raw=True))
         self.recorder_progress = {}
+        self.recorder_publishers = {}   # topic -> publishers the recorder has matched
         self.recorder_status = self.create_subscription(
             DiagnosticArray, STATUS_TOPIC, self.on_recorder_status, STATUS_QOS)
         self.model_ok = not wait_for_model
@@ -174,6 +176,7 @@ class RunMonitor(Node):
                 newest = values.get('newest_stamp_ns') or None
                 self.recorder_progress[status.name] = (
                     int(values['messages']), int(newest) if newest is not None else None)
+                self.recorder_publishers[status.name] = int(values.get('publishers', 0))
             except (KeyError, ValueError):
                 continue   # not a recorder's status entry
 
