@@ -387,10 +387,11 @@ def bag_counts_markdown(entries):
 
 def _recorder_hears_all(monitor, rates, last_index):
     """
-    Return True once the recorder's subscription of every topic due in the run has matched
-    its publisher (its ~/status), so that no first message of a topic is lost to a late
-    match (the reference windows: the trajectory generator's publisher may meet the
-    recorder after the plant's t_0 on a busy machine).
+    Return True once the recorder has matched the publisher of every topic due in the run.
+
+    From its ~/status: no first message of a topic is lost to a late match (the
+    reference windows: the trajectory generator's publisher may meet the recorder after
+    the plant's t_0 on a busy machine).
     """
     due = [topic for topic, count in expected_counts(last_index + 1, last_index + 1,
                                                      rates).items() if count]

@@ -14,9 +14,9 @@ transient local, keep last 1) one status per topic: name = the topic, values
 stamped topic, else empty) and ``publishers`` (the publishers its subscription has
 matched), so the bringup can start a run once the recorder hears every publisher and
 stop the nodes once the bag holds their last messages; a change of the publishers is
-reported at once (the discovery timer, every 0.1 s).  On SIGINT or SIGTERM the recorder writes what is still queued (until
-the topics are quiet for 0.1 s, at most 2 s; a second signal stops at once), closes the
-bag and reports the message counts per topic.
+reported at once (the discovery timer, every 0.1 s).  On SIGINT or SIGTERM the recorder
+writes what is still queued (until the topics are quiet for 0.1 s, at most 2 s; a second
+signal stops at once), closes the bag and reports the message counts per topic.
 
     python -m cnf_fuzzy_ros.ros.recorder_node --ros-args -p output:=bags/run1
 """
