@@ -149,7 +149,9 @@ def controller_here(ns, parameters, state_reliability=ReliabilityPolicy.RELIABLE
     for node, executor in in_process_node(f'probe_{ns.strip("/")}'):
         controller = ControllerNode(
             context=node.context, namespace=ns,
-            parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()])
+            parameter_overrides=[Parameter(k, value=v) for k, v in {
+                # realtime: every step's internals, which the checks count
+                'simulation.realtime_diagnostics_decimation': 1, **parameters}.items()])
         executor.add_node(controller)
         probe = Probe(node, executor, ns, state_reliability)
         probe.controller = controller
@@ -206,7 +208,9 @@ def test_without_a_valid_model_the_controller_sends_zero_effort_and_names_the_pr
 # -- the robot_description topic --------------------------------------------------------
 def controller_argv(*ros_args):
     return [sys.executable, '-m', 'cnf_fuzzy_ros.ros.controller_node', '--ros-args',
-            '-p', 'model.source:=urdf', *ros_args]
+            '-p', 'model.source:=urdf',
+            # realtime: every step's internals, which the checks count
+            '-p', 'simulation.realtime_diagnostics_decimation:=1', *ros_args]
 
 
 @pytest.fixture
