@@ -15,8 +15,9 @@ simulation.realtime_diagnostics_decimation, 0 = off):
 | /cnf_controller/internals    | the steps answering a state k with k mod N = 0         |
 | /effort_controller/commands  | steps + 1 (the zero effort at shutdown)                |
 | /joint_reference             | single points: periods + 1 stamps (t_0 .. t_N, one    |
-|                              | period ahead); windows: one per window period of       |
-|                              | simulated time, stamped 0, T_w, 2 T_w .. <= t_{N-1}    |
+|                              | period ahead); windows: one per window period T_w of   |
+|                              | simulated time (rounded up to the control grid),       |
+|                              | stamped 0, T_w, 2 T_w .. <= t_{N-1}                    |
 
 On stamped topics (a std_msgs/Header or a Time first) the recorded count is the number
 of distinct stamps: the trajectory generator sends its current points again to every
@@ -69,19 +70,30 @@ class RunRates:
         """Return how many of the periods k = 0 .. periods - 1 have k mod N = 0."""
         return decimated_count(periods, self.decimation)
 
+    @property
+    def window_step_ns(self):
+        """
+        Return the simulated time between two windows' stamps [ns].
+
+        The trajectory generator sends a window at the first /clock at or after the last
+        window's time plus the window period: one window period rounded up to the grid.
+        """
+        return -(-self.window_period_ns // self.period_ns) * self.period_ns
+
     def reference_stamps(self, periods):
         """Return the distinct reference stamps of a run of ``periods`` states."""
         if not self.window_period_ns:
             return periods + 1
         if periods == 0:
             return 0
-        return (periods - 1) * self.period_ns // self.window_period_ns + 1
+        return (periods - 1) * self.period_ns // self.window_step_ns + 1
 
     def last_reference_ns(self, periods):
         """Return the newest reference stamp a run of ``periods`` states has sent."""
         if not self.window_period_ns:
             return periods * self.period_ns
-        return ((periods - 1) * self.period_ns // self.window_period_ns) * self.window_period_ns
+        step = self.window_step_ns
+        return ((periods - 1) * self.period_ns // step) * step
 
     def last_diagnostic_ns(self, periods):
         """Return the stamp of the last decimated period, or None if there is none."""
