@@ -16,7 +16,7 @@ from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX, stamp_ns
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node, wait_for_log
+from ros_isolation import in_process_node, spin_until, wait_for_log
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -37,13 +37,6 @@ def node_argv(module, *ros_args):
 @pytest.fixture
 def ros():
     yield from in_process_node('test_reference_windows')
-
-
-def spin_until(executor, condition, timeout, explain=str):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f'timed out; {explain()}'
-        executor.spin_once(timeout_sec=0.005)
 
 
 def test_windows_are_followed_between_points_and_a_stopped_generator_engages_the_watchdog(

@@ -21,7 +21,7 @@ import pytest
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node, ProcessSpawner, wait_for_log
+from ros_isolation import in_process_node, ProcessSpawner, spin_until, wait_for_log
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -48,13 +48,6 @@ def node_argv(module, *ros_args):
 def ros():
     """Return an in-process rclpy node and an executor on a private context."""
     yield from in_process_node('test_ros_nodes')
-
-
-def spin_until(executor, condition, timeout, explain=str):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f'timed out; {explain()}'
-        executor.spin_once(timeout_sec=0.05)
 
 
 def call(executor, request, timeout=30.0, retry_after=5.0):

@@ -21,6 +21,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+import ros_isolation
 from ros_isolation import in_process_node, wait_for_log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -50,10 +51,7 @@ def ros():
 
 
 def spin_until(executor, condition, timeout=START_TIMEOUT_S, explain=str):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f'timed out; {explain()}'
-        executor.spin_once(timeout_sec=0.05)
+    ros_isolation.spin_until(executor, condition, timeout, explain)
 
 
 def set_parameter(executor, client, name, value, timeout=30.0):

@@ -202,6 +202,14 @@ def in_process_node(name):
     rclpy.shutdown(context=context)
 
 
+def spin_until(executor, condition, timeout, explain=str, period=0.05):
+    """Spin ``executor`` until ``condition()``; fail after ``timeout`` s with ``explain()``."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f'timed out; {explain()}'
+        executor.spin_once(timeout_sec=period)
+
+
 def wait_for_log(spawn, proc, text, timeout=30.0):
     """Wait until ``text`` is in the log of ``proc``; fail if it exits or time runs out."""
     deadline = time.monotonic() + timeout
