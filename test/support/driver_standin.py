@@ -13,10 +13,11 @@ like joint_state_broadcaster's:
   plant_sim's realtime tick does (so the loop delay is the built-in plant's, and the
   comparison with it is about the messages).  A late tick still steps one period: the
   stand-in's own scheduling on a loaded test machine is not the controller's fault.
-  Until commands have come for BRAKE_RELEASE_S the arm is held where it is (brakes
-  on, as a real arm waits for its controller to be up): a heavy arm left to fall while
-  a controller starts (its first step loads compiled code, its watchdog may engage and
-  ramp back) would begin the run far from its reference.
+  Until non-zero commands have come for BRAKE_RELEASE_S the arm is held where it is
+  (brakes on, as a real arm waits for its controller to be up; an all-zero command, the
+  controller's safe output or its zero before a model, starts that time again): a heavy
+  arm left to fall while a controller starts (its first step loads compiled code, its
+  watchdog may engage and ramp back) would begin the run far from its reference.
 - Commands: std_msgs/Float64MultiArray on /effort_controller/commands, one entry per
   joint in the arm's order (the effort controller's `joints` parameter: joint1, joint2,
   or the URDF's actuated joints); any other length is ignored.
@@ -83,7 +84,7 @@ class DriverStandIn(Node):
         make_plant().step((0.0,) * cfg.n_joints, self.period)
         self.command = (0.0,) * self.n_joints
         self.commands = 0
-        self.first_command_at = None   # time.monotonic()
+        self.first_command_at = None   # time.monotonic() at the start of the non-zero commands
         self.braked = True
         self.order = broadcast_order(self.joints)
         self.extra = {name: values for name, *values in EXTRA_JOINTS}
@@ -98,8 +99,13 @@ class DriverStandIn(Node):
             self.command = tuple(msg.data)
             self.commands += 1
             if self.commands == 1:
-                self.first_command_at = time.monotonic()
                 self.get_logger().info('first command received')
+            if not any(self.command):
+                # zero effort (no model yet, or the watchdog's safe output): the
+                # controller is not up, so the brakes wait for the law's commands
+                self.first_command_at = None
+            elif self.first_command_at is None:
+                self.first_command_at = time.monotonic()
 
     def on_tick(self):
         if self.stop_after_commands and self.commands >= self.stop_after_commands:
