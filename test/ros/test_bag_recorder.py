@@ -151,7 +151,13 @@ def test_sigkilled_recorder_leaves_a_bag_readable_up_to_shortly_before(
     assert 0 <= lost < FLUSH_PERIOD + 0.25, f'{lost:.3f} s before the kill is missing'
     run = read_run(bag)
     assert run.recovered  # it says the bag was not closed
-    assert run.counts['/joint_states'] >= 1500
+    # every state from the first recorded to the last, 1 ms apart (the load publisher's
+    # stamps), over at least the 1.5 s recorded after the first flush less what is lost
+    stamps = sorted(run.states)
+    span = (stamps[-1] - stamps[0]) / 1e9
+    assert span >= 1.5 - (FLUSH_PERIOD + 0.25), span
+    assert len(stamps) == run.counts['/joint_states'] == round(span * 1000) + 1, \
+        (len(stamps), run.counts['/joint_states'], span)
     series, unmatched = run.series()
     assert len(series) >= run.counts['/joint_states'] - 1 and unmatched <= 1
 
