@@ -16,7 +16,7 @@ listener reads it without decoding.
 
 import struct
 
-__all__ = ['FixedLayout', 'internals_stamp_offset']
+__all__ = ['FixedLayout', 'internals_stamp_offset', 'multiarray_data']
 
 _U32 = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')
@@ -142,3 +142,22 @@ def internals_stamp_offset(raw):
     the same for every message of one layout (one length).
     """
     return _multiarray_fields(raw)[0][0]
+
+
+def multiarray_data(raw):
+    """
+    Return the data of a serialized std_msgs/Float64MultiArray as a tuple of floats.
+
+    None when ``raw`` is not little-endian CDR (the caller deserializes it another way);
+    ValueError naming what is wrong when the bytes end before their own counts say.
+    """
+    if len(raw) >= 4 and bytes(raw[:4]) != _CDR_LE:
+        return None
+    try:
+        ((offset, count),) = _multiarray_fields(raw)
+        if offset + 8 * count > len(raw):
+            raise struct.error
+        return struct.unpack_from(f'<{count}d', raw, offset)
+    except struct.error:
+        raise ValueError(f'a Float64MultiArray of {len(raw)} bytes ends before its '
+                         'counts say') from None
