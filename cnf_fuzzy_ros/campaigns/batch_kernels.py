@@ -9,7 +9,9 @@ zero-order hold and ``plant.rk4_two_joints`` on ``plant._paper_arm_kernel``'s Eq
 (M, C of errata E1, G of E9, F of E2 and E3), then ``ArmPlant.step``'s divergence
 check.  Every operation is written in the order of those Python functions, so that
 IEEE arithmetic (no fastmath, no reassociation) and libm's exp, sin and cos give the
-same bits; the tests compare each run with simulate.
+same bits; the tests compare each run with simulate.  kp and kv are per joint: with
+unequal gains the controller runs its n-joint path (core/joint_space_kernels.py's
+control_law), whose fuzzy sums the kernel then forms in that order (``n_joint_order``).
 
 Nothing per tick is stored but the controller's ||theta|| (the metrics need its value
 at half the run, which a diverged run only knows at its end): the metrics of
@@ -24,7 +26,7 @@ import numpy as np
 
 #: Per-run float parameters (columns of ``fparams``).
 F_FIELDS = (
-    'kp', 'kv', 'p0', 'p1', 'p2', 'p3', 'p4', 'p5', 'p6', 'p7',
+    'kp1', 'kp2', 'kv1', 'kv2', 'p0', 'p1', 'p2', 'p3', 'p4', 'p5', 'p6', 'p7',
     'rho_a1', 'rho_a2', 'rho_b1', 'rho_b2', 'h1', 'h2', 'lim1', 'lim2',
     'gamma', 'leakage_k1', 'leak_sign', 'theta_max',
     'ctrl_a1', 'ctrl_a2', 'ctrl_a3', 'ctrl_g1', 'ctrl_g2',
@@ -41,7 +43,7 @@ F_FIELDS = (
 #: Per-run integer parameters (columns of ``iparams``).
 I_FIELDS = ('cnf_terms', 'law', 'ctrl_g1_on_q1', 'ctrl_c21_printed', 'plant_g1_on_q1',
             'plant_c21_printed', 'coulomb_joint1', 'substeps', 'noise_index',
-            'reference_index')
+            'reference_index', 'n_joint_order')
 F = {name: i for i, name in enumerate(F_FIELDS)}
 I = {name: i for i, name in enumerate(I_FIELDS)}   # noqa: E741
 #: Per-joint accumulators (``acc[run, joint, k]``).
@@ -54,15 +56,15 @@ LAW_NONE, LAW_GRADIENT, LAW_LEAKAGE = 0, 1, 2
 OK, DIVERGED_POSITION, DIVERGED_VELOCITY, NOT_FINITE_TORQUE = 0, 1, 2, 3
 
 # column indices as module constants: Numba freezes globals at compile time
-(KP, KV, P0, RA1, RA2, RB1, RB2, H1, H2, LIM1, LIM2, GAMMA, K1, LEAK, TMAX, CA1, PA1, FS,
+(KP1, KV1, P0, RA1, RA2, RB1, RB2, H1, H2, LIM1, LIM2, GAMMA, K1, LEAK, TMAX, CA1, PA1, FS,
  PL1, PL2, PMAX, VMAX, Q10, ML1, EWS, BAND, SL0, OF0, TH10, TH20) = (
-    F['kp'], F['kv'], F['p0'], F['rho_a1'], F['rho_a2'], F['rho_b1'], F['rho_b2'], F['h1'],
+    F['kp1'], F['kv1'], F['p0'], F['rho_a1'], F['rho_a2'], F['rho_b1'], F['rho_b2'], F['h1'],
     F['h2'], F['lim1'], F['lim2'], F['gamma'], F['leakage_k1'], F['leak_sign'],
     F['theta_max'], F['ctrl_a1'], F['plant_a1'], F['f_sign'], F['plant_lim1'],
     F['plant_lim2'], F['div_position'], F['div_velocity'], F['q1_0'], F['metric_lim1'],
     F['error_window_start'], F['settling_band'], F['slope0'], F['offset0'], F['th1_0'],
     F['th2_0'])
-(ICNF, ILAW, ICG1, ICC21, IPG1, IPC21, IJ1, ISUB, INOISE, IREF) = range(len(I_FIELDS))
+(ICNF, ILAW, ICG1, ICC21, IPG1, IPC21, IJ1, ISUB, INOISE, IREF, IORDER) = range(len(I_FIELDS))
 (SUM_E2, IAE, MAX_LATE, SUM_E2_LATE, OVERSHOOT, CROSSED, LAST_OUTSIDE, TV, LIMIT_COUNT,
  ACCEL_COUNT, SUM_COMP2) = range(len(ACC_FIELDS))
 
@@ -93,7 +95,7 @@ def _acceleration(t, q1, q2, qd1, qd2, tau1, tau2, a1, a2, a3, g1c, g2c, g1_on_q
 def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series, logged):
     """Run one closed loop; returns (status, rows logged, plant time_ns at the end)."""
     ticks = times.shape[0]
-    kp, kv = fp[KP], fp[KV]
+    kp1, kp2, kv1, kv2 = fp[KP1], fp[KP1 + 1], fp[KV1], fp[KV1 + 1]
     p0, p1, p2, p3 = fp[P0], fp[P0 + 1], fp[P0 + 2], fp[P0 + 3]
     p4, p5, p6, p7 = fp[P0 + 4], fp[P0 + 5], fp[P0 + 6], fp[P0 + 7]
     ra1, ra2, rb1, rb2, hl1, hl2 = fp[RA1], fp[RA2], fp[RB1], fp[RB2], fp[H1], fp[H2]
@@ -114,6 +116,7 @@ def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series, logged):
                                                 ip[IPG1] != 0, ip[IPC21] != 0, ip[IJ1] != 0)
     substeps = ip[ISUB]
     noise_index, ref_index = ip[INOISE], ip[IREF]
+    n_joint_order = ip[IORDER] != 0
     h = dt / substeps
     hh = 0.5 * h
     h6 = h / 6.0
@@ -152,8 +155,8 @@ def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series, logged):
         ed2 = mw2 - qdr2
         v1 = p0 * e1 + p1 * e2 + p2 * ed1 + p3 * ed2
         v2 = p4 * e1 + p5 * e2 + p6 * ed1 + p7 * ed2
-        u1 = qddr1 - kv * ed1 - kp * e1
-        u2 = qddr2 - kv * ed2 - kp * e2
+        u1 = qddr1 - kv1 * ed1 - kp1 * e1
+        u2 = qddr2 - kv2 * ed2 - kp2 * e2
         sat1 = sat2 = False
         if cnf_terms:
             r1 = ra1 * math.exp(-rb1 * abs(ed1))
@@ -188,23 +191,37 @@ def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series, logged):
             wc = math.exp(l3 - top)
             wd = math.exp(l4 - top)
             total = w0 + wa + wb + wc + wd
-            inv = 1.0 / total
-            f1 = (t0 * w0 + t1 * wa + t2 * wb + t3 * wc + t4 * wd) * inv
-            f2 = (z0 * w0 + z1 * wa + z2 * wb + z3 * wc + z4 * wd) * inv
-            u1 -= f1
-            u2 -= f2
-            g = gamma * dt * inv
-            gv1, gv2 = g * v1, g * v2
             keep = 1.0
             if law == LAW_LEAKAGE:
                 keep += leak_sign * dt * k1 * gamma * math.sqrt(
                     e1 * e1 + e2 * e2 + ed1 * ed1 + ed2 * ed2)
-            t0, t1, t2, t3, t4 = (keep * t0 + gv1 * w0, keep * t1 + gv1 * wa,
-                                  keep * t2 + gv1 * wb, keep * t3 + gv1 * wc,
-                                  keep * t4 + gv1 * wd)
-            z0, z1, z2, z3, z4 = (keep * z0 + gv2 * w0, keep * z1 + gv2 * wa,
-                                  keep * z2 + gv2 * wb, keep * z3 + gv2 * wc,
-                                  keep * z4 + gv2 * wd)
+            if n_joint_order:
+                # joint_space_kernels.control_law's order: xi = w / total, then theta^T xi
+                w0, wa, wb, wc, wd = w0 / total, wa / total, wb / total, wc / total, wd / total
+                f1 = t0 * w0 + t1 * wa + t2 * wb + t3 * wc + t4 * wd
+                f2 = z0 * w0 + z1 * wa + z2 * wb + z3 * wc + z4 * wd
+                g = gamma * dt
+                x0, x1, x2, x3, x4 = g * w0, g * wa, g * wb, g * wc, g * wd
+                t0, t1, t2, t3, t4 = (keep * t0 + x0 * v1, keep * t1 + x1 * v1,
+                                      keep * t2 + x2 * v1, keep * t3 + x3 * v1,
+                                      keep * t4 + x4 * v1)
+                z0, z1, z2, z3, z4 = (keep * z0 + x0 * v2, keep * z1 + x1 * v2,
+                                      keep * z2 + x2 * v2, keep * z3 + x3 * v2,
+                                      keep * z4 + x4 * v2)
+            else:
+                inv = 1.0 / total
+                f1 = (t0 * w0 + t1 * wa + t2 * wb + t3 * wc + t4 * wd) * inv
+                f2 = (z0 * w0 + z1 * wa + z2 * wb + z3 * wc + z4 * wd) * inv
+                g = gamma * dt * inv
+                gv1, gv2 = g * v1, g * v2
+                t0, t1, t2, t3, t4 = (keep * t0 + gv1 * w0, keep * t1 + gv1 * wa,
+                                      keep * t2 + gv1 * wb, keep * t3 + gv1 * wc,
+                                      keep * t4 + gv1 * wd)
+                z0, z1, z2, z3, z4 = (keep * z0 + gv2 * w0, keep * z1 + gv2 * wa,
+                                      keep * z2 + gv2 * wb, keep * z3 + gv2 * wc,
+                                      keep * z4 + gv2 * wd)
+            u1 -= f1
+            u2 -= f2
             hi = max(max(max(t0, t1), max(t2, t3)), t4)
             lo = min(min(min(t0, t1), min(t2, t3)), t4)
             hi2 = max(max(max(z0, z1), max(z2, z3)), z4)
@@ -248,7 +265,10 @@ def _run(fp, ip, times, dt, period_ns, refs, noise, acc, theta_series, logged):
             status = NOT_FINITE_TORQUE
             break
         theta_norm = 0.0
-        if law != LAW_NONE:
+        if law != LAW_NONE and n_joint_order:    # rule by rule, joint by joint
+            theta_norm = math.sqrt(t0 * t0 + z0 * z0 + t1 * t1 + z1 * z1 + t2 * t2
+                                   + z2 * z2 + t3 * t3 + z3 * z3 + t4 * t4 + z4 * z4)
+        elif law != LAW_NONE:
             theta_norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3 + t4 * t4
                                    + z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3 + z4 * z4)
         # --- the logged row: metrics accumulated (core.metrics.compute_metrics) ---

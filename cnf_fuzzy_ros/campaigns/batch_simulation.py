@@ -6,13 +6,15 @@ duration, model_error=me).summary(cfg)`` returns (controller, joints, status, ev
 metric of core.metrics.compute_metrics, and diverged_at / reason for a diverged run),
 to 1e-9 (docs/campaigns.md, "Batch equivalence").
 
-Paper-arm runs on the controller's scalar fast path (TwoLinkArm, equal gains, the paper
-fuzzy structure, the configured FrictionDisturbance) run together in the compiled
-kernel of campaigns/batch_kernels.py, parallel over runs; the controller and the plant
-are built as simulate builds them and the kernel reads their parameters, so no setting
-is resolved twice.  Every other run (a URDF arm, per-joint gains, the per_joint fuzzy
-structure) goes through simulate itself, and so does every run where Numba (the
-'campaigns' extra) is not installed.  A caller never depends on which path ran.
+Paper-arm runs (TwoLinkArm, the paper fuzzy structure and rho, the configured
+FrictionDisturbance) run together in the compiled kernel of campaigns/batch_kernels.py,
+parallel over runs, with equal gains (the controller's scalar fast path) or a gain per
+joint (its n-joint path, whose order of operations the kernel then follows); the
+controller and the plant are built as simulate builds them and the kernel reads their
+parameters, so no setting is resolved twice.  Every other run (a URDF arm, the
+per_joint fuzzy structure, the set-point rho) goes through simulate itself, and so does
+every run where Numba (the 'campaigns' extra) is not installed.  A caller never depends
+on which path ran.
 """
 
 import math
@@ -101,13 +103,28 @@ def _kernels_available():
     return True
 
 
+def _kernel_law(ctrl):
+    """
+    Tell whether the kernel runs this controller: the paper arm's law, a gain per joint.
+
+    The kernel is the tick of Eq. (2) / (5) with (9) / (10) on the paper arm, the paper
+    fuzzy structure and the paper rho, with kp, kv per joint: equal gains (the scalar
+    fast path) or unequal ones (per-joint ``control.alpha``, which the controller runs on
+    its n-joint path; the kernel then takes that path's order of operations, so the
+    runs agree bit for bit either way).
+    """
+    return ctrl.fast_path or (type(ctrl.model) is TwoLinkArm and ctrl.n_joints == 2
+                              and ctrl.fuzzy_structure == 'paper'
+                              and ctrl.rho_form == 'paper')
+
+
 def _kernel_run(cfg, name, duration, error):
     """Build run's controller and plant as simulate does; None if the kernel can't run it."""
     model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
     if type(model) is not TwoLinkArm:
         return None
     ctrl = TrackingController.from_config(cfg, name, model)
-    if not ctrl.fast_path:
+    if not _kernel_law(ctrl):
         return None
     uncertainty = FrictionDisturbance.from_config(cfg, 2)
     perturbed = error is not None and not error.is_nominal()
@@ -136,10 +153,12 @@ def _parameters(run, kernels):
     arm, ctrl_arm, friction = plant.model, ctrl.model, plant.uncertainty
     inv = 1.0 / (ctrl.fuzzy_width * ctrl.fuzzy_width)
     values = {
-        'kp': ctrl._kp, 'kv': ctrl._kv,
-        **{f'p{k}': v for k, v in enumerate(ctrl._p_rows)},
-        'rho_a1': ctrl._rho_a[0], 'rho_a2': ctrl._rho_a[1],
-        'rho_b1': ctrl._rho_b[0], 'rho_b2': ctrl._rho_b[1], 'h1': ctrl._h[0], 'h2': ctrl._h[1],
+        'kp1': ctrl._kp_vec[0], 'kp2': ctrl._kp_vec[1],
+        'kv1': ctrl._kv_vec[0], 'kv2': ctrl._kv_vec[1],
+        **{f'p{k}': v for k, v in enumerate(ctrl._btp.ravel())},
+        'rho_a1': ctrl._rho_a_vec[0], 'rho_a2': ctrl._rho_a_vec[1],
+        'rho_b1': ctrl._rho_b_vec[0], 'rho_b2': ctrl._rho_b_vec[1],
+        'h1': ctrl._h_vec[0], 'h2': ctrl._h_vec[1],
         'lim1': ctrl.torque_limit[0], 'lim2': ctrl.torque_limit[1],
         'gamma': ctrl.gamma, 'leakage_k1': ctrl.leakage_k1, 'leak_sign': ctrl._leak_sign,
         'theta_max': ctrl.theta_max,
@@ -164,15 +183,16 @@ def _parameters(run, kernels):
         values[f'slope{k}'] = 2.0 * c * inv
         values[f'offset{k}'] = 4 * c * c * inv
     for k in range(5):
-        values[f'th1_{k}'] = ctrl._th1[k]
-        values[f'th2_{k}'] = ctrl._th2[k]
+        values[f'th1_{k}'] = ctrl.theta_initial[k, 0]
+        values[f'th2_{k}'] = ctrl.theta_initial[k, 1]
     fparams = [float(values[name]) for name in kernels.F_FIELDS]
     iparams = {'cnf_terms': int(ctrl.kind.cnf_terms), 'law': _LAWS[ctrl.kind.adaptive_law],
                'ctrl_g1_on_q1': int(ctrl_arm._g1_on_q1),
                'ctrl_c21_printed': int(ctrl_arm._c21_printed),
                'plant_g1_on_q1': int(arm._g1_on_q1), 'plant_c21_printed': int(arm._c21_printed),
                'coulomb_joint1': int(friction._joint1_sgn), 'substeps': plant.substeps,
-               'noise_index': -1, 'reference_index': 0}
+               'noise_index': -1, 'reference_index': 0,
+               'n_joint_order': int(not ctrl.fast_path)}
     return fparams, iparams
 
 

@@ -35,7 +35,7 @@ def _differences(batch, single, path=''):
 
 
 def _mixed_batch():
-    """Return runs of mixed controllers, gains, gamma, rho, F readings, errors; two diverge."""
+    """Return runs of mixed controllers, gains, gamma, rho, theta(0), F, errors; two diverge."""
     runs = [
         ({}, 'cnf', None),
         ({'control.alpha': 6.0, 'fuzzy.gamma': 50.0}, 'af',
@@ -49,9 +49,15 @@ def _mixed_batch():
         ({}, 'cnf_af2', ModelError(inertia_scale=0.01)),               # diverges at once
         ({'uncertainty.friction_sign': 'printed', 'uncertainty.coulomb_velocity': 'joint1',
           'simulation.plant_substeps': 2}, 'cnf_af1', ModelError(inertia_scale=0.9)),
-        ({'control.alpha': [3.0, 4.0]}, 'cnf_af1', None),     # unequal gains: simulate's path
+        # unequal gains: the controller's n-joint path, the kernel in that path's order
+        ({'control.alpha': [3.0, 4.0]}, 'cnf_af1', None),
+        ({'control.alpha': [40.0, 90.0], 'fuzzy.gamma': 5.0e4, 'fuzzy.theta_max': 30.0,
+          'fuzzy.theta_initial': [3.0, -1.0, 0.5, 2.0, -4.0],
+          'control.accel_limit': [20.0, 60.0]},
+         'cnf_af2', ModelError(inertia_scale=1.1, position_noise=1e-4, seed=7)),
         ({'model.gravity_first_angle': 'q1', 'model.coriolis_c21': 'printed',
           'control.torque_limit': [20.0, 10.0]}, 'cnf', ModelError(inertia_scale=1.1)),
+        ({'fuzzy.structure': 'per_joint'}, 'cnf_af1', None),   # not the kernel's: simulate
     ]
     return ([make_config(overrides) for overrides, _, _ in runs],
             [name for _, name, _ in runs], [error for _, _, error in runs])
@@ -74,7 +80,7 @@ def test_a_mixed_batch_equals_single_runs_entry_for_entry(mixed, monkeypatch):
         return simulate(cfg, *args, **kwargs)
     monkeypatch.setattr(batch_simulation, 'simulate', counted)
     batch = run_batch(configs, names, DURATION, errors)
-    assert looped == [configs[6]]         # the rest ran in the compiled kernel
+    assert looped == [configs[-1]]        # the rest ran in the compiled kernel
     assert [entry['status'] for entry in single].count('diverged') == 2
     for i, (b, s) in enumerate(zip(batch, single)):
         assert not _differences(b, s), (i, names[i], _differences(b, s)[:5])
@@ -83,11 +89,11 @@ def test_a_mixed_batch_equals_single_runs_entry_for_entry(mixed, monkeypatch):
 
 def test_the_kernel_runs_the_same_arithmetic_bit_for_bit(mixed):
     configs, names, errors, _ = mixed
-    kernel = [i for i in range(len(configs)) if i != 6]
-    runs = [batch_simulation._kernel_run(configs[i], names[i], DURATION, errors[i])
-            for i in kernel]
+    runs = [batch_simulation._kernel_run(cfg, name, DURATION, error)
+            for cfg, name, error in zip(configs[:-1], names, errors)]
+    assert [run['ctrl'].fast_path for run in runs].count(False) == 2     # unequal gains
     entries, logged = batch_simulation._run_chunk(runs, runs[0]['ticks'], runs[0]['dt'])
-    for i, entry, state in zip(kernel, entries, logged):
+    for i, (entry, state) in enumerate(zip(entries, logged)):
         series = simulate(configs[i], names[i], DURATION, model_error=errors[i]).series
         assert entry['metrics']['samples'] == len(series)
         assert state.tolist() == [*series.q[-1], *series.qdot[-1]], (i, names[i])
