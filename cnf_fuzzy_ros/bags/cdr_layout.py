@@ -1,10 +1,11 @@
 """
 The CDR layout of the package's fixed-layout messages: field offsets, and writing them.
 
-ROS-free and light (struct only; no rosbags, no numpy), so that plant_sim can import
-it.  Little-endian CDR as rclpy sends it: a 4-byte encapsulation header, then the
-fields, each aligned to its size from the end of that header; a string is a uint32
-length (with the NUL) and its bytes and NUL; a sequence a uint32 count and its items.
+ROS-free and light (struct only, through core.cdr_primitives; no rosbags, no numpy),
+so that plant_sim can import it.  Little-endian CDR as rclpy sends it
+(core.cdr_primitives: a 4-byte encapsulation header, then the fields, each aligned to
+its size from the end of that header; a string is a uint32 length (with the NUL) and
+its bytes and NUL; a sequence a uint32 count and its items).
 
 bags.cdr reads bags with the offsets found here.  :class:`FixedLayout` goes the other
 way: a publisher whose messages keep one layout (plant_sim's joint states, F and
@@ -16,68 +17,49 @@ listener reads it without decoding.
 
 import struct
 
+from cnf_fuzzy_ros.core.cdr_primitives import CDR_LE, CdrError, float64_sequence, float64s
+from cnf_fuzzy_ros.core.cdr_primitives import put_string, put_u32, read_u32, skip_header
+from cnf_fuzzy_ros.core.cdr_primitives import skip_string, STAMP
+
 __all__ = ['FixedLayout', 'internals_stamp_offset', 'multiarray_data']
 
-_U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
-_CDR_LE = b'\x00\x01\x00\x00'
+_CDR_LE = CDR_LE     # the name bags.cdr imports
 
 
-def _align(position, size):
-    return position + (-position % size)
+def _offsets(finder):
+    """Wrap a field finder: bytes that end before their counts say raise struct.error."""
+    def find(raw):
+        try:
+            return finder(memoryview(raw)[4:])
+        except CdrError as error:   # the callers' contract (bags.cdr, multiarray_data)
+            raise struct.error(str(error)) from None
+    find.__doc__ = finder.__doc__
+    return find
 
 
-def _skip_string(body, position):
-    position = _align(position, 4)
-    return position + 4 + _U32.unpack_from(body, position)[0]
-
-
-def _float_sequence(body, position):
-    """Return (position after it, (data offset, count)) of the float64[] at ``position``."""
-    position = _align(position, 4)
-    count = _U32.unpack_from(body, position)[0]
-    position += 4
-    if count:
-        position = _align(position, 8)
-    return position + 8 * count, (position, count)
-
-
-def _joint_state_fields(raw):
+@_offsets
+def _joint_state_fields(body):
     """Return [(offset in raw, count)] of JointState's position, velocity, effort."""
-    body = memoryview(raw)[4:]
-    position = _align(_skip_string(body, 8), 4)  # after stamp and frame_id
-    names = _U32.unpack_from(body, position)[0]
-    position += 4
+    names, position = read_u32(body, skip_header(body))
     for _ in range(names):
-        position = _skip_string(body, position)
+        position = skip_string(body, position)
     fields = []
     for _ in range(3):
-        position, (offset, count) = _float_sequence(body, position)
+        position, (offset, count) = float64_sequence(body, position)
         fields.append((offset + 4, count))
     return fields
 
 
-def _multiarray_fields(raw):
+@_offsets
+def _multiarray_fields(body):
     """Return [(offset in raw, count)] of Float64MultiArray's data."""
-    body = memoryview(raw)[4:]
-    dims = _U32.unpack_from(body, 0)[0]
-    position = 4
+    dims, position = read_u32(body, 0)
     for _ in range(dims):
-        position = _align(_skip_string(body, position), 4) + 8  # label, size, stride
-    position = _align(position, 4) + 4  # data_offset
-    _, (offset, count) = _float_sequence(body, position)
+        position = skip_string(body, position)     # label
+        position = read_u32(body, read_u32(body, position)[1])[1]   # size, stride
+    position = read_u32(body, position)[1]          # data_offset
+    _, (offset, count) = float64_sequence(body, position)
     return [(offset + 4, count)]
-
-
-def _put_u32(body, value):
-    body.extend(bytes(-len(body) % 4))
-    body.extend(_U32.pack(value))
-
-
-def _put_string(body, text):
-    data = text.encode() + b'\x00'
-    _put_u32(body, len(data))
-    body.extend(data)
 
 
 class FixedLayout:
@@ -95,7 +77,7 @@ class FixedLayout:
         if bytes(raw[:4]) != _CDR_LE:
             raise ValueError('not a little-endian CDR message')
         self.buffer = bytearray(raw)
-        self.fields = tuple((struct.Struct(f'<{count}d'), offset) for offset, count in fields)
+        self.fields = tuple((float64s(count), offset) for offset, count in fields)
 
     @classmethod
     def joint_state(cls, names, position=True, velocity=True):
@@ -106,13 +88,13 @@ class FixedLayout:
         ``position`` (``velocity``) that sequence is empty, as in plant_sim's F message.
         """
         n = len(names)
-        body = bytearray(_STAMP.pack(0, 0))
-        _put_string(body, '')                       # header.frame_id
-        _put_u32(body, n)
+        body = bytearray(STAMP.pack(0, 0))
+        put_string(body, '')                        # header.frame_id
+        put_u32(body, n)
         for name in names:
-            _put_string(body, name)
+            put_string(body, name)
         for count in (n if position else 0, n if velocity else 0, n):
-            _put_u32(body, count)
+            put_u32(body, count)
             if count:
                 body.extend(bytes(-len(body) % 8))   # float64 aligned to 8 in the body
                 body.extend(bytes(8 * count))
@@ -122,12 +104,12 @@ class FixedLayout:
     @classmethod
     def clock(cls):
         """Return the layout of a rosgraph_msgs/Clock (the stamp is all of it)."""
-        return cls(_CDR_LE + _STAMP.pack(0, 0))
+        return cls(_CDR_LE + STAMP.pack(0, 0))
 
     def pack(self, sec, nanosec, *values):
         """Return the message stamped (sec, nanosec) with ``values`` (one per field)."""
         buffer = self.buffer
-        _STAMP.pack_into(buffer, 4, sec, nanosec)
+        STAMP.pack_into(buffer, 4, sec, nanosec)
         for (layout, offset), numbers in zip(self.fields, values):
             layout.pack_into(buffer, offset, *numbers)
         return bytes(buffer)

@@ -17,22 +17,22 @@ skipped) are read straight from the CDR bytes:
   ReferenceInput) for a whole window at once when they all pass, else None so that the
   caller takes the point-by-point path that names the problem.
 
-Layout: the XCDR1 encoding of ROS 2 (a 4-byte encapsulation header, then each primitive
-aligned to its size from the start of the body, sequences as a uint32 count followed by
-the items, strings as a uint32 length including the NUL).
+Layout: the XCDR1 encoding of ROS 2, read with core.cdr_primitives (a 4-byte
+encapsulation header, then each primitive aligned to its size from the start of the
+body, sequences as a uint32 count followed by the items, strings as a uint32 length
+including the NUL).
 """
 
 import struct
 
+from cnf_fuzzy_ros.core.cdr_primitives import CdrEncodingError, CdrError, check_encapsulation
+from cnf_fuzzy_ros.core.cdr_primitives import float64_sequences, read_stamp
+from cnf_fuzzy_ros.core.cdr_primitives import read_strings, read_u32, skip_header, STAMP
 from cnf_fuzzy_ros.safety.input_validation import RejectedInput
 import numpy as np
 
-__all__ = ['CdrError', 'checked_points', 'decode_joint_trajectory', 'Window', 'WindowReader']
-
-_U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
-_CDR_LE = (0, 1)      # encapsulation kind CDR_LE (XCDR1 little endian)
-_CODECS = {}          # joint count -> struct of that many float64
+__all__ = ['CdrEncodingError', 'CdrError', 'checked_points', 'decode_joint_trajectory',
+           'Window', 'WindowReader']
 
 
 #: Shorter messages (single points, windows of a few points) are decoded point by point:
@@ -41,84 +41,53 @@ _CODECS = {}          # joint count -> struct of that many float64
 SMALL_MESSAGE_BYTES = 1100
 
 
-class CdrError(ValueError):
-    """The bytes are not a little-endian CDR JointTrajectory this module reads."""
-
-
-def _doubles(count):
-    codec = _CODECS.get(count)
-    if codec is None:
-        codec = _CODECS[count] = struct.Struct(f'<{count}d')
-    return codec
-
-
 def decode_joint_trajectory(raw, offsets=None):
     """
     Return (stamp_ns, joint_names, [(time_ns, positions, velocities, accelerations)]).
 
     ``raw``: the serialized message (bytes).  time_ns = header.stamp +
     time_from_start [ns]; the value fields are tuples of floats (empty when the message
-    has none).  Raises CdrError for another encoding or truncated bytes.  ``offsets``, a
-    list, gets per point the body offsets of the four counts, of the first value of
-    positions, velocities and accelerations (None when empty) and of time_from_start,
-    and at the end the offset where the points begin.
+    has none).  Raises CdrError (CdrEncodingError for another encoding) for bytes that
+    are not such a message, truncated say.  ``offsets``, a list, gets per point the
+    body offsets of the four counts, of the first value of positions, velocities and
+    accelerations (None when empty) and of time_from_start, and at the end the offset
+    where the points begin.
     """
     body = memoryview(raw)[4:]
     stamp, names, count, at = _head(raw, body)
     try:
         points_at = at
         points = []
-        unpack_u32 = _U32.unpack_from
         for _ in range(count):
-            fields, counts, values = [], [], []
-            for _field in range(4):        # positions, velocities, accelerations, effort
-                at += -at % 4
-                counts.append(at)
-                (size,) = unpack_u32(body, at)
-                at += 4
-                if size:
-                    at += -at % 8
-                    values.append(at)
-                    fields.append(_doubles(size).unpack_from(body, at))
-                    at += 8 * size
-                else:
-                    values.append(None)
-                    fields.append(())
+            if offsets is None:
+                counts = values = None
+            else:
+                counts, values = [], []
+            # positions, velocities, accelerations, effort
+            fields, at = float64_sequences(body, at, 4, counts, values)
             at += -at % 4
             if offsets is not None:
                 offsets.append((counts, values[:3], at))
-            sec, nanosec = _STAMP.unpack_from(body, at)
-            at += 8
+            sec, nanosec = read_stamp(body, at)
+            at += STAMP.size
             points.append((stamp + sec * 1_000_000_000 + nanosec, *fields[:3]))
         if offsets is not None:
             offsets.append(points_at)
-    except struct.error as error:
+    except (struct.error, CdrError) as error:
         raise CdrError(f'truncated or malformed JointTrajectory: {error}') from None
     return stamp, names, points
 
 
 def _head(raw, body):
     """Return (stamp [ns], joint_names, point count, body offset of the first point)."""
-    if len(raw) < 4 or tuple(raw[:2]) != _CDR_LE:
-        raise CdrError('not a little-endian CDR message')
+    check_encapsulation(raw)
     try:
-        sec, nanosec = _STAMP.unpack_from(body, 0)
-        at = 8
-        at += 4 + _U32.unpack_from(body, at)[0]           # frame_id
-        at += -at % 4
-        (count,) = _U32.unpack_from(body, at)
-        at += 4
-        names = []
-        for _ in range(count):
-            at += -at % 4
-            (length,) = _U32.unpack_from(body, at)
-            names.append(bytes(body[at + 4:at + 3 + length]).decode())
-            at += 4 + length
-        at += -at % 4
-        (count,) = _U32.unpack_from(body, at)
-    except (struct.error, UnicodeDecodeError) as error:
+        sec, nanosec = read_stamp(body)
+        names, at = read_strings(body, skip_header(body))
+        count, at = read_u32(body, at)
+    except (struct.error, CdrError) as error:
         raise CdrError(f'truncated or malformed JointTrajectory: {error}') from None
-    return sec * 1_000_000_000 + nanosec, names, count, at + 4
+    return sec * 1_000_000_000 + nanosec, names, count, at
 
 
 class Window:
