@@ -304,6 +304,15 @@ SCHEMA = (
                   'published every N-th period (0: not at all), off the control path; '
                   'lockstep: every period regardless', (PLANT, CONTROLLER), minimum=0,
                   integer=True, read_only=True),
+    # Gazebo publishes /clock at its publish_rate (default 10 Hz), not at the physics rate
+    ParameterSpec('simulation.clock_rate', 100.0, 'Hz',
+                  '/clock ticks per second of simulated time: plant_sim publishes /clock '
+                  '(lockstep, or with use_sim_time) for the states t_k with k mod '
+                  '(control_rate / clock_rate) = 0, and the trajectory generator sends what '
+                  'is due on those ticks (give it the rate of whatever publishes /clock).  '
+                  'Must divide control_rate; windows must overlap by two window periods '
+                  'rounded up to a clock period', (PLANT, TRAJECTORY), minimum=0.0,
+                  exclusive_minimum=True, read_only=True),
     ParameterSpec('simulation.paused', False, '',
                   'The plant does not advance while true (it also holds t = 0 until false)',
                   (PLANT,)),
@@ -450,8 +459,13 @@ def _normalise_item(spec, value):
     return value
 
 
-def cross_check(values):
-    """Rules that involve more than one parameter, before the arm is known; returns problems."""
+def cross_check(values, given=None):
+    """
+    Rules that involve more than one parameter, before the arm is known; returns problems.
+
+    ``given``: the names set by the caller (a node's declared parameters, a file's), for
+    the rules between parameters of different nodes; None: every name.
+    """
     problems = []
     joints = values['joints'] or []
     if len(set(joints)) != len(joints) or not all(joints):
@@ -462,25 +476,79 @@ def cross_check(values):
         if a1 * a2 - a2 * a2 - a3 * a3 <= 0.0:
             problems.append("parameters 'model.inertia_a1..a3': M(q) must be positive "
                             'definite for all q (need a1 a2 - a2^2 - a3^2 > 0)')
-    problems.extend(window_problems(values))
+    problems.extend(clock_problems(values, given))
+    problems.extend(window_problems(values, given))
     return problems
 
 
-def window_problems(values):
+def clock_decimation(control_rate, clock_rate):
+    """Return the control periods from one /clock tick to the next (control / clock rate)."""
+    return max(1, int(round(control_rate / clock_rate)))
+
+
+def _both_given(given, *names):
+    return given is None or all(name in given for name in names)
+
+
+def clock_problems(values, given=None):
+    """
+    Return the problems of simulation.clock_rate: its ticks lie on the control grid.
+
+    control_rate / clock_rate must be a whole number >= 1, so that /clock goes out every
+    N-th period.  Checked where both rates are given (plant_sim declares both; a file
+    may set both): a node that takes only one of them does not refuse the other's default.
+    """
+    if not _both_given(given, 'simulation.clock_rate', 'simulation.control_rate'):
+        return []
+    clock, control = values['simulation.clock_rate'], values['simulation.control_rate']
+    ratio = control / clock
+    if round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio:
+        return []
+    return [f"parameter 'simulation.clock_rate' = {clock:g}: /clock ticks on the control "
+            f'grid, need simulation.control_rate / clock_rate (= {ratio:.4g}) a whole '
+            f'number >= 1 (control_rate {control:g} Hz)']
+
+
+def window_step(values, given=None):
+    """
+    Return the simulated time from one window to the next [s] on a /clock of clock_rate.
+
+    A window goes out at the first clock tick at or after the last one's time plus
+    1 / window_rate: the window period rounded up to the clock period (where
+    simulation.clock_rate is given with the windows, else the window period itself).
+    """
+    period = 1.0 / values['reference.window_rate']
+    if not _both_given(given, 'simulation.clock_rate', 'reference.window_duration',
+                       'reference.window_rate'):
+        return period
+    clock = values['simulation.clock_rate']
+    return math.ceil(period * clock - 1e-9) / clock
+
+
+def window_problems(values, given=None):
     """
     Return the problems of the reference windows: they must overlap.
 
     With reference.window_duration > 0 every window holds at least two grid points
     (window_duration >= 1 / publish_rate), and every grid time lies in at least two
-    windows (window_duration >= 2 / window_rate), so one late window leaves the
+    windows (window_duration >= 2 window steps, :func:`window_step`: 2 / window_rate
+    when the clock period divides the window period), so one late window leaves the
     controller with points to go on.
     """
     duration = values['reference.window_duration']
     if not duration > 0:
         return []
     rate, grid = values['reference.window_rate'], values['reference.publish_rate']
+    step = window_step(values, given)
     problems = []
-    if duration * rate < 2.0 - 1e-9:
+    if duration < 2.0 * step * (1.0 - 1e-9) and step > 1.0 / rate * (1.0 + 1e-9):
+        problems.append(f"parameter 'reference.window_duration' = {duration:g}: windows must "
+                        f'overlap, need window_duration >= 2 window steps = {2.0 * step:g} '
+                        f's (a step: 1 / reference.window_rate = {1.0 / rate:g} s rounded '
+                        f'up to the /clock period 1 / simulation.clock_rate = '
+                        f"{1.0 / values['simulation.clock_rate']:g} s; or 0 for single "
+                        f'points)')
+    elif duration * rate < 2.0 - 1e-9:
         problems.append(f"parameter 'reference.window_duration' = {duration:g}: windows must "
                         f'overlap, need window_duration >= 2 / reference.window_rate '
                         f'= {2.0 / rate:g} s (or 0 for single points)')
@@ -546,7 +614,7 @@ def make_config(overrides=None, strict=True):
             continue
         values[name] = _normalise(SPECS[name], value)
     if not problems:
-        problems.extend(cross_check(values))
+        problems.extend(cross_check(values, set(overrides or {})))
     if problems:
         raise ConfigError(problems)
     arm = resolve_arm(values)
