@@ -166,7 +166,7 @@ def build_setup(args):
         ends = dim.choices if dim.choices is not None else (dim.low, dim.high)
         for end in ends:
             tuning.trial_config(setup, {dim.name: [end] * cfg.n_joints if dim.per_joint
-                                        else end})
+                                        else [end] * dim.entries if dim.entries else end})
     return setup
 
 

@@ -11,8 +11,14 @@ ranges (config/search_spaces/paper_arm.yaml), entries such as::
 
 A per-joint parameter (core.schema ``per_joint``) is either one value for every joint
 (the default) or, with ``per_joint: true``, one Optuna parameter per joint, named
-``NAME[i]``.  Every problem is a core.schema.ConfigError naming the entry and the rule,
-raised before any trial runs.
+``NAME[i]``.  A list parameter of fixed length (core.schema ``length``: the five
+``fuzzy.centers`` or ``fuzzy.theta_initial`` entries) is tuned with ``per_entry: true``,
+one Optuna parameter per entry, ``NAME[k]``, each in the same range::
+
+      fuzzy.theta_initial: {low: -50.0, high: 50.0, per_entry: true}
+
+Every problem is a core.schema.ConfigError naming the entry and the rule, raised before
+any trial runs.
 """
 
 from dataclasses import dataclass
@@ -21,7 +27,7 @@ import math
 from cnf_fuzzy_ros.core.schema import check_value, ConfigError, CONTROLLER, PLANT, SPECS
 import yaml
 
-RANGE_KEYS = frozenset({'low', 'high', 'log', 'step', 'per_joint'})
+RANGE_KEYS = frozenset({'low', 'high', 'log', 'step', 'per_joint', 'per_entry'})
 CHOICE_KEYS = frozenset({'choices', 'per_joint'})
 
 
@@ -48,10 +54,22 @@ class Dimension:
     step: float = None
     choices: tuple = None
     per_joint: bool = False
+    #: entries of a list parameter tuned one by one (``per_entry: true``), else 0
+    entries: int = 0
+
+    def keys(self, n_joints):
+        """Return the Optuna parameter names: NAME, or NAME[i] per joint or per entry."""
+        count = n_joints if self.per_joint else self.entries
+        return [f'{self.name}[{i}]' for i in range(count)] if count else [self.name]
+
+    def value(self, params, n_joints):
+        """Return the schema value from Optuna's ``params``: a number or a list."""
+        values = [params[key] for key in self.keys(n_joints)]
+        return values if self.per_joint or self.entries else values[0]
 
     def describe(self):
         """Return the range as one short text (for reports)."""
-        where = ' per joint' if self.per_joint else ''
+        where = ' per joint' if self.per_joint else ' per entry' if self.entries else ''
         if self.choices is not None:
             return f'one of {", ".join(map(str, self.choices))}{where}'
         scale = ', log' if self.log else ''
@@ -68,6 +86,8 @@ class Dimension:
                 entry['step'] = self.step
         if self.per_joint:
             entry['per_joint'] = True
+        if self.entries:
+            entry['per_entry'] = True
         return entry
 
 
@@ -113,9 +133,16 @@ def _dimension(name, entry):
     if unknown:
         raise ConfigError([f"{where}: unknown key {', '.join(sorted(unknown))} (allowed: "
                            'low, high, log, step, per_joint, or choices)'])
-    if spec.kind.rstrip('[]') != 'float' or spec.length:
+    per_entry = entry.get('per_entry', False)
+    if not isinstance(per_entry, bool):
+        raise ConfigError([f'{where}: per_entry = {per_entry!r}: must be true or false'])
+    if per_entry and not spec.length:
+        raise ConfigError([f'{where}: per_entry: true, but the parameter is not a list of '
+                           'fixed length (only such lists, e.g. fuzzy.theta_initial)'])
+    if spec.kind.rstrip('[]') != 'float' or (spec.length and not per_entry):
         raise ConfigError([f'{where}: a {spec.kind} parameter has no numeric range '
-                           '(give choices)'])
+                           '(give choices' + (', or per_entry: true for one range per entry'
+                                              if spec.length else '') + ')'])
     for key in ('low', 'high'):
         if key not in entry:
             raise ConfigError([f'{where}: {key} missing (a range needs low and high)'])
@@ -136,12 +163,12 @@ def _dimension(name, entry):
         if log:
             raise ConfigError([f'{where}: step and log cannot be combined (Optuna)'])
     for key, value in (('low', low), ('high', high)):
-        problem = check_value(name, value)
+        problem = check_value(name, [value] * spec.length if per_entry else value)
         if problem:
             raise ConfigError([f'{where}: {key} {value:g} breaks the schema rule '
                                f'({spec.rule()}): {problem}'])
     return Dimension(name, low, high, log, float(step) if step else None,
-                     per_joint=per_joint)
+                     per_joint=per_joint, entries=spec.length if per_entry else 0)
 
 
 class SearchSpace:
@@ -187,16 +214,15 @@ class SearchSpace:
         Sample one point with an Optuna trial; return its schema overrides.
 
         A per-joint dimension with ``per_joint: true`` gives a list of ``n_joints``
-        values (Optuna parameters ``NAME[0]`` ... ``NAME[n-1]``); otherwise one value, which
-        the schema applies to every joint.
+        values (Optuna parameters ``NAME[0]`` ... ``NAME[n-1]``), one with ``per_entry:
+        true`` a list of its parameter's length; otherwise one value, which the schema
+        applies to every joint.
         """
-        overrides = {}
+        params = {}
         for dim in self.dimensions:
-            keys = [f'{dim.name}[{i}]' for i in range(n_joints)] if dim.per_joint \
-                else [dim.name]
-            values = [_suggest_one(trial, dim, key) for key in keys]
-            overrides[dim.name] = values if dim.per_joint else values[0]
-        return overrides
+            for key in dim.keys(n_joints):
+                params[key] = _suggest_one(trial, dim, key)
+        return {dim.name: dim.value(params, n_joints) for dim in self.dimensions}
 
     def as_dict(self):
         """Return the space as its YAML document (for the results JSON)."""

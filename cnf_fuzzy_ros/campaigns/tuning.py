@@ -422,14 +422,8 @@ def best_trial(setup, study):
 
 def best_overrides(setup, trial):
     """Return the schema overrides of a trial, rebuilt from its Optuna parameters."""
-    overrides = {}
-    for dim in setup.space.dimensions:
-        if dim.per_joint:
-            overrides[dim.name] = [trial.params[f'{dim.name}[{i}]']
-                                   for i in range(setup.n_joints)]
-        else:
-            overrides[dim.name] = trial.params[dim.name]
-    return overrides
+    return {dim.name: dim.value(trial.params, setup.n_joints)
+            for dim in setup.space.dimensions}
 
 
 #: Trials listed in full (parameters, per-joint metrics) in the results JSON, best first.
@@ -774,7 +768,8 @@ def _describe(entry):
     else:
         text = f"[{entry['low']:g}, {entry['high']:g}]" + (', log' if entry['log'] else '')
         text += f", step {entry['step']:g}" if entry.get('step') else ''
-    return text + (', one per joint' if entry.get('per_joint') else '')
+    return text + (', one per joint' if entry.get('per_joint') else
+                   ', one per entry' if entry.get('per_entry') else '')
 
 
 def _cell(value):

@@ -53,6 +53,32 @@ def test_choices_and_steps_are_sampled_as_given():
     assert seen == {'paper', 'per_joint'}
 
 
+def test_list_parameters_are_tuned_entry_by_entry():
+    space = SearchSpace.from_dict({'parameters': {
+        'fuzzy.theta_initial': {'low': -50.0, 'high': 50.0, 'per_entry': True},
+        'fuzzy.centers': {'low': -2.0, 'high': 2.0, 'per_entry': True},
+        'control.alpha': {'low': 1.0, 'high': 100.0, 'log': True, 'per_joint': True}}})
+    assert [d.keys(2) for d in space.dimensions][0] == [
+        f'fuzzy.theta_initial[{k}]' for k in range(5)]
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=2))
+    trial = study.ask()
+    overrides = space.suggest(trial, 2)
+    assert sorted(trial.params) == sorted(
+        [f'fuzzy.theta_initial[{k}]' for k in range(5)]
+        + [f'fuzzy.centers[{k}]' for k in range(5)] + ['control.alpha[0]', 'control.alpha[1]'])
+    theta = overrides['fuzzy.theta_initial']
+    assert theta == [trial.params[f'fuzzy.theta_initial[{k}]'] for k in range(5)]
+    assert len(set(theta)) == 5 and all(-50.0 <= v <= 50.0 for v in theta)
+    # the rebuilt value of every dimension is what the trial was given
+    assert {d.name: d.value(trial.params, 2) for d in space.dimensions} == overrides
+    cfg = make_config(overrides)
+    assert cfg['fuzzy.theta_initial'] == theta
+    assert cfg['fuzzy.centers'] == overrides['fuzzy.centers']
+    assert space.as_dict()['parameters']['fuzzy.centers'] == {
+        'low': -2.0, 'high': 2.0, 'log': False, 'per_entry': True}
+    assert SearchSpace.from_dict(space.as_dict()).dimensions == space.dimensions
+
+
 @pytest.mark.parametrize('entry, words', [
     ({'control.alphaa': {'low': 1, 'high': 2}}, ('control.alphaa', 'unknown parameter')),
     ({'fuzzy.gamma': {'low': 5.0, 'high': 5.0}}, ('fuzzy.gamma', 'empty range')),
@@ -78,6 +104,13 @@ def test_choices_and_steps_are_sampled_as_given():
     ({'fuzzy.gamma': {'low': 1.0, 'high': 3.0, 'logscale': True}}, ('fuzzy.gamma', 'logscale')),
     ({'fuzzy.leakage_sign': {'low': 1.0, 'high': 3.0}},
      ('fuzzy.leakage_sign', 'no numeric range')),
+    # a list of fixed length: one range per entry, asked for by name
+    ({'fuzzy.theta_initial': {'low': -5.0, 'high': 5.0}},
+     ('fuzzy.theta_initial', 'per_entry: true')),
+    ({'fuzzy.gamma': {'low': 1.0, 'high': 3.0, 'per_entry': True}},
+     ('fuzzy.gamma', 'not a list of fixed length')),
+    ({'fuzzy.centers': {'low': -1.0, 'high': 1.0, 'per_entry': 'yes'}},
+     ('fuzzy.centers', 'true or false')),
 ])
 def test_bad_entries_are_refused_in_one_line_naming_entry_and_rule(entry, words):
     with pytest.raises(ConfigError) as caught:
