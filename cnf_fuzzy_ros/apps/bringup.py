@@ -17,6 +17,14 @@ schema's default, every per-joint one the arm's (core/robot_model.py), unless
 file, not a URDF, ...) is one line naming it, and exit status 2 before any node starts.
 Each run's JSON entry names its joints (``"joints"``).
 
+``--jobs N`` runs up to N runs at a time (default: lockstep min(2, CPUs), realtime 1,
+whose timing a concurrent run would disturb): a lockstep step waits on round trips
+more than on CPU, so two runs share a 2-core machine with little loss each.  Run slot
+k (0..N-1) is on ROS domain ``base + k``, base the ``--domain-id`` or ROS_DOMAIN_ID (0
+when unset), so concurrent runs never see each other's topics; each slot's bringup side
+(monitor, parameter client, /robot_description) has its own rclpy context on that
+domain.  A failed run starts no new one; the runs under way finish, as make -j does.
+
 A plain script, no launch system.  Each node is started as
 ``python -m cnf_fuzzy_ros.<module> --ros-args --params-file <config> -p ...`` in its own
 process group; the metrics are computed from what an in-process monitor node
@@ -37,10 +45,12 @@ a simulated controller must never reach a real robot's command topic.
 
 import argparse
 import os
+import queue
 import shutil
 import signal
 import sys
 import tempfile
+import threading
 import time
 
 from cnf_fuzzy_ros.apps.node_processes import log_tail, node_command, NodeProcesses
@@ -62,6 +72,8 @@ from cnf_fuzzy_ros.ros.environment import ros_environment as isolated_environmen
 #: side of the matching finish before the plant starts.
 RECORDER_SETTLE_S = 1.0
 MODES = ('lockstep', 'realtime')
+#: The largest ROS domain id whose DDS ports fit in 16 bits (7400 + 250 * id + offsets).
+MAX_DOMAIN_ID = 232
 START_TIMEOUT_S = 60.0   # from process start to the first joint state
 STALL_TIMEOUT_S = 20.0   # no new joint state for this long: the run is stuck
 REALTIME_TAIL_S = 1.0    # realtime: wait this long for the last internals after the last state
@@ -134,35 +146,90 @@ class RunFailed(RuntimeError):
     """A node exited or the run stopped making progress; the message says which."""
 
 
-class Progress:
-    """Sim time reached, speed and ETA on stderr (one updating line on a terminal)."""
+class RunInterrupted(Exception):
+    """The bringup was asked to stop (Ctrl-C, SIGTERM) while a run was under way."""
 
-    def __init__(self, label, duration):
+
+class ProgressBoard:
+    """
+    The progress of the runs under way on stderr, shared by the runs' threads.
+
+    On a terminal one updating line: a run's full text, or a short one per run joined
+    with ' | ' while several go; a finished run or a message is a line of its own above
+    it.  Elsewhere (a log) every update is a line of its own.
+    """
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.lock = threading.Lock()
+        self.active = {}   # label -> (text, short text), in the order the runs started
+        self.shown = False
+
+    def update(self, label, text, short):
+        with self.lock:
+            if not self.tty:
+                self.stream.write(text + '\n')
+            else:
+                self.active[label] = (text, short)
+                self._render()
+            self.stream.flush()
+
+    def line(self, text, label=None):
+        """Write ``text`` as a line of its own; with ``label``, that run is done."""
+        with self.lock:
+            if label is not None:
+                self.active.pop(label, None)
+            if self.tty and self.shown:
+                self.stream.write('\r\x1b[K')
+                self.shown = False
+            self.stream.write(text + '\n')
+            if self.tty and self.active:
+                self._render()
+            self.stream.flush()
+
+    def _render(self):
+        texts = list(self.active.values())
+        text = texts[0][0] if len(texts) == 1 else ' | '.join(short for _, short in texts)
+        width = shutil.get_terminal_size().columns - 1
+        self.stream.write('\r' + text[:width] + '\x1b[K')
+        self.shown = True
+
+
+class Progress:
+    """One run's simulated time reached, speed and ETA, on a ProgressBoard."""
+
+    def __init__(self, label, duration, board=None):
         self.label, self.duration = label, duration
-        self.tty = sys.stderr.isatty()
+        self.board = board or ProgressBoard()
         self.started = time.monotonic()
         self.last = 0.0
 
     def show(self, sim_time, final=False):
         now = time.monotonic()
-        if not final and now - self.last < (PROGRESS_PERIOD_S if self.tty else 5.0):
+        if not final and now - self.last < (PROGRESS_PERIOD_S if self.board.tty else 5.0):
             return
         self.last = now
         elapsed = now - self.started
         rate = sim_time / elapsed if elapsed > 0 else 0.0
+        if final:
+            self.board.line(f'{self.label}: {sim_time:.3f} s simulated in {elapsed:.1f} s',
+                            self.label)
+            return
         eta = (self.duration - sim_time) / rate if rate > 0 else float('inf')
-        text = (f'{self.label}: t = {sim_time:6.3f} / {self.duration:g} s  '
-                f'({rate:5.2f}x real time, ETA {eta:4.0f} s)' if not final else
-                f'{self.label}: {sim_time:.3f} s simulated in {elapsed:.1f} s')
-        if self.tty:
-            sys.stderr.write('\r' + text + ('\n' if final else ''))
-        else:
-            sys.stderr.write(text + '\n')
-        sys.stderr.flush()
+        self.board.update(self.label, f'{self.label}: t = {sim_time:6.3f} / {self.duration:g} s'
+                          f'  ({rate:5.2f}x real time, ETA {eta:4.0f} s)',
+                          f'{self.label} {sim_time:.1f}/{self.duration:g} s {rate:.2f}x')
 
 
-def run_one(args, controller, label, cfg, env, log_dir):
-    """Run the scenario for one controller; return (entry, series) or raise RunFailed."""
+def run_one(args, controller, label, cfg, env, log_dir, context=None, stop=None, board=None):
+    """
+    Run the scenario for one controller; return (entry, series) or raise RunFailed.
+
+    ``context``: the rclpy context of the run's domain (None: the default one), which
+    ``env`` (the nodes' environment) names too; ``stop``: a threading.Event that, once
+    set, stops the run (RunInterrupted); ``board``: the ProgressBoard it reports on.
+    """
     import rclpy
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
@@ -175,18 +242,24 @@ def run_one(args, controller, label, cfg, env, log_dir):
     rates = run_rates(args, period_ns)
     # a URDF arm's controller may get its model after its publishers are up
     # with a bag, F and internals are read from it afterwards: the monitor counts periods
+    # one name per domain: rosout takes one logger name per process
+    domain = env.get('ROS_DOMAIN_ID', '').strip() or '0'
     monitor = RunMonitor(cfg['joints'], last_index * period_ns, bag_path=bag_dir,
+                         name='run_monitor' if context is None else f'run_monitor_{domain}',
                          wait_for_model=cfg['model.source'] == 'urdf',
                          last_diagnostics_ns=rates.last_diagnostic_ns(last_index + 1),
                          states_only=bag_dir is not None,
-                         diagnostic_steps=rates.diagnostic_periods(last_index + 1))
-    executor = make_executor()
+                         diagnostic_steps=rates.diagnostic_periods(last_index + 1),
+                         context=context)
+    executor = make_executor(context)
     executor.add_node(monitor)
     extra = extra_specs(controller, bag_dir, cfg.joints)
     specs = node_specs(args.config, controller, args.mode, args.duration,
                        recording=bool(extra), model=FROM_TOPIC if args.urdf else None) + extra
     processes = NodeProcesses(specs, env, log_dir)
-    progress = Progress(label, args.duration)
+    board = board or ProgressBoard()
+    progress = Progress(label, args.duration, board)
+    stop = stop or threading.Event()
     diverged = None
     plant_parameters = AsyncParameterClient(monitor, f'/{PLANT}')
     release = None   # the request that unpauses the plant
@@ -196,7 +269,9 @@ def run_one(args, controller, label, cfg, env, log_dir):
         started = last_seen = time.monotonic()
         newest = None
         last_state_at = None
-        while rclpy.ok() and not monitor.complete:
+        while rclpy.ok(context=context) and not monitor.complete:
+            if stop.is_set():
+                raise RunInterrupted(label)
             # take messages for a while before the housekeeping below: at 1 kHz three
             # topics arrive, and a process poll per message would slow the monitor down
             slice_end = time.monotonic() + SPIN_SLICE_S
@@ -238,21 +313,22 @@ def run_one(args, controller, label, cfg, env, log_dir):
             # take what is still queued (the answer to the last state, or to the state
             # the arm diverged after)
             drain_until = time.monotonic() + DRAIN_S
-            while rclpy.ok() and time.monotonic() < drain_until:
+            while rclpy.ok(context=context) and time.monotonic() < drain_until:
                 executor.spin_once(timeout_sec=0.02)
         progress.show((newest or 0) / 1e9 + cfg.dt, final=True)
         if extra:
             behind = wait_for_recorder(executor, monitor, processes, period_ns, rates,
-                                       args.mode)
+                                       args.mode, stop=stop)
+            if stop.is_set():
+                raise RunInterrupted(label)
             if behind:
-                print(f'cnf_fuzzy_bringup: {label}: the recorder has not got the last '
-                      f'messages of {", ".join(behind)}; stopping the nodes anyway',
-                      file=sys.stderr)
+                board.line(f'cnf_fuzzy_bringup: {label}: the recorder has not got the last '
+                           f'messages of {", ".join(behind)}; stopping the nodes anyway')
     finally:
         killed = processes.stop()
         if killed:
-            print(f'cnf_fuzzy_bringup: {", ".join(killed)} did not stop within '
-                  f'{STOP_GRACE_S:g} s of SIGINT; killed', file=sys.stderr)
+            board.line(f'cnf_fuzzy_bringup: {label}: {", ".join(killed)} did not stop within '
+                       f'{STOP_GRACE_S:g} s of SIGINT; killed')
         executor.remove_node(monitor)
         monitor.destroy_node()
         executor.shutdown()
@@ -280,10 +356,10 @@ def run_one(args, controller, label, cfg, env, log_dir):
         entry['bag_counts'], entry['bag_incomplete'] = recorded_counts(
             bag_dir, periods, steps, rates, decimated)
         for line in entry['bag_incomplete']:
-            print(f'cnf_fuzzy_bringup: {label}: bag {bag_dir} is incomplete: {line}',
-                  file=sys.stderr)
+            board.line(f'cnf_fuzzy_bringup: {label}: bag {bag_dir} is incomplete: {line}')
     wall = (monitor.last_state_at or 0.0) - (monitor.first_state_at or 0.0)
-    entry['transport'] = {'mode': args.mode, 'states': len(monitor.states),
+    entry['transport'] = {'mode': args.mode, 'domain_id': int(domain),
+                          'states': len(monitor.states),
                           'steps': len(series), 'unmatched_internals': unmatched,
                           # (without F for each state, the compensation error is None)
                           'states_without_uncertainty': sum(
@@ -322,7 +398,7 @@ def run_steps(monitor, rates, mode):
 
 
 def wait_for_recorder(executor, monitor, processes, period_ns, rates=None, mode='lockstep',
-                      timeout=RECORDER_CATCHUP_S):
+                      timeout=RECORDER_CATCHUP_S, stop=None):
     """
     Spin until the recorder reports the last message of every topic; return those behind.
 
@@ -331,7 +407,7 @@ def wait_for_recorder(executor, monitor, processes, period_ns, rates=None, mode=
     bags.completeness.topics_behind at the run's ``rates``.
     Returns [] once all are flushed to the bag; the topics still behind when the
     recorder exits, its report stays the same for RECORDER_STALL_S or ``timeout`` [s]
-    passes.
+    passes; nothing once ``stop`` (a threading.Event) is set.
     """
     rates = rates or RunRates(period_ns=period_ns)
     periods, steps, decimated = run_steps(monitor, rates, mode)
@@ -343,6 +419,8 @@ def wait_for_recorder(executor, monitor, processes, period_ns, rates=None, mode=
         if monitor.recorder_progress != seen:
             seen, changed_at = dict(monitor.recorder_progress), now
         behind = topics_behind(seen, periods, steps, period_ns, rates, decimated)
+        if stop is not None and stop.is_set():
+            return []
         if not behind or now > deadline or now - changed_at > RECORDER_STALL_S or any(
                 p.poll() is not None for p in recorders):
             return behind
@@ -415,8 +493,13 @@ def parse_args(argv):
     parser.add_argument('--mode', choices=MODES, default='lockstep',
                         help='lockstep (deterministic, default) or realtime (1 kHz wall clock)')
     parser.add_argument('--controller', default='all',
-                        help='one of ' + ', '.join(CONTROLLERS) + ', or all (default: all, '
-                        'one run each, in turn)')
+                        help='one of ' + ', '.join(CONTROLLERS) + ', a comma-separated list '
+                        'of them, or all (default: all, one run each)')
+    parser.add_argument('--jobs', type=int, metavar='N',
+                        help='runs at a time (default: lockstep min(2, CPUs), realtime 1); '
+                        'run slot k (0..N-1) is on ROS_DOMAIN_ID base + k, base the '
+                        '--domain-id or ROS_DOMAIN_ID (0 when unset), so concurrent runs do '
+                        'not see each other; 1: one run after the other on the base domain')
     parser.add_argument('--config', help='ROS 2 parameter file (default: config/paper.yaml; '
                         "with --urdf: none, the arm's defaults)")
     parser.add_argument('--urdf', metavar='FILE',
@@ -432,7 +515,8 @@ def parse_args(argv):
                         '<--out>/bags), one <stamp>_<controller> bag per run')
     parser.add_argument('--no-bag', action='store_true', help='do not record bags')
     parser.add_argument('--domain-id', type=int,
-                        help="ROS_DOMAIN_ID for the run (default: the environment's)")
+                        help="ROS_DOMAIN_ID of the runs, the base of --jobs' domains "
+                        "(default: the environment's)")
     return parser.parse_args(argv)
 
 
@@ -440,11 +524,25 @@ def check_args(args):
     """Validate the arguments and the config before any process starts; return the Config."""
     if not args.duration > 0:
         raise ConfigError([f'--duration {args.duration}: must be > 0'])
-    if args.controller != 'all' and args.controller not in CONTROLLERS:
+    names = [name.strip() for name in args.controller.split(',')]
+    if names == ['all']:
+        names = list(CONTROLLERS)
+    if any(name not in CONTROLLERS for name in names) or len(set(names)) != len(names):
         raise ConfigError([f'--controller {args.controller!r}: must be one of '
-                           + ', '.join(CONTROLLERS) + ', all'])
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise ConfigError([f'--domain-id {args.domain_id}: must be in 0..232'])
+                           + ', '.join(CONTROLLERS) + ', a list of distinct ones, or all'])
+    args.controllers = names
+    if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:
+        raise ConfigError([f'--domain-id {args.domain_id}: must be in 0..{MAX_DOMAIN_ID}'])
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError([f'--jobs {args.jobs}: must be >= 1'])
+    if args.jobs is None:
+        args.jobs = default_jobs(args.mode)
+    args.base_domain = base_domain(args.domain_id)
+    last = args.base_domain + min(args.jobs, len(names)) - 1
+    if last > MAX_DOMAIN_ID:
+        raise ConfigError([f'--jobs {args.jobs}: run slot k is on ROS domain '
+                           f'{args.base_domain} + k, and {last} is past {MAX_DOMAIN_ID}; '
+                           'lower --jobs or --domain-id'])
     problems = output_problems(args.json, args.out)
     if problems:
         raise ConfigError(problems)
@@ -477,6 +575,37 @@ def check_args(args):
     return _check_configs(args.config, model, args)
 
 
+def default_jobs(mode):
+    """Return the default --jobs: lockstep min(2, CPUs this process may use), realtime 1."""
+    if mode == 'realtime':
+        return 1   # a concurrent run would take the CPU a 1 kHz deadline needs
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:   # not Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
+
+
+def base_domain(domain_id=None, environ=None):
+    """
+    Return the ROS domain of run slot 0: ``domain_id``, else ROS_DOMAIN_ID, else 0.
+
+    Raises ConfigError for a ROS_DOMAIN_ID that is not an integer in 0..MAX_DOMAIN_ID.
+    """
+    if domain_id is not None:
+        return domain_id
+    value = (os.environ if environ is None else environ).get('ROS_DOMAIN_ID', '').strip()
+    if not value:
+        return 0   # rmw's default domain
+    try:
+        domain = int(value)
+    except ValueError:
+        domain = -1
+    if not 0 <= domain <= MAX_DOMAIN_ID:
+        raise ConfigError([f'ROS_DOMAIN_ID {value!r}: must be an integer in 0..{MAX_DOMAIN_ID}'])
+    return domain
+
+
 def _check_configs(config, model, args=None):
     """
     Load the configuration of every node and of the run; return the run's (SIM).
@@ -499,6 +628,98 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def run_all(args, names, cfg, env, log_root, board):
+    """
+    Run ``names`` up to ``args.jobs`` at a time; return (results, failures, interrupted).
+
+    Slot k (a thread) runs one controller after another on ROS domain
+    ``args.base_domain + k``, in its own rclpy context (with --urdf, its own latched
+    /robot_description).  ``results``: {index in names: (entry, series)}; ``failures``:
+    [(index, label, RunFailed, log dir)]; a failure starts no new run, the runs under
+    way finish.  Ctrl-C or SIGTERM (KeyboardInterrupt here, in the main thread) stops
+    every run and its processes; ``interrupted`` is then True.  An unexpected error of a
+    slot is raised here once every slot has stopped.
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    pending = queue.SimpleQueue()
+    for index, name in enumerate(names):
+        pending.put((index, name))
+    stop, no_more = threading.Event(), threading.Event()
+    results, failures, errors = {}, [], []
+    # waited on instead of Thread.join: a KeyboardInterrupt inside join() can leave the
+    # thread looking stopped while it runs (Python 3.11)
+    finished = [threading.Event() for _ in range(min(args.jobs, len(names)))]
+
+    def slot(k):
+        domain = args.base_domain + k
+        slot_env = dict(env, ROS_DOMAIN_ID=str(domain))
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        description = None
+        try:
+            if args.urdf_text is not None:
+                from cnf_fuzzy_ros.ros.robot_description import DescriptionPublisher
+                # latched for every run of the slot (transient local): DDS serves each
+                # node that joins
+                description = DescriptionPublisher(
+                    args.urdf_text, 'cnf_fuzzy_bringup_description', context=context)
+            while not (stop.is_set() or no_more.is_set()):
+                try:
+                    index, name = pending.get_nowait()
+                except queue.Empty:
+                    return
+                label = name if len(names) == 1 else f'{name} ({index + 1}/{len(names)})'
+                log_dir = os.path.join(log_root, name)
+                os.makedirs(log_dir, exist_ok=True)
+                try:
+                    results[index] = run_one(args, name, label, cfg, slot_env, log_dir,
+                                             context, stop, board)
+                except RunFailed as error:
+                    failures.append((index, label, error, log_dir))
+                    no_more.set()
+        except RunInterrupted:
+            pass
+        except BaseException as error:   # a bug: raised in the main thread, after the rest
+            errors.append(error)
+            no_more.set()
+        finally:
+            if description is not None:
+                description.destroy_node()
+            rclpy.try_shutdown(context=context)
+            finished[k].set()
+
+    slots = [threading.Thread(target=slot, args=(k,), name=f'bringup slot {k}')
+             for k in range(len(finished))]
+    interrupted = False
+    try:
+        for thread in slots:
+            thread.start()
+        if args.out:
+            # import matplotlib now, while the runs go, instead of after the last one
+            from cnf_fuzzy_ros.report.figures import warm_up
+            warm_up()
+        for thread, done in zip(slots, finished):
+            while thread.ident is not None and not done.wait(0.1):
+                pass
+    except KeyboardInterrupt:
+        interrupted = True
+        stop.set()
+        for thread, done in zip(slots, finished):
+            while thread.ident is not None and not done.is_set():
+                try:
+                    done.wait(0.1)
+                except KeyboardInterrupt:
+                    pass   # the slots are stopping their processes already
+    for thread in slots:
+        if thread.ident is not None:
+            thread.join()
+    if errors:
+        raise errors[0]
+    return results, sorted(failures, key=lambda failure: failure[0]), interrupted
+
+
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
@@ -514,39 +735,23 @@ def main(argv=None):
         # that the node processes load them instead of compiling at the same time
         from cnf_fuzzy_ros.core import joint_space_kernels
         joint_space_kernels.warm_up()
-    names = list(CONTROLLERS) if args.controller == 'all' else [args.controller]
+    names = args.controllers
     log_root = os.path.join(args.out, 'logs') if args.out else tempfile.mkdtemp(
         prefix='cnf_fuzzy_bringup_')
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
     signal.signal(signal.SIGTERM, _interrupt)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    entries, runs, status = [], [], 0
-    description = None
-    try:
-        if args.urdf_text is not None:
-            from cnf_fuzzy_ros.ros.robot_description import DescriptionPublisher
-            # latched for every run (transient local): DDS serves each node that joins
-            description = DescriptionPublisher(args.urdf_text, 'cnf_fuzzy_bringup_description')
-        for number, name in enumerate(names, 1):
-            label = name if len(names) == 1 else f'{name} ({number}/{len(names)})'
-            log_dir = os.path.join(log_root, name)
-            os.makedirs(log_dir, exist_ok=True)
-            entry, series = run_one(args, name, label, cfg, env, log_dir)
-            entry['label'] = name
-            entries.append(entry)
-            runs.append((name, series, CONTROLLERS[name].adaptive_law is not None))
-    except RunFailed as error:
-        print(f'cnf_fuzzy_bringup: run failed: {error}\n(node logs: {log_root})',
-              file=sys.stderr)
-        status = 1
-    except KeyboardInterrupt:
-        print('\ncnf_fuzzy_bringup: interrupted; nodes stopped', file=sys.stderr)
-        status = 130
-    finally:
-        if description is not None:
-            description.destroy_node()
-        rclpy.try_shutdown()
+    board = ProgressBoard()
+    results, failures, interrupted = run_all(args, names, cfg, env, log_root, board)
+    status = 130 if interrupted else 1 if failures else 0
+    for _, label, error, log_dir in failures:
+        board.line(f'cnf_fuzzy_bringup: run failed: {label}: {error}\n(node logs: {log_dir})')
+    if interrupted:
+        board.line('\ncnf_fuzzy_bringup: interrupted; nodes stopped')
+    entries, runs = [], []
+    for index in sorted(results):
+        (entry, series), name = results[index], names[index]
+        entry['label'] = name
+        entries.append(entry)
+        runs.append((name, series, CONTROLLERS[name].adaptive_law is not None))
     if entries:
         sys.stdout.write(metrics_markdown(entries))
         if args.urdf:

@@ -31,6 +31,11 @@ def _pyplot():
     return pyplot
 
 
+def warm_up():
+    """Import pyplot now (about 0.7 s), e.g. while the runs a report is for still go."""
+    _pyplot()
+
+
 def _color(label, index):
     for name, color in COLORS.items():
         if label == name or label.endswith(f'[{name}]'):
