@@ -38,7 +38,9 @@ class CdrEncodingError(CdrError):
 
 def check_encapsulation(raw):
     """Raise CdrEncodingError unless ``raw`` starts with the CDR_LE encapsulation kind."""
-    if raw[:2] != _CDR_LE_KIND or len(raw) < 4:
+    if len(raw) < 4:
+        raise CdrError(f'{len(raw)} bytes, fewer than the 4-byte encapsulation header')
+    if raw[:2] != _CDR_LE_KIND:
         raise CdrEncodingError('not a little-endian CDR (XCDR1) message')
 
 
