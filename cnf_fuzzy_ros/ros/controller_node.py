@@ -15,6 +15,12 @@ bracket it; in lockstep the step waits until a point at or after it is known), d
 the stamps, commands never NaN and within control.torque_limit.  The reference is
 taken serialized and read by safety.trajectory_cdr (a 101-point window costs ~0.15 ms
 there instead of ~4 ms of rclpy message conversion, a stall of the control loop).
+/joint_states too is taken serialized, read by safety.joint_state_cdr (a few us instead
+of rclpy's ~30 us deserialization per state) into the same fields of the same types, so
+the commands are those of the deserialized message, bit for bit.  A message in another
+encoding than little-endian CDR (big endian, XCDR2) goes through rclpy's
+deserialize_message; bytes neither can read are rejected as 'malformed' and counted,
+never an exception in the callback.
 
 The arm.  ``model.source: paper`` is the paper's closed-form 2-joint arm.  With
 ``model.source: urdf`` the URDF comes, as ros2_control takes it, from ``model.urdf`` (a
@@ -66,7 +72,10 @@ from cnf_fuzzy_ros.ros.transport import apply_thread_priority, joint_states_qos
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, ROBOT_DESCRIPTION
 from cnf_fuzzy_ros.ros.transport import ROBOT_DESCRIPTION_QOS, run_node, STATE_QOS
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController, THROTTLE_REJECTED
-from cnf_fuzzy_ros.safety.trajectory_cdr import CdrError, checked_points, WindowReader
+from cnf_fuzzy_ros.safety.input_validation import RejectedInput
+from cnf_fuzzy_ros.safety.joint_state_cdr import JointStateFields, JointStateReader
+from cnf_fuzzy_ros.safety.trajectory_cdr import CdrEncodingError, CdrError, checked_points
+from cnf_fuzzy_ros.safety.trajectory_cdr import WindowReader
 from cnf_fuzzy_ros.safety.watchdog import ERROR, OK, WARN
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -128,6 +137,7 @@ class ControllerNode(Node):
             values['simulation.realtime_diagnostics_decimation']
         self.period_ns = int(round(1e9 / values['simulation.control_rate']))
         self.window_reader = WindowReader()
+        self.state_reader = JointStateReader()
         self.internals_listeners = \
             values['simulation.wait_for_internals_subscribers'] if self.lockstep else 0
         self.command_matched = False     # the command publisher has reached a subscriber
@@ -143,7 +153,7 @@ class ControllerNode(Node):
             JointState, JOINT_STATES.lstrip('/'), self.on_joint_state,
             joint_states_qos(self.reliability),
             event_callbacks=SubscriptionEventCallbacks(
-                incompatible_qos=self.on_incompatible_joint_states))
+                incompatible_qos=self.on_incompatible_joint_states), raw=True)
         self.create_subscription(JointTrajectory, JOINT_REFERENCE.lstrip('/'),
                                  self.on_reference, STATE_QOS, raw=True)
         if values['model.source'] == 'urdf' and not values['model.urdf']:
@@ -294,15 +304,36 @@ class ControllerNode(Node):
         self.destroy_timer(self.match_timer)
         self.step_if_ready()
 
-    def on_joint_state(self, msg):
+    def read_state(self, raw):
+        """Return the JointStateFields of a serialized state; CdrError if unreadable."""
+        try:
+            return self.state_reader.read(raw)
+        except CdrEncodingError:   # another encoding: the rclpy message
+            pass
+        try:
+            msg = deserialize_message(raw, JointState)
+        except Exception as error:   # rclpy raises RMWError (and others) for bad bytes
+            raise CdrError(f'a JointState that rclpy cannot deserialize: {error}') from None
+        stamp = msg.header.stamp
+        return JointStateFields(stamp.sec, stamp.nanosec, msg.name, msg.position,
+                                msg.velocity, msg.effort)
+
+    def on_joint_state(self, raw):
         """Take the configured joints' q, qdot; step now or when the reference is known."""
+        try:
+            state = self.read_state(raw)
+        except CdrError as error:
+            if self.core is None:
+                self.model_counts['states_without_model'] += 1
+            else:
+                self.core.reject(JOINT_STATES, RejectedInput('malformed', str(error)))
+            return
         if self.core is None:
-            self.state_size = len(msg.name)
+            self.state_size = len(state.names)
             self.model_counts['states_without_model'] += 1
             return
-        stamp = msg.header.stamp
-        self.core.take_state((stamp.sec, stamp.nanosec), msg.name, msg.position,
-                             msg.velocity, time.monotonic())
+        self.core.take_state((state.sec, state.nanosec), state.names, state.position,
+                             state.velocity, time.monotonic())
         self.step_if_ready()
 
     def on_incompatible_joint_states(self, event):
@@ -321,12 +352,20 @@ class ControllerNode(Node):
         now = time.monotonic()
         try:
             window = self.window_reader.read(raw)
-        except CdrError:   # another encoding: the rclpy message
-            msg = deserialize_message(raw, JointTrajectory)
+        except CdrEncodingError:   # another encoding: the rclpy message
+            try:
+                msg = deserialize_message(raw, JointTrajectory)
+            except Exception as error:   # rclpy raises RMWError (and others) for bad bytes
+                self.core.reject(JOINT_REFERENCE, RejectedInput(
+                    'malformed', f'a JointTrajectory that rclpy cannot deserialize: {error}'))
+                return
             start = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
             points = [(start + stamp_ns(p.time_from_start.sec, p.time_from_start.nanosec),
                        p.positions, p.velocities, p.accelerations) for p in msg.points]
             self.core.take_reference(msg.joint_names, points, now)
+        except CdrError as error:   # little-endian CDR, but not a JointTrajectory
+            self.core.reject(JOINT_REFERENCE, RejectedInput('malformed', str(error)))
+            return
         else:
             checked = checked_points(self.core.reference_input, window)
             if checked is not None:

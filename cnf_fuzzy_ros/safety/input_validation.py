@@ -12,6 +12,8 @@ ROS-free: the controller node passes message fields in and gets floats back, or 
   accelerations mean zero, as in single-point streaming; positions are required.
 - Stamps must increase: an older stamp is 'stamp_backwards', an equal one 'duplicate'.
 - Values beyond ``plausible_limit`` are 'implausible' (a stuck encoder or garbage).
+- Serialized bytes that are not a message of the topic's type (truncated, counts
+  beyond the end: safety.joint_state_cdr, safety.trajectory_cdr) are 'malformed'.
 """
 
 from array import array
@@ -23,7 +25,8 @@ import sys
 from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
 
 REASONS = ('empty', 'length_mismatch', 'missing_joint', 'non_finite', 'implausible',
-           'stamp_backwards', 'duplicate', 'reference_joint_names', 'reference_values')
+           'stamp_backwards', 'duplicate', 'reference_joint_names', 'reference_values',
+           'malformed')
 #: Reasons the controller node adds: a state superseded before its reference came, a
 #: state before any reference (realtime), a torque the law returned as NaN.
 NODE_REASONS = ('superseded', 'no_reference', 'non_finite_torque')
