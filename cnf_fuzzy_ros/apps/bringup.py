@@ -377,7 +377,8 @@ def run_rates(args, period_ns):
                            plant['simulation.realtime_diagnostics_decimation'],
                            use_sim_time=True,   # node_specs: the plant publishes /clock
                            window_rate=trajectory['reference.window_rate'],
-                           window_duration=trajectory['reference.window_duration'])
+                           window_duration=trajectory['reference.window_duration'],
+                           clock_rate=plant['simulation.clock_rate'])
 
 
 def run_steps(monitor, rates, mode):

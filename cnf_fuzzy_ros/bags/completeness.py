@@ -5,19 +5,22 @@ Is a recorded run complete?  Expected and recorded messages per topic (ROS-free)
 nodes publish in a run of ``periods`` joint states t_0 .. t_{N-1} answered by ``steps``
 control steps (a complete run of D s at rate r: periods = steps = D r), with the rates
 of :class:`RunRates` (N the diagnostics decimation: 1 in lockstep, and in realtime
-simulation.realtime_diagnostics_decimation, 0 = off):
+simulation.realtime_diagnostics_decimation, 0 = off; C = control_rate /
+simulation.clock_rate, the periods from one /clock tick to the next):
 
 | topic                        | expected                                              |
 |------------------------------|-------------------------------------------------------|
 | /joint_states                | periods (t_0 .. t_{N-1})                               |
 | /plant_sim/uncertainty       | the periods k with k mod N = 0 (every one in lockstep) |
-| /clock                       | periods when simulated time is in use, else none       |
+| /clock                       | the periods k with k mod C = 0 when simulated time is |
+|                              | in use, else none                                      |
 | /cnf_controller/internals    | the steps answering a state k with k mod N = 0         |
 | /effort_controller/commands  | steps + 1 (the zero effort at shutdown)                |
-| /joint_reference             | single points: periods + 1 stamps (t_0 .. t_N, one    |
-|                              | period ahead); windows: one per window period T_w of   |
-|                              | simulated time (rounded up to the control grid),       |
-|                              | stamped 0, T_w, 2 T_w .. <= t_{N-1}                    |
+| /joint_reference             | single points: t_0 up to the point of the tick after   |
+|                              | the last one (t_0 .. t_N at C = 1, one period ahead);  |
+|                              | windows: one per window period T_w of simulated time   |
+|                              | (rounded up to a clock tick), stamped 0, T_w,          |
+|                              | 2 T_w .. <= t_{N-1}                                    |
 
 On stamped topics (a std_msgs/Header or a Time first) the recorded count is the number
 of distinct stamps: the trajectory generator sends its current points again to every
@@ -30,6 +33,7 @@ from dataclasses import dataclass
 from cnf_fuzzy_ros.bags.storage import BagError, open_bag
 from cnf_fuzzy_ros.bags.writer import header_stamp_ns, starts_with_stamp, TYPESTORE
 from cnf_fuzzy_ros.core import topic_contract
+from cnf_fuzzy_ros.core.schema import clock_decimation, SPECS
 from rosbags.typesys import get_typestore
 
 __all__ = ['bag_counts', 'decimated_count', 'expected_counts', 'incomplete_lines', 'RunRates',
@@ -45,30 +49,48 @@ class RunRates:
     The configured rates of a run's diagnostics, clock and reference.
 
     ``decimation``: ~/uncertainty and ~/internals for the periods k with k mod N = 0
-    (1: every period, as in lockstep; 0: none).  ``clock``: /clock published every
-    period (simulated time in use).  ``window_period_ns``: the reference's window
-    period 1 / reference.window_rate in simulated time (0: single-point streaming).
-    ``period_ns``: the control period.  The default is a lockstep run with single
-    points at 1 kHz.
+    (1: every period, as in lockstep; 0: none).  ``clock``: /clock published
+    (simulated time in use), for the periods k with k mod ``clock_decimation`` = 0
+    (control_rate / simulation.clock_rate); the trajectory generator then follows it.
+    ``window_period_ns``: the reference's window period 1 / reference.window_rate in
+    simulated time (0: single-point streaming).  ``period_ns``: the control period (also
+    the reference grid's).  The default is a lockstep run with single points at 1 kHz
+    and /clock every period.
     """
 
     period_ns: int = 1_000_000
     decimation: int = 1
     clock: bool = True
     window_period_ns: int = 0
+    clock_decimation: int = 1
 
     @classmethod
-    def of_run(cls, mode, period_ns, decimation, use_sim_time, window_rate, window_duration):
+    def of_run(cls, mode, period_ns, decimation, use_sim_time, window_rate, window_duration,
+               clock_rate=SPECS['simulation.clock_rate'].default):
         """Return the rates of a run of ``mode`` with these parameter values."""
         realtime = mode == 'realtime'
         return cls(period_ns=int(period_ns), decimation=int(decimation) if realtime else 1,
                    clock=not realtime or bool(use_sim_time),
                    window_period_ns=int(round(1e9 / window_rate)) if window_duration > 0
-                   else 0)
+                   else 0,
+                   clock_decimation=clock_decimation(1e9 / period_ns, clock_rate))
 
     def diagnostic_periods(self, periods):
         """Return how many of the periods k = 0 .. periods - 1 have k mod N = 0."""
         return decimated_count(periods, self.decimation)
+
+    @property
+    def tick_periods(self):
+        """Return the periods from one time step of the trajectory generator to the next."""
+        return self.clock_decimation if self.clock else 1
+
+    def clock_ticks(self, periods):
+        """Return how many /clock messages a run of ``periods`` states has."""
+        return decimated_count(periods, self.clock_decimation) if self.clock else 0
+
+    def last_tick(self, periods):
+        """Return the index k of the last time step (a /clock tick) of the run."""
+        return (periods - 1) // self.tick_periods * self.tick_periods
 
     @property
     def window_step_ns(self):
@@ -76,22 +98,28 @@ class RunRates:
         Return the simulated time between two windows' stamps [ns].
 
         The trajectory generator sends a window at the first /clock at or after the last
-        window's time plus the window period: one window period rounded up to the grid.
+        window's time plus the window period: one window period rounded up to a tick
+        (on wall time, to the grid).
         """
-        return -(-self.window_period_ns // self.period_ns) * self.period_ns
+        tick_ns = self.tick_periods * self.period_ns
+        return -(-self.window_period_ns // tick_ns) * tick_ns
 
     def reference_stamps(self, periods):
         """Return the distinct reference stamps of a run of ``periods`` states."""
-        if not self.window_period_ns:
-            return periods + 1
         if periods == 0:
-            return 0
-        return (periods - 1) * self.period_ns // self.window_step_ns + 1
+            return 0 if self.window_period_ns else 1
+        return self.last_reference_ns(periods) // (
+            self.window_step_ns if self.window_period_ns else self.period_ns) + 1
 
     def last_reference_ns(self, periods):
-        """Return the newest reference stamp a run of ``periods`` states has sent."""
+        """
+        Return the newest reference stamp a run of ``periods`` states has sent.
+
+        Single points: at the last tick, those up to the next tick's (one period ahead
+        with a tick every period); windows: the last one at or before the last tick.
+        """
         if not self.window_period_ns:
-            return periods * self.period_ns
+            return (self.last_tick(periods) + self.tick_periods) * self.period_ns
         step = self.window_step_ns
         return ((periods - 1) * self.period_ns // step) * step
 
@@ -124,7 +152,7 @@ def expected_counts(periods, steps, rates=None, decimated_steps=None):
     return {
         topic_contract.JOINT_STATES: periods,
         topic_contract.PLANT_UNCERTAINTY: rates.diagnostic_periods(periods),
-        topic_contract.CLOCK: periods if rates.clock else 0,
+        topic_contract.CLOCK: rates.clock_ticks(periods),
         topic_contract.CONTROLLER_INTERNALS: decimated_steps,
         topic_contract.EFFORT_COMMANDS: steps + SHUTDOWN_MESSAGES[topic_contract.EFFORT_COMMANDS],
         topic_contract.JOINT_REFERENCE: rates.reference_stamps(periods),
@@ -136,8 +164,9 @@ def topics_behind(progress, periods, steps, period_ns, rates=None, decimated_ste
     Return the topics whose messages the recorder does not hold yet, before the stop.
 
     ``progress``: {topic: (messages, newest stamp [ns] or None)} as the recorder reports
-    it.  The stamped topics are judged by their newest stamp (t_{N-1}; the references
-    t_N or the last window; F the last decimated period), the others by their count,
+    it.  The stamped topics are judged by their newest stamp (t_{N-1}; /clock its last
+    tick; the references :meth:`RunRates.last_reference_ns`; F the last decimated
+    period), the others by their count,
     without the messages sent at shutdown; a topic with nothing expected is never
     behind.  Returns [] when every topic of :func:`expected_counts` is there.
     """
@@ -145,7 +174,7 @@ def topics_behind(progress, periods, steps, period_ns, rates=None, decimated_ste
     last = (periods - 1) * period_ns
     last_ns = {topic_contract.JOINT_STATES: last,
                topic_contract.PLANT_UNCERTAINTY: rates.last_diagnostic_ns(periods),
-               topic_contract.CLOCK: last,
+               topic_contract.CLOCK: rates.last_tick(periods) * period_ns,
                topic_contract.JOINT_REFERENCE: rates.last_reference_ns(periods)}
     behind = []
     for topic, expected in expected_counts(periods, steps, rates, decimated_steps).items():
