@@ -1,12 +1,16 @@
 """
 The bringup's bag: one message per period on every topic.
 
-One lockstep bringup of DURATION s of CONTROLLER, recording, on the test run's isolated
-domain.  The bag is checked by deserializing every message (rosbags), not with the
-bringup's own counting; the run JSON's ``bag_counts`` must agree with that.
+One lockstep bringup of DURATION s of each of CONTROLLERS, recording, with ``--jobs 2``:
+the two runs go at the same time, on the test run's isolated domain and the next one.
+The bags are checked by deserializing every message (rosbags), not with the bringup's
+own counting; the run JSON's ``bag_counts`` must agree with that.  Runs whose topics
+crossed would each record the other's messages too (two per period, stamps doubled),
+and their metrics would not be the offline loop's (which one run after the other
+equals exactly, test_ros_bringup).
 
-One controller: the recorder and the monitor do not know which law runs.  The other
-three are recorded by test_urdf_bringup (all four controllers with bags, every period of
+Two controllers: the recorder and the monitor do not know which law runs.  The other
+two are recorded by test_urdf_bringup (all four controllers with bags, every period of
 every bag counted, ``bag_incomplete`` empty), and cnf_fuzzy_analyze on the bags of all
 four by test/unit/test_bag_analyze.py; cnf_af2 has both the CNF term and an adaptive
 law, so every metric of the analysis has a value here.
@@ -23,15 +27,17 @@ from cnf_fuzzy_ros.apps import analyze
 from cnf_fuzzy_ros.core import topic_contract
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.schema import make_config
+from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
+from run_comparison import differing_metrics
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DURATION = 3.0
-CONTROLLER = 'cnf_af2'
+CONTROLLERS_RUN = ('cnf_af2', 'cnf')
 #: What a clean shutdown never prints (logging after rclpy's context is gone).
 ROSOUT_NOISE = ('Failed to publish log message to rosout', 'context is invalid')
 STAMPED = (topic_contract.JOINT_STATES, topic_contract.PLANT_UNCERTAINTY,
@@ -40,12 +46,12 @@ STAMPED = (topic_contract.JOINT_STATES, topic_contract.PLANT_UNCERTAINTY,
 
 @pytest.fixture(scope='module')
 def bringup(tmp_path_factory, ros_env):
-    """Run the bringup for CONTROLLER with a bag; return (root, JSON, stderr)."""
+    """Run the bringup for CONTROLLERS_RUN, 2 at a time, with bags; return (root, JSON, stderr)."""
     root = tmp_path_factory.mktemp('bringup')
     out_json = root / 'bringup.json'
     command = [sys.executable, '-m', 'cnf_fuzzy_ros.apps.bringup', '--duration', str(DURATION),
-               '--controller', CONTROLLER, '--json', str(out_json), '--out', str(root / 'out'),
-               '--bag', str(root / 'bags')]
+               '--controller', ','.join(CONTROLLERS_RUN), '--jobs', '2', '--mode', 'lockstep',
+               '--json', str(out_json), '--out', str(root / 'out'), '--bag', str(root / 'bags')]
     proc = subprocess.run(command, env=ros_env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return root, json.loads(out_json.read_text()), proc.stderr
@@ -88,13 +94,30 @@ def messages_per_topic(bag):
     return {topic: (count, sorted(stamps)) for topic, (count, stamps) in found.items()}
 
 
-def test_the_run_has_a_bag(bringup):
+def test_each_run_has_a_bag(bringup):
     _, document, _ = bringup
-    assert CONTROLLER in CONTROLLERS
-    assert [e['controller'] for e in document['runs']] == [CONTROLLER]
+    assert set(CONTROLLERS_RUN) <= set(CONTROLLERS)
+    assert [e['controller'] for e in document['runs']] == list(CONTROLLERS_RUN)
     for entry in document['runs']:
         assert entry['status'] == 'ok'
         _bag_of(entry)
+    assert len({entry['bag'] for entry in document['runs']}) == len(CONTROLLERS_RUN)
+
+
+def test_concurrent_runs_are_on_domains_of_their_own(bringup, ros_domain_id):
+    _, document, _ = bringup
+    domains = sorted(entry['transport']['domain_id'] for entry in document['runs'])
+    assert domains == [ros_domain_id, ros_domain_id + 1]
+
+
+def test_concurrent_runs_equal_the_offline_loop_exactly(bringup):
+    """Lockstep is deterministic: a run beside another gives the offline metrics to 1e-9."""
+    _, document, _ = bringup
+    cfg = make_config()
+    for entry in document['runs']:
+        offline = simulate(cfg, entry['controller'], duration=DURATION).summary(cfg)
+        differing = differing_metrics(entry['metrics'], offline['metrics'])
+        assert not differing, (entry['controller'], differing)
 
 
 def _period_and_count():
@@ -111,6 +134,14 @@ def _windows():
     return window_ns, (periods - 1) * dt_ns // window_ns + 1
 
 
+def _clock_ticks():
+    """Return /clock's tick period [ns] and its ticks in a run of DURATION."""
+    dt_ns, periods = _period_and_count()
+    clock_ns = int(round(1e9 / make_config()['simulation.clock_rate']))
+    # a tick every clock period of simulated time, stamped 0 .. <= t_{N-1}
+    return clock_ns, (periods - 1) * dt_ns // clock_ns + 1
+
+
 def test_every_topic_of_every_bag_has_one_message_per_period(bringup):
     _, document, _ = bringup
     dt_ns, periods = _period_and_count()
@@ -122,7 +153,7 @@ def test_every_topic_of_every_bag_has_one_message_per_period(bringup):
             # a re-sent reference window counts once: one per window period is about stamps
             per_period = len(stamps) if topic == topic_contract.JOINT_REFERENCE else count
             step_ns, want = _windows() if topic == topic_contract.JOINT_REFERENCE \
-                else (dt_ns, periods)
+                else _clock_ticks() if topic == topic_contract.CLOCK else (dt_ns, periods)
             assert abs(per_period - want) <= 1, f'{name} {topic}: {per_period} messages'
             if stamps:
                 gaps = np.diff(stamps)
@@ -141,11 +172,12 @@ def test_run_json_counts_agree_with_the_bag_and_say_complete(bringup):
             recorded = len(stamps) if topic in STAMPED else messages
             assert counts[topic]['messages'] == messages, topic
             assert counts[topic]['recorded'] == recorded, topic
-        # the rule: N states, F, clocks and steps; the commands add the shutdown zero,
-        # the references are one window per window period
+        # the rule: N states, F and steps; the commands add the shutdown zero, the
+        # references are one window per window period, /clock one tick per clock period
         assert {t: c['expected'] for t, c in counts.items()} == {
             topic_contract.JOINT_STATES: periods, topic_contract.PLANT_UNCERTAINTY: periods,
-            topic_contract.CLOCK: periods, topic_contract.CONTROLLER_INTERNALS: periods,
+            topic_contract.CLOCK: _clock_ticks()[1],
+            topic_contract.CONTROLLER_INTERNALS: periods,
             topic_contract.EFFORT_COMMANDS: periods + 1,
             topic_contract.JOINT_REFERENCE: _windows()[1]}
         assert all(c['recorded'] == c['expected'] for c in counts.values()), counts
@@ -153,7 +185,8 @@ def test_run_json_counts_agree_with_the_bag_and_say_complete(bringup):
     assert 'incomplete' not in stderr
     report = (root / 'out' / 'report.md').read_text()
     assert 'Every bag is complete.' in report
-    assert f'| {CONTROLLER} | {periods} / {periods} |' in report
+    for name in CONTROLLERS_RUN:
+        assert f'| {name} | {periods} / {periods} |' in report
 
 
 def test_node_logs_end_without_rosout_errors(bringup):

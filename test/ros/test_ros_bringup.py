@@ -52,21 +52,23 @@ def offline(offline_runs):
 
 @pytest.fixture(scope='module')
 def lockstep_run(tmp_path_factory, ros_env):
-    """All four controllers, LOCKSTEP_S each, lockstep."""
+    """All four controllers, LOCKSTEP_S each, lockstep, two at a time (--jobs 2)."""
     out = tmp_path_factory.mktemp('bringup')
     started = time.monotonic()
     # (no bag: test_bag_bringup covers recording; this one is about the run itself)
     proc = subprocess.run(BRINGUP + ['--mode', 'lockstep', '--duration', str(LOCKSTEP_S),
+                                     '--jobs', '2',
                                      '--json', str(out / 'bringup.json'),
                                      '--out', str(out / 'report'), '--no-bag'],
                           env=ros_env, capture_output=True, text=True, timeout=900)
     wall = time.monotonic() - started
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    print(f'bringup, 4 x {LOCKSTEP_S:g} s lockstep: {wall:.1f} s wall')
+    print(f'bringup, 4 x {LOCKSTEP_S:g} s lockstep, --jobs 2: {wall:.1f} s wall')
     return json.loads((out / 'bringup.json').read_text()), out / 'report', proc
 
 
 def test_lockstep_equals_offline_exactly_for_all_four_controllers(lockstep_run, offline):
+    """Two runs at a time, each on its own domain, as one after the other: the offline loop."""
     document, _, _ = lockstep_run
     runs = {entry['controller']: entry for entry in document['runs']}
     assert list(runs) == list(CONTROLLERS)
@@ -77,6 +79,12 @@ def test_lockstep_equals_offline_exactly_for_all_four_controllers(lockstep_run, 
         assert entry['joints'] == ['joint1', 'joint2']
         differing = differing_metrics(entry['metrics'], offline[name]['metrics'])
         assert not differing, (name, differing)
+
+
+def test_runs_two_at_a_time_use_two_domains(lockstep_run, ros_domain_id):
+    document, _, _ = lockstep_run
+    domains = [entry['transport']['domain_id'] for entry in document['runs']]
+    assert sorted(set(domains)) == [ros_domain_id, ros_domain_id + 1], domains
 
 
 def test_the_exact_comparison_tells_the_two_adaptive_laws_apart(offline):
@@ -115,7 +123,7 @@ def test_closed_loop_tracks_the_reference_over_dds(lockstep_run):
     assert '| cnf_af2 | ok |' in proc.stdout
 
 
-def test_realtime_run_tracks_like_the_offline_loop(ros_env, tmp_path):
+def test_realtime_run_tracks_like_the_offline_loop(ros_env, ros_domain_id, tmp_path):
     path = tmp_path / 'realtime.json'
     proc = subprocess.run(BRINGUP + ['--mode', 'realtime', '--controller', 'cnf_af2',
                                      '--duration', str(REALTIME_S), '--json', str(path),
@@ -124,6 +132,7 @@ def test_realtime_run_tracks_like_the_offline_loop(ros_env, tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (entry,) = json.loads(path.read_text())['runs']
     assert entry['status'] == 'ok' and entry['transport']['mode'] == 'realtime'
+    assert entry['transport']['domain_id'] == ros_domain_id   # one run: the base domain
     # The plant steps on a wall-clock timer whether or not the command came in time: 3 s
     # of states in about 3 s of wall time.  On a busy machine late commands are held
     # for another period (ros_bench measures how often), a delay the paper's discrete
