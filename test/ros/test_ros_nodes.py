@@ -413,6 +413,7 @@ def test_trajectory_publishes_every_point_once_for_each_clock_step(ros, ros_env,
     proc = spawn(node_argv('trajectory_node', '-p', 'use_sim_time:=true',
                            '-p', 'reference.publish_rate:=1000.0',
                            '-p', 'reference.window_duration:=0.0',   # single points
+                           '-p', 'simulation.clock_rate:=1000.0',    # a tick every point
                            '-r', f'__ns:={ns}',
                            '-r', f'/clock:={ns}/clock'), ros_env)
     points = []
