@@ -1,23 +1,26 @@
 """
 The primitives of little-endian CDR (XCDR1) as ROS 2 serializes messages (ROS-free).
 
-struct only, so that every layer may import it: bags.cdr_layout writes and indexes the
+Struct only, so that every layer may import it: bags.cdr_layout writes and indexes the
 package's fixed-layout messages with it, safety.trajectory_cdr and
 safety.joint_state_cdr read the controller's inputs with it.
 
 The encoding (rmw_fastrtps and rclpy's serialize_message): a 4-byte encapsulation
 header (representation CDR_LE = 00 01, two option bytes), then the body, each primitive
 aligned to its size counted from the start of the body; a string is a uint32 length
-(with the NUL) and its bytes; a sequence a uint32 count and its items.  Positions here
-are offsets into the body (``memoryview(raw)[4:]``).  A read past the end raises
-struct.error or :class:`CdrError`; callers turn both into their own rejection.
+(with the NUL) and its bytes; a sequence a uint32 count and its items.  Padding bytes
+hold whatever the serializer's buffer held (rclpy's serialize_message leaves them as
+they were), so a layout is recognized without them (safety.joint_state_cdr).
+Positions here are offsets into the body (``memoryview(raw)[4:]``).  A read past the
+end raises struct.error or :class:`CdrError`; callers turn both into their own
+rejection.
 """
 
 import struct
 
 __all__ = ['align', 'CDR_LE', 'CdrEncodingError', 'CdrError', 'check_encapsulation',
            'float64_sequence', 'float64_sequences', 'float64s', 'put_string', 'put_u32',
-           'read_float64_sequence', 'read_stamp', 'read_string', 'read_strings', 'read_u32',
+           'read_stamp', 'read_string', 'read_strings', 'read_u32',
            'skip_header', 'skip_string', 'STAMP', 'U32']
 
 U32 = struct.Struct('<I')
@@ -122,19 +125,6 @@ def float64_sequence(body, position):
         if position + 8 * count > len(body):
             raise CdrError(f'a float64[{count}] runs past the end of the message')
     return position + 8 * count, (position, count)
-
-
-def read_float64_sequence(body, position):
-    """Return (the float64[] at ``position`` as a tuple of floats, the position after it)."""
-    position += -position % 4
-    count = _unpack_u32(body, position)[0]
-    position += 4
-    if not count:
-        return (), position
-    position += -position % 8
-    if position + 8 * count > len(body):
-        raise CdrError(f'a float64[{count}] runs past the end of the message')
-    return float64s(count).unpack_from(body, position), position + 8 * count
 
 
 def float64_sequences(body, position, number, counts=None, starts=None):
