@@ -12,8 +12,11 @@ and the effort actually applied over the last period), ~/uncertainty (the true F
 same state and stamp) and, when simulated time is in use, /clock; takes effort commands
 on /effort_controller/commands
 (std_msgs/Float64MultiArray, one entry per joint in the configured order), clamped to
-control.torque_limit.  A non-finite or wrong-length command is rejected and counted;
-the last good one is held.
+control.torque_limit.  The commands come serialized and their data is read from the
+CDR bytes (bags.cdr_layout.multiarray_data; another encapsulation goes through rclpy's
+deserialize_message), a fifth of the cost of rclpy's conversion to a Python message.
+A non-finite, wrong-length or unreadable command is rejected and counted; the last
+good one is held.
 
 simulation.mode = lockstep: the state for t_k is published, and the plant advances one
 period only when the command answering it arrives (after simulation.lockstep_timeout it
@@ -24,12 +27,16 @@ off, as a drive's watchdog does) until commands come again.
 In both modes the stamps and /clock are the simulated time t_k = k / control_rate.
 
 Diagnostics stay off the control path.  In lockstep every period publishes its
-~/uncertainty and /clock.  In realtime ~/uncertainty goes out only for the periods k
-with k mod simulation.realtime_diagnostics_decimation = 0 (0: never; the controller
-decimates its ~/internals by the same rule, so both pair by stamp), and /clock only if
-the plant's use_sim_time parameter is true (a run whose other nodes follow the
-simulated time); a realtime run without it publishes no /clock at all, and its nodes
-use wall time.  The plant is the clock: it never listens to /clock itself.  Joint
+~/uncertainty.  In realtime ~/uncertainty goes out only for the periods k with k mod
+simulation.realtime_diagnostics_decimation = 0 (0: never; the controller decimates its
+~/internals by the same rule, so both pair by stamp).  /clock goes out in lockstep, and
+in realtime only if the plant's use_sim_time parameter is true (a run whose other nodes
+follow the simulated time; without it there is no /clock at all, and the nodes use wall
+time), for the states t_k with k mod (control_rate / simulation.clock_rate) = 0: 100 Hz
+by default, as Gazebo publishes its clock at publish_rate rather than the physics rate.
+The trajectory generator sends what is due on those ticks (its windows reach two window
+steps ahead, its single points past the next tick).  The plant is the clock: it never
+listens to /clock itself.  Joint
 states, F and /clock are serialized once and then rewritten in place each period
 (bags.cdr_layout.FixedLayout), a third of the cost of converting a Python message.
 While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
@@ -44,9 +51,9 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout
+from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout, multiarray_data
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
-from cnf_fuzzy_ros.core.schema import PLANT
+from cnf_fuzzy_ros.core.schema import clock_decimation, PLANT
 from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT, EFFORT_COMMANDS, JOINT_STATES
 from cnf_fuzzy_ros.core.topic_contract import split_ns
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
@@ -56,6 +63,7 @@ from cnf_fuzzy_ros.ros.transport import apply_thread_priority, PUBLISHER_QOS, QU
 from cnf_fuzzy_ros.ros.transport import run_node, STATE_QOS
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -85,6 +93,9 @@ class PlantNode(Node):
             if self.mode == 'realtime' else 1
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.publishes_clock = self.mode == 'lockstep' or self.sim_time
+        # /clock for the states k with k mod clock_decimation = 0
+        self.clock_decimation = clock_decimation(cfg['simulation.control_rate'],
+                                                 cfg['simulation.clock_rate'])
         if self.sim_time:
             # the plant makes the simulated time: its own /clock would only come back as
             # one more callback per period (its timers run on the steady clock anyway)
@@ -112,7 +123,8 @@ class PlantNode(Node):
             ClockMsg, '/clock', PUBLISHER_QOS, event_callbacks=QUIET) \
             if self.publishes_clock else None
         self.command_subscription = self.create_subscription(
-            Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), self.on_command, STATE_QOS)
+            Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), self.on_command, STATE_QOS,
+            raw=True)
         self.publishers_before_start = tuple(
             publisher for publisher in (self.state_publisher, self.uncertainty_publisher,
                                         self.clock_publisher) if publisher is not None)
@@ -127,10 +139,11 @@ class PlantNode(Node):
         self._make_timeout_timer(cfg['simulation.lockstep_timeout'])
         self._make_layouts()
         self.clock_layout = FixedLayout.clock()
-        diagnostics = ('~/uncertainty and /clock every period' if self.mode == 'lockstep'
+        clock = (f', /clock at {1.0 / (self.clock_decimation * self.period):g} Hz (every '
+                 f'{self.clock_decimation}. period)' if self.publishes_clock else ', no /clock')
+        diagnostics = ('~/uncertainty every period' if self.mode == 'lockstep'
                        else (f'~/uncertainty every {self.decimation}. period'
-                             if self.decimation else 'no ~/uncertainty')
-                       + (', /clock every period' if self.publishes_clock else ', no /clock'))
+                             if self.decimation else 'no ~/uncertainty')) + clock
         self.get_logger().info(
             f'{self.mode} at {1.0 / self.period:g} Hz, arm {cfg.arm.source}, joints '
             f'{self.joints}, {diagnostics}; waiting for '
@@ -224,16 +237,28 @@ class PlantNode(Node):
             self.step_timer.reset()
         self.publish_state()
 
-    def on_command(self, msg):
-        """Store a good command; in lockstep it answers the pending state, so step."""
-        data = msg.data
-        if len(data) != len(self.joints) or not all(math.isfinite(v) for v in data):
-            self.stats['rejected_commands'] += 1
-            self.get_logger().warn(
-                f'rejected command {list(data)}: need {len(self.joints)} finite entries '
-                f'(joints {self.joints}); holding {list(self.command)} '
-                f"({self.stats['rejected_commands']} rejected so far)",
-                throttle_duration_sec=1.0)
+    def on_command(self, raw):
+        """Read a serialized command's data from its bytes, then take it (take_command)."""
+        try:
+            data = multiarray_data(raw)
+            if data is None:   # not little-endian CDR: rclpy reads any other
+                data = tuple(deserialize_message(raw, Float64MultiArray).data)
+        except Exception as error:   # ValueError, or rclpy's RMWError
+            self._reject(f'an unreadable command ({error})')
+            return
+        self.take_command(data)
+
+    def _reject(self, what):
+        self.stats['rejected_commands'] += 1
+        self.get_logger().warn(
+            f'rejected {what}: need {len(self.joints)} finite entries (joints '
+            f'{self.joints}); holding {list(self.command)} '
+            f"({self.stats['rejected_commands']} rejected so far)", throttle_duration_sec=1.0)
+
+    def take_command(self, data):
+        """Store a good command (a sequence of floats); in lockstep it answers the state."""
+        if len(data) != self.n_joints or not all(math.isfinite(v) for v in data):
+            self._reject(f'command {list(data)}')
             return
         self.command = (data[0], data[1]) if self.n_joints == 2 else tuple(data)
         if self.command_step is None:
@@ -322,7 +347,7 @@ class PlantNode(Node):
         if with_f:
             self.uncertainty_publisher.publish(self.uncertainty_layout.pack(
                 sec, nanosec, (), (), true_f))
-        if self.clock_publisher is not None:
+        if self.clock_publisher is not None and not k % self.clock_decimation:
             self.clock_publisher.publish(self.clock_layout.pack(sec, nanosec))
         if self.timeout_timer is not None:
             self.timeout_timer.reset()

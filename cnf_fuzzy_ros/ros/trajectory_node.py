@@ -16,10 +16,17 @@ streams to a trajectory controller, one period ahead of the clock.
 With use_sim_time every /clock message publishes what is due (a reliable subscription
 of its own: a sim-time timer of the events executor was seen to skip a clock step now
 and then, which stalls a lockstep run), so in lockstep windows go out every
-1 / window_rate of simulated time, deterministically; on wall time a timer does.  When
-a new subscriber appears (a controller that starts late or restarts), and at the first
-/clock, the current window (points) is sent again.  reference.mode selects the sine
-(default, q_d = sin t) or the step task.  docs/ros_interface.md states the contract.
+1 / window_rate of simulated time (rounded up to a clock tick), deterministically; on
+wall time a timer does.  /clock comes at simulation.clock_rate (plant_sim: 100 Hz by
+default, not every control period), so single points go out up to the next tick's (one
+period ahead on a clock of every period, as before): a lockstep controller, which
+waits for a point at or after each state's stamp, has every point before the plant
+publishes the next /clock.  rclpy's own time source would subscribe to /clock a second
+time (best effort, one more callback per tick): the node detaches it and sets its clock
+from its own subscription.  When a new subscriber appears (a controller that starts
+late or restarts), and at the first /clock, the current window (points) is sent again.
+reference.mode selects the sine (default, q_d = sin t) or the step task.
+docs/ros_interface.md states the contract.
 
 The joints are the arm's (model.source paper: joint1, joint2; urdf: the URDF's actuated
 joints, or the configured subset), one amplitude, frequency, phase and offset each; on a
@@ -44,13 +51,14 @@ from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, run_node, time_msg
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-#: Single points: grid points published ahead of the clock.
+#: Single points: grid points published past the clock (on sim time, past the next tick).
 LOOKAHEAD = 1
 SUBSCRIBER_POLL_PERIOD = 0.05   # [s] wall time
-#: Every clock step counts (the plant publishes one per period).
+#: Every clock tick counts (each one is due to send points).
 CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -66,6 +74,11 @@ class TrajectoryNode(Node):
         self.period = 1.0 / cfg['reference.publish_rate']
         self.period_ns = int(round(1e9 * self.period))
         self.next_index = 0       # single points: grid index of the next point to publish
+        sim_time = bool(self.get_parameter('use_sim_time').value)
+        # single points on sim time: the grid points up to the next clock tick's
+        self.lookahead = LOOKAHEAD + (max(1, math.ceil(
+            cfg['reference.publish_rate'] / cfg['simulation.clock_rate'] - 1e-9)) - 1
+            if sim_time else 0)
         duration = cfg['reference.window_duration']
         # grid intervals in one window: its points are j .. j + window_span
         self.window_span = int(math.floor(duration * cfg['reference.publish_rate'] + 1e-9))
@@ -76,8 +89,9 @@ class TrajectoryNode(Node):
         self.publisher = self.create_publisher(
             JointTrajectory, JOINT_REFERENCE.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
         self.clock_ns = None      # the newest /clock (sim time) or None (wall time)
-        if self.get_parameter('use_sim_time').value:
+        if sim_time:
             self.timer = None
+            self._time_source.detach_node()   # on_clock sets the node's clock instead
             self.clock_subscription = self.create_subscription(
                 ClockMsg, CLOCK, self.on_clock, CLOCK_QOS)
         elif self.window_span:
@@ -94,8 +108,11 @@ class TrajectoryNode(Node):
             for i in range(self.window_span + 1)])
         what = (f'windows of {self.window_span + 1} points at '
                 f"{cfg['reference.window_rate']:g} Hz" if self.window_span else 'single points')
+        due = (f", due on /clock ticks at {cfg['simulation.clock_rate']:g} Hz" if sim_time
+               else '')
         self.get_logger().info(f'{self.reference.mode} reference for {self.joints}: {what} '
-                               f'on a {1.0 / self.period:g} Hz grid (arm {cfg.arm.source})')
+                               f'on a {1.0 / self.period:g} Hz grid{due} (arm '
+                               f'{cfg.arm.source})')
 
     def _rebuild(self, cfg):
         """Apply accepted runtime parameters: a new Reference from the next point on."""
@@ -119,6 +136,8 @@ class TrajectoryNode(Node):
         """Sim time: a clock step; publish what is due."""
         first = self.clock_ns is None
         self.clock_ns = stamp_ns(msg.clock.sec, msg.clock.nanosec)
+        self.get_clock().set_ros_time_override(Time(nanoseconds=self.clock_ns,
+                                                    clock_type=ClockType.ROS_TIME))
         if self.window_span:
             # due, the first clock, or the clock went back (a restarted simulation)
             if first or self.clock_ns >= self.next_window_ns \
@@ -135,13 +154,13 @@ class TrajectoryNode(Node):
         self.on_timer()
 
     def on_timer(self):
-        """Publish the grid points up to LOOKAHEAD periods past the clock."""
+        """Publish the grid points up to self.lookahead periods past the clock."""
         current = self.now_index()
-        if current < self.next_index - LOOKAHEAD - 1:
+        if current < self.next_index - self.lookahead - 1:
             self.next_index = current   # the clock went back (a restarted simulation)
-        for index in range(max(self.next_index, current), current + LOOKAHEAD + 1):
+        for index in range(max(self.next_index, current), current + self.lookahead + 1):
             self.publish_point(index)
-        self.next_index = max(self.next_index, current + LOOKAHEAD + 1)
+        self.next_index = max(self.next_index, current + self.lookahead + 1)
 
     def on_subscriber_poll(self):
         """Send the current points again to a subscriber that just appeared."""
@@ -150,9 +169,9 @@ class TrajectoryNode(Node):
             self.publish_now()
         elif count > self.subscribers:
             current = self.now_index()
-            for index in range(current, current + LOOKAHEAD + 1):
+            for index in range(current, current + self.lookahead + 1):
                 self.publish_point(index)
-            self.next_index = max(self.next_index, current + LOOKAHEAD + 1)
+            self.next_index = max(self.next_index, current + self.lookahead + 1)
         self.subscribers = count
 
     def publish_now(self):

@@ -1,15 +1,16 @@
 """
-plant_sim's diagnostics off the control path: decimated ~/uncertainty, /clock only with sim time.
+plant_sim's diagnostics off the control path: decimated ~/uncertainty; /clock with sim time only.
 
 Each case runs plant_sim as a process on the test run's isolated domain, answered by a
 command publisher of this process, for RUN_S of simulated time; one case records with
 bag_recorder, whose bag is read back by deserializing every message (rosbags), not with
 the package's counting, the others take the messages here.  The stamps of each plant
 topic are compared with the rule written out here: the F of the
-periods k with k mod N = 0 in realtime, every period in lockstep; /clock every period in
-lockstep or with use_sim_time, otherwise no /clock publisher at all.  The package's own
-completeness rule (bags.completeness.expected_counts at RunRates.of_run) must give the
-same counts.
+periods k with k mod N = 0 in realtime, every period in lockstep; /clock in lockstep or
+with use_sim_time for the periods k with k mod C = 0 (C = control_rate /
+simulation.clock_rate: 10 at the default 100 Hz), otherwise no /clock publisher at all.
+The package's own completeness rule (bags.completeness.expected_counts at
+RunRates.of_run) must give the same counts.
 """
 
 import time
@@ -46,13 +47,15 @@ def _bag_stamps(bag):
     return {topic: sorted(values) for topic, values in stamps.items()}
 
 
-def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts, record):
+def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts, record,
+               clock_rate=None):
     """
     Run plant_sim for RUN_S; return ({topic: sorted stamps}, /clock publishers, its log).
 
     ``record``: the stamps are those of the bag of a bag_recorder, stopped once its
     ~/status reports ``counts`` ({topic: messages}) flushed, as the bringup waits for
     it; else those this process received (deserialized) until it has ``counts``.
+    ``clock_rate``: the plant's simulation.clock_rate (None: its default).
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -70,6 +73,7 @@ def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts,
         'simulation.mode': mode, 'simulation.stop_time': RUN_S,
         'simulation.realtime_diagnostics_decimation': decimation,
         'use_sim_time': use_sim_time,
+        **({} if clock_rate is None else {'simulation.clock_rate': clock_rate}),
         # this process (and the recorder)
         'simulation.wait_for_subscribers': 2 if record else 1}), env=ros_env)
     clock_publishers = None
@@ -116,24 +120,30 @@ def _run_plant(spawn, ros_env, tmp_path, mode, decimation, use_sim_time, counts,
     return _bag_stamps(bag), clock_publishers, spawn.read_log(plant)
 
 
-@pytest.mark.parametrize('mode, decimation, use_sim_time, record', [
-    ('realtime', 4, False, True),    # F every 4th period, no /clock; the bag is complete
-    ('realtime', 0, True, False),    # no F, /clock for the nodes that follow sim time
-    ('lockstep', 4, False, False),   # lockstep ignores the decimation: F and /clock always
+@pytest.mark.parametrize('mode, decimation, use_sim_time, record, clock_rate, ticks_ms', [
+    # F every 4th period, no /clock; the bag is complete
+    ('realtime', 4, False, True, None, None),
+    # no F; /clock for the nodes that follow sim time, at 250 Hz: every 4 ms
+    ('realtime', 0, True, False, 250.0, 4),
+    # lockstep ignores the decimation: F always, /clock at the default 100 Hz
+    ('lockstep', 4, False, False, None, 10),
 ])
 def test_uncertainty_and_clock_follow_the_mode_rule(spawn, ros_env, tmp_path, mode,
-                                                    decimation, use_sim_time, record):
+                                                    decimation, use_sim_time, record,
+                                                    clock_rate, ticks_ms):
     periods = int(round(RUN_S * 1e9 / PERIOD_NS))
     every_period = [k * PERIOD_NS for k in range(periods)]
+    # the ticks: every ticks_ms of simulated time from 0 to the last state's
+    ticks = [ms * 1_000_000 for ms in range(0, periods, ticks_ms)] if ticks_ms else []
     if mode == 'lockstep':
-        want_f, want_clock = every_period, every_period
+        want_f, want_clock = every_period, ticks
     else:
         want_f = [k * PERIOD_NS for k in range(periods) if decimation and k % decimation == 0]
-        want_clock = every_period if use_sim_time else []
+        want_clock = ticks if use_sim_time else []
     stamps, clock_publishers, log = _run_plant(
         spawn, ros_env, tmp_path, mode, decimation, use_sim_time,
         {topic_contract.JOINT_STATES: periods, topic_contract.PLANT_UNCERTAINTY: len(want_f),
-         topic_contract.CLOCK: len(want_clock)}, record)
+         topic_contract.CLOCK: len(want_clock)}, record, clock_rate)
     assert stamps[topic_contract.JOINT_STATES] == every_period, log
     assert stamps[topic_contract.PLANT_UNCERTAINTY] == want_f
     assert stamps[topic_contract.CLOCK] == want_clock
@@ -142,7 +152,8 @@ def test_uncertainty_and_clock_follow_the_mode_rule(spawn, ros_env, tmp_path, mo
     assert ('no /clock' in log) == (not want_clock), log
     assert clock_publishers > 0 or not want_clock
     rates = RunRates.of_run(mode, PERIOD_NS, decimation, use_sim_time, window_rate=20.0,
-                            window_duration=0.1)
+                            window_duration=0.1, **({} if clock_rate is None
+                                                    else {'clock_rate': clock_rate}))
     expected = expected_counts(periods, periods, rates)
     assert {topic: len(stamps[topic]) for topic in PLANT_TOPICS} == {
         topic: expected[topic] for topic in PLANT_TOPICS}

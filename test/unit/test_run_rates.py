@@ -63,8 +63,8 @@ def test_expected_counts_follow_the_schedule(periods, mode, decimation, sim_time
     # the newest stamps the recorder must report before the nodes stop
     if periods:
         assert rates.last_reference_ns(periods) == max(schedule[tc.JOINT_REFERENCE])
-        assert rates.last_tick(periods) * DT_NS == (max(schedule[tc.CLOCK]) if rates.clock
-                                                   else (periods - 1) * DT_NS)
+        last_step = max(schedule[tc.CLOCK]) if rates.clock else (periods - 1) * DT_NS
+        assert rates.last_tick(periods) * DT_NS == last_step
         assert rates.last_diagnostic_ns(periods) == (
             max(schedule[tc.PLANT_UNCERTAINTY]) if diagnostic else None)
 
@@ -77,8 +77,8 @@ def test_lockstep_ignores_the_decimation_and_realtime_without_sim_time_has_no_cl
     assert decimated_count(5, 0) == 0 and decimated_count(0, 3) == 0
 
 
-@pytest.mark.parametrize('clock, periods_between', [(1000.0, 1), (250.0, 4), (100.0, 10),
-                                                     (1.0, 1000)])
+@pytest.mark.parametrize('clock, periods_between', [
+    (1000.0, 1), (250.0, 4), (100.0, 10), (1.0, 1000)])
 def test_the_clock_ticks_every_control_rate_over_clock_rate_periods(clock, periods_between):
     """The default, when not given, is the schema's 100 Hz (every 10th period at 1 kHz)."""
     rates = RunRates.of_run('lockstep', DT_NS, 1, False, 20.0, 0.1, clock_rate=clock)
