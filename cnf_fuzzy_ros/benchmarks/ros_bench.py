@@ -290,9 +290,10 @@ def bag_completeness(bag_dir, plant, trajectory, config, model, internals):
     Return the bag's messages per topic against the run's rates, and what is short.
 
     As the bringup counts them (bringup.recorded_counts, bags.completeness.RunRates):
-    every state, the diagnostics at their decimation, /clock when the plant publishes
-    it, the reference windows at their rate, every command the plant received (plus
-    the controller's zero command at shutdown), the internals this process received.
+    every state, the diagnostics at their decimation, /clock at simulation.clock_rate
+    when the plant publishes it, the reference windows at their rate, every command the
+    plant received (plus the controller's zero command at shutdown), the internals this
+    process received.
     """
     given = {k: v for k, v in trajectory.items() if k.startswith('reference.')}
     reference = load_config(config, TRAJECTORY, {**(model or {}), **given})
@@ -301,7 +302,8 @@ def bag_completeness(bag_dir, plant, trajectory, config, model, internals):
                             values['simulation.realtime_diagnostics_decimation'],
                             use_sim_time=plant.publishes_clock,
                             window_rate=reference['reference.window_rate'],
-                            window_duration=reference['reference.window_duration'])
+                            window_duration=reference['reference.window_duration'],
+                            clock_rate=values['simulation.clock_rate'])
     counts, missing = recorded_counts(bag_dir, plant.stats['periods'], plant.commands, rates,
                                       internals)
     return {'counts': counts, 'incomplete': missing, 'complete': counts is not None
