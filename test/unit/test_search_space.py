@@ -11,17 +11,19 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 @pytest.mark.parametrize('name, n_joints',
-                         [('paper_arm', 2), ('paper_arm_start', 2), ('ur5e', 6)])
+                         [('paper_arm', 2), ('paper_arm_start', 2),
+                          ('paper_arm_torque_limit', 2), ('ur5e', 6)])
 def test_shipped_spaces_load_and_sample_inside_their_ranges(name, n_joints):
     space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces', f'{name}.yaml'))
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
     for _ in range(20):
         overrides = space.suggest(study.ask(), n_joints)
         assert set(overrides) == set(space.names)
+        make_config(overrides)          # every sampled point is a valid configuration
         for dim in space.dimensions:
             values = overrides[dim.name]
-            values = values if dim.per_joint else [values]
-            assert len(values) == (n_joints if dim.per_joint else 1)
+            values = values if dim.per_joint or dim.entries else [values]
+            assert len(values) == (n_joints if dim.per_joint else dim.entries or 1)
             if dim.choices is not None:
                 assert all(v in dim.choices for v in values), dim.name
             else:
@@ -162,3 +164,20 @@ def test_the_start_space_widens_every_range_of_the_paper_space():
         else:
             assert other.low <= dim.low and other.high >= dim.high, name
             assert (other.low, other.high) != (dim.low, dim.high), name
+
+
+def test_the_torque_limit_space_adds_its_two_levers_to_the_start_space():
+    # paper_arm_torque_limit.yaml keeps every range of paper_arm_start.yaml and adds
+    # per-joint alpha and theta(0) entry by entry (the levers that space could not hold)
+    def load(name):
+        return {d.name: d for d in SearchSpace.from_yaml(
+            os.path.join(ROOT, 'config', 'search_spaces', f'{name}.yaml')).dimensions}
+    start, levers = load('paper_arm_start'), load('paper_arm_torque_limit')
+    assert set(levers) == set(start) | {'fuzzy.theta_initial'}
+    for name, dim in start.items():
+        other = levers[name]
+        assert (other.low, other.high, other.log, other.choices) == \
+            (dim.low, dim.high, dim.log, dim.choices), name
+        assert other.per_joint == (dim.per_joint or name == 'control.alpha'), name
+    theta = levers['fuzzy.theta_initial']
+    assert theta.entries == 5 and theta.low <= -2.0 and theta.high >= 2.0   # holds the paper's
