@@ -132,7 +132,7 @@ def test_a_file_without_the_parameters_mapping_is_refused(tmp_path):
         SearchSpace.from_yaml(str(tmp_path / 'missing.yaml'))
 
 
-@pytest.mark.parametrize('name', ['paper_arm', 'paper_arm_start'])
+@pytest.mark.parametrize('name', ['paper_arm', 'paper_arm_start', 'paper_arm_torque_limit'])
 def test_the_paper_values_lie_inside_the_paper_space(name):
     # the tuner can always find the paper's own point (or a better one)
     space = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces',
