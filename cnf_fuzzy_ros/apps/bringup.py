@@ -223,9 +223,17 @@ class Progress:
 
 
 def run_one(args, controller, label, cfg, env, log_dir, context=None, stop=None, board=None):
-    """
-    Run the scenario for one controller; return (entry, series) or raise RunFailed.
+    """Run the scenario for one controller; return (entry, series) or raise RunFailed."""
+    return run_nodes(args, controller, label, cfg, env, log_dir, context, stop, board)()
 
+
+def run_nodes(args, controller, label, cfg, env, log_dir, context=None, stop=None, board=None):
+    """
+    Run the nodes of one controller's run until they stopped; return its ``finish``.
+
+    ``finish()`` reads what the run left (the closed bag, or the monitor's messages) and
+    returns (entry, series); it raises RunFailed as this does.  The bringup calls it
+    while the slot's next run starts: it needs no node, no DDS.
     ``context``: the rclpy context of the run's domain (None: the default one), which
     ``env`` (the nodes' environment) names too; ``stop``: a threading.Event that, once
     set, stops the run (RunInterrupted); ``board``: the ProgressBoard it reports on.
@@ -332,42 +340,48 @@ def run_one(args, controller, label, cfg, env, log_dir, context=None, stop=None,
         executor.remove_node(monitor)
         monitor.destroy_node()
         executor.shutdown()
-    try:
-        if bag_dir is None:
-            series, unmatched = monitor.series()
-            with_f = monitor.uncertainty
+
+    def finish():
+        try:
+            if bag_dir is None:
+                series, unmatched = monitor.series()
+                with_f = monitor.uncertainty
+            else:
+                recorded = read_run(bag_dir, cfg.joints)
+                series, unmatched = recorded.series()
+                with_f = recorded.uncertainty or {}
+        except (MonitorError, BagError) as error:
+            raise RunFailed(str(error)) from None
+        if len(series) == 0:
+            raise RunFailed('no control step crossed the topics')
+        if diverged is not None:
+            entry = run_entry(controller, series, cfg, 'diverged', float(series.t[-1]) + cfg.dt,
+                              _diverged_reason(diverged.log_path))
         else:
-            recorded = read_run(bag_dir, cfg.joints)
-            series, unmatched = recorded.series()
-            with_f = recorded.uncertainty or {}
-    except (MonitorError, BagError) as error:
-        raise RunFailed(str(error)) from None
-    if len(series) == 0:
-        raise RunFailed('no control step crossed the topics')
-    if diverged is not None:
-        entry = run_entry(controller, series, cfg, 'diverged',
-                          float(series.t[-1]) + cfg.dt, _diverged_reason(diverged.log_path))
-    else:
-        entry = run_entry(controller, series, cfg)
-    entry['label'] = label
-    if bag_dir is not None:
-        entry['bag'] = bag_dir
-        periods, steps, decimated = run_steps(monitor, rates, args.mode)
-        entry['bag_counts'], entry['bag_incomplete'] = recorded_counts(
-            bag_dir, periods, steps, rates, decimated)
-        for line in entry['bag_incomplete']:
-            board.line(f'cnf_fuzzy_bringup: {label}: bag {bag_dir} is incomplete: {line}')
-    wall = (monitor.last_state_at or 0.0) - (monitor.first_state_at or 0.0)
-    entry['transport'] = {'mode': args.mode, 'domain_id': int(domain),
-                          'states': len(monitor.states),
-                          'steps': len(series), 'unmatched_internals': unmatched,
-                          # (without F for each state, the compensation error is None)
-                          'states_without_uncertainty': sum(
-                              1 for key in monitor.states if key not in with_f),
-                          'diagnostics_decimation': rates.decimation,
-                          'wall_s': round(wall, 3),
-                          'steps_per_s': round(len(monitor.states) / wall, 1) if wall else None}
-    return entry, series
+            entry = run_entry(controller, series, cfg)
+        entry['label'] = label
+        if bag_dir is not None:
+            entry['bag'] = bag_dir
+            periods, steps, decimated = run_steps(monitor, rates, args.mode)
+            entry['bag_counts'], entry['bag_incomplete'] = recorded_counts(
+                bag_dir, periods, steps, rates, decimated)
+            for line in entry['bag_incomplete']:
+                board.line(f'cnf_fuzzy_bringup: {label}: bag {bag_dir} is incomplete: '
+                           + line)
+        wall = (monitor.last_state_at or 0.0) - (monitor.first_state_at or 0.0)
+        entry['transport'] = {'mode': args.mode, 'domain_id': int(domain),
+                              'states': len(monitor.states),
+                              'steps': len(series), 'unmatched_internals': unmatched,
+                              # (without F for each state, the compensation error is None)
+                              'states_without_uncertainty': sum(
+                                  1 for key in monitor.states if key not in with_f),
+                              'diagnostics_decimation': rates.decimation,
+                              'wall_s': round(wall, 3),
+                              'steps_per_s': round(len(monitor.states) / wall, 1) if wall
+                              else None}
+        return entry, series
+
+    return finish
 
 
 def run_rates(args, period_ns):
@@ -651,6 +665,19 @@ def run_all(args, names, cfg, env, log_root, board):
     # waited on instead of Thread.join: a KeyboardInterrupt inside join() can leave the
     # thread looking stopped while it runs (Python 3.11)
     finished = [threading.Event() for _ in range(min(args.jobs, len(names)))]
+    finishers = []   # (thread, its Event), one per run whose nodes have stopped
+
+    def finish(index, label, log_dir, finish_run, done):
+        try:
+            results[index] = finish_run()
+        except RunFailed as error:
+            failures.append((index, label, error, log_dir))
+            no_more.set()
+        except BaseException as error:   # a bug: raised in the main thread, after the rest
+            errors.append(error)
+            no_more.set()
+        finally:
+            done.set()
 
     def slot(k):
         domain = args.base_domain + k
@@ -675,11 +702,18 @@ def run_all(args, names, cfg, env, log_root, board):
                 log_dir = os.path.join(log_root, name)
                 os.makedirs(log_dir, exist_ok=True)
                 try:
-                    results[index] = run_one(args, name, label, cfg, slot_env, log_dir,
-                                             context, stop, board)
+                    finish_run = run_nodes(args, name, label, cfg, slot_env, log_dir,
+                                           context, stop, board)
                 except RunFailed as error:
                     failures.append((index, label, error, log_dir))
                     no_more.set()
+                    continue
+                # read the bag and compute the entry while the slot's next run starts
+                done = threading.Event()
+                thread = threading.Thread(target=finish, name=f'finish {name}',
+                                          args=(index, label, log_dir, finish_run, done))
+                finishers.append((thread, done))
+                thread.start()
         except RunInterrupted:
             pass
         except BaseException as error:   # a bug: raised in the main thread, after the rest
@@ -716,6 +750,14 @@ def run_all(args, names, cfg, env, log_root, board):
     for thread in slots:
         if thread.ident is not None:
             thread.join()
+    # the slots have stopped, so no finisher is added any more; each takes seconds
+    for thread, done in finishers:
+        while not done.is_set():
+            try:
+                done.wait(0.1)
+            except KeyboardInterrupt:
+                interrupted = True
+        thread.join()
     if errors:
         raise errors[0]
     return results, sorted(failures, key=lambda failure: failure[0]), interrupted
