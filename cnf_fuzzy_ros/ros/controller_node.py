@@ -15,9 +15,9 @@ bracket it; in lockstep the step waits until a point at or after it is known), d
 the stamps, commands never NaN and within control.torque_limit.  The reference is
 taken serialized and read by safety.trajectory_cdr (a 101-point window costs ~0.15 ms
 there instead of ~4 ms of rclpy message conversion, a stall of the control loop).
-/joint_states too is taken serialized, read by safety.joint_state_cdr (a few us instead
-of rclpy's ~30 us deserialization per state) into the same fields of the same types, so
-the commands are those of the deserialized message, bit for bit.  A message in another
+/joint_states too is taken serialized, read by safety.joint_state_cdr (the callback
+costs ~30 us less per state than with rclpy's message) into the same fields of the
+same types, so the commands are those of the deserialized message, bit for bit.  A message in another
 encoding than little-endian CDR (big endian, XCDR2) goes through rclpy's
 deserialize_message; bytes neither can read are rejected as 'malformed' and counted,
 never an exception in the callback.

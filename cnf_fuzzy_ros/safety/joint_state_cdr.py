@@ -1,11 +1,13 @@
 """
 Reading a serialized sensor_msgs/JointState without building its Python message.
 
-ROS-free.  rclpy's deserialize_message costs the controller about 35 us per state
-(1 kHz: 3.5 % of the period, the message's Python objects); the fields the controller
-needs (header.stamp, name, position, velocity, and effort) are read here from the CDR
-bytes (core.cdr_primitives) as rclpy would give them: names a list of str, the three
-arrays array('d'), so that input_validation sees the same values of the same types.
+ROS-free.  rclpy's conversion of a state to its Python message (a JointState, two
+Headers, three Times) costs 17 us in a tight loop and about 30 us more per callback in
+the controller (measured on the development machine, under load); the fields the
+controller needs (header.stamp, name, position, velocity, and effort) are read here
+from the CDR bytes (core.cdr_primitives), in about 2.5 us, as rclpy would give them:
+names a list of str, the three arrays array('d'), so that input_validation sees the
+same values of the same types.
 
 A driver sends one layout message after message (frame_id, names, array lengths), so
 :class:`JointStateReader` keeps the last layout: a message whose encapsulation,
