@@ -81,6 +81,16 @@ def skip_string(body, position):
     return position
 
 
+def _text(body, start, end):
+    """Return the string of the bytes body[start:end] as rclpy reads it (a C string)."""
+    if end > start and body[end - 1] == 0:
+        end -= 1                               # the terminator
+    text = str(body[start:end], 'utf-8', 'replace')
+    if '\x00' in text:                          # an embedded NUL ends a C string
+        text = text.partition('\x00')[0]
+    return text
+
+
 def read_string(body, position):
     """
     Return (the string at ``position``, the position after it).
@@ -94,24 +104,29 @@ def read_string(body, position):
     end = position + length
     if end > len(body):
         raise CdrError(f'a string of {length} bytes runs past the end of the message')
-    data = bytes(body[position:end])
-    nul = data.find(0)
-    if nul >= 0:
-        data = data[:nul]
-    return data.decode('utf-8', 'replace'), end
+    return _text(body, position, end), end
 
 
 def read_strings(body, position):
-    """Return (the string[] at ``position`` as a list, the position after it)."""
+    """Return (the string[] at ``position`` as a list (read_string), the position after)."""
     position += -position % 4
     count = _unpack_u32(body, position)[0]
     position += 4
-    if 4 * count > len(body) - position:      # each string takes 4 bytes at least
+    size = len(body)
+    if 4 * count > size - position:            # each string takes 4 bytes at least
         raise CdrError(f'{count} strings cannot fit in the rest of the message')
     strings = []
-    for _ in range(count):
-        text, position = read_string(body, position)
-        strings.append(text)
+    for _ in range(count):                     # read_string, inline: per message
+        position += -position % 4
+        length = _unpack_u32(body, position)[0]
+        position += 4
+        end = position + length
+        if end > size:
+            raise CdrError(f'a string of {length} bytes runs past the end of the message')
+        text = str(body[position:end - 1 if length and body[end - 1] == 0 else end],
+                   'utf-8', 'replace')
+        strings.append(text.partition('\x00')[0] if '\x00' in text else text)   # _text
+        position = end
     return strings, position
 
 
