@@ -20,7 +20,7 @@ import struct
 
 __all__ = ['align', 'CDR_LE', 'CdrEncodingError', 'CdrError', 'check_encapsulation',
            'float64_sequence', 'float64_sequences', 'float64s', 'put_string', 'put_u32',
-           'read_stamp', 'read_string', 'read_strings', 'read_u32',
+           'read_stamp', 'read_strings', 'read_u32',
            'skip_header', 'skip_string', 'STAMP', 'U32']
 
 U32 = struct.Struct('<I')
@@ -81,34 +81,13 @@ def skip_string(body, position):
     return position
 
 
-def _text(body, start, end):
-    """Return the string of the bytes body[start:end] as rclpy reads it (a C string)."""
-    if end > start and body[end - 1] == 0:
-        end -= 1                               # the terminator
-    text = str(body[start:end], 'utf-8', 'replace')
-    if '\x00' in text:                          # an embedded NUL ends a C string
-        text = text.partition('\x00')[0]
-    return text
-
-
-def read_string(body, position):
-    """
-    Return (the string at ``position``, the position after it).
-
-    As rclpy reads it: up to the first NUL (the terminator, or an embedded one), invalid
-    UTF-8 replaced, a length of 0 the empty string.
-    """
-    position += -position % 4
-    length = _unpack_u32(body, position)[0]
-    position += 4
-    end = position + length
-    if end > len(body):
-        raise CdrError(f'a string of {length} bytes runs past the end of the message')
-    return _text(body, position, end), end
-
-
 def read_strings(body, position):
-    """Return (the string[] at ``position`` as a list (read_string), the position after)."""
+    """
+    Return (the string[] at ``position`` as a list of str, the position after it).
+
+    Each string as rclpy reads it: up to the first NUL (the terminator, or an embedded
+    one), invalid UTF-8 replaced, a length of 0 the empty string.
+    """
     position += -position % 4
     count = _unpack_u32(body, position)[0]
     position += 4
@@ -116,16 +95,17 @@ def read_strings(body, position):
     if 4 * count > size - position:            # each string takes 4 bytes at least
         raise CdrError(f'{count} strings cannot fit in the rest of the message')
     strings = []
-    for _ in range(count):                     # read_string, inline: per message
+    for _ in range(count):
         position += -position % 4
         length = _unpack_u32(body, position)[0]
         position += 4
         end = position + length
         if end > size:
             raise CdrError(f'a string of {length} bytes runs past the end of the message')
+        # without the terminating NUL; an embedded one ends the C string too
         text = str(body[position:end - 1 if length and body[end - 1] == 0 else end],
                    'utf-8', 'replace')
-        strings.append(text.partition('\x00')[0] if '\x00' in text else text)   # _text
+        strings.append(text.partition('\x00')[0] if '\x00' in text else text)
         position = end
     return strings, position
 
