@@ -34,7 +34,8 @@ from cnf_fuzzy_ros.core.cdr_primitives import skip_string, STAMP, U32
 __all__ = ['CdrEncodingError', 'CdrError', 'JointStateFields', 'JointStateReader']
 
 #: What the controller takes from a JointState: header.stamp as (sec, nanosec), name (a
-#: list of str), and position, velocity, effort (array('d'), empty when not sent).
+#: list of str, one object for every message of a layout: read it, do not change it),
+#: and position, velocity, effort (array('d'), empty when not sent).
 JointStateFields = namedtuple('JointStateFields',
                               'sec nanosec names position velocity effort')
 
