@@ -20,8 +20,9 @@ ros_requires = [
 urdf_requires = ['pin', 'numba']
 
 # Tuning and robustness campaigns: Optuna for the search, Dask's distributed scheduler
-# to scale a campaign out, Numba for the batch simulator's kernels.
-campaign_requires = ['optuna', 'distributed', 'numba']
+# to scale a campaign out, Numba for the batch simulator's kernels, cmaes for the
+# tuner's --sampler cmaes (Optuna's CMA-ES).
+campaign_requires = ['optuna', 'distributed', 'numba', 'cmaes']
 
 test_requires = urdf_requires + campaign_requires + [
     'pytest',
