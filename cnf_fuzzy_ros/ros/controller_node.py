@@ -17,10 +17,10 @@ taken serialized and read by safety.trajectory_cdr (a 101-point window costs ~0.
 there instead of ~4 ms of rclpy message conversion, a stall of the control loop).
 /joint_states too is taken serialized, read by safety.joint_state_cdr (the callback
 costs ~30 us less per state than with rclpy's message) into the same fields of the
-same types, so the commands are those of the deserialized message, bit for bit.  A message in another
-encoding than little-endian CDR (big endian, XCDR2) goes through rclpy's
-deserialize_message; bytes neither can read are rejected as 'malformed' and counted,
-never an exception in the callback.
+same types, so the commands are those of the deserialized message, bit for bit.  A
+message in another encoding than little-endian CDR (big endian, XCDR2) goes through
+rclpy's deserialize_message; bytes neither can read are rejected as 'malformed' and
+counted, never an exception in the callback.
 
 The arm.  ``model.source: paper`` is the paper's closed-form 2-joint arm.  With
 ``model.source: urdf`` the URDF comes, as ros2_control takes it, from ``model.urdf`` (a
