@@ -13,6 +13,7 @@ The per-joint figures have one row of axes per joint (n rows for an n-joint arm)
 | theta_norm.png            | (added)      | ||theta-hat||_F over time                  |
 """
 
+import io
 import os
 
 from cnf_fuzzy_ros.core.schema import CONTROLLER_NAMES
@@ -32,8 +33,20 @@ def _pyplot():
 
 
 def warm_up():
-    """Import pyplot now (about 0.7 s), e.g. while the runs a report is for still go."""
-    _pyplot()
+    """
+    Import pyplot and draw a small figure now, e.g. while the runs a report is for go.
+
+    The first figure of a process pays the import (about 0.7 s) and the font and text
+    set-up; this pays them before the figures are due.
+    """
+    pyplot = _pyplot()
+    fig, ax = pyplot.subplots(figsize=(2, 1.5))
+    ax.plot([0.0, 1.0], [0.0, 1.0], label='warm-up')
+    ax.set_xlabel('t [s]')
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(io.BytesIO(), format='png', dpi=110)
+    pyplot.close(fig)
 
 
 def _color(label, index):
