@@ -8,7 +8,9 @@ cnf_fuzzy_tune: search the controller's parameters with Optuna; write the best a
 
 The study is kept in ``--storage`` (default ``sqlite:///OUT/study.db``): the same command
 again resumes it.  ``--objectives a,b`` without ``--weights`` is multi-objective
-(NSGA-II, a Pareto front); with ``--weights`` a weighted sum.  With ``--model-errors K
+(NSGA-II, a Pareto front); with ``--weights`` a weighted sum.  A single objective is
+searched by multivariate TPE, or with ``--sampler cmaes`` by Optuna's CMA-ES (IPOP
+restarts; the constraints become a penalty on the value it is told).  With ``--model-errors K
 --distribution FILE`` every trial runs under the same K sampled model errors and counts
 the worst run (``--aggregate p95``: the 95th percentile).  Writes OUT/results.json,
 OUT/report.md, OUT/history.png, OUT/pareto.png and the parameter file (``--write``,
@@ -67,6 +69,9 @@ def parse_args(argv):
     parser.add_argument('--startup-trials', type=int, default=10,
                         help='single objective: random trials before TPE models the results '
                         '(default 10)')
+    parser.add_argument('--sampler', choices=tuning.SAMPLERS, default='tpe',
+                        help='single objective: multivariate TPE (default) or CMA-ES '
+                        '(the cmaes package; constraints become a penalty on the value)')
     parser.add_argument('--population', type=int, default=20,
                         help='NSGA-II population size (multi-objective; default 20)')
     parser.add_argument('--seed', type=int, default=0, help='sampler and model-error seed')
@@ -142,6 +147,15 @@ def build_setup(args):
             raise ConfigError([f'--weights: {len(weights)} weights for {len(objectives)} '
                                'objectives (give one per objective)'])
     constraints = tuple(tuning.Constraint.parse(c) for c in args.constraint)
+    if args.sampler == 'cmaes':
+        if len(objectives) > 1 and weights is None:
+            raise ConfigError(['--sampler cmaes: single objective only (one objective, or '
+                               'several with --weights); multi-objective runs NSGA-II'])
+        try:
+            import cmaes  # noqa: F401
+        except ImportError:
+            raise ConfigError(['--sampler cmaes: the cmaes package is not installed '
+                               "(pip install cmaes, or the 'campaigns' extra)"]) from None
     for term, where in [(t, '--objectives') for t in objectives] + \
             [(c.term, '--constraint') for c in constraints]:
         if term.joint is not None and term.joint >= cfg.n_joints:
@@ -160,7 +174,7 @@ def build_setup(args):
         objectives=objectives, weights=weights, constraints=constraints,
         model_errors=_model_errors(args), aggregate=args.aggregate, seed=args.seed,
         batch_size=args.batch, population_size=args.population,
-        startup_trials=args.startup_trials, n_joints=cfg.n_joints)
+        startup_trials=args.startup_trials, n_joints=cfg.n_joints, sampler=args.sampler)
     # every sampled value must make a valid config: check the range ends on this arm now
     for dim in space.dimensions:
         ends = dim.choices if dim.choices is not None else (dim.low, dim.high)

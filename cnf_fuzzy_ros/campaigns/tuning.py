@@ -12,7 +12,11 @@ errors the worst run or the 95th percentile.
 * single objective: one term, or a weighted sum of terms (``weights``), minimised by
   TPE; constraints ``TERM<=BOUND`` go to Optuna's ``constraints_func`` (a trial is
   feasible when every term is at most its bound);
-* multi-objective: several terms without weights, NSGA-II, the Pareto front.
+* multi-objective: several terms without weights, NSGA-II, the Pareto front;
+* single objective with ``sampler='cmaes'``: Optuna's CMA-ES (the ``cmaes`` package)
+  with IPOP restarts, one generation per batch.  CMA-ES takes no constraints, so an
+  infeasible trial is told its value plus a penalty (:func:`penalised`); which trial
+  is best is still decided feasible first, from the constraint values themselves.
 
 A diverged run scores :data:`DIVERGED` on every term, so it never wins and the sampler
 still learns from it.  The study lives in an Optuna storage (SQLite by default): running
@@ -33,6 +37,8 @@ METRICS = ('rms_error', 'torque_total_variation', 'torque_limit_fraction',
            'max_abs_error_after_5s')
 #: How the runs of one trial (one per model error) are reduced to one value.
 AGGREGATES = ('worst', 'p95')
+#: Single-objective samplers: multivariate TPE, or CMA-ES (continuous dimensions).
+SAMPLERS = ('tpe', 'cmaes')
 #: The score of a diverged run on every term (finite: Optuna's samplers learn from it).
 DIVERGED = 1.0e6
 #: Study attribute that records what the study optimises, checked when it is resumed.
@@ -136,6 +142,7 @@ class TuningSetup:
     population_size: int = 20        # NSGA-II
     startup_trials: int = 10         # TPE: random trials before it models the results
     n_joints: int = field(default=0)
+    sampler: str = 'tpe'             # single objective: 'tpe' or 'cmaes' (SAMPLERS)
 
     @property
     def multi_objective(self):
@@ -155,7 +162,9 @@ class TuningSetup:
                 'constraints': [c.label for c in self.constraints],
                 'model_errors': 0 if self.model_errors is None else len(self.model_errors),
                 'startup_trials': self.startup_trials,
-                'aggregate': self.aggregate}
+                'aggregate': self.aggregate,
+                # (absent for TPE: the studies made before the option resume as they were)
+                **({} if self.sampler == 'tpe' else {'sampler': self.sampler})}
 
 
 def base_config(base_values):
@@ -242,6 +251,13 @@ def _sampler(setup, n_existing):
             return optuna.samplers.NSGAIISampler(
                 population_size=setup.population_size, seed=seed,
                 constraints_func=constraints)
+        if setup.sampler == 'cmaes':
+            # one CMA-ES generation per batch; choices (e.g. control.controller) are
+            # sampled apart by a univariate TPE; IPOP restarts when a run stagnates
+            return optuna.samplers.CmaEsSampler(
+                seed=seed, popsize=setup.batch_size, n_startup_trials=setup.startup_trials,
+                restart_strategy='ipop', warn_independent_sampling=False,
+                independent_sampler=optuna.samplers.TPESampler(seed=seed))
         return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
                                           n_startup_trials=setup.startup_trials,
                                           constraints_func=constraints)
@@ -356,7 +372,10 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
             trial.set_user_attr('constraints', constraints)
             for key, value in summary.items():
                 trial.set_user_attr(key, value)
-            study.tell(trial, values if setup.multi_objective else values[0])
+            told = values if setup.multi_objective else values[0]
+            if setup.sampler == 'cmaes':
+                told = penalised(told, constraints)
+            study.tell(trial, told)
         done += size
         last_batch = time.perf_counter() - batch_start
         if progress:
@@ -368,6 +387,18 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
             progress(done, trials, best_trial(setup, study), elapsed,
                      min(left) if left else None)
     return done
+
+
+def penalised(value, constraints):
+    """
+    Return the value told to CMA-ES: ``value`` plus the summed violation of the constraints.
+
+    The violations are relative (:meth:`Constraint.violation`, 0.01 = 1 % beyond a bound),
+    so a feasible trial is told its value and an infeasible one is pushed back by how far
+    it misses.  Only the sampler sees this sum; :func:`best_trial` still ranks feasible
+    trials first from the constraint values themselves.
+    """
+    return value + sum(max(0.0, c) for c in constraints)
 
 
 def feasible(trial):

@@ -1,0 +1,76 @@
+"""cnf_fuzzy_tune --sampler cmaes: CMA-ES generations, the penalty it is told, its refusals."""
+
+import json
+import os
+
+from cnf_fuzzy_ros.apps import tune
+from cnf_fuzzy_ros.campaigns import tuning
+import optuna
+import pytest
+
+SPACE = ('parameters:\n'
+         '  control.controller: {choices: [cnf_af1, cnf_af2]}\n'
+         '  control.alpha: {low: 2.0, high: 40.0, log: true, per_joint: true}\n'
+         '  fuzzy.theta_initial: {low: -5.0, high: 5.0, per_entry: true}\n')
+
+
+@pytest.fixture
+def files(tmp_path):
+    """Write a short base config (metrics window 0.3 s) and a small search space."""
+    base = tmp_path / 'base.yaml'
+    base.write_text('/**:\n  ros__parameters:\n    metrics:\n      error_window_start: 0.3\n',
+                    encoding='utf-8')
+    space = tmp_path / 'space.yaml'
+    space.write_text(SPACE, encoding='utf-8')
+    return tmp_path, str(base), str(space)
+
+
+def test_the_penalty_adds_the_summed_violation_only():
+    assert tuning.penalised(0.004, [-0.5, -0.1]) == 0.004
+    assert tuning.penalised(0.004, [0.25, -0.1, 0.5]) == pytest.approx(0.754, rel=1e-12)
+
+
+def test_a_cmaes_study_runs_generations_resumes_and_ranks_feasible_first(files):
+    tmp, base, space = files
+    bound = 'rms_error<=0.2'
+    argv = ['--config', base, '--space', space, '--duration', '0.6', '--sampler', 'cmaes',
+            '--objectives', 'torque_total_variation', '--constraint', bound,
+            '--startup-trials', '4', '--batch', '4', '--trials', '8', '--seed', '3',
+            '--out', str(tmp / 'out')]
+    assert tune.main(argv) == 0
+    storage = f"sqlite:///{tmp / 'out' / 'study.db'}"
+    study = optuna.load_study(study_name='cnf_fuzzy_tune', storage=storage)
+    assert isinstance(tune.tuning._sampler(
+        tune.build_setup(tune.parse_args(argv)), 0), optuna.samplers.CmaEsSampler)
+    trials = tuning.completed(study)
+    assert len(trials) == 8
+    # the per-entry list and the per-joint gains became Optuna parameters of each trial
+    assert {f'fuzzy.theta_initial[{k}]' for k in range(5)} <= set(trials[0].params)
+    for trial in trials:
+        # what CMA-ES was told: the objective plus the summed violation, recomputed here
+        rms = max(trial.user_attrs['metrics']['rms_error'])
+        violation = max(0.0, rms / 0.2 - 1.0)
+        objective = max(trial.user_attrs['metrics']['torque_total_variation'])
+        assert trial.value == pytest.approx(objective + violation, rel=1e-12)
+    document = json.loads((tmp / 'out' / 'results.json').read_text(encoding='utf-8'))
+    assert document['setup']['sampler'] == 'cmaes'
+    best = document['best']
+    feasible = [t for t in trials if max(t.user_attrs['metrics']['rms_error']) <= 0.2]
+    assert feasible and len(feasible) < len(trials)        # both kinds were sampled
+    # the least torque TV among the feasible trials, not the least value told
+    assert best['trial'] == min(feasible, key=lambda t: (t.value, t.number)).number
+    assert tune.main(argv) == 0                      # the same command resumes the study
+    assert len(optuna.load_study(study_name='cnf_fuzzy_tune', storage=storage).trials) == 16
+    # the stored study was made with CMA-ES: TPE may not continue it under that name
+    assert tune.main([a for a in argv if a not in ('--sampler', 'cmaes')]) == 2
+
+
+def test_cmaes_refuses_a_multi_objective_study_in_one_line(files, capsys):
+    tmp, base, space = files
+    code = tune.main(['--config', base, '--space', space, '--sampler', 'cmaes',
+                      '--objectives', 'rms_error,torque_total_variation',
+                      '--out', str(tmp / 'bad')])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert '--sampler cmaes' in err and 'single objective' in err
+    assert not os.path.exists(tmp / 'bad' / 'study.db')
