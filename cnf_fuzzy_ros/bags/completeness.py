@@ -16,8 +16,8 @@ simulation.clock_rate, the periods from one /clock tick to the next):
 |                              | in use, else none                                      |
 | /cnf_controller/internals    | the steps answering a state k with k mod N = 0         |
 | /effort_controller/commands  | steps + 1 (the zero effort at shutdown)                |
-| /joint_reference             | single points: t_0 up to the point of the tick after   |
-|                              | the last one (t_0 .. t_N at C = 1, one period ahead);  |
+| /joint_reference             | single points: periods + 1 stamps (t_0 .. t_N, one    |
+|                              | period ahead; on sim time they need a tick per point); |
 |                              | windows: one per window period T_w of simulated time   |
 |                              | (rounded up to a clock tick), stamped 0, T_w,          |
 |                              | 2 T_w .. <= t_{N-1}                                    |
@@ -105,21 +105,22 @@ class RunRates:
         return -(-self.window_period_ns // tick_ns) * tick_ns
 
     def reference_stamps(self, periods):
-        """Return the distinct reference stamps of a run of ``periods`` states."""
-        if periods == 0:
-            return 0 if self.window_period_ns else 1
-        return self.last_reference_ns(periods) // (
-            self.window_step_ns if self.window_period_ns else self.period_ns) + 1
-
-    def last_reference_ns(self, periods):
         """
-        Return the newest reference stamp a run of ``periods`` states has sent.
+        Return the distinct reference stamps of a run of ``periods`` states.
 
-        Single points: at the last tick, those up to the next tick's (one period ahead
-        with a tick every period); windows: the last one at or before the last tick.
+        Single points: t_0 .. t_N, one period ahead (on /clock the trajectory generator
+        takes them only with a tick per grid point: schema.single_point_clock_problems).
         """
         if not self.window_period_ns:
-            return (self.last_tick(periods) + self.tick_periods) * self.period_ns
+            return periods + 1
+        if periods == 0:
+            return 0
+        return (periods - 1) * self.period_ns // self.window_step_ns + 1
+
+    def last_reference_ns(self, periods):
+        """Return the newest reference stamp a run of ``periods`` states has sent."""
+        if not self.window_period_ns:
+            return periods * self.period_ns
         step = self.window_step_ns
         return ((periods - 1) * self.period_ns // step) * step
 

@@ -311,7 +311,9 @@ SCHEMA = (
                   '(control_rate / clock_rate) = 0, and the trajectory generator sends what '
                   'is due on those ticks (give it the rate of whatever publishes /clock).  '
                   'Must divide control_rate; windows must overlap by two window periods '
-                  'rounded up to a clock period', (PLANT, TRAJECTORY), minimum=0.0,
+                  'rounded up to a clock period; single points on /clock need a tick per '
+                  'grid point (clock_rate >= reference.publish_rate)', (PLANT, TRAJECTORY),
+                  minimum=0.0,
                   exclusive_minimum=True, read_only=True),
     ParameterSpec('simulation.paused', False, '',
                   'The plant does not advance while true (it also holds t = 0 until false)',
@@ -507,6 +509,25 @@ def clock_problems(values, given=None):
     return [f"parameter 'simulation.clock_rate' = {clock:g}: /clock ticks on the control "
             f'grid, need simulation.control_rate / clock_rate (= {ratio:.4g}) a whole '
             f'number >= 1 (control_rate {control:g} Hz)']
+
+
+def single_point_clock_problems(values):
+    """
+    Return the problems of single-point streaming on /clock (the generator on sim time).
+
+    With reference.window_duration 0 a message holds one point, and the points due at a
+    clock tick go out at that tick: a tick per grid point, so that a lockstep controller
+    has its point before the plant publishes the next state, one message at a time.
+    Fewer ticks would send the points of each tick as one burst, more than a keep-last-10
+    subscriber (the controller's) holds when it is busy: the oldest would be dropped.
+    """
+    clock, grid = values['simulation.clock_rate'], values['reference.publish_rate']
+    if values['reference.window_duration'] > 0 or clock >= grid * (1.0 - 1e-9):
+        return []
+    return [f"parameter 'simulation.clock_rate' = {clock:g}: single points "
+            '(reference.window_duration 0) on /clock need a tick per grid point, need '
+            f'clock_rate >= reference.publish_rate = {grid:g} Hz (for plant_sim and '
+            f'trajectory_generator alike; or windows)']
 
 
 def window_step(values, given=None):

@@ -18,15 +18,16 @@ of its own: a sim-time timer of the events executor was seen to skip a clock ste
 and then, which stalls a lockstep run), so in lockstep windows go out every
 1 / window_rate of simulated time (rounded up to a clock tick), deterministically; on
 wall time a timer does.  /clock comes at simulation.clock_rate (plant_sim: 100 Hz by
-default, not every control period), so single points go out up to the next tick's (one
-period ahead on a clock of every period, as before): a lockstep controller, which
-waits for a point at or after each state's stamp, has every point before the plant
-publishes the next /clock.  rclpy's own time source would subscribe to /clock a second
-time (best effort, one more callback per tick): the node detaches it and sets its clock
-from its own subscription.  When a new subscriber appears (a controller that starts
-late or restarts), and at the first /clock, the current window (points) is sent again.
-reference.mode selects the sine (default, q_d = sin t) or the step task.
-docs/ros_interface.md states the contract.
+default, not every control period): a window per tick at most.  Single points need a
+tick per grid point (simulation.clock_rate >= publish_rate; otherwise the node refuses
+to start, schema.single_point_clock_problems): the points of a sparser tick would go out
+as one burst, more than the controller's keep-last-10 subscription holds when busy.
+rclpy's own time source would subscribe to /clock a second time (best effort, one more
+callback per tick): the node detaches it and sets its clock from its own subscription.
+When a new subscriber appears (a controller that starts late or restarts), and at the
+first /clock, the current window (points) is sent again.  reference.mode selects the
+sine (default, q_d = sin t) or the step task.  docs/ros_interface.md states the
+contract.
 
 The joints are the arm's (model.source paper: joint1, joint2; urdf: the URDF's actuated
 joints, or the configured subset), one amplitude, frequency, phase and offset each; on a
@@ -43,7 +44,7 @@ import sys
 
 from builtin_interfaces.msg import Duration
 from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import TRAJECTORY
+from cnf_fuzzy_ros.core.schema import ConfigError, single_point_clock_problems, TRAJECTORY
 from cnf_fuzzy_ros.core.topic_contract import CLOCK, JOINT_REFERENCE, split_ns, stamp_ns
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
 from cnf_fuzzy_ros.ros.robot_description import node_with_model
@@ -55,7 +56,7 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-#: Single points: grid points published past the clock (on sim time, past the next tick).
+#: Single points: grid points published ahead of the clock.
 LOOKAHEAD = 1
 SUBSCRIBER_POLL_PERIOD = 0.05   # [s] wall time
 #: Every clock tick counts (each one is due to send points).
@@ -75,10 +76,8 @@ class TrajectoryNode(Node):
         self.period_ns = int(round(1e9 * self.period))
         self.next_index = 0       # single points: grid index of the next point to publish
         sim_time = bool(self.get_parameter('use_sim_time').value)
-        # single points on sim time: the grid points up to the next clock tick's
-        self.lookahead = LOOKAHEAD + (max(1, math.ceil(
-            cfg['reference.publish_rate'] / cfg['simulation.clock_rate'] - 1e-9)) - 1
-            if sim_time else 0)
+        if sim_time and single_point_clock_problems(cfg):
+            raise ConfigError(single_point_clock_problems(cfg))
         duration = cfg['reference.window_duration']
         # grid intervals in one window: its points are j .. j + window_span
         self.window_span = int(math.floor(duration * cfg['reference.publish_rate'] + 1e-9))
@@ -154,13 +153,13 @@ class TrajectoryNode(Node):
         self.on_timer()
 
     def on_timer(self):
-        """Publish the grid points up to self.lookahead periods past the clock."""
+        """Publish the grid points up to LOOKAHEAD periods past the clock."""
         current = self.now_index()
-        if current < self.next_index - self.lookahead - 1:
+        if current < self.next_index - LOOKAHEAD - 1:
             self.next_index = current   # the clock went back (a restarted simulation)
-        for index in range(max(self.next_index, current), current + self.lookahead + 1):
+        for index in range(max(self.next_index, current), current + LOOKAHEAD + 1):
             self.publish_point(index)
-        self.next_index = max(self.next_index, current + self.lookahead + 1)
+        self.next_index = max(self.next_index, current + LOOKAHEAD + 1)
 
     def on_subscriber_poll(self):
         """Send the current points again to a subscriber that just appeared."""
@@ -169,9 +168,9 @@ class TrajectoryNode(Node):
             self.publish_now()
         elif count > self.subscribers:
             current = self.now_index()
-            for index in range(current, current + self.lookahead + 1):
+            for index in range(current, current + LOOKAHEAD + 1):
                 self.publish_point(index)
-            self.next_index = max(self.next_index, current + self.lookahead + 1)
+            self.next_index = max(self.next_index, current + LOOKAHEAD + 1)
         self.subscribers = count
 
     def publish_now(self):

@@ -1,7 +1,8 @@
 """simulation.clock_rate: its rules, each one ConfigError line naming the parameter."""
 
 from cnf_fuzzy_ros.core.schema import clock_decimation, ConfigError, load_config, make_config
-from cnf_fuzzy_ros.core.schema import PLANT, SOURCE_ROOT, specs_for, TRAJECTORY
+from cnf_fuzzy_ros.core.schema import PLANT, single_point_clock_problems, SOURCE_ROOT, specs_for
+from cnf_fuzzy_ros.core.schema import TRAJECTORY
 import pytest
 
 PAPER = f'{SOURCE_ROOT}/config/paper.yaml'
@@ -68,3 +69,14 @@ def test_the_default_windows_fit_every_clock_rate_that_divides_their_period():
     for clock in (20.0, 40.0, 100.0, 200.0, 1000.0):
         make_config({'simulation.clock_rate': clock, 'reference.window_duration': 0.1,
                      'reference.window_rate': 20.0})
+
+
+def test_single_points_need_a_tick_per_grid_point_windows_do_not():
+    single = {'simulation.clock_rate': 100.0, 'reference.window_duration': 0.0,
+              'reference.publish_rate': 1000.0}
+    (problem,) = single_point_clock_problems(make_config(single))
+    assert problem.startswith("parameter 'simulation.clock_rate' = 100: single points")
+    assert 'clock_rate >= reference.publish_rate = 1000 Hz' in problem
+    for fine in ({'simulation.clock_rate': 1000.0}, {'reference.publish_rate': 100.0},
+                 {'reference.window_duration': 0.1}):
+        assert single_point_clock_problems(make_config(dict(single, **fine))) == []

@@ -15,13 +15,17 @@ def _schedule(periods, rates):
     next_window = 0
     if not rates.window_period_ns and periods == 0:
         stamps[tc.JOINT_REFERENCE] = {0}   # the first point goes out before any state
-    # the trajectory generator's time steps: each /clock, or each grid period on wall time
+    # the trajectory generator's time steps: each /clock, or each grid period on wall time;
+    # single points one ahead of every period (on /clock only with a tick per point: the
+    # generator refuses fewer)
     between_ticks = rates.clock_decimation if rates.clock else 1
     for k in range(periods):
         t = k * rates.period_ns
         stamps[tc.JOINT_STATES].append(t)
         if rates.decimation and k % rates.decimation == 0:
             stamps[tc.PLANT_UNCERTAINTY].append(t)
+        if not rates.window_period_ns:
+            stamps[tc.JOINT_REFERENCE] |= {t, t + rates.period_ns}
         if k % between_ticks:
             continue
         if rates.clock:
@@ -31,10 +35,6 @@ def _schedule(periods, rates):
             # window's time plus the window period
             stamps[tc.JOINT_REFERENCE].add(t)
             next_window = t + rates.window_period_ns
-        elif not rates.window_period_ns:
-            # single points: every grid point up to the next tick's
-            stamps[tc.JOINT_REFERENCE] |= {j * rates.period_ns
-                                           for j in range(k, k + between_ticks + 1)}
     return stamps
 
 
@@ -45,10 +45,9 @@ def _schedule(periods, rates):
     ('realtime', 0, True, 20.0, 0.0, 1000.0), ('realtime', 7, False, 1000.0, 0.002, 1000.0),
     # /clock at a lower rate: the default 100 Hz, and 250 Hz, where 50 ms windows go out
     # every 13 ticks (52 ms) and 30 Hz windows every 9 ticks at 250 Hz
-    ('lockstep', 1, False, 20.0, 0.1, 100.0), ('lockstep', 1, False, 20.0, 0.0, 100.0),
-    ('realtime', 10, True, 20.0, 0.1, 100.0), ('realtime', 10, True, 20.0, 0.0, 100.0),
+    ('lockstep', 1, False, 20.0, 0.1, 100.0), ('realtime', 10, True, 20.0, 0.1, 100.0),
     ('realtime', 10, False, 20.0, 0.0, 100.0), ('lockstep', 1, False, 20.0, 0.2, 250.0),
-    ('realtime', 3, True, 30.0, 0.1, 250.0), ('lockstep', 1, False, 20.0, 0.0, 250.0)])
+    ('realtime', 3, True, 30.0, 0.1, 250.0)])
 def test_expected_counts_follow_the_schedule(periods, mode, decimation, sim_time,
                                              window_rate, window_duration, clock):
     rates = RunRates.of_run(mode, DT_NS, decimation, sim_time, window_rate, window_duration,
