@@ -34,9 +34,9 @@ in realtime only if the plant's use_sim_time parameter is true (a run whose othe
 follow the simulated time; without it there is no /clock at all, and the nodes use wall
 time), for the states t_k with k mod (control_rate / simulation.clock_rate) = 0: 100 Hz
 by default, as Gazebo publishes its clock at publish_rate rather than the physics rate.
-The trajectory generator sends what is due on those ticks (its windows reach two window
-steps ahead, its single points past the next tick).  The plant is the clock: it never
-listens to /clock itself.  Joint
+The trajectory generator sends what is due on those ticks (a window reaches two window
+steps ahead; single points need a tick per point, simulation.clock_rate 1000).  The
+plant is the clock: it never listens to /clock itself.  Joint
 states, F and /clock are serialized once and then rewritten in place each period
 (bags.cdr_layout.FixedLayout), a third of the cost of converting a Python message.
 While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
