@@ -683,10 +683,10 @@ def run_all(args, names, cfg, env, log_root, board):
         domain = args.base_domain + k
         slot_env = dict(env, ROS_DOMAIN_ID=str(domain))
         context = rclpy.Context()
-        rclpy.init(context=context, domain_id=domain,
-                   signal_handler_options=SignalHandlerOptions.NO)
         description = None
         try:
+            rclpy.init(context=context, domain_id=domain,
+                       signal_handler_options=SignalHandlerOptions.NO)
             if args.urdf_text is not None:
                 from cnf_fuzzy_ros.ros.robot_description import DescriptionPublisher
                 # latched for every run of the slot (transient local): DDS serves each
@@ -732,7 +732,7 @@ def run_all(args, names, cfg, env, log_root, board):
         for thread in slots:
             thread.start()
         if args.out:
-            # import matplotlib now, while the runs go, instead of after the last one
+            # import matplotlib and draw a first figure now, while the runs go
             from cnf_fuzzy_ros.report.figures import warm_up
             warm_up()
         for thread, done in zip(slots, finished):
