@@ -242,7 +242,9 @@ class Loop:
         # use_sim_time: the plant publishes /clock, which the reference and controller follow
         self.plant = self.spawn(node_argv(
             'plant_node', '-p', 'simulation.mode:=realtime', '-p', 'use_sim_time:=true',
-            '-p', f'simulation.control_rate:={RATE}', *self.arm.node_args()), self.env,
+            '-p', f'simulation.control_rate:={RATE}',
+            # /clock every period: simulation.clock_rate must divide the control rate
+            '-p', f'simulation.clock_rate:={RATE}', *self.arm.node_args()), self.env,
             cwd=str(REPO))
         if wait:
             self.wait_for_plant_start()
