@@ -121,7 +121,7 @@
       wait_for_internals_subscribers: 0
       # realtime: the controller's ~/internals and the plant's ~/uncertainty are published every N-th period (0: not at all), off the control path; lockstep: every period regardless; rule: >= 0
       realtime_diagnostics_decimation: 10
-      # /clock ticks per second of simulated time: plant_sim publishes /clock (lockstep, or with use_sim_time) for the states t_k with k mod (control_rate / clock_rate) = 0, and the trajectory generator sends what is due on those ticks (give it the rate of whatever publishes /clock).  Must divide control_rate; windows must overlap by two window periods rounded up to a clock period; single points on /clock need a tick per grid point (clock_rate >= reference.publish_rate) [Hz]; rule: > 0, finite
+      # /clock ticks per second of simulated time: plant_sim publishes /clock (lockstep, or with use_sim_time) for the states t_k with k mod (control_rate / clock_rate) = 0, and the trajectory generator sends what is due on those ticks (give it the rate of whatever publishes /clock).  Must divide control_rate; a window must reach a clock period past the tick of the next; single points on /clock need a tick per grid point (clock_rate >= reference.publish_rate) [Hz]; rule: > 0, finite
       clock_rate: 100.0
       # The plant does not advance while true (it also holds t = 0 until false); rule: any
       paused: false

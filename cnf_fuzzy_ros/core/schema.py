@@ -310,11 +310,10 @@ SCHEMA = (
                   '(lockstep, or with use_sim_time) for the states t_k with k mod '
                   '(control_rate / clock_rate) = 0, and the trajectory generator sends what '
                   'is due on those ticks (give it the rate of whatever publishes /clock).  '
-                  'Must divide control_rate; windows must overlap by two window periods '
-                  'rounded up to a clock period; single points on /clock need a tick per '
-                  'grid point (clock_rate >= reference.publish_rate)', (PLANT, TRAJECTORY),
-                  minimum=0.0,
-                  exclusive_minimum=True, read_only=True),
+                  'Must divide control_rate; a window must reach a clock period past the '
+                  'tick of the next; single points on /clock need a tick per grid point '
+                  '(clock_rate >= reference.publish_rate)', (PLANT, TRAJECTORY),
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
     ParameterSpec('simulation.paused', False, '',
                   'The plant does not advance while true (it also holds t = 0 until false)',
                   (PLANT,)),
@@ -552,21 +551,25 @@ def window_problems(values, given=None):
 
     With reference.window_duration > 0 every window holds at least two grid points
     (window_duration >= 1 / publish_rate), and every grid time lies in at least two
-    windows (window_duration >= 2 window steps, :func:`window_step`: 2 / window_rate
-    when the clock period divides the window period), so one late window leaves the
-    controller with points to go on.
+    windows (window_duration >= 2 / window_rate), so one late window leaves the
+    controller with points to go on.  On /clock (where simulation.clock_rate is given
+    with the windows) a window also reaches a clock period past the next one's tick
+    (window_duration >= :func:`window_step` + 1 / clock_rate), so the points never run
+    out before the next window (a lockstep step waits for its point).
     """
     duration = values['reference.window_duration']
     if not duration > 0:
         return []
     rate, grid = values['reference.window_rate'], values['reference.publish_rate']
     step = window_step(values, given)
+    reach = step + 1.0 / values['simulation.clock_rate'] if step > 1.0 / rate * (
+        1.0 + 1e-9) else 0.0
     problems = []
-    if duration < 2.0 * step * (1.0 - 1e-9) and step > 1.0 / rate * (1.0 + 1e-9):
+    if duration < reach * (1.0 - 1e-9) and reach > 2.0 / rate:
         problems.append(f"parameter 'reference.window_duration' = {duration:g}: windows must "
-                        f'overlap, need window_duration >= 2 window steps = {2.0 * step:g} '
-                        f's (a step: 1 / reference.window_rate = {1.0 / rate:g} s rounded '
-                        f'up to the /clock period 1 / simulation.clock_rate = '
+                        f'overlap, need window_duration >= a window step plus a clock period '
+                        f'= {reach:g} s (a step: 1 / reference.window_rate = {1.0 / rate:g} s '
+                        f'rounded up to the /clock period 1 / simulation.clock_rate = '
                         f"{1.0 / values['simulation.clock_rate']:g} s; or 0 for single "
                         f'points)')
     elif duration * rate < 2.0 - 1e-9:

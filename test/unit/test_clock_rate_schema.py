@@ -49,24 +49,27 @@ def test_a_node_without_one_of_the_two_rates_does_not_refuse_the_others_default(
 
 @pytest.mark.parametrize('clock, duration, window_rate, step', [
     (8.0, 0.1, 20.0, 0.125),       # 50 ms windows on a 125 ms clock: one per tick
-    (30.0, 0.1, 20.0, 2 / 30.0),   # 50 ms rounded up to 2 ticks of 33.3 ms
+    (15.0, 0.1, 20.0, 1 / 15.0),   # 50 ms rounded up to one tick of 66.7 ms
     (10.0, 0.15, 20.0, 0.1)])
-def test_windows_must_overlap_by_two_window_steps_rounded_up_to_the_clock(
+def test_a_window_must_reach_a_clock_period_past_the_next_ones_tick(
         clock, duration, window_rate, step):
+    """The next window comes one step later (the window period rounded up to a tick)."""
     values = {'simulation.clock_rate': clock, 'reference.window_duration': duration,
               'reference.window_rate': window_rate}
     with pytest.raises(ConfigError) as caught:
         make_config(values)
     (problem,) = caught.value.problems
     assert problem.startswith("parameter 'reference.window_duration'")
-    assert 'simulation.clock_rate' in problem and f'{2 * step:g} s' in problem
-    # two steps are enough, and single points have no window rule
-    make_config(dict(values, **{'reference.window_duration': 2 * step}))
+    reach = step + 1.0 / clock
+    assert 'simulation.clock_rate' in problem and f'{reach:g} s' in problem
+    # that reach is enough, and single points have no window rule
+    make_config(dict(values, **{'reference.window_duration': reach}))
     make_config(dict(values, **{'reference.window_duration': 0.0}))
 
 
-def test_the_default_windows_fit_every_clock_rate_that_divides_their_period():
-    for clock in (20.0, 40.0, 100.0, 200.0, 1000.0):
+def test_the_default_windows_fit_the_clock_rates_of_1_khz_and_250_hz_grids():
+    # (30 Hz: a step of 66.7 ms plus 33.3 ms; 250 Hz: 52 ms plus 4 ms)
+    for clock in (20.0, 30.0, 40.0, 100.0, 125.0, 200.0, 250.0, 1000.0):
         make_config({'simulation.clock_rate': clock, 'reference.window_duration': 0.1,
                      'reference.window_rate': 20.0})
 
