@@ -343,8 +343,15 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
     A batch is started only while the time used plus the last batch's time stays within
     ``timeout`` [s], so the session ends within it.  ``progress(done, planned, best,
     elapsed, eta)`` is called after each batch.  Returns the number of trials told.
+
+    The sampler asks and is told on an in-memory copy of the study (its finished trials
+    copied in first); each batch's finished trials are then added to ``study``'s storage
+    in one go.  With SQLite every suggestion otherwise re-reads the study's trials from
+    the file, which took most of a session's time, far more than the simulations; a
+    crash loses at most the batch in flight, and the same command still resumes.
     """
     import optuna
+    stored, study = study, _in_memory_copy(study)
     start = time.perf_counter()
     done, last_batch = 0, 0.0
     while trials is None or done < trials:
@@ -376,6 +383,8 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
             if setup.sampler == 'cmaes':
                 told = penalised(told, constraints)
             study.tell(trial, told)
+        for trial in failed + asked:
+            stored.add_trial(study.trials[trial.number])
         done += size
         last_batch = time.perf_counter() - batch_start
         if progress:
@@ -399,6 +408,26 @@ def penalised(value, constraints):
     trials first from the constraint values themselves.
     """
     return value + sum(max(0.0, c) for c in constraints)
+
+
+def _in_memory_copy(study):
+    """
+    Return an in-memory study with ``study``'s sampler, directions and trials.
+
+    Finished trials are copied as they are; a trial an interrupted session left running
+    is copied as failed, so the copy numbers its new trials as the storage will.
+    """
+    import optuna
+    copy = optuna.create_study(directions=[d.name.lower() for d in study.directions],
+                               sampler=study.sampler)
+    for trial in study.trials:
+        if not trial.state.is_finished():
+            trial = optuna.trial.create_trial(state=optuna.trial.TrialState.FAIL,
+                                              params=trial.params,
+                                              distributions=trial.distributions,
+                                              user_attrs=trial.user_attrs)
+        copy.add_trial(trial)
+    return copy
 
 
 def feasible(trial):
