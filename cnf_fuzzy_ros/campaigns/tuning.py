@@ -349,6 +349,7 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
     in one go.  With SQLite every suggestion otherwise re-reads the study's trials from
     the file, which took most of a session's time, far more than the simulations; a
     crash loses at most the batch in flight, and the same command still resumes.
+    Workers sharing one storage see each other's trials from their next session on.
     """
     import optuna
     stored, study = study, _in_memory_copy(study)
