@@ -3,7 +3,9 @@ Node processes started by the bringup and the benchmarks: command lines, start, 
 
 Each node runs as ``python -m cnf_fuzzy_ros.ros.<module> --ros-args --params-file ...``
 in its own process group (its own session), output to a log file.  Stopping is SIGINT,
-then SIGKILL after a grace period, and every process is reaped.  ROS-free.
+then SIGKILL after a grace period, and every process is reaped.  Each node also stops
+by itself once the process that started it is gone (ros.environment.ParentWatch), so a
+bringup killed with SIGKILL leaves no node running.  ROS-free.
 """
 
 from dataclasses import dataclass
@@ -12,6 +14,8 @@ import signal
 import subprocess
 import sys
 import time
+
+from cnf_fuzzy_ros.ros.environment import child_environment
 
 __all__ = ['group_alive', 'KILL_GRACE_S', 'log_tail', 'node_command', 'NodeProcesses',
            'ProcessSpec', 'RECORDER', 'ros_value', 'signal_group', 'STOP_GRACE_S']
@@ -67,7 +71,7 @@ class NodeProcesses:
         for spec in self.specs:
             path = os.path.join(self.log_dir, f'{spec.name}.log')
             with open(path, 'wb') as log:
-                proc = subprocess.Popen(spec.argv, env=self.env, stdout=log,
+                proc = subprocess.Popen(spec.argv, env=child_environment(self.env), stdout=log,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                         start_new_session=True)
             proc.spec, proc.log_path = spec, path

@@ -27,7 +27,7 @@ from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command, write_ru
 from cnf_fuzzy_ros.core import topic_contract
 from cnf_fuzzy_ros.core.schema import make_config
 from cnf_fuzzy_ros.core.simulation import run_entry, simulate
-from cnf_fuzzy_ros.ros.environment import ros_environment
+from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
 
 ANALYSIS_TARGET_S = 2.0
 
@@ -192,7 +192,8 @@ def bench_recorder(scratch, duration=10.0, rate=1000.0, storage='mcap', env=None
     bag = os.path.join(scratch, f'recorded_{storage}_{rate:g}')
     log_path = bag + '.log'
     with open(log_path, 'wb') as log:
-        recorder = subprocess.Popen(recorder_command(bag, storage=storage), env=env,
+        recorder = subprocess.Popen(recorder_command(bag, storage=storage),
+                                    env=child_environment(env),
                                     stdout=log, stderr=subprocess.STDOUT,
                                     start_new_session=True)
         try:

@@ -35,6 +35,7 @@ import sys
 from builtin_interfaces.msg import Time
 from cnf_fuzzy_ros.core.schema import ConfigError
 from cnf_fuzzy_ros.core.topic_contract import split_ns
+from cnf_fuzzy_ros.ros.environment import ParentWatch
 from cnf_fuzzy_ros.ros.parameters import refuse_start
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
@@ -172,6 +173,8 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
     message and status 2 (parameters.refuse_start); a signal while it builds ends the
     process quietly.  An exception of ``failures`` raised by a callback (the recorder's
     OSError: disk full) ends the spin with one error line and status 1.
+    A node started with environment.PARENT_PID_VARIABLE stops the same way once that
+    process is gone (environment.ParentWatch).
     ``on_exit(node, executor)`` runs after the spin, before the node is destroyed; its
     result (None: 0) is the exit status.  After a second signal rclpy is already shut
     down (``node.context.ok()`` is False): on_exit may then only do local work, such as
@@ -195,9 +198,16 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
     runner = make_executor(node.context, executor)
     runner.add_node(node)
     status = 0
+    parent = ParentWatch.from_environment()
     try:
         while node.context.ok() and not stop:
             runner.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            if parent is not None and parent.gone():
+                # the bringup (or a test) that started this node died without stopping it
+                node.get_logger().warning(
+                    f'the process that started this node (PID {parent.parent_pid}) is '
+                    'gone; stopping as on SIGINT')
+                stop.append('parent gone')
     except ExternalShutdownException:
         pass
     except failures as error:

@@ -20,7 +20,7 @@ import subprocess
 import time
 
 from cnf_fuzzy_ros.apps.node_processes import group_alive, signal_group
-from cnf_fuzzy_ros.ros.environment import ros_environment
+from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
 
 DOMAIN_ID_OVERRIDE_VAR = 'CNF_FUZZY_TEST_ROS_DOMAIN_ID'
 MIN_DOMAIN_ID = 1
@@ -130,6 +130,8 @@ class ProcessSpawner:
         else:
             log_path = None
         popen_kwargs.setdefault('stdin', subprocess.DEVNULL)
+        # the nodes stop by themselves should this test process die without close()
+        env = child_environment(os.environ if env is None else env)
         proc = subprocess.Popen(
             cmd, env=env, start_new_session=True, **popen_kwargs)
         proc.log_path = log_path
