@@ -176,7 +176,9 @@ def test_each_bad_input_is_one_line_and_exit_2_before_any_work(files, capsys, ch
 
 COMMITTED = [('docs/tuning', 'config/tuned.yaml'), ('docs/tuning_ur5e', 'config/tuned_ur5e.yaml'),
              ('docs/tuning_torque_limit', 'config/tuned_torque_limit.yaml'),
-             ('docs/tuning_torque_limit/tpe', 'docs/tuning_torque_limit/tpe/tuned.yaml')]
+             ('docs/tuning_torque_limit/tpe', 'docs/tuning_torque_limit/tpe/tuned.yaml'),
+             ('docs/tuning_torque_limit/cmaes_seed1',
+              'docs/tuning_torque_limit/cmaes_seed1/tuned.yaml')]
 
 
 def _committed(out_dir):
