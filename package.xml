@@ -25,8 +25,9 @@
   <!-- Pinocchio: an arm's model from its URDF (core/urdf_model.py) -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <!-- Campaigns (tuning, Monte Carlo): Optuna and Dask distributed have no rosdep key
-       (rosdistro rosdep/python.yaml, checked 2026-12-17); pip install '.[campaigns]'. -->
+  <!-- Campaigns (tuning, Monte Carlo): Optuna, Dask distributed and cmaes (the tuner's
+       optional CMA-ES sampler) have no rosdep key (rosdistro rosdep/python.yaml, checked
+       2026-12-17); pip install '.[campaigns]'. -->
   <!--
     rosbags (>= 0.11) is also needed at run time, but rosdistro has no
     rosdep key for it (neither python3-rosbags nor python3-rosbags-pip),
