@@ -133,7 +133,10 @@ class ReferenceBuffer:
         else:
             where = bisect.bisect_right(stamps, stamp_ns) - 1
             if where < 0:
-                return self.points[0]   # realtime: every point is later (lockstep waits)
+                # every point is later (a trajectory that starts ahead of the state):
+                # its first point, in both modes; no earlier point will come, so a
+                # lockstep wait would stall the loop for good
+                return self.points[0]
         if where:
             del stamps[:where], self.points[:where]   # no later state needs them
         if stamps[0] == stamp_ns or len(stamps) == 1:
