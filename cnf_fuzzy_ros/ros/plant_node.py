@@ -36,7 +36,13 @@ time), for the states t_k with k mod (control_rate / simulation.clock_rate) = 0:
 by default, as Gazebo publishes its clock at publish_rate rather than the physics rate.
 The trajectory generator sends what is due on those ticks (a window reaches two window
 steps ahead; single points need a tick per point, simulation.clock_rate 1000).  The
-plant is the clock: it never listens to /clock itself.  Joint
+plant is the clock: it never listens to /clock itself.  In lockstep a state left
+unanswered for CLOCK_REPEAT_S of wall time gets the newest tick again: a generator whose
+/clock subscription matched only after the ticks of its first window (DDS discovery can
+take longer than a lockstep run needs to reach 0.1 s) would otherwise wait for a tick
+that only comes once the plant moves on, and the plant waits for the command that needs
+that window (a stall of a lockstep_timeout per state, seen in 1 of 3 benchmark runs).
+A node that already had the tick ignores it; bags count /clock by distinct stamp.  Joint
 states, F and /clock are serialized once and then rewritten in place each period
 (bags.cdr_layout.FixedLayout), a third of the cost of converting a Python message.
 While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
@@ -70,6 +76,7 @@ from std_msgs.msg import Float64MultiArray
 
 PEER_POLL_PERIOD = 0.01   # [s] how often the plant looks for its peers before t_0
 PEER_MATCH_TIMEOUT = 3.0  # [s] wall time: at most this for every subscriber to match
+CLOCK_REPEAT_S = 0.1      # [s] wall time: lockstep, an unanswered state gets its tick again
 
 
 class PlantNode(Node):
@@ -137,6 +144,9 @@ class PlantNode(Node):
                                             autostart=False)   # realtime; started at t_0
         self.timeout_timer = None
         self._make_timeout_timer(cfg['simulation.lockstep_timeout'])
+        self.clock_repeat_timer = self.create_timer(
+            CLOCK_REPEAT_S, self.on_clock_repeat, clock=self.steady) \
+            if self.mode == 'lockstep' and self.clock_publisher is not None else None
         self._make_layouts()
         self.clock_layout = FixedLayout.clock()
         clock = (f', /clock at {1.0 / (self.clock_decimation * self.period):g} Hz (every '
@@ -291,6 +301,18 @@ class PlantNode(Node):
             throttle_duration_sec=1.0)
         self.awaiting = False
         self.advance()
+
+    def on_clock_repeat(self):
+        """Lockstep: publish the newest /clock tick again for a state waiting too long."""
+        if not self.awaiting or self.paused or self.finished \
+                or time.perf_counter() - self.published_at < CLOCK_REPEAT_S:
+            return
+        tick = self.step_index - self.step_index % self.clock_decimation
+        self.clock_publisher.publish(self.clock_layout.pack(*split_ns(tick * self.period_ns)))
+        self.get_logger().info(
+            f'lockstep: the state at t = {self.step_index * self.period:.4f} s waits for its '
+            f'command; /clock at {tick * self.period:.4f} s again (for a node that joined '
+            'after that tick)', throttle_duration_sec=5.0)
 
     def on_tick(self):
         """Realtime: one period of wall time has passed; step with what arrived."""
