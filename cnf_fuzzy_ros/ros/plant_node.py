@@ -37,12 +37,14 @@ by default, as Gazebo publishes its clock at publish_rate rather than the physic
 The trajectory generator sends what is due on those ticks (a window reaches two window
 steps ahead; single points need a tick per point, simulation.clock_rate 1000).  The
 plant is the clock: it never listens to /clock itself.  In lockstep a state left
-unanswered for CLOCK_REPEAT_S of wall time gets the newest tick again: a generator whose
-/clock subscription matched only after the ticks of its first window (DDS discovery can
-take longer than a lockstep run needs to reach 0.1 s) would otherwise wait for a tick
-that only comes once the plant moves on, and the plant waits for the command that needs
-that window (a stall of a lockstep_timeout per state, seen in 1 of 3 benchmark runs).
-A node that already had the tick ignores it; bags count /clock by distinct stamp.  Joint
+unanswered for CLOCK_REPEAT_S of wall time gets the newest tick again if /clock has
+gained a subscriber since that tick went out: a generator whose /clock subscription
+matched only after the ticks of its first window (DDS discovery can take longer than a
+lockstep run needs to reach 0.1 s) would otherwise wait for a tick that only comes once
+the plant moves on, while the plant waits for the command that needs its next window (a
+stall of a lockstep_timeout per state, seen in 1 of 3 benchmark runs); it goes out
+every CLOCK_REPEAT_S while the state waits.  With no new subscriber nothing is
+repeated, so a slow step under load puts no second tick in a bag.  Joint
 states, F and /clock are serialized once and then rewritten in place each period
 (bags.cdr_layout.FixedLayout), a third of the cost of converting a Python message.
 While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
@@ -144,6 +146,7 @@ class PlantNode(Node):
                                             autostart=False)   # realtime; started at t_0
         self.timeout_timer = None
         self._make_timeout_timer(cfg['simulation.lockstep_timeout'])
+        self.clock_audience = 0   # /clock subscribers matched when the newest tick went out
         self.clock_repeat_timer = self.create_timer(
             CLOCK_REPEAT_S, self.on_clock_repeat, clock=self.steady) \
             if self.mode == 'lockstep' and self.clock_publisher is not None else None
@@ -307,6 +310,10 @@ class PlantNode(Node):
         if not self.awaiting or self.paused or self.finished \
                 or time.perf_counter() - self.published_at < CLOCK_REPEAT_S:
             return
+        if self.clock_publisher.get_subscription_count() <= self.clock_audience:
+            return   # every subscriber was there for the tick
+        # again each period while the state waits: the newcomer's side of the match may
+        # come after this publisher's (a sample it then drops)
         tick = self.step_index - self.step_index % self.clock_decimation
         self.clock_publisher.publish(self.clock_layout.pack(*split_ns(tick * self.period_ns)))
         self.get_logger().info(
@@ -371,6 +378,9 @@ class PlantNode(Node):
                 sec, nanosec, (), (), true_f))
         if self.clock_publisher is not None and not k % self.clock_decimation:
             self.clock_publisher.publish(self.clock_layout.pack(sec, nanosec))
+            if self.clock_repeat_timer is not None:
+                # who heard this tick (on_clock_repeat sends it again to a newcomer)
+                self.clock_audience = self.clock_publisher.get_subscription_count()
         if self.timeout_timer is not None:
             self.timeout_timer.reset()
 

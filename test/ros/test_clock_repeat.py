@@ -6,8 +6,9 @@ The plant and the controller run; this process gives the controller the referenc
 0.101 s and waits there for a reference that only a later window holds.  Only then does
 the trajectory generator start: every /clock tick up to 0.1 s is gone, and the plant
 publishes no new one while it waits.  The plant sends its newest tick again to a state
-unanswered for plant_node.CLOCK_REPEAT_S, so the generator sends the window the state
-needs and the run ends with no missed period.  Without that the plant would hold each
+unanswered for plant_node.CLOCK_REPEAT_S once /clock has a subscriber that the tick
+missed, so the generator sends the window the state needs and the run ends with no
+missed period.  Without that the plant would hold each
 state for simulation.lockstep_timeout (30 s here) and the run could not end in time.
 """
 
@@ -65,6 +66,7 @@ def test_a_generator_that_missed_the_ticks_gets_the_newest_one_again(spawn, ros_
         spin_until(executor, lambda: 'stop time' in spawn.read_log(plant), 25,
                    lambda: explain() + f'; generator: {spawn.read_log(trajectory)}')
         took = time.monotonic() - started
+        spin_until(executor, lambda: len(set(states)) >= 300, 10, explain)   # still queued
     log = spawn.read_log(plant)
     summary = re.search(r'(\d+) periods, (\d+) answered, (\d+) missed', log)
     assert summary is not None, log
