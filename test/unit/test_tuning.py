@@ -13,22 +13,15 @@ from cnf_fuzzy_ros.core.simulation import simulate
 import numpy as np
 import optuna
 import pytest
+from tuning_files import write_study_files
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SPACE = ('parameters:\n'
-         '  control.alpha: {low: 2.0, high: 20.0, log: true, per_joint: true}\n'
-         '  fuzzy.gamma: {low: 10.0, high: 5000.0, log: true}\n')
 
 
 @pytest.fixture
 def files(tmp_path):
     """Write a short base config (metrics window 0.3 s) and a small search space."""
-    base = tmp_path / 'base.yaml'
-    base.write_text('/**:\n  ros__parameters:\n    metrics:\n      error_window_start: 0.3\n',
-                    encoding='utf-8')
-    space = tmp_path / 'space.yaml'
-    space.write_text(SPACE, encoding='utf-8')
-    return tmp_path, str(base), str(space)
+    return write_study_files(tmp_path)
 
 
 def _args(tmp, base, space, out='out', *extra):

@@ -7,6 +7,7 @@ from cnf_fuzzy_ros.apps import tune
 from cnf_fuzzy_ros.campaigns import tuning
 import optuna
 import pytest
+from tuning_files import write_study_files
 
 SPACE = ('parameters:\n'
          '  control.controller: {choices: [cnf_af1, cnf_af2]}\n'
@@ -17,12 +18,7 @@ SPACE = ('parameters:\n'
 @pytest.fixture
 def files(tmp_path):
     """Write a short base config (metrics window 0.3 s) and a small search space."""
-    base = tmp_path / 'base.yaml'
-    base.write_text('/**:\n  ros__parameters:\n    metrics:\n      error_window_start: 0.3\n',
-                    encoding='utf-8')
-    space = tmp_path / 'space.yaml'
-    space.write_text(SPACE, encoding='utf-8')
-    return tmp_path, str(base), str(space)
+    return write_study_files(tmp_path, SPACE)
 
 
 def test_the_penalty_adds_the_summed_violation_only():

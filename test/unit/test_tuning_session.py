@@ -4,19 +4,12 @@ import json
 
 from cnf_fuzzy_ros.apps import tune
 import optuna
-
-SPACE = ('parameters:\n'
-         '  control.alpha: {low: 2.0, high: 20.0, log: true, per_joint: true}\n'
-         '  fuzzy.gamma: {low: 10.0, high: 5000.0, log: true}\n')
+from tuning_files import write_study_files
 
 
 def test_a_session_after_an_interrupted_one_keeps_the_storage_numbering(tmp_path):
-    base = tmp_path / 'base.yaml'
-    base.write_text('/**:\n  ros__parameters:\n    metrics:\n      error_window_start: 0.3\n',
-                    encoding='utf-8')
-    space = tmp_path / 'space.yaml'
-    space.write_text(SPACE, encoding='utf-8')
-    argv = ['--config', str(base), '--space', str(space), '--duration', '0.6',
+    _, base, space = write_study_files(tmp_path)
+    argv = ['--config', base, '--space', space, '--duration', '0.6',
             '--trials', '3', '--batch', '2', '--startup-trials', '2',
             '--out', str(tmp_path / 'out')]
     assert tune.main(argv) == 0
