@@ -34,8 +34,9 @@ in realtime only if the plant's use_sim_time parameter is true (a run whose othe
 follow the simulated time; without it there is no /clock at all, and the nodes use wall
 time), for the states t_k with k mod (control_rate / simulation.clock_rate) = 0: 100 Hz
 by default, as Gazebo publishes its clock at publish_rate rather than the physics rate.
-The trajectory generator sends what is due on those ticks (a window reaches two window
-steps ahead; single points need a tick per point, simulation.clock_rate 1000).  The
+The trajectory generator sends what is due on those ticks (a window reaches a clock
+period past the next window's tick; single points need a tick per point,
+simulation.clock_rate 1000).  The
 plant is the clock: it never listens to /clock itself.  In lockstep a state left
 unanswered for CLOCK_REPEAT_S of wall time gets the newest tick again if /clock has
 gained a subscriber since that tick went out: a generator whose /clock subscription

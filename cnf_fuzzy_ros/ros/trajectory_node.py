@@ -76,8 +76,9 @@ class TrajectoryNode(Node):
         self.period_ns = int(round(1e9 * self.period))
         self.next_index = 0       # single points: grid index of the next point to publish
         sim_time = bool(self.get_parameter('use_sim_time').value)
-        if sim_time and single_point_clock_problems(cfg):
-            raise ConfigError(single_point_clock_problems(cfg))
+        problems = single_point_clock_problems(cfg) if sim_time else []
+        if problems:
+            raise ConfigError(problems)
         duration = cfg['reference.window_duration']
         # grid intervals in one window: its points are j .. j + window_span
         self.window_span = int(math.floor(duration * cfg['reference.publish_rate'] + 1e-9))
