@@ -79,7 +79,11 @@ def _run(spawn, ros_env, mode, window_duration, clock=None):
         # The plant starts paused and is released once the controller reports a reference
         # (its /diagnostics): a controller whose subscription has not matched the
         # generator's publisher at t_0 misses the first points (the bringup waits a
-        # settling time instead).
+        # settling time instead).  This process must hold a reference too: its own
+        # subscription can match the generator's publisher later than the controller's
+        # (volatile: it would miss the windows sent before; a CI run under load got only
+        # the generator's re-send at 290 ms); the generator re-sends the current window
+        # to a new subscriber, so its arrival shows the match from the writer's side.
         referenced = []
         node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: referenced.extend(
             True for status in m.status if status.name.endswith('input watchdog') and any(
@@ -91,7 +95,8 @@ def _run(spawn, ros_env, mode, window_duration, clock=None):
                 assert proc.poll() is None, spawn.read_log(proc)
             assert time.monotonic() < deadline, spawn.read_log(controller)
             executor.spin_once(timeout_sec=0.05)
-            if release is None and referenced and client.services_are_ready():
+            if release is None and referenced and got[tc.JOINT_REFERENCE] \
+                    and client.services_are_ready():
                 release = client.set_parameters([Parameter('simulation.paused', value=False)])
         assert release.result().results[0].successful
         last_reference_ms = max(_expected_reference(window_duration, periods))
