@@ -43,8 +43,13 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
-#: Messages taken from one subscription per callback (see BagRecorder._on_message).
-DRAIN_BATCH = 64
+#: The recorder takes what its subscriptions queued every DRAIN_PERIOD_S of wall time
+#: (BagRecorder.poll), not in an executor round per message: at 1 kHz the executor cost
+#: more CPU than the recording itself, on the cores the control loop runs on.  The
+#: reader histories (queue_depth, reliable) hold what arrives in between.
+DRAIN_PERIOD_S = 0.01
+#: Messages taken from one subscription per drain, so that the timers get their turn.
+DRAIN_BATCH = 256
 #: QoS mismatches are handled by re-subscribing (_discover); the default event handlers
 #: would only add entities to every executor round.
 NO_EVENT_CALLBACKS = SubscriptionEventCallbacks(use_default_callbacks=False)
@@ -219,40 +224,51 @@ class BagRecorder(Node):
             self.bag.set_custom_data(JOINTS_KEY, ','.join(names))
 
     def _on_message(self, topic, data, info):
+        """Executor callback (a message that came between two drains): record it, drain."""
+        self._record(topic, info['received_timestamp'], data)
+        self.take_queued()
+
+    def _record(self, topic, received_ns, data):
         if topic not in self.bag.connections:
             publishers = self.get_publishers_info_by_topic(topic)
             offered = [qos_from_profile(p.qos_profile) for p in publishers] \
                 or self.offered.get(topic, [])
             self.bag.add_topic(topic, self.types[topic], offered)
-        self.bag.write(topic, info['received_timestamp'], data)
-        self._take_queued()
+        self.bag.write(topic, received_ns, data)
 
-    def _take_queued(self):
-        """
-        Write what else is queued on the subscriptions, without an executor round each.
-
-        The executor costs more CPU per message than the recording; at 1 kHz the six
-        topics arrive together, so one round now takes the whole burst.  Bounded, so that
-        the timers get their turn.
-        """
+    def take_queued(self):
+        """Write what the subscriptions queued (up to DRAIN_BATCH each), in topic order."""
         write = self.bag.write
         for topic, (subscription, _) in self.subscribed.items():
-            if topic not in self.bag.connections:
-                continue
             handle, msg_type = subscription.handle, subscription.msg_type
             for _ in range(DRAIN_BATCH):
                 with handle:
                     taken = handle.take_message(msg_type, True)
                 if taken is None:
                     break
-                write(topic, taken[1]['received_timestamp'], taken[0])
+                if topic in self.bag.connections:
+                    write(topic, taken[1]['received_timestamp'], taken[0])
+                else:
+                    self._record(topic, taken[1]['received_timestamp'], taken[0])
 
-    def take_remaining(self, spin_once, quiet_period=0.1, timeout=2.0):
+    def poll(self, executor):
+        """
+        One turn of the recorder's loop: wait DRAIN_PERIOD_S, drain, run what is due.
+
+        The executor's turn (no waiting) runs the timers, the discovery and the
+        parameter client's answer, and a subscription callback for a message that came
+        in between.
+        """
+        time.sleep(DRAIN_PERIOD_S)
+        self.take_queued()
+        executor.spin_once(timeout_sec=0.0)
+
+    def take_remaining(self, executor, quiet_period=0.1, timeout=2.0):
         """Keep recording until no message came for ``quiet_period`` s (at most ``timeout``)."""
         deadline = time.monotonic() + timeout
         written, quiet_since = sum(self.bag.counts.values()), time.monotonic()
         while rclpy.ok() and time.monotonic() < deadline:
-            spin_once(self, timeout_sec=quiet_period / 4)
+            self.poll(executor)
             now_written = sum(self.bag.counts.values())
             if now_written != written:
                 written, quiet_since = now_written, time.monotonic()
@@ -300,8 +316,7 @@ def main(args=None):
         """First signal: write what DDS already delivered, then close the bag."""
         status = None
         try:
-            recorder.take_remaining(
-                lambda node, timeout_sec: executor.spin_once(timeout_sec=timeout_sec))
+            recorder.take_remaining(executor)
         except OSError as error:  # disk full, bag directory removed ...
             print(f'bag_recorder: cannot write {recorder.bag.path}: {error}', file=sys.stderr)
             status = 1
@@ -311,9 +326,10 @@ def main(args=None):
             print(f'bag_recorder: cannot close {recorder.bag.path}: {error}', file=sys.stderr)
             status = 1
         return status
-    # the classic executor: _take_queued takes messages outside the executor's events
+    # the classic executor: take_queued takes messages outside the executor's events
     return run_node(make_recorder, 'bag_recorder', args, on_exit=finish, executor='single',
-                    failures=(OSError,))
+                    failures=(OSError,), spin_once=lambda recorder, executor:
+                    recorder.poll(executor))
 
 
 if __name__ == '__main__':

@@ -165,7 +165,8 @@ def stop_requests():
     return stop
 
 
-def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failures=()):
+def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failures=(),
+             spin_once=None):
     """
     Run one node as its executable's main() does, until SIGINT, SIGTERM or shutdown.
 
@@ -178,7 +179,9 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
     ``on_exit(node, executor)`` runs after the spin, before the node is destroyed; its
     result (None: 0) is the exit status.  After a second signal rclpy is already shut
     down (``node.context.ok()`` is False): on_exit may then only do local work, such as
-    closing a file.  ``executor`` names the executor kind (make_executor).  Returns the
+    closing a file.  ``executor`` names the executor kind (make_executor).
+    ``spin_once(node, executor)``, when given, is one turn of the loop instead of
+    ``executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)`` (the recorder polls).  Returns the
     exit status, for ``sys.exit(main())``.
     """
     stop = stop_requests()
@@ -201,7 +204,10 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
     parent = ParentWatch.from_environment()
     try:
         while node.context.ok() and not stop:
-            runner.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            if spin_once is None:
+                runner.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            else:
+                spin_once(node, runner)
             if parent is not None and parent.gone():
                 # the bringup (or a test) that started this node died without stopping it
                 node.get_logger().warning(
