@@ -32,7 +32,8 @@ given with ``--root``).  What it writes:
   exact-model witness of the paper start; deterministic);
 * with ``--montecarlo``: ``docs/montecarlo`` and ``docs/montecarlo_ur5e``
   (cnf_fuzzy_montecarlo, :data:`MONTECARLO_CAMPAIGNS`; minutes, in-process);
-* the README blocks of report.generated_docs, from the files above.
+* the generated blocks of the README and docs/bags.md (report.generated_docs), from
+  the files above.
 
 The offline parts are deterministic: test/unit/test_generated_docs.py reruns them and
 fails when a committed file or README table differs from what the code produces.
@@ -48,7 +49,7 @@ import sys
 from cnf_fuzzy_ros.apps import design, simulate
 from cnf_fuzzy_ros.campaigns.tuning import write_report
 from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
-from cnf_fuzzy_ros.report.generated_docs import render_blocks, replace_blocks
+from cnf_fuzzy_ros.report.generated_docs import DOC_BLOCKS, render_blocks, replace_blocks
 
 #: (output folder, cnf_fuzzy_sim arguments) of the committed offline reports.  The UR5e
 #: runs use only its URDF (the any-arm defaults) and skip the paper's 200 s theta runs.
@@ -172,15 +173,18 @@ def regenerate_faults(root):
 
 
 def regenerate_readme(root):
-    """Re-render every generated README block from the committed result files."""
-    path = os.path.join(root, 'README.md')
-    with open(path, encoding='utf-8') as stream:
-        text = stream.read()
-    updated = replace_blocks(text, render_blocks(root))
-    if updated != text:
-        with open(path, 'w', encoding='utf-8') as stream:
-            stream.write(updated)
-    return updated != text
+    """Re-render every generated block (README.md, DOC_BLOCKS) from the committed files."""
+    changed = False
+    for name, blocks in (('README.md', None), *DOC_BLOCKS.items()):
+        path = os.path.join(root, name)
+        with open(path, encoding='utf-8') as stream:
+            text = stream.read()
+        updated = replace_blocks(text, render_blocks(root, blocks=blocks))
+        if updated != text:
+            with open(path, 'w', encoding='utf-8') as stream:
+                stream.write(updated)
+            changed = True
+    return changed
 
 
 def parse_args(argv):

@@ -1,7 +1,7 @@
 """
-The README's generated tables: each rendered from a stored result file under docs/.
+The generated tables of the README and docs/: each rendered from a stored result file.
 
-A block in README.md sits between two markers::
+A block in README.md (or a document of :data:`DOC_BLOCKS`) sits between two markers::
 
     <!-- generated: NAME (python -m cnf_fuzzy_ros.apps.regenerate_docs) -->
     ...
@@ -218,6 +218,8 @@ def benchmark_table(root):
          _fmt(_get(record, 'bags', 'analysis', 'bag_to_report_s'), ' s')),
         ('recorder at 1 kHz on the six default topics: messages lost', 'none',
          _fmt(_get(record, 'bags', 'recorder', 'total_drops'))),
+        ('recorder at 1 kHz on the six default topics: CPU, cores (start-up included)', '',
+         _fmt(_get(record, 'bags', 'recorder', 'recorder_cpu_fraction'))),
     ]
     machine = record.get('machine', {})
     lines = ['| measurement | target | measured |', '|---|---|---|']
@@ -366,6 +368,49 @@ def campaign_throughput_table(root):
     return '\n'.join(lines) + '\n'
 
 
+def _recorder_rows(run, label):
+    if not run:
+        return []
+    published = sum(run.get('published', {}).values())
+    topics = len(run.get('published', {}))
+    what = (f"{label}, {topics} topics at {run['rate_hz']:g} Hz for {run['duration_s']:g} s "
+            f"({run['storage']})")
+    return [(f'{what}: messages lost', f"{run['total_drops']} of {published}", 'none'),
+            (f'{what}: recorder CPU (start-up included)',
+             f"{run['recorder_cpu_s']:g} s, {run['recorder_cpu_fraction']:g} of a core", ''),
+            (f'{what}: bag size', f"{run['bag_bytes'] / 1e6:.1f} MB", '')]
+
+
+def bag_measurement_table(root):
+    """Render docs/bags.md's measurements from the benchmark record's ``bags`` entry."""
+    record = _load_json(root, 'docs/benchmarks/record.json')
+    bags = record.get('bags', {})
+    analysis = bags.get('analysis', {})
+    rows = []
+    if analysis:
+        runs = analysis.get('bag_to_metrics_runs_s') or [analysis['bag_to_metrics_s']]
+        what = (f"{analysis['bag_duration_s']:g} s / 1 kHz bag ({analysis['messages']} "
+                f"messages, {analysis['storage']}, {analysis['bag_bytes'] / 1e6:.1f} MB)")
+        target = analysis['target_s']
+        rows += [(f'{what} read into metrics', f'{min(runs):g}-{max(runs):g} s '
+                  f'({len(runs)} runs)', f'<= {target:g} s'),
+                 ('the same plus the figures, series and report.md (whole CLI, in-process)',
+                  f"{analysis['bag_to_report_s']:g} s", ''),
+                 ("metrics from that bag against the offline simulator's",
+                  f"largest relative difference {analysis['metrics_max_rel_diff_offline']:g}",
+                  '')]
+    rows += _recorder_rows(bags.get('recorder'), 'recorder')
+    rows += _recorder_rows(bags.get('recorder_burst'), 'recorder, burst')
+    machine = record.get('machine', {})
+    lines = ['| measurement | result | target |', '|---|---|---|']
+    lines += [f'| {name} | {value} | {target} |' for name, value, target in rows]
+    lines += ['', 'Record: `docs/benchmarks/record.json` (`cnf_fuzzy_bench --ros --bags`), '
+              f"{machine.get('date', 'undated')}, commit {machine.get('git_commit', '?')}, "
+              f"{machine.get('cpus', '?')} CPUs, load average "
+              f"{machine.get('load_average_start', '?')} at the start."]
+    return '\n'.join(lines) + '\n'
+
+
 #: name -> renderer(root); the order is the README's.
 BLOCKS = {
     'offline_paper_metrics': offline_metrics('docs/offline_paper/metrics.json'),
@@ -396,14 +441,21 @@ BLOCKS = {
 }
 
 
+#: Generated blocks of other documents: path under the root -> {name: renderer(root)}.
+DOC_BLOCKS = {
+    'docs/bags.md': {'bag_measurements': bag_measurement_table},
+}
+
+
 def blocks_in(text):
     """Return {name: body} of the generated blocks in a README text."""
     return {m.group('name'): m.group('body') for m in _BLOCK.finditer(text)}
 
 
-def render_blocks(root, names=None):
+def render_blocks(root, names=None, blocks=None):
     """Return {name: body} rendered from the committed result files under ``root``."""
-    return {name: BLOCKS[name](root) for name in (names or BLOCKS)}
+    blocks = BLOCKS if blocks is None else blocks
+    return {name: blocks[name](root) for name in (names or blocks)}
 
 
 def replace_blocks(text, bodies):

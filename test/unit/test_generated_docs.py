@@ -5,7 +5,7 @@ import math
 import os
 
 from cnf_fuzzy_ros.apps import regenerate_docs, simulate
-from cnf_fuzzy_ros.report.generated_docs import BLOCKS, blocks_in, render_blocks
+from cnf_fuzzy_ros.report.generated_docs import BLOCKS, blocks_in, DOC_BLOCKS, render_blocks
 from cnf_fuzzy_ros.report.generated_docs import replace_blocks
 import pytest
 import shared_runs
@@ -48,6 +48,25 @@ def test_every_generated_block_is_in_the_readme_and_matches_its_source():
         assert found[name] == rendered[name], (
             f'README block {name!r} drifted from its source; run '
             'python -m cnf_fuzzy_ros.apps.regenerate_docs --readme-only')
+
+
+@pytest.mark.parametrize('path', sorted(DOC_BLOCKS))
+def test_every_generated_block_of_a_document_matches_its_source(path):
+    found = blocks_in(_read(path))
+    assert set(found) == set(DOC_BLOCKS[path]), f'{path}: blocks differ from DOC_BLOCKS'
+    rendered = render_blocks(ROOT, blocks=DOC_BLOCKS[path])
+    for name, body in rendered.items():
+        assert found[name] == body, (
+            f'{path}: block {name!r} drifted from its source; run '
+            'python -m cnf_fuzzy_ros.apps.regenerate_docs --readme-only')
+
+
+def test_the_bag_measurements_quote_the_record():
+    record = json.loads(_read('docs/benchmarks/record.json'))['bags']['recorder']
+    body = blocks_in(_read('docs/bags.md'))['bag_measurements']
+    # the recorder's CPU and its losses, as the record has them (not a typed number)
+    assert f"{record['recorder_cpu_fraction']:g} of a core" in body
+    assert f"| {record['total_drops']} of {sum(record['published'].values())} |" in body
 
 
 def test_replace_blocks_touches_only_the_named_block():
