@@ -15,8 +15,9 @@ errors the worst run or the 95th percentile.
 * multi-objective: several terms without weights, NSGA-II, the Pareto front;
 * single objective with ``sampler='cmaes'``: Optuna's CMA-ES (the ``cmaes`` package)
   with IPOP restarts, one generation per batch.  CMA-ES takes no constraints, so an
-  infeasible trial is told its value plus a penalty (:func:`penalised`); which trial
-  is best is still decided feasible first, from the constraint values themselves.
+  infeasible trial is told a value behind every feasible one (Deb's rules,
+  :func:`penalised`); which trial is best is still decided feasible first, from the
+  constraint values themselves.
 
 A diverged run scores :data:`DIVERGED` on every term, so it never wins and the sampler
 still learns from it.  The study lives in an Optuna storage (SQLite by default): running
@@ -41,6 +42,9 @@ AGGREGATES = ('worst', 'p95')
 SAMPLERS = ('tpe', 'cmaes')
 #: The score of a diverged run on every term (finite: Optuna's samplers learn from it).
 DIVERGED = 1.0e6
+#: What CMA-ES is told on top of an infeasible trial's violation (:func:`penalised`):
+#: above any feasible value (a diverged run's terms are DIVERGED, its violation more).
+INFEASIBLE_OFFSET = DIVERGED
 #: Study attribute that records what the study optimises, checked when it is resumed.
 SETUP_ATTR = 'cnf_fuzzy_tune_setup'
 _TERM = re.compile(r'^(?P<metric>[a-z_0-9]+)(\[(?P<joint>\d+)\])?$')
@@ -401,14 +405,17 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
 
 def penalised(value, constraints):
     """
-    Return the value told to CMA-ES: ``value`` plus the summed violation of the constraints.
+    Return the value told to CMA-ES under Deb's feasibility rules.
 
-    The violations are relative (:meth:`Constraint.violation`, 0.01 = 1 % beyond a bound),
-    so a feasible trial is told its value and an infeasible one is pushed back by how far
-    it misses.  Only the sampler sees this sum; :func:`best_trial` still ranks feasible
-    trials first from the constraint values themselves.
+    A feasible trial is told its value; an infeasible one INFEASIBLE_OFFSET plus its
+    summed violation (relative, :meth:`Constraint.violation`: 0.01 = 1 % beyond a bound).
+    CMA-ES uses only the ranks of a generation, so every feasible trial ranks before
+    every infeasible one, and the infeasible ones rank by how far they miss (K. Deb,
+    "An efficient constraint handling method for genetic algorithms", 2000).  Only the
+    sampler sees this; :func:`best_trial` ranks from the constraint values themselves.
     """
-    return value + sum(max(0.0, c) for c in constraints)
+    violation = sum(max(0.0, c) for c in constraints)
+    return value if violation <= 0.0 else INFEASIBLE_OFFSET + violation
 
 
 def _in_memory_copy(study):

@@ -21,9 +21,16 @@ def files(tmp_path):
     return write_study_files(tmp_path, SPACE)
 
 
-def test_the_penalty_adds_the_summed_violation_only():
+def test_the_penalty_ranks_feasible_first_then_by_summed_violation():
     assert tuning.penalised(0.004, [-0.5, -0.1]) == 0.004
-    assert tuning.penalised(0.004, [0.25, -0.1, 0.5]) == pytest.approx(0.754, rel=1e-12)
+    assert tuning.penalised(0.004, [0.25, -0.1, 0.5]) == pytest.approx(
+        tuning.INFEASIBLE_OFFSET + 0.75, rel=1e-12)
+    # Deb's rules as ranks: a feasible trial, even a poor one, before any infeasible one
+    # (the least violation first among those); a diverged run (every term DIVERGED) last
+    diverged = (tuning.DIVERGED, [tuning.DIVERGED / 0.02 - 1.0])
+    told = [tuning.penalised(value, constraints) for value, constraints in (
+        (0.9, [-0.01]), (0.0, [0.001]), (0.0, [0.002, -1.0]), diverged)]
+    assert told == sorted(told) and len(set(told)) == 4
 
 
 def test_a_cmaes_study_runs_generations_resumes_and_ranks_feasible_first(files):
@@ -43,11 +50,13 @@ def test_a_cmaes_study_runs_generations_resumes_and_ranks_feasible_first(files):
     # the per-entry list and the per-joint gains became Optuna parameters of each trial
     assert {f'fuzzy.theta_initial[{k}]' for k in range(5)} <= set(trials[0].params)
     for trial in trials:
-        # what CMA-ES was told: the objective plus the summed violation, recomputed here
+        # what CMA-ES was told, recomputed here: the objective when feasible, else the
+        # offset plus the violation
         rms = max(trial.user_attrs['metrics']['rms_error'])
         violation = max(0.0, rms / 0.2 - 1.0)
         objective = max(trial.user_attrs['metrics']['torque_total_variation'])
-        assert trial.value == pytest.approx(objective + violation, rel=1e-12)
+        told = objective if violation == 0.0 else tuning.INFEASIBLE_OFFSET + violation
+        assert trial.value == pytest.approx(told, rel=1e-12)
     document = json.loads((tmp / 'out' / 'results.json').read_text(encoding='utf-8'))
     assert document['setup']['sampler'] == 'cmaes'
     best = document['best']
