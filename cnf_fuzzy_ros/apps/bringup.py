@@ -62,7 +62,8 @@ from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import recorder_command, run_bag_dir
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.schema import ConfigError, CONTROLLER, load_config, PLANT
-from cnf_fuzzy_ros.core.schema import default_config, SIM, TRAJECTORY
+from cnf_fuzzy_ros.core.schema import default_config, SIM, single_point_clock_problems
+from cnf_fuzzy_ros.core.schema import TRAJECTORY
 from cnf_fuzzy_ros.core.simulation import run_entry
 from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT
 from cnf_fuzzy_ros.report.outputs import metrics_markdown, output_problems, write_outputs
@@ -629,6 +630,11 @@ def _check_configs(config, model, args=None):
     """
     nodes = {node: load_config(config, node, model)
              for node in (PLANT, TRAJECTORY, CONTROLLER)}
+    # the generator runs on the plant's /clock here (node_specs): refused before any
+    # process starts, as the node itself would refuse
+    problems = single_point_clock_problems(nodes[TRAJECTORY])
+    if problems:
+        raise ConfigError(problems)
     if args is not None:
         args.node_configs = nodes
     return load_config(config, SIM, model)

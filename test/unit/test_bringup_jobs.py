@@ -89,3 +89,16 @@ def test_progress_in_a_log_is_one_line_per_update():
     board.update('af', 'af: t = 2', 'af 2')
     board.line('cnf: done', 'cnf')
     assert stream.getvalue() == 'cnf: t = 1\naf: t = 2\ncnf: done\n'
+
+
+def test_single_points_on_a_sparser_clock_are_refused_before_any_process(tmp_path):
+    # the generator runs on the plant's /clock in the bringup: a tick per grid point
+    config = tmp_path / 'single_points.yaml'
+    config.write_text('/**:\n  ros__parameters:\n    reference:\n      window_duration: 0.0\n',
+                      encoding='utf-8')
+    problem = _refused(['--config', str(config)], tmp_path)
+    assert "'simulation.clock_rate' = 100" in problem and 'publish_rate = 1000 Hz' in problem
+    faster = tmp_path / 'single_points_1khz_clock.yaml'
+    faster.write_text(config.read_text(encoding='utf-8')
+                      + '    simulation:\n      clock_rate: 1000.0\n', encoding='utf-8')
+    assert _checked(['--config', str(faster)], tmp_path).jobs >= 1
