@@ -215,7 +215,7 @@ def prepare(args):
 def progress_line(done, planned, best, elapsed, eta):
     """Print one progress line with the best value so far and the ETA to stderr."""
     best_text = 'none yet' if best is None else \
-        f"{', '.join(f'{v:.4g}' for v in best.values)} (trial {best.number}" \
+        f"{', '.join(f'{v:.4g}' for v in tuning.objective_values(best))} (trial {best.number}" \
         + (')' if tuning.feasible(best) else ', infeasible)')
     eta_text = '?' if eta is None else f'{eta:.0f} s'
     print(f"{PROG}: {done}/{planned or '?'} trials, best {best_text}, "

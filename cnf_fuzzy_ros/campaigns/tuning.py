@@ -384,6 +384,7 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
             trial.set_user_attr('constraints', constraints)
             for key, value in summary.items():
                 trial.set_user_attr(key, value)
+            trial.set_user_attr('objective_values', values)
             told = values if setup.multi_objective else values[0]
             if setup.sampler == 'cmaes':
                 told = penalised(told, constraints)
@@ -438,6 +439,17 @@ def _in_memory_copy(study):
     return copy
 
 
+def objective_values(trial):
+    """
+    Return a completed trial's objective vector as scored, before any penalty.
+
+    What a sampler was told can differ (CMA-ES: :func:`penalised`); the reports, the
+    progress line and the choice of the best trial use this.
+    """
+    values = trial.user_attrs.get('objective_values')
+    return list(trial.values) if values is None else list(values)
+
+
 def feasible(trial):
     """Tell whether a completed trial meets every constraint."""
     return all(c <= 0.0 for c in trial.user_attrs.get('constraints', []))
@@ -479,7 +491,7 @@ def best_trial(setup, study):
         least = min(_violation(t) for t in trials)
         pool = [t for t in trials if _violation(t) == least]
     if not setup.multi_objective:
-        return min(pool, key=lambda t: (t.value, t.number))
+        return min(pool, key=lambda t: (objective_values(t)[0], t.number))
     front = pareto_front(pool)
     values = np.array([t.values for t in front], dtype=float)
     low, span = values.min(axis=0), np.ptp(values, axis=0)
@@ -520,7 +532,7 @@ def trial_row(trial):
     worst = [None if name not in metrics or None in metrics[name] else
              _short(max(metrics[name])) for name in METRICS]
     return [trial.number, trial.state.name,
-            None if trial.values is None else [_short(v) for v in trial.values],
+            None if trial.values is None else [_short(v) for v in objective_values(trial)],
             trial.values is not None and feasible(trial), attrs.get('diverged_runs'), *worst]
 
 
@@ -538,7 +550,7 @@ def leader_record(setup, trial):
     """Return a trial in full: parameters, values, constraint values, per-joint metrics."""
     attrs = trial.user_attrs
     return {'number': trial.number, 'overrides': best_overrides(setup, trial),
-            'values': list(trial.values), 'feasible': feasible(trial),
+            'values': objective_values(trial), 'feasible': feasible(trial),
             'constraints': attrs.get('constraints'), 'metrics': attrs.get('metrics'),
             'diverged_runs': attrs.get('diverged_runs')}
 
@@ -552,7 +564,8 @@ def leaders(setup, study, count=LEADERS):
     """
     def rank(trial):
         ok = feasible(trial)
-        return (not ok, 0.0 if ok else _violation(trial), sum(trial.values), trial.number)
+        return (not ok, 0.0 if ok else _violation(trial), sum(objective_values(trial)),
+                trial.number)
     return sorted(completed(study), key=rank)[:count]
 
 
@@ -667,7 +680,7 @@ def results_document(setup, study, info):
                     'rows': [trial_row(t) for t in study.trials]},
         'pareto_front': [t.number for t in front],
         'best': None if best is None else {
-            'trial': best.number, 'values': list(best.values),
+            'trial': best.number, 'values': objective_values(best),
             'feasible': feasible(best), 'overrides': best_overrides(setup, best),
             'metrics': best.user_attrs.get('metrics'),
             'diverged_runs': best.user_attrs.get('diverged_runs'),

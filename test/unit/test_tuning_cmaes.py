@@ -57,9 +57,14 @@ def test_a_cmaes_study_runs_generations_resumes_and_ranks_feasible_first(files):
         objective = max(trial.user_attrs['metrics']['torque_total_variation'])
         told = objective if violation == 0.0 else tuning.INFEASIBLE_OFFSET + violation
         assert trial.value == pytest.approx(told, rel=1e-12)
+        # the reports keep the objective itself
+        assert tuning.objective_values(trial) == [pytest.approx(objective, rel=1e-12)]
     document = json.loads((tmp / 'out' / 'results.json').read_text(encoding='utf-8'))
     assert document['setup']['sampler'] == 'cmaes'
     best = document['best']
+    rows = {row[0]: row for row in document['history']['rows']}
+    assert all(rows[t.number][2] == [pytest.approx(tuning.objective_values(t)[0], rel=1e-5)]
+               for t in trials)   # the history: objectives, not what CMA-ES was told
     feasible = [t for t in trials if max(t.user_attrs['metrics']['rms_error']) <= 0.2]
     assert feasible and len(feasible) < len(trials)        # both kinds were sampled
     # the least torque TV among the feasible trials, not the least value told
