@@ -171,7 +171,9 @@ COMMITTED = [('docs/tuning', 'config/tuned.yaml'), ('docs/tuning_ur5e', 'config/
              ('docs/tuning_torque_limit', 'config/tuned_torque_limit.yaml'),
              ('docs/tuning_torque_limit/tpe', 'docs/tuning_torque_limit/tpe/tuned.yaml'),
              ('docs/tuning_torque_limit/cmaes_seed1',
-              'docs/tuning_torque_limit/cmaes_seed1/tuned.yaml')]
+              'docs/tuning_torque_limit/cmaes_seed1/tuned.yaml'),
+             ('docs/tuning_torque_limit/cmaes_summed_penalty',
+              'docs/tuning_torque_limit/cmaes_summed_penalty/tuned.yaml')]
 
 
 def _committed(out_dir):
