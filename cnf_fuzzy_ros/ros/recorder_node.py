@@ -2,7 +2,9 @@
 bag_recorder: record the topics of a run into a rosbag2 bag (mcap or sqlite3).
 
 Subscribes to every topic of the ``topics`` parameter with raw (still serialized)
-messages and appends them to the bag as they arrive, stamped with their receive time.
+messages and appends them to the bag, stamped with their receive time: every
+DRAIN_PERIOD_S (10 ms) it takes what its subscriptions queued, rather than an executor
+round per message.
 Every ``flush_period`` the bag is flushed and its metadata.yaml refreshed, so a killed
 recorder leaves a bag readable up to its last flush.  Each topic's connection records
 its publishers' QoS profiles (offered_qos_profiles), and the bag's custom_data names the
@@ -48,7 +50,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 #: more CPU than the recording itself, on the cores the control loop runs on.  The
 #: reader histories (queue_depth, reliable) hold what arrives in between.
 DRAIN_PERIOD_S = 0.01
-#: Messages taken from one subscription per drain, so that the timers get their turn.
+#: Rounds of one message per subscription in a drain, so that the timers get their turn.
 DRAIN_BATCH = 256
 #: QoS mismatches are handled by re-subscribing (_discover); the default event handlers
 #: would only add entities to every executor round.
@@ -237,19 +239,27 @@ class BagRecorder(Node):
         self.bag.write(topic, received_ns, data)
 
     def take_queued(self):
-        """Write what the subscriptions queued (up to DRAIN_BATCH each), in topic order."""
-        write = self.bag.write
-        for topic, (subscription, _) in self.subscribed.items():
-            handle, msg_type = subscription.handle, subscription.msg_type
-            for _ in range(DRAIN_BATCH):
+        """
+        Write what the subscriptions queued: one message of each topic per round.
+
+        Round by round, so that at any point of the bag the topics of one period stay
+        together (a state and the internals answering it), as they arrived: a killed
+        recorder's last flush then cuts them at the same period, not one topic's whole
+        backlog ahead of another's.  At most DRAIN_BATCH rounds, so that the timers get
+        their turn.
+        """
+        subscriptions = [(topic, subscription.handle, subscription.msg_type)
+                         for topic, (subscription, _) in self.subscribed.items()]
+        for _ in range(DRAIN_BATCH):
+            took = False
+            for topic, handle, msg_type in subscriptions:
                 with handle:
                     taken = handle.take_message(msg_type, True)
-                if taken is None:
-                    break
-                if topic in self.bag.connections:
-                    write(topic, taken[1]['received_timestamp'], taken[0])
-                else:
+                if taken is not None:
                     self._record(topic, taken[1]['received_timestamp'], taken[0])
+                    took = True
+            if not took:
+                return
 
     def poll(self, executor):
         """
