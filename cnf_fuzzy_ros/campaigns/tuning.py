@@ -13,8 +13,8 @@ errors the worst run or the 95th percentile.
   TPE; constraints ``TERM<=BOUND`` go to Optuna's ``constraints_func`` (a trial is
   feasible when every term is at most its bound);
 * multi-objective: several terms without weights, NSGA-II, the Pareto front;
-* single objective with ``sampler='cmaes'``: Optuna's CMA-ES (the ``cmaes`` package)
-  with IPOP restarts, one generation per batch.  CMA-ES takes no constraints, so an
+* single objective with ``sampler='cmaes'``: Optuna's CMA-ES (the ``cmaes`` package),
+  one generation per batch.  CMA-ES takes no constraints, so an
   infeasible trial is told a value behind every feasible one (Deb's rules,
   :func:`penalised`); which trial is best is still decided feasible first, from the
   constraint values themselves.
@@ -30,6 +30,7 @@ import re
 import time
 import warnings
 
+from cnf_fuzzy_ros.campaigns.study_storage import add_trials, open_storage  # noqa: F401
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config
 import numpy as np
 
@@ -257,52 +258,15 @@ def _sampler(setup, n_existing):
                 constraints_func=constraints)
         if setup.sampler == 'cmaes':
             # one CMA-ES generation per batch; choices (e.g. control.controller) are
-            # sampled apart by a univariate TPE; IPOP restarts when a run stagnates
+            # sampled apart by a univariate TPE.  No restart_strategy: since Optuna 4.4
+            # it is ignored (a FutureWarning says so), so asking for IPOP did nothing.
             return optuna.samplers.CmaEsSampler(
                 seed=seed, popsize=setup.batch_size, n_startup_trials=setup.startup_trials,
-                restart_strategy='ipop', warn_independent_sampling=False,
+                warn_independent_sampling=False,
                 independent_sampler=optuna.samplers.TPESampler(seed=seed))
         return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
                                           n_startup_trials=setup.startup_trials,
                                           constraints_func=constraints)
-
-
-def open_storage(url):
-    """Open an Optuna storage URL; ConfigError (one line) when it cannot be opened."""
-    import optuna
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore')
-            storage = optuna.storages.RDBStorage(url)
-            storage.get_all_studies()       # touch it: a bad URL fails here, not later
-            if storage.engine.dialect.name == 'sqlite' and \
-                    storage.engine.url.database not in (None, '', ':memory:'):
-                _fast_sqlite(storage.engine)
-    except Exception as error:              # noqa: B902 - SQLAlchemy raises many kinds
-        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
-        raise ConfigError([f'--storage {url}: cannot be opened ({first[:160]})']) from None
-    return storage
-
-
-def _fast_sqlite(engine):
-    """
-    Commit to SQLite without an fsync per statement: WAL journal, synchronous NORMAL.
-
-    Optuna commits every suggested parameter and attribute; at ~18 ms per synchronous
-    commit on this machine's disk that was most of a trial's time.  With WAL and NORMAL
-    a crash of the machine (not of the process) may lose the last trials, never the file.
-    """
-    from sqlalchemy import event
-
-    def pragmas(connection, _record):
-        cursor = connection.cursor()
-        cursor.execute('PRAGMA synchronous=NORMAL')
-        cursor.close()
-    event.listen(engine, 'connect', pragmas)
-    engine.dispose()                        # connections made from now on get the pragma
-    with engine.connect() as connection:
-        connection.exec_driver_sql('PRAGMA journal_mode=WAL')
 
 
 def open_study(setup, storage, study_name):
@@ -323,7 +287,7 @@ def open_study(setup, storage, study_name):
             raise ConfigError([f'--study-name {study_name}: the stored study was made with '
                                'another search space, objective, constraints or model errors '
                                '(give a new --study-name)'])
-        n_existing = len(existing.trials)
+        n_existing = len(existing.get_trials(deepcopy=False))
     study = optuna.create_study(storage=storage, study_name=study_name,
                                 directions=setup.directions, load_if_exists=True,
                                 sampler=_sampler(setup, n_existing))
@@ -389,8 +353,8 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
             if setup.sampler == 'cmaes':
                 told = penalised(told, constraints)
             study.tell(trial, told)
-        for trial in failed + asked:
-            stored.add_trial(study.trials[trial.number])
+        finished = study.get_trials(deepcopy=False)     # study.trials copies them all
+        add_trials(stored, [finished[trial.number] for trial in failed + asked])
         done += size
         last_batch = time.perf_counter() - batch_start
         if progress:
@@ -429,7 +393,7 @@ def _in_memory_copy(study):
     import optuna
     copy = optuna.create_study(directions=[d.name.lower() for d in study.directions],
                                sampler=study.sampler)
-    for trial in study.trials:
+    for trial in study.get_trials(deepcopy=False):
         if not trial.state.is_finished():
             trial = optuna.trial.create_trial(state=optuna.trial.TrialState.FAIL,
                                               params=trial.params,
@@ -472,7 +436,8 @@ def pareto_front(trials):
 def completed(study):
     """Return the study's completed trials, in trial order."""
     import optuna
-    return [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    # not study.trials: that deep-copies every trial, per call, and is called per batch
+    return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
 
 
 def best_trial(setup, study):
@@ -657,6 +622,7 @@ def results_document(setup, study, info):
     ``info`` carries what the caller knows (command, storage label, base config path,
     this session's trial count and wall time); it is stored as given.
     """
+    every = study.get_trials(deepcopy=False)
     trials = completed(study)
     best = best_trial(setup, study)
     feasible_trials = [t for t in trials if feasible(t)]
@@ -664,7 +630,7 @@ def results_document(setup, study, info):
     document = {
         **info,
         'study': {'name': study.study_name, 'directions': setup.directions,
-                  'trials': len(study.trials), 'completed': len(trials),
+                  'trials': len(every), 'completed': len(trials),
                   'feasible': len(feasible_trials)},
         'setup': {**setup.fingerprint(), 'objective_labels': objective_labels(setup),
                   'constraint_bounds': [{'term': c.term.label, 'bound': c.bound}
@@ -674,10 +640,10 @@ def results_document(setup, study, info):
                   'model_error_samples': None if setup.model_errors is None else
                   [e.as_dict() for e in setup.model_errors]},
         'leaders': [leader_record(setup, t) for t in leaders(setup, study)],
-        'errors': {str(t.number): t.user_attrs['error'] for t in study.trials
+        'errors': {str(t.number): t.user_attrs['error'] for t in every
                    if t.user_attrs.get('error')},
         'history': {'columns': list(HISTORY_COLUMNS),
-                    'rows': [trial_row(t) for t in study.trials]},
+                    'rows': [trial_row(t) for t in every]},
         'pareto_front': [t.number for t in front],
         'best': None if best is None else {
             'trial': best.number, 'values': objective_values(best),
