@@ -12,9 +12,9 @@ again resumes it.  ``--objectives a,b`` without ``--weights`` is multi-objective
 searched by multivariate TPE, or with ``--sampler cmaes`` by Optuna's CMA-ES (one
 generation per batch; under Deb's rules the constraints rank the value it is told).
 With ``--model-errors K --distribution FILE`` every trial runs under the same K sampled
-model errors and counts the worst run (``--aggregate p95``: the 95th percentile).  Writes OUT/results.json,
-OUT/report.md, OUT/history.png, OUT/pareto.png and the parameter file (``--write``,
-default OUT/tuned.yaml).  Bad input: one line, exit 2, before any trial runs.
+model errors and counts the worst run (``--aggregate p95``: the 95th percentile).
+Writes OUT/results.json, OUT/report.md, OUT/history.png, OUT/pareto.png and the
+parameter file (``--write``, default OUT/tuned.yaml).  Bad input: one line, exit 2, before any trial runs.
 """
 
 import argparse
