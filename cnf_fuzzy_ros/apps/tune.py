@@ -14,7 +14,8 @@ generation per batch; under Deb's rules the constraints rank the value it is tol
 With ``--model-errors K --distribution FILE`` every trial runs under the same K sampled
 model errors and counts the worst run (``--aggregate p95``: the 95th percentile).
 Writes OUT/results.json, OUT/report.md, OUT/history.png, OUT/pareto.png and the
-parameter file (``--write``, default OUT/tuned.yaml).  Bad input: one line, exit 2, before any trial runs.
+parameter file (``--write``, default OUT/tuned.yaml).  Bad input: one line, exit 2,
+before any trial runs.
 """
 
 import argparse
