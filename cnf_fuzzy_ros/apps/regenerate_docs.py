@@ -30,7 +30,8 @@ given with ``--root``).  What it writes:
   (benchmarks/campaign_bench.py: 1000 batch runs against single runs; machine dependent);
 * with ``--torque-bound``: ``docs/tuning_torque_bound`` (campaigns/torque_bound.py, the
   exact-model witness of the paper start; deterministic);
-* with ``--montecarlo``: ``docs/montecarlo`` and ``docs/montecarlo_ur5e``
+* with ``--montecarlo``: ``docs/montecarlo``, ``docs/montecarlo_ur5e`` and
+  ``docs/tuning_torque_limit/montecarlo``
   (cnf_fuzzy_montecarlo, :data:`MONTECARLO_CAMPAIGNS`; minutes, in-process);
 * the generated blocks of the README and docs/bags.md (report.generated_docs), from
   the files above.
@@ -114,10 +115,14 @@ def regenerate_set_point_design(root):
 
 #: (output folder, cnf_fuzzy_montecarlo arguments) of the committed campaigns.  The UR5e:
 #: its any-arm defaults beside config/tuned_ur5e.yaml, fewer and shorter runs (each goes
-#: through the single-run simulator).
+#: through the single-run simulator).  The torque-limit study's file: the same campaign
+#: as docs/montecarlo on its own controller.
 MONTECARLO_CAMPAIGNS = (
     ('docs/montecarlo', ('--config', 'config/paper.yaml', 'config/tuned.yaml', '--controller',
                          'all', '--runs', '1000', '--duration', '20', '--chunk-size', '100')),
+    ('docs/tuning_torque_limit/montecarlo', ('--config', 'config/tuned_torque_limit.yaml',
+                                             '--runs', '1000', '--duration', '20',
+                                             '--chunk-size', '100')),
     ('docs/montecarlo_ur5e', ('--urdf', 'config/robots/ur5e.urdf', '--config', 'defaults',
                               'config/tuned_ur5e.yaml', '--controller', 'cnf_af1,cnf_af2',
                               '--runs', '100', '--duration', '10', '--chunk-size', '10')),

@@ -16,6 +16,7 @@ import json
 import os
 import re
 
+from cnf_fuzzy_ros.campaigns.torque_bound import BOUNDS as TUNER_TARGET
 from cnf_fuzzy_ros.core.claims import claims_markdown
 from cnf_fuzzy_ros.report.outputs import metrics_markdown
 
@@ -86,14 +87,23 @@ def _space_text(space):
     return '; '.join(parts)
 
 
-def tuning_table(results_path, reference_path, reference_label):
+def tuning_table(results_path, reference_path, reference_label, targets=None):
     """
     Render a cnf_fuzzy_tune result beside reference runs, against the tuner's bounds.
 
     ``results_path``: the tuner's results.json; ``reference_path``: an offline report's
     metrics.json whose cnf_af1 and cnf_af2 runs are shown above the tuned one.  A row
     meets the target when every joint is within every bound the tuner was given.
+    ``targets`` ({metric: bound}), when given, adds a column judging every row against
+    them too (e.g. the issue's four bounds, one of them the study's objective).
     """
+    def within(metrics, bounds):
+        return all(v is not None and v <= bound for key, bound in bounds.items()
+                   for v in metrics.get(key, [None]))
+
+    def mark(met):
+        return '**yes**' if met else 'no'
+
     def render(root):
         document = _load_json(root, results_path)
         setup, study, best = document['setup'], document['study'], document['best']
@@ -102,11 +112,14 @@ def tuning_table(results_path, reference_path, reference_label):
         def row(label, metrics):
             cells = [' / '.join('-' if v is None else f'{v:{spec}}' for v in metrics[key])
                      for key, _, spec in TUNING_COLUMNS]
-            met = all(v is not None and v <= bound for key, bound in bounds.items()
-                      for v in metrics.get(key, [None]))
-            return f'| {label} | ' + ' | '.join(cells) + f" | {'**yes**' if met else 'no'} |"
+            cells.append(mark(within(metrics, bounds)))
+            if targets:
+                cells.append(mark(within(metrics, targets)))
+            return f'| {label} | ' + ' | '.join(cells) + ' |'
         lines = ['| run | ' + ' | '.join(h for _, h, _ in TUNING_COLUMNS)
-                 + ' | within every bound |', '|---' * (len(TUNING_COLUMNS) + 2) + '|']
+                 + ' | within every bound' + (' | within the target' if targets else '')
+                 + ' |',
+                 '|---' * (len(TUNING_COLUMNS) + 2 + bool(targets)) + '|']
         for run in _load_json(root, reference_path)['runs']:
             if run['controller'] in ('cnf_af1', 'cnf_af2'):
                 lines.append(row(f"{reference_label} {run['controller']} "
@@ -118,7 +131,11 @@ def tuning_table(results_path, reference_path, reference_label):
                              f"{best['trial']})", best['metrics']))
         lines.append('| bound given to the tuner | ' + ' | '.join(
             f'<= {bounds[key]:g}' if key in bounds else '' for key, _, _ in TUNING_COLUMNS)
-            + ' | |')
+            + ' | |' + (' |' if targets else ''))
+        if targets:
+            lines.append('| the target | ' + ' | '.join(
+                f'<= {targets[key]:g}' if key in targets else ''
+                for key, _, _ in TUNING_COLUMNS) + ' | | |')
         runs = (f"{setup['duration']:g} s runs" + (
             '' if not setup['model_errors'] else
             f", each trial the {setup['aggregate']} of {setup['model_errors']} sampled model "
@@ -433,10 +450,13 @@ BLOCKS = {
     'tuning_ur5e': tuning_table('docs/tuning_ur5e/results.json',
                                 'docs/offline_ur5e/metrics.json', 'any-arm defaults'),
     'tuning_torque_limit': tuning_table('docs/tuning_torque_limit/results.json',
-                                        'docs/offline_paper/metrics.json', 'paper'),
+                                        'docs/offline_paper/metrics.json', 'paper',
+                                        targets=TUNER_TARGET),
     'torque_bound': torque_bound_table,
     'montecarlo_paper': montecarlo_table('docs/montecarlo/montecarlo.json'),
     'montecarlo_ur5e': montecarlo_table('docs/montecarlo_ur5e/montecarlo.json'),
+    'montecarlo_torque_limit': montecarlo_table(
+        'docs/tuning_torque_limit/montecarlo/montecarlo.json'),
     'benchmarks': benchmark_table,
 }
 

@@ -96,3 +96,34 @@ def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_pat
         (fresh_dir / 'report.md').read_text(encoding='utf-8')
     committed_figures = {f for f in os.listdir(os.path.join(ROOT, out_dir)) if f.endswith('.png')}
     assert committed_figures == {f for f in os.listdir(fresh_dir) if f.endswith('.png')}
+
+
+def _tuning_files(root, fraction):
+    """A results.json whose chosen trial has ``fraction`` of its ticks at the limit."""
+    metrics = {'rms_error': [0.01, 0.015], 'max_abs_error_after_5s': [0.01, 0.01],
+               'torque_total_variation': [900.0, 500.0], 'torque_limit_fraction': fraction}
+    document = {'command': 'cnf_fuzzy_tune ...', 'session': {'trials': 3, 'wall_time_s': 1.0},
+                'study': {'name': 's', 'trials': 3, 'feasible': 1},
+                'setup': {'constraint_bounds': [{'term': 'rms_error', 'bound': 0.02}],
+                          'duration': 20.0, 'model_errors': None, 'aggregate': 'worst',
+                          'objective_labels': ['torque_limit_fraction'], 'controller': 'cnf',
+                          'space': {'parameters': {}}},
+                'best': {'trial': 2, 'feasible': True, 'metrics': metrics,
+                         'overrides': {'control.controller': 'cnf_af2'}}}
+    (root / 'results.json').write_text(json.dumps(document), encoding='utf-8')
+    (root / 'metrics.json').write_text(json.dumps({'runs': []}), encoding='utf-8')
+
+
+@pytest.mark.parametrize('fraction, within', [([0.005, 0.00495], True),
+                                              ([0.005, 0.00505], False)])
+def test_the_target_column_judges_every_joint_against_every_bound(tmp_path, fraction,
+                                                                  within):
+    from cnf_fuzzy_ros.report.generated_docs import tuning_table
+    _tuning_files(tmp_path, fraction)
+    targets = {'rms_error': 0.02, 'torque_limit_fraction': 0.005}
+    table = tuning_table('results.json', 'metrics.json', 'paper', targets)(str(tmp_path))
+    tuned = next(line for line in table.splitlines() if line.startswith('| **tuned**'))
+    cells = [cell.strip() for cell in tuned.strip('|').split('|')]
+    # the tuner's own bound (RMS only) is met either way; the target decides on the limit
+    assert cells[-2:] == ['**yes**', '**yes**' if within else 'no']
+    assert '| the target | <= 0.02 |  |  | <= 0.005 | | |' in table
