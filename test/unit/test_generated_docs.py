@@ -99,7 +99,7 @@ def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_pat
 
 
 def _tuning_files(root, fraction):
-    """A results.json whose chosen trial has ``fraction`` of its ticks at the limit."""
+    """Write a results.json whose chosen trial has ``fraction`` of its ticks at the limit."""
     metrics = {'rms_error': [0.01, 0.015], 'max_abs_error_after_5s': [0.01, 0.01],
                'torque_total_variation': [900.0, 500.0], 'torque_limit_fraction': fraction}
     document = {'command': 'cnf_fuzzy_tune ...', 'session': {'trials': 3, 'wall_time_s': 1.0},
