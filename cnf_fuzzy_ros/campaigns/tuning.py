@@ -24,6 +24,7 @@ still learns from it.  The study lives in an Optuna storage (SQLite by default):
 the same command again adds trials to the same study.
 """
 
+import copy
 from dataclasses import dataclass, field
 import math
 import re
@@ -321,6 +322,7 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
     """
     import optuna
     stored, study = study, _in_memory_copy(study)
+    stored_generations = set()
     start = time.perf_counter()
     done, last_batch = 0, 0.0
     while trials is None or done < trials:
@@ -354,7 +356,8 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
                 told = penalised(told, constraints)
             study.tell(trial, told)
         finished = study.get_trials(deepcopy=False)     # study.trials copies them all
-        add_trials(stored, [finished[trial.number] for trial in failed + asked])
+        add_trials(stored, once_per_generation(
+            [finished[trial.number] for trial in failed + asked], stored_generations))
         done += size
         last_batch = time.perf_counter() - batch_start
         if progress:
@@ -366,6 +369,41 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
             progress(done, trials, best_trial(setup, study), elapsed,
                      min(left) if left else None)
     return done
+
+
+#: CmaEsSampler's system attributes: PREFIX + 'generation', PREFIX + 'optimizer:<i>'.
+_GENERATION, _OPTIMIZER = 'generation', 'optimizer:'
+
+
+def once_per_generation(trials, seen):
+    """
+    Return ``trials`` with CMA-ES's pickled optimizer kept on one trial per generation.
+
+    Asked a batch at a time, CmaEsSampler tells the last generation again at every ask
+    (the trial it stored the told optimizer on is still running) and stores the same
+    pickle on each trial of the generation: about 14 kB per trial in this space, half of
+    a 15-minute study's file.  It restores from the newest completed trial that carries
+    one, so one copy per generation restores the same state.  ``seen`` (a set, updated)
+    holds the generations already stored; trials without a copy pass unchanged, the
+    others are shallow copies (the sampler's own trials are not touched).
+    """
+    kept = []
+    for trial in trials:
+        attrs = trial.system_attrs
+        prefixes = {key[:-len(_GENERATION)] for key in attrs if key.endswith(_GENERATION)}
+        drop = set()
+        for prefix in prefixes:
+            copies = [key for key in attrs if key.startswith(prefix + _OPTIMIZER)]
+            generation = (prefix, attrs[prefix + _GENERATION])
+            if copies and generation in seen:
+                drop.update(copies)
+            elif copies:
+                seen.add(generation)
+        if drop:
+            trial = copy.copy(trial)
+            trial.system_attrs = {k: v for k, v in attrs.items() if k not in drop}
+        kept.append(trial)
+    return kept
 
 
 def penalised(value, constraints):

@@ -2,6 +2,7 @@
 
 import json
 import os
+import pickle
 
 from cnf_fuzzy_ros.apps import tune
 from cnf_fuzzy_ros.campaigns import tuning
@@ -84,3 +85,32 @@ def test_cmaes_refuses_a_multi_objective_study_in_one_line(files, capsys):
     assert code == 2 and len(err.splitlines()) == 1
     assert '--sampler cmaes' in err and 'single objective' in err
     assert not os.path.exists(tmp / 'bad' / 'study.db')
+
+
+def _stored(out):
+    storage = f"sqlite:///{out / 'study.db'}"
+    return optuna.load_study(study_name='cnf_fuzzy_tune', storage=storage).trials
+
+
+def test_one_optimizer_copy_per_generation_is_stored_and_restores_the_same_state(
+        files, monkeypatch):
+    tmp, base, space = files
+    argv = ['--config', base, '--space', space, '--duration', '0.6', '--sampler', 'cmaes',
+            '--objectives', 'torque_total_variation', '--startup-trials', '4',
+            '--batch', '4', '--trials', '16', '--seed', '5']
+    assert tune.main(argv + ['--out', str(tmp / 'kept')]) == 0
+    # the same session storing every trial as the sampler left it
+    monkeypatch.setattr(tuning, 'once_per_generation', lambda trials, seen: list(trials))
+    assert tune.main(argv + ['--out', str(tmp / 'all')]) == 0
+    kept, every = _stored(tmp / 'kept'), _stored(tmp / 'all')
+    assert [t.params for t in kept] == [t.params for t in every]   # the same search
+
+    def carriers(trials):
+        return [t for t in trials if 'cma:optimizer:0' in t.system_attrs]
+    generations = [t.system_attrs['cma:generation'] for t in carriers(kept)]
+    assert len(every) == 16 and len(carriers(every)) > len(generations) >= 2
+    assert len(set(generations)) == len(generations)    # one copy per generation
+    sampler = optuna.samplers.CmaEsSampler()
+    restored = [sampler._restore_optimizer([t for t in trials if t.state.name == 'COMPLETE'])
+                for trials in (kept, every)]
+    assert pickle.dumps(restored[0]) == pickle.dumps(restored[1])
