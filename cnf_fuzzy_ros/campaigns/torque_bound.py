@@ -2,8 +2,9 @@
 How much torque the paper's start needs: an exact-model witness against the tuner's bound.
 
 The tuner's fourth bound (torque at its limit in at most 0.5 % of the ticks) was missed
-by every trial that met the other three: the arm starts at rest while q_d = sin t moves
-at 1 rad/s.  This module asks whether the *arm* forbids it, or the controllers' structure.
+by every trial that met the other three, until the tuner ran five times the trials per
+session (docs/tuning.md): the arm starts at rest while q_d = sin t moves at 1 rad/s.
+This module asks whether the *arm* forbids it, or the controllers' structure.
 
 The witness is no controller of the paper: it knows the plant exactly (M, C, G and the
 true F, disturbance included) and commands the computed torque of Eq. (1) solved for tau,
