@@ -13,9 +13,14 @@ controller that ran and the joints, in the order of the internals and commands (
 each flush it publishes on ``~/status`` (diagnostic_msgs/DiagnosticArray, reliable,
 transient local, keep last 1) one status per topic: name = the topic, values
 ``messages`` (flushed so far), ``newest_stamp_ns`` (the newest header stamp of a
-stamped topic, else empty) and ``publishers`` (the publishers its subscription has
-matched), so the bringup can start a run once the recorder hears every publisher and
-stop the nodes once the bag holds their last messages; a change of the publishers is
+stamped topic, else empty), ``publishers`` (the publishers its subscription has
+matched), ``peak_lag_ms`` (the longest time so far from a message's publish to its
+write) and ``peak_queue_ms`` (the longest it waited in the recorder's reader, from its
+arrival there).  A reader history of ``queue_depth`` messages overflows, and DDS drops
+the oldest without a word, once that wait exceeds queue_depth periods; a lag far above
+the wait means the delay was in the middleware, before the reader.  With these the
+bringup starts a run once the recorder hears every publisher and stops the nodes once
+the bag holds their last messages; a change of the publishers is
 reported at once (the discovery timer, every 0.1 s).  On SIGINT or SIGTERM the recorder
 writes what is still queued (until the topics are quiet for 0.1 s, at most 2 s; a second
 signal stops at once), closes the bag and reports the message counts per topic.
@@ -128,6 +133,8 @@ class BagRecorder(Node):
         self.offered = {}  # topic -> last seen publisher QoS profiles
         self.status_publisher = self.create_publisher(DiagnosticArray, '~/status', STATUS_QOS)
         self.publisher_counts = {}   # topic -> publishers matched, as last reported
+        self.peak_lag_ns = {}        # topic -> longest time from publish to write
+        self.peak_queue_ns = {}      # topic -> longest wait in the reader, arrival to write
         self._discover()
         self.create_timer(param('flush_period').value, self.flush)
         self.create_timer(0.1, self._discover)
@@ -193,7 +200,8 @@ class BagRecorder(Node):
         bag = self.bag
         array = DiagnosticArray(status=[
             topic_status(topic, bag.counts.get(topic, 0), bag.newest_stamp.get(topic), bag.path,
-                         self.publisher_counts.get(topic, 0))
+                         self.publisher_counts.get(topic, 0), self.peak_lag_ns.get(topic),
+                         self.peak_queue_ns.get(topic))
             for topic in self.topics])
         array.header.stamp = self.get_clock().now().to_msg()
         self.status_publisher.publish(array)
@@ -227,16 +235,23 @@ class BagRecorder(Node):
 
     def _on_message(self, topic, data, info):
         """Executor callback (a message that came between two drains): record it, drain."""
-        self._record(topic, info['received_timestamp'], data)
+        self._record(topic, info, data)
         self.take_queued()
 
-    def _record(self, topic, received_ns, data):
+    def _record(self, topic, info, data):
+        # rmw's message info: the publish and the arrival time, both on the system clock
+        # (0 where the middleware gives none)
+        sent, received = info['source_timestamp'], info['received_timestamp']
+        now = time.time_ns()
+        for peaks, since in ((self.peak_lag_ns, sent), (self.peak_queue_ns, received)):
+            if since > 0 and now - since > peaks.get(topic, 0):
+                peaks[topic] = now - since
         if topic not in self.bag.connections:
             publishers = self.get_publishers_info_by_topic(topic)
             offered = [qos_from_profile(p.qos_profile) for p in publishers] \
                 or self.offered.get(topic, [])
             self.bag.add_topic(topic, self.types[topic], offered)
-        self.bag.write(topic, received_ns, data)
+        self.bag.write(topic, received, data)
 
     def take_queued(self):
         """
@@ -256,7 +271,7 @@ class BagRecorder(Node):
                 with handle:
                     taken = handle.take_message(msg_type, True)
                 if taken is not None:
-                    self._record(topic, taken[1]['received_timestamp'], taken[0])
+                    self._record(topic, taken[1], taken[0])
                     took = True
             if not took:
                 return
@@ -285,6 +300,12 @@ class BagRecorder(Node):
             elif time.monotonic() - quiet_since > quiet_period:
                 return
 
+    def _peaks_text(self, topic):
+        if topic not in self.peak_lag_ns and topic not in self.peak_queue_ns:
+            return ''
+        return (f' (peak lag {milliseconds_text(self.peak_lag_ns.get(topic))} ms, in the '
+                f'queue {milliseconds_text(self.peak_queue_ns.get(topic))} ms)')
+
     def close_bag(self):
         """Close the bag (subscribed topics without messages stay listed); log counts."""
         if self.bag.closed:
@@ -293,7 +314,8 @@ class BagRecorder(Node):
             if topic not in self.bag.connections:
                 self.bag.add_topic(topic, self.types[topic], self.offered.get(topic, []))
         counts = self.bag.close()
-        lines = [f'  {topic}: {count}' for topic, count in counts.items()]
+        lines = [f'  {topic}: {count}' + self._peaks_text(topic)
+                 for topic, count in counts.items()]
         text = f'closed {self.bag.path}: {sum(counts.values())} messages\n' + '\n'.join(lines)
         if self.context.ok():
             self.get_logger().info(text)
@@ -304,15 +326,23 @@ class BagRecorder(Node):
         return counts
 
 
-def topic_status(topic, messages, newest_stamp_ns, bag_path, publishers=0):
-    """One topic's entry of ``~/status``: flushed messages, newest stamp [ns], publishers."""
+def milliseconds_text(ns):
+    """Return a duration [ns] as a status value: milliseconds, '' before any message."""
+    return '' if ns is None else f'{ns / 1e6:.1f}'
+
+
+def topic_status(topic, messages, newest_stamp_ns, bag_path, publishers=0, peak_lag_ns=None,
+                 peak_queue_ns=None):
+    """One topic's entry of ``~/status``: messages, newest stamp, publishers, lags."""
     return DiagnosticStatus(
         level=DiagnosticStatus.OK, name=topic, message=f'{messages} messages',
         hardware_id=bag_path, values=[
             KeyValue(key='messages', value=str(messages)),
             KeyValue(key='newest_stamp_ns',
                      value='' if newest_stamp_ns is None else str(newest_stamp_ns)),
-            KeyValue(key='publishers', value=str(publishers))])
+            KeyValue(key='publishers', value=str(publishers)),
+            KeyValue(key='peak_lag_ms', value=milliseconds_text(peak_lag_ns)),
+            KeyValue(key='peak_queue_ms', value=milliseconds_text(peak_queue_ns))])
 
 
 def main(args=None):

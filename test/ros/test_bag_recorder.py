@@ -41,9 +41,9 @@ def publish_load(ros_env, duration, rate=1000.0):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def recorder_status(done, timeout=10.0):
+def recorder_status(done, timeout=10.0, key='newest_stamp_ns'):
     """
-    Return the recorder's newest ~/status as {topic: (messages, newest stamp)}.
+    Return the recorder's newest ~/status as {topic: (messages, the value named ``key``)}.
 
     Waits until ``done(status)`` holds or ``timeout`` [s] passes.
     """
@@ -54,8 +54,8 @@ def recorder_status(done, timeout=10.0):
     def on_status(msg):
         status.clear()
         for entry in msg.status:
-            values = {kv.key: kv.value for kv in entry.values}
-            status[entry.name] = (int(values['messages']), values['newest_stamp_ns'])
+            fields = {kv.key: kv.value for kv in entry.values}
+            status[entry.name] = (int(fields['messages']), fields[key])
 
     for node, executor in in_process_node('status_reader'):
         node.create_subscription(DiagnosticArray, STATUS_TOPIC, on_status, STATUS_QOS)
@@ -96,6 +96,46 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
         for connection in reader.connections:
             (offered,) = connection.ext.offered_qos_profiles
             assert offered.reliability == QosReliability.RELIABLE
+
+
+def test_a_stalled_recorder_reports_how_far_it_fell_behind_and_loses_nothing(
+        spawn, ros_env, tmp_path):
+    """Stopped (SIGSTOP) for 1.5 s under 1 kHz load: its peak lag says so, the bag is whole."""
+    bag = tmp_path / 'stalled'
+    recorder = start_recorder(spawn, ros_env, bag)
+    load = subprocess.Popen([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bag_bench',
+                             'publish', '--duration', '4', '--rate', '1000'],
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        # stop it once the load is being recorded (not while the publisher waits for it)
+        recorder_status(lambda s: all(s.get(t, (0,))[0] > 0 for t in DEFAULT_TOPICS),
+                        timeout=60.0)
+        os.kill(recorder.pid, signal.SIGSTOP)
+        time.sleep(1.5)
+        os.kill(recorder.pid, signal.SIGCONT)
+        out, err = load.communicate(timeout=120)
+    finally:
+        os.kill(recorder.pid, signal.SIGCONT)
+        if load.poll() is None:
+            load.kill()
+            load.wait()
+    assert load.returncode == 0, err
+    report = json.loads(out.strip().splitlines()[-1])
+
+    def flushed_all(status):
+        return all(status.get(t, (0,))[0] == report['published'][t] for t in DEFAULT_TOPICS)
+    lag = recorder_status(flushed_all, timeout=30.0, key='peak_lag_ms')
+    queue = recorder_status(flushed_all, timeout=30.0, key='peak_queue_ms')
+    # the messages published while it was stopped waited for it: the first about 1.5 s
+    # (a stopped process's own DDS threads stop too, so they arrive only after it)
+    assert all(float(lag[t][1]) >= 1000.0 for t in DEFAULT_TOPICS), (lag, report)
+    # arrival comes after publish: the wait in the reader is part of the lag
+    assert all(0.0 <= float(queue[t][1]) <= float(lag[t][1]) for t in DEFAULT_TOPICS), queue
+    code, log = stop(spawn, recorder)
+    assert code == 0, log
+    assert {t: read_run(bag).counts[t] for t in DEFAULT_TOPICS} == report['published']
+    assert all(f'  {t}: {report["published"][t]} (peak lag ' in log for t in DEFAULT_TOPICS)
 
 
 def test_stop_writes_what_was_queued_before_closing(spawn, ros_env, tmp_path):
