@@ -365,7 +365,7 @@ def run_nodes(args, controller, label, cfg, env, log_dir, context=None, stop=Non
             entry['bag'] = bag_dir
             periods, steps, decimated = run_steps(monitor, rates, args.mode)
             entry['bag_counts'], entry['bag_incomplete'] = recorded_counts(
-                bag_dir, periods, steps, rates, decimated)
+                bag_dir, periods, steps, rates, decimated, monitor.recorder_peaks)
             for line in entry['bag_incomplete']:
                 board.line(f'cnf_fuzzy_bringup: {label}: bag {bag_dir} is incomplete: '
                            + line)
@@ -443,19 +443,21 @@ def wait_for_recorder(executor, monitor, processes, period_ns, rates=None, mode=
         executor.spin_once(timeout_sec=SPIN_SLICE_S)
 
 
-def recorded_counts(bag_dir, periods, steps, rates=None, decimated_steps=None):
+def recorded_counts(bag_dir, periods, steps, rates=None, decimated_steps=None,
+                    recorder_peaks=None):
     """
     Return ({topic: {'expected', 'recorded', 'messages'}}, [line per incomplete topic]).
 
     Counted from the closed bag against bags.completeness.expected_counts at the run's
-    ``rates``; an unreadable bag gives no counts and one line saying why.
+    ``rates``; an unreadable bag gives no counts and one line saying why.  The lines
+    quote ``recorder_peaks`` (the recorder's last peak lag and queue wait per topic).
     """
     try:
         tally = topic_tally(bag_dir)
     except BagError as error:
         return None, [f'cannot count its messages: {error}']
     counts = bag_counts(expected_counts(periods, steps, rates, decimated_steps), tally)
-    return counts, incomplete_lines(counts)
+    return counts, incomplete_lines(counts, recorder_peaks)
 
 
 def bag_counts_markdown(entries):

@@ -237,12 +237,22 @@ def bag_counts(expected, tally):
     return out
 
 
-def incomplete_lines(counts):
-    """Return one line per topic with fewer recorded than expected messages."""
+def incomplete_lines(counts, recorder_peaks=None):
+    """
+    Return one line per topic with fewer recorded than expected messages.
+
+    ``recorder_peaks`` ({topic: (peak lag, peak queue wait)}, the recorder's last
+    ~/status values in ms as text) adds where the recorder stood on that topic.
+    """
     lines = []
     for topic, count in counts.items():
         missing = count['expected'] - count['recorded']
         if missing > 0:
-            lines.append(f"{topic}: {count['recorded']} of {count['expected']} recorded "
-                         f'({missing} missing)')
+            line = f"{topic}: {count['recorded']} of {count['expected']} recorded " \
+                   f'({missing} missing)'
+            lag, queue = (recorder_peaks or {}).get(topic, ('', ''))
+            if lag or queue:
+                line += (f"; the recorder's peak lag {lag or '-'} ms, "
+                         f"{queue or '-'} ms of it in its reader's queue")
+            lines.append(line)
     return lines

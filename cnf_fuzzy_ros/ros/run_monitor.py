@@ -97,6 +97,7 @@ class RunMonitor(Node):
             JointState, JOINT_STATES, self.on_joint_state, MONITOR_QOS, raw=True))
         self.recorder_progress = {}
         self.recorder_publishers = {}   # topic -> publishers the recorder has matched
+        self.recorder_peaks = {}   # topic -> (peak lag, peak queue wait) [ms, as text]
         self.recorder_status = self.create_subscription(
             DiagnosticArray, STATUS_TOPIC, self.on_recorder_status, STATUS_QOS)
         self.model_ok = not wait_for_model
@@ -177,6 +178,8 @@ class RunMonitor(Node):
                 self.recorder_progress[status.name] = (
                     int(values['messages']), int(newest) if newest is not None else None)
                 self.recorder_publishers[status.name] = int(values.get('publishers', 0))
+                self.recorder_peaks[status.name] = (values.get('peak_lag_ms', ''),
+                                                    values.get('peak_queue_ms', ''))
             except (KeyError, ValueError):
                 continue   # not a recorder's status entry
 

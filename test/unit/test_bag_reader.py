@@ -338,6 +338,14 @@ def test_bag_counts_say_what_is_missing_and_count_a_resent_stamp_once(tmp_path):
     assert incomplete_lines(counts) == [
         f'/joint_states: {periods - 3} of {periods} recorded (3 missing)',
         f'/effort_controller/commands: {periods} of {periods + 1} recorded (1 missing)']
+    # with the recorder's last status: where it stood on each incomplete topic
+    peaks = {topic_contract.JOINT_STATES: ('6210.3', '6100.0'),
+             topic_contract.CLOCK: ('2.0', '1.0'),
+             topic_contract.EFFORT_COMMANDS: ('', '')}
+    assert incomplete_lines(counts, peaks) == [
+        f'/joint_states: {periods - 3} of {periods} recorded (3 missing); '
+        "the recorder's peak lag 6210.3 ms, 6100.0 ms of it in its reader's queue",
+        f'/effort_controller/commands: {periods} of {periods + 1} recorded (1 missing)']
 
 
 def test_recorder_progress_is_judged_by_newest_stamp_or_count():
