@@ -104,11 +104,12 @@ def test_a_stalled_recorder_reports_how_far_it_fell_behind_and_loses_nothing(
     bag = tmp_path / 'stalled'
     recorder = start_recorder(spawn, ros_env, bag)
     load = subprocess.Popen([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bag_bench',
-                             'publish', '--duration', '4', '--rate', '1000'],
+                             'publish', '--duration', '8', '--rate', '1000'],
                             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
-        # stop it once the load is being recorded (not while the publisher waits for it)
+        # stop it once the load is being recorded (not while the publisher waits for it);
+        # 8 s of load leave a slow machine time to report that before the load ends
         recorder_status(lambda s: all(s.get(t, (0,))[0] > 0 for t in DEFAULT_TOPICS),
                         timeout=60.0)
         os.kill(recorder.pid, signal.SIGSTOP)
