@@ -24,7 +24,7 @@ import shlex
 import sys
 import time
 
-from cnf_fuzzy_ros.campaigns import tuning
+from cnf_fuzzy_ros.campaigns import study_storage, tuning
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
@@ -208,7 +208,7 @@ def prepare(args):
     if problems:
         raise ConfigError(problems[:1])
     url = args.storage or f"sqlite:///{os.path.join(args.out, 'study.db')}"
-    storage = tuning.open_storage(url)
+    storage = study_storage.open_storage(url)
     study = tuning.open_study(setup, storage, args.study_name)
     return setup, study, url, write
 

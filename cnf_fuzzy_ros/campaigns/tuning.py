@@ -31,7 +31,7 @@ import re
 import time
 import warnings
 
-from cnf_fuzzy_ros.campaigns.study_storage import add_trials, open_storage  # noqa: F401
+from cnf_fuzzy_ros.campaigns.study_storage import add_trials
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config
 import numpy as np
 
@@ -429,16 +429,16 @@ def _in_memory_copy(study):
     is copied as failed, so the copy numbers its new trials as the storage will.
     """
     import optuna
-    copy = optuna.create_study(directions=[d.name.lower() for d in study.directions],
-                               sampler=study.sampler)
+    memory = optuna.create_study(directions=[d.name.lower() for d in study.directions],
+                                 sampler=study.sampler)
     for trial in study.get_trials(deepcopy=False):
         if not trial.state.is_finished():
             trial = optuna.trial.create_trial(state=optuna.trial.TrialState.FAIL,
                                               params=trial.params,
                                               distributions=trial.distributions,
                                               user_attrs=trial.user_attrs)
-        copy.add_trial(trial)
-    return copy
+        memory.add_trial(trial)
+    return memory
 
 
 def objective_values(trial):

@@ -5,7 +5,7 @@ import os
 import shlex
 
 from cnf_fuzzy_ros.apps import tune
-from cnf_fuzzy_ros.campaigns import tuning
+from cnf_fuzzy_ros.campaigns import study_storage, tuning
 from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
 from cnf_fuzzy_ros.core.model_error import ModelError
 from cnf_fuzzy_ros.core.schema import load_config, read_parameter_file
@@ -101,7 +101,7 @@ def test_the_seed_makes_the_sampled_parameters_deterministic(files):
     # another seed draws other points (sampled only, nothing simulated)
     args = tune.parse_args(_args(tmp, base, space, 'c', '--seed', '4'))
     setup = tune.build_setup(args)
-    study = tuning.open_study(setup, tuning.open_storage('sqlite:///:memory:'), 'c')
+    study = tuning.open_study(setup, study_storage.open_storage('sqlite:///:memory:'), 'c')
     other = [study.ask() for _ in range(2)]
     for trial in other:
         setup.space.suggest(trial, 2)
