@@ -17,15 +17,18 @@ ros_requires = [
 
 # Pinocchio (PyPI name pin): rigid-body dynamics of an arm given as a URDF; Numba
 # compiles the n-joint law and the plant's RK4 stages between Pinocchio's calls.
-urdf_requires = ['pin', 'numba']
+urdf_requires = ['pin>=3.3', 'numba>=0.59']
+
+# Lower bounds only, as a library states them; the exact versions CI was green with
+# are pinned in .ci/constraints.txt (refreshed by .ci/refresh-constraints).
 
 # Tuning and robustness campaigns: Optuna for the search, Dask's distributed scheduler
 # to scale a campaign out, Numba for the batch simulator's kernels, cmaes for the
 # tuner's --sampler cmaes (Optuna's CMA-ES).
-campaign_requires = ['optuna', 'distributed', 'numba', 'cmaes']
+campaign_requires = ['optuna>=4.4', 'distributed>=2024.1', 'numba>=0.59', 'cmaes>=0.10']
 
 test_requires = urdf_requires + campaign_requires + [
-    'pytest',
+    'pytest>=8',
     # ament linters (Jazzy versions) as used by the test_flake8/test_pep257 tests
     'ros-jazzy-ament-lint',
     'ros-jazzy-ament-flake8',
@@ -65,11 +68,11 @@ setup(
     python_requires='>=3.10',
     install_requires=[
         'setuptools',
-        'numpy',
-        'scipy',
-        'matplotlib',
+        'numpy>=1.26',
+        'scipy>=1.11',
+        'matplotlib>=3.7',
         'rosbags>=0.11',
-        'PyYAML',
+        'PyYAML>=6.0',
     ],
     extras_require={
         'ros': ros_requires,
