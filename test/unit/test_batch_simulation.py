@@ -6,9 +6,12 @@ import os
 from cnf_fuzzy_ros.campaigns import batch_simulation
 from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+from cnf_fuzzy_ros.core.controllers import equation_step, TrackingController
 from cnf_fuzzy_ros.core.model_error import ModelError
+from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config
 from cnf_fuzzy_ros.core.simulation import simulate
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -109,15 +112,114 @@ def test_diverged_runs_do_not_touch_the_others(mixed, monkeypatch):
         assert not _differences(entry, single[i]), (i, names[i])
 
 
-def test_a_urdf_batch_equals_single_runs():
-    cfg = make_config({'model.source': 'urdf', 'model.urdf': UR5E_URDF})
-    errors = [None, ModelError(inertia_scale=1.2, mass_scale=0.9, position_noise=1e-3,
-                               seed=2)]
-    batch = run_batch([cfg, cfg], ['cnf_af2', 'af'], 0.5, errors)
-    for entry, name, error in zip(batch, ['cnf_af2', 'af'], errors):
-        single = simulate(cfg, name, 0.5, model_error=error).summary(cfg)
-        assert not _differences(entry, single)
-        assert len(entry['metrics']['rms_error']) == 6
+def _urdf_oracle(cfg, name, duration, error):
+    """
+    One UR5e run by hand: the equation oracle's law, the plant from Pinocchio's RNEA terms.
+
+    The law is controllers.equation_step (cnf_law and fuzzy composed as printed) with the
+    theta_max bound; the plant is Eq. (1) solved as M qddot = tau + F - h, with M from
+    crba and h = C qdot + G from rnea on a model built here from the URDF, scaled as
+    core/model_error.py documents (M, C by s_I, G by s_m), F of Section 3.1 written out,
+    RK4 with the configured substeps and the torque held over each tick.  The noise is
+    the documented default_rng(seed).standard_normal((ticks, 2 n)) times the deviations.
+    Returns (rms_error, iae, torque_total_variation, theta_norm_final, ticks).
+    """
+    import pinocchio as pin
+    arm = pin.buildModelFromUrdf(UR5E_URDF)
+    data = arm.createData()
+    n, dt = arm.nv, cfg.dt
+    assert arm.nq == n                   # revolute joints only: q is Pinocchio's q
+    error = error or ModelError()
+    s_i, s_m = error.inertia_scale, error.mass_scale
+    sign = -1.0 if cfg['uncertainty.friction_sign'] == 'opposing' else 1.0
+    b = np.array(cfg['uncertainty.viscous']) * error.viscous_scale
+    f = np.array(cfg['uncertainty.coulomb']) * error.coulomb_scale
+    a = np.array(cfg['uncertainty.disturbance_amplitude']) * error.disturbance_amplitude_scale
+    w = cfg['uncertainty.disturbance_frequency'] * error.disturbance_frequency_scale
+    limit = np.array(cfg['control.torque_limit'])
+    zero = np.zeros(n)
+
+    def acceleration(t, q, qd, tau):
+        m = pin.crba(arm, data, q).copy()
+        m = np.triu(m) + np.triu(m, 1).T            # C++ crba fills the upper triangle
+        g = pin.rnea(arm, data, q, zero, zero).copy()
+        h = s_i * (pin.rnea(arm, data, q, qd, zero) - g) + s_m * g
+        friction = sign * (b * qd + f * np.sign(qd)) + a * np.sin(w * t)
+        return np.linalg.solve(s_i * m, tau + friction - h)
+
+    ticks = int(round(duration / dt))
+    substeps = cfg['simulation.plant_substeps']
+    hs = dt / substeps
+    ctrl = TrackingController.from_config(cfg, name, cfg.model)
+    theta = ctrl.theta_initial.copy()
+    times = np.arange(ticks) * dt
+    ref_q, ref_qd, ref_qdd = Reference.from_config(cfg).series(times)
+    noise = np.random.default_rng(error.seed).standard_normal((ticks, 2 * n)) * np.array(
+        [error.position_noise] * n + [error.velocity_noise] * n)
+    q = np.array(cfg['simulation.initial_position'], float) + (
+        error.initial_position_offset or zero)
+    qd = np.array(cfg['simulation.initial_velocity'], float) + (
+        error.initial_velocity_offset or zero)
+    errors, torques = [], []
+    for k in range(ticks):
+        errors.append(q - ref_q[k])
+        tau, theta = equation_step(ctrl, theta, q + noise[k, :n], qd + noise[k, n:],
+                                   ref_q[k], ref_qd[k], ref_qdd[k], dt)
+        theta = np.clip(theta, -ctrl.theta_max, ctrl.theta_max)
+        torques.append(tau)
+        tau = np.clip(tau, -limit, limit)
+        for i in range(substeps):
+            t = k * dt + i * hs
+            k1q, k1w = qd, acceleration(t, q, qd, tau)
+            k2q, k2w = qd + hs / 2 * k1w, acceleration(t + hs / 2, q + hs / 2 * k1q,
+                                                       qd + hs / 2 * k1w, tau)
+            k3q, k3w = qd + hs / 2 * k2w, acceleration(t + hs / 2, q + hs / 2 * k2q,
+                                                       qd + hs / 2 * k2w, tau)
+            k4q, k4w = qd + hs * k3w, acceleration(t + hs, q + hs * k3q, qd + hs * k3w, tau)
+            q = q + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            qd = qd + hs / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
+    errors, torques = np.array(errors), np.array(torques)
+    return (np.sqrt(np.mean(errors ** 2, axis=0)), np.sum(np.abs(errors), axis=0) * dt,
+            np.sum(np.abs(np.diff(torques, axis=0)), axis=0), np.linalg.norm(theta), ticks)
+
+
+URDF_RUNS = [
+    ({}, 'cnf_af2', None),
+    ({}, 'af', ModelError(inertia_scale=1.2, mass_scale=0.9, position_noise=1e-3, seed=2)),
+    ({'simulation.plant_substeps': 2}, 'cnf_af1',
+     ModelError(viscous_scale=0.5, coulomb_scale=1.5, disturbance_amplitude_scale=2.0,
+                disturbance_frequency_scale=1.3, initial_position_offset=[0.05, -0.02, 0.0,
+                                                                          0.1, 0.0, -0.1],
+                initial_velocity_offset=[0.0, 0.2, 0.0, 0.0, -0.3, 0.0])),
+    ({}, 'cnf', ModelError(inertia_scale=0.85, mass_scale=1.1, velocity_noise=1e-2, seed=5)),
+]
+
+
+def test_a_urdf_batch_equals_an_independent_single_step_loop():
+    """
+    run_batch on the UR5e against :func:`_urdf_oracle`, run by run.
+
+    Tolerances: 1e-9 relative on RMS error and IAE (a smooth 1 s run; the two
+    computations differ by round-off, ~1e-15 relative here); 1e-6 relative on the torque
+    total variation (tau amplifies a state difference by rho B^T P M, ~1e4 N*m per rad/s).
+    """
+    duration = 1.0
+    configs = [make_config({'model.source': 'urdf', 'model.urdf': UR5E_URDF, **overrides})
+               for overrides, _, _ in URDF_RUNS]
+    names = [name for _, name, _ in URDF_RUNS]
+    batch = run_batch(configs, names, duration, [error for _, _, error in URDF_RUNS])
+    for cfg, (_, name, error), entry in zip(configs, URDF_RUNS, batch):
+        rms, iae, tv, theta_norm, ticks = _urdf_oracle(cfg, name, duration, error)
+        metrics = entry['metrics']
+        assert entry['status'] == 'ok' and metrics['samples'] == ticks
+        assert np.allclose(metrics['rms_error'], rms, rtol=1e-9, atol=1e-12), name
+        assert np.allclose(metrics['iae'], iae, rtol=1e-9, atol=1e-12), name
+        assert np.allclose(metrics['torque_total_variation'], tv, rtol=1e-6), name
+        if name == 'cnf':
+            assert metrics['theta_norm_final'] is None
+        else:
+            assert metrics['theta_norm_final'] == pytest.approx(theta_norm, rel=1e-9)
+        assert max(rms) > 1e-3 and len(rms) == 6          # the arm was driven off and back
 
 
 def test_run_batch_refuses_mismatched_inputs():
