@@ -1,11 +1,16 @@
 """CNF law for n joints: per-joint settings, gains, error system and P (Section 2)."""
 
+import os
+
 from cnf_fuzzy_ros.core import cnf_law
 from cnf_fuzzy_ros.core.controllers import TrackingController
+from cnf_fuzzy_ros.core.urdf_model import UrdfArm
 import numpy as np
 import pytest
 
 RNG = np.random.default_rng(2026)
+UR5E_URDF = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'robots',
+                         'ur5e.urdf')
 
 
 def random_spd(size):
@@ -115,12 +120,60 @@ def test_per_joint_p_equals_the_full_solve_when_q_is_block_diagonal():
         assert np.linalg.eigvalsh(p).min() > 0.0 and np.array_equal(p, p.T)
 
 
-def test_the_paper_arm_p_is_bit_identical_either_way():
-    ctrl = TrackingController('cnf_af2')
-    kp, kv = cnf_law.cnf_gains_per_joint(3.0, 2)
-    q = 50.0 * np.eye(4)
-    assert np.array_equal(cnf_law.lyapunov_p_per_joint(kp, kv, q), ctrl.p)
-    assert np.array_equal(cnf_law.lyapunov_p_full(kp, kv, q), ctrl.p)
+def assert_solves_the_lyapunov_equation(p, kp, kv, q):
+    """
+    Assert P is symmetric positive definite with A^T P + P A = -Q, A written out here.
+
+    A = [[0, I], [-diag(kp), -diag(kv)]] on x = [e; edot] (Section 2); with A Hurwitz
+    the solution is unique, so a small residual pins P.  A backward-stable solve leaves
+    a residual of a few eps ||A|| ||P||: 100 eps (2 ||A|| ||P|| + ||Q||) allows that and
+    still catches P scaled by 1 + 1e-8 (on this file's gains and Q; the residuals
+    seen use under 1 % of it).
+    """
+    n = len(kp)
+    a = np.zeros((2 * n, 2 * n))
+    for i in range(n):
+        a[i, n + i] = 1.0
+        a[n + i, i], a[n + i, n + i] = -kp[i], -kv[i]
+    residual = np.abs(a.T @ p + p @ a + q).max()
+    norm = np.linalg.norm
+    assert residual <= 100 * np.finfo(float).eps * (2 * norm(a) * norm(p) + norm(q)), residual
+    assert np.array_equal(p, p.T)
+    assert np.linalg.eigvalsh(p).min() > 0.0
+
+
+def test_the_paper_arm_p_solves_section_2_with_q_50_i_either_way():
+    # docs/paper.md: alpha = 3, Q = 50 I; kp = alpha^2, kv = 2 alpha per joint
+    full, per_joint = (TrackingController('cnf_af2', lyapunov_solve=solve).p
+                       for solve in ('full', 'per_joint'))
+    for p in (full, per_joint):
+        assert_solves_the_lyapunov_equation(p, [9.0, 9.0], [6.0, 6.0], 50.0 * np.eye(4))
+    assert np.array_equal(full, per_joint)      # the 2x2 blocks and the 4x4 solve agree
+
+
+@pytest.mark.parametrize('solve', ['full', 'per_joint'])
+def test_the_controller_p_solves_section_2_for_gains_and_q_per_joint(solve):
+    n = 6
+    arm = UrdfArm(UR5E_URDF)
+    for _ in range(5):
+        alpha = RNG.uniform(0.5, 8.0, n)
+        if solve == 'full':
+            q = random_spd(2 * n)
+        else:         # per-joint blocks on (e_i, edot_i), nothing coupling joints
+            q = np.zeros((2 * n, 2 * n))
+            for i in range(n):
+                q[np.ix_([i, n + i], [i, n + i])] = random_spd(2)
+        ctrl = TrackingController('cnf_af2', arm, alpha=alpha.tolist(),
+                                  lyapunov_q=q.ravel().tolist(), lyapunov_solve=solve)
+        assert_solves_the_lyapunov_equation(ctrl.p, alpha ** 2, 2.0 * alpha, q)
+
+
+def test_p_solves_section_2_for_any_hurwitz_gains_per_joint():
+    n = 5
+    for _ in range(10):
+        kp, kv = RNG.uniform(0.1, 100.0, n), RNG.uniform(0.1, 30.0, n)
+        q = random_spd(2 * n)
+        assert_solves_the_lyapunov_equation(cnf_law.lyapunov_p_full(kp, kv, q), kp, kv, q)
 
 
 def test_a_q_coupling_joints_needs_the_full_solve():
