@@ -6,15 +6,20 @@ Throughput of the batch simulator against single runs, measured in the same proc
 campaigns.batch_simulation.run_batch (the four controllers in turn, each run with its
 own model error sampled from +-20 % inertia and +-50 % friction), against a sample of
 the same runs through core.simulation.simulate one by one, scaled to N (the JSON says
-so).  Both are timed by wall clock (perf_counter) and by process CPU time
-(process_time, every thread of the process): on a shared machine the wall time of
-either inflates with the other users' load, so the record keeps both and the load
-average at the start and at the end.  The sampled single runs are also compared with
-their batch entries (to 1e-9).  Not a test: it asserts nothing.
+so).  The sample takes runs of every controller (:func:`sample_per_controller`), and
+each controller's time is scaled to its own runs before the sum
+(:func:`scaled_to_batch`): the controllers cost differently, so a pooled scale would
+weigh them by their share of the sample.  Both are timed by wall clock (perf_counter)
+and by process CPU time (process_time, every thread of the process): on a shared
+machine the wall time of either inflates with the other users' load, so the record
+keeps both and the load average at the start and at the end.  Every sampled single
+run is also compared with its batch entry (to 1e-9), per controller.  Not a test: it
+asserts nothing.
 """
 
 import argparse
 import json
+import math
 import sys
 import time
 
@@ -51,6 +56,42 @@ def _agree(batch, single):
     return batch == single
 
 
+def sample_per_controller(names, size):
+    """
+    Return {controller: run indices} of the single runs to time, every controller included.
+
+    ``names`` is each batch run's controller.  Each controller present gets
+    ceil(``size`` / its number of controllers) runs (all its runs if it has fewer),
+    evenly spaced over its own runs, so neither the controllers' turn order nor the
+    batch size can leave one out; the total may exceed ``size`` to keep one each.
+    """
+    runs_of = {}
+    for i, name in enumerate(names):
+        runs_of.setdefault(name, []).append(i)
+    each = max(1, math.ceil(size / max(1, len(runs_of))))
+    sample = {}
+    for name, indices in runs_of.items():
+        k = min(len(indices), each)
+        sample[name] = [indices[(j * len(indices)) // k] for j in range(k)]
+    return sample
+
+
+def _scaled(block, key):
+    """Return one controller's timed ``key`` scaled to its runs in the batch."""
+    return block[key] * block['runs'] / block['runs_timed']
+
+
+def scaled_to_batch(blocks, key):
+    """
+    Return the batch's estimate of ``key``: each controller's timed runs scaled to its runs.
+
+    ``blocks``: controller -> {'runs', 'runs_timed', key}.  A stratified estimate: each
+    controller's timed runs stand for its own runs only, so a controller that costs
+    more is weighted by its share of the batch, not by its share of the sample.
+    """
+    return sum(_scaled(block, key) for block in blocks.values())
+
+
 def run(runs=1000, duration=20.0, single_sample=20):
     """Measure and return the record (a JSON-ready dict)."""
     machine = machine_block()        # the load average before the measurements
@@ -59,12 +100,26 @@ def run(runs=1000, duration=20.0, single_sample=20):
     errors = ModelErrorDistribution.from_dict(MODEL_ERROR).sample(SEED, runs)
     _, warm_wall, warm_cpu = _timed(lambda: run_batch([cfg], 'cnf_af2', 0.01))
     batch, wall, cpu = _timed(lambda: run_batch([cfg] * runs, names, duration, errors))
-    step = max(1, runs // single_sample)
-    sample = list(range(0, runs, step))[:single_sample]
-    singles, single_wall, single_cpu = _timed(lambda: [
-        simulate(cfg, names[i], duration, model_error=errors[i]).summary(cfg) for i in sample])
-    agree = sum(_agree(batch[i], entry) for i, entry in zip(sample, singles))
-    scale = runs / len(sample)
+    sample = sample_per_controller(names, single_sample)
+    blocks = {}
+    for name, indices in sample.items():
+        singles, single_wall, single_cpu = _timed(lambda indices=indices: [
+            simulate(cfg, names[i], duration, model_error=errors[i]).summary(cfg)
+            for i in indices])
+        agree = sum(_agree(batch[i], entry) for i, entry in zip(indices, singles))
+        blocks[name] = {'runs': names.count(name), 'runs_timed': len(indices),
+                        'runs_timed_indices': indices, 'wall_s': single_wall,
+                        'cpu_s': single_cpu, 'equal_to_batch': f'{agree} of {len(indices)}',
+                        'agree': agree}
+    for block in blocks.values():
+        block['scaled_wall_s'], block['scaled_cpu_s'] = (_scaled(block, 'wall_s'),
+                                                         _scaled(block, 'cpu_s'))
+    timed = sum(block['runs_timed'] for block in blocks.values())
+    agree = sum(block.pop('agree') for block in blocks.values())
+    single_wall = sum(block['wall_s'] for block in blocks.values())
+    single_cpu = sum(block['cpu_s'] for block in blocks.values())
+    scaled_wall, scaled_cpu = scaled_to_batch(blocks, 'wall_s'), scaled_to_batch(blocks, 'cpu_s')
+    each = ', '.join(f"{block['runs_timed']} {name}" for name, block in blocks.items())
     record = {
         'machine': machine,
         'what': (f'{runs} paper-arm runs (config/paper.yaml) of {duration:g} s at '
@@ -74,14 +129,17 @@ def run(runs=1000, duration=20.0, single_sample=20):
                     'note': 'one short run_batch first: loads (or compiles) the kernel'},
         'batch': {'runs': runs, 'wall_s': wall, 'cpu_s': cpu, 'runs_per_s': runs / wall,
                   'diverged': sum(entry['status'] != 'ok' for entry in batch)},
-        'single': {'runs_timed': len(sample), 'wall_s': single_wall, 'cpu_s': single_cpu,
-                   'scaled_wall_s': single_wall * scale, 'scaled_cpu_s': single_cpu * scale,
-                   'runs_per_s': len(sample) / single_wall,
-                   'note': f'{len(sample)} of the same runs (every {step}th) through simulate '
-                           f'one by one, scaled by {scale:g} to {runs} runs'},
-        'speedup_wall': (single_wall * scale) / wall,
-        'speedup_cpu': (single_cpu * scale) / cpu,
-        'sampled_runs_equal_to_simulate': f'{agree} of {len(sample)}',
+        'single': {'runs_timed': timed, 'wall_s': single_wall, 'cpu_s': single_cpu,
+                   'scaled_wall_s': scaled_wall, 'scaled_cpu_s': scaled_cpu,
+                   'runs_per_s': timed / single_wall,
+                   'controllers_compared': list(blocks),
+                   'per_controller': blocks,
+                   'note': f'{timed} of the same runs ({each}, evenly spaced over each '
+                           "controller's runs) through simulate one by one; each controller's "
+                           f'time scaled by its runs / its timed runs, summed to {runs} runs'},
+        'speedup_wall': scaled_wall / wall,
+        'speedup_cpu': scaled_cpu / cpu,
+        'sampled_runs_equal_to_simulate': f'{agree} of {timed}',
         'targets': TARGETS,
         'note': ('wall time by perf_counter, CPU time by process_time (all threads); the '
                  'machine is a shared 2-core VM loaded by other users, so the wall times '
@@ -98,7 +156,8 @@ def main(argv=None):
     parser.add_argument('--runs', type=int, default=1000, help='batch size (default 1000)')
     parser.add_argument('--duration', type=float, default=20.0, help='[s] per run (20)')
     parser.add_argument('--single-sample', type=int, default=20,
-                        help='single runs timed and scaled to --runs (default 20)')
+                        help='single runs timed and scaled to --runs, split evenly over the '
+                             'controllers, at least one each (default 20)')
     parser.add_argument('--out', metavar='PATH', help='also write the JSON record to PATH')
     args = parser.parse_args(argv)
     problems = [f'--{name.replace("_", "-")} {value}: must be >= 1'
