@@ -207,7 +207,7 @@ def replay(args):
     same = not differences and entry['status'] == case['status']
     print(f"{PROG}: case {args.case} ({case['controller']}, {case['config']['label']}, run "
           f"{case['run']}): {entry['status']}; metrics "
-          + ("equal to the campaign's (1e-9)" if same else
+          + ("equal to the campaign's (core/result_tolerance)" if same else
              'DIFFER: ' + '; '.join(f'{k}[{j}] {a} -> {b}' for k, j, a, b in differences)),
           file=sys.stderr)
     document = {'case': case['case'], 'replayed': entry, 'same_as_campaign': same}

@@ -180,9 +180,22 @@ def load_average():
     return [round(v, 2) for v in os.getloadavg()]
 
 
+def processor():
+    """Return the CPU model name from /proc/cpuinfo, else what the platform module says."""
+    try:
+        with open('/proc/cpuinfo', encoding='utf-8') as stream:
+            for line in stream:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def machine_block():
     """Return where and on what code the benchmark runs (load average at start only)."""
-    return {'platform': platform.platform(), 'python': platform.python_version(),
+    return {'platform': platform.platform(), 'processor': processor(),
+            'python': platform.python_version(),
             'cpus': os.cpu_count(), 'load_average_start': load_average(),
             'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
             'git_commit': git_commit()}

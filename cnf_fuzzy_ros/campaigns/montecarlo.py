@@ -27,6 +27,7 @@ from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.campaigns.scale_out import map_runs
 from cnf_fuzzy_ros.core.controllers import CONTROLLERS
 from cnf_fuzzy_ros.core.model_error import ModelError
+from cnf_fuzzy_ros.core.result_tolerance import chatters, tolerance_for
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
 from cnf_fuzzy_ros.core.schema import shipped_file
 from cnf_fuzzy_ros.core.simulation import simulate
@@ -308,14 +309,21 @@ def replay_case(case):
     return entry
 
 
-def metric_differences(recorded, replayed, rel=1e-9):
-    """Return the (metric, joint, recorded, replayed) that differ by more than ``rel``."""
+def metric_differences(recorded, replayed):
+    """
+    Return the (metric, joint, recorded, replayed) that differ beyond their tolerance.
+
+    The tolerance is core/result_tolerance's for the recorded run's regime: 1e-9 for a
+    smooth run, the measured round-off spread for a chattering one (a replay on another
+    processor is not bit for bit).
+    """
+    chattering = chatters({'metrics': recorded})
     differences = []
     for key in METRICS:
+        tolerance = tolerance_for(key, chattering)
         for j, (a, b) in enumerate(zip(recorded[key], replayed[key])):
             same = (a is None and b is None) or (
-                a is not None and b is not None and math.isclose(a, b, rel_tol=rel,
-                                                                 abs_tol=1e-12))
+                a is not None and b is not None and tolerance.holds(a, b))
             if not same:
                 differences.append((key, j, a, b))
     return differences

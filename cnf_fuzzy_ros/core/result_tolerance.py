@@ -12,12 +12,19 @@ round-off, and that depends on the run:
 * **chattering**: sat_h or the torque limit is active on some tick (the record says so:
   an ``accel_saturation_fraction`` or ``torque_limit_fraction`` above zero, or
   ``sat_h_active``).  A switching saturation, and above all the high-gain rho term
-  switching sat_h every tick (errata E11), turns a round-off change into a different
-  switching sequence.  Measured: perturbing the initial error of the paper step study
-  by one ulp (test/unit/test_result_tolerance.py) moved a torque total variation by up
-  to 2.6 %, a tick fraction by 4 ticks in 4000 and a final error by 4e-5 rad.  Such a
-  quantity is held to its entry of :data:`CHATTERING`, a few times what one ulp did,
-  and every other number of the run to :data:`CHATTERING_DEFAULT`.
+  switching sat_h every tick (errata E11), turns a round-off change into another
+  switching sequence, and the run's metrics move by far more than round-off.
+
+How far, is measured (core/round_off.py; the record docs/result_tolerance/
+sensitivity.json, made by ``python -m cnf_fuzzy_ros.apps.measure_round_off``): the
+same runs with the initial state moved by one ulp.  Each quantity of a chattering run
+is held to :data:`FACTOR` times the largest change one ulp made to it there
+(:data:`CHATTERING`, absolute for tick fractions, times and a final state, relative for
+integrals and extremes); test_result_tolerance checks the table against the record.
+Any other number of a chattering run gets :data:`CHATTERING_DEFAULT`.  These are wide:
+one ulp moved the torque total variation of config/tuned.yaml's cnf_af1 run by a
+quarter, so a chattering run's value is a weak check of the code, and its verdicts
+(exact) and the smooth runs (1e-9) carry the rest.
 
 Strings, booleans, integers and None (statuses, verdicts, counts, flags) are compared
 exactly in both regimes: a verdict is what carries a chattering result across
@@ -27,7 +34,7 @@ processors.
 from dataclasses import dataclass
 import math
 
-__all__ = ['Tolerance', 'SMOOTH', 'CHATTERING', 'CHATTERING_DEFAULT', 'MACHINE_KEYS',
+__all__ = ['Tolerance', 'SMOOTH', 'FACTOR', 'CHATTERING', 'CHATTERING_DEFAULT', 'MACHINE_KEYS',
            'chatters', 'tolerance_for', 'mismatches', 'assert_matches']
 
 
@@ -36,7 +43,7 @@ class Tolerance:
     """``|a - b| <= max(abs, rel * max(|a|, |b|))``; ``why`` says where it comes from."""
 
     rel: float = 0.0
-    abs: float = 0.0
+    abs: float = 0.0  # noqa: A003 (the tolerance's name in numpy and pytest)
     why: str = ''
 
     def holds(self, a, b):
@@ -52,26 +59,39 @@ class Tolerance:
 SMOOTH = Tolerance(rel=1e-9, abs=1e-12, why='no saturation switches: round-off stays '
                    'round-off')
 
-#: Numbers of a chattering run: quantity -> tolerance (a few times one ulp's effect).
+#: Tolerance over the largest change one ulp made (docs/result_tolerance/sensitivity.json).
+FACTOR = 3.0
+
+
+def _measured(rel=0.0, abs=0.0):   # noqa: A002 (the Tolerance field's name)
+    return Tolerance(rel=FACTOR * rel, abs=FACTOR * abs,
+                     why=f'{FACTOR:g} x the largest change one ulp made to it')
+
+
+#: Numbers of a chattering run: quantity -> FACTOR x its measured one-ulp change.
 CHATTERING = {
-    'torque_total_variation': Tolerance(
-        rel=0.1, why='sums |dtau| over every switch: one ulp moved it up to 2.6 %'),
-    'accel_saturation_fraction': Tolerance(
-        abs=0.005, why='a count of ticks: one ulp moved it by 4 of 4000 ticks'),
-    'torque_limit_fraction': Tolerance(
-        abs=0.005, why='a count of ticks, as accel_saturation_fraction'),
-    'final_error': Tolerance(
-        abs=2e-4, why='the state at one tick of a chattering loop: one ulp moved it 4e-5 '
-        'rad'),
-    'rise_time': Tolerance(abs=5e-3, why='a crossing tick: five 1 ms ticks'),
-    'settling_time': Tolerance(abs=5e-3, why='a crossing tick: five 1 ms ticks'),
+    'accel_saturation_fraction': _measured(abs=0.02),
+    'torque_limit_fraction': _measured(abs=0.0015),
+    'final_error': _measured(abs=4e-4),
+    'rise_time': _measured(abs=0.009),
+    'settling_time': _measured(abs=0.022),
+    'iae': _measured(rel=0.046),
+    'rms_error': _measured(rel=0.055),
+    'rms_error_after_5s': _measured(rel=0.052),
+    'max_abs_error_after_5s': _measured(rel=0.062),
+    'overshoot': _measured(rel=0.097),
+    'overshoot_fraction': _measured(rel=0.016),
+    'rms_compensation_error': _measured(rel=0.036),
+    'theta_norm_final': _measured(rel=0.0028),
+    'theta_norm_max': _measured(rel=0.0018),
+    'theta_norm_mid': _measured(rel=0.0042),
+    'torque_total_variation': _measured(rel=0.28),
 }
 
-#: Any other number of a chattering run (errors, overshoot, levels, theta norms).
+#: Any other number of a chattering run (levels of the invariant ellipsoid, the step).
 CHATTERING_DEFAULT = Tolerance(
-    rel=1e-6, abs=1e-9, why='integrals and extremes of the chattering state: one ulp '
-    'moved none of them above 1e-9 relative in the step study; 1e-6 leaves room for '
-    'another processor')
+    rel=1e-6, abs=1e-9, why='one ulp moved no other quantity above 1e-12 relative; 1e-6 '
+    'leaves room for another processor')
 
 #: Keys whose values measure the machine, not the code: never compared.
 MACHINE_KEYS = frozenset({'wall_time_s'})

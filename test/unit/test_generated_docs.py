@@ -1,18 +1,19 @@
 """Drift test: the committed results and README tables are what the code produces now."""
 
 import json
-import math
 import os
+import re
 
 from cnf_fuzzy_ros.apps import regenerate_docs, simulate
+from cnf_fuzzy_ros.core.result_tolerance import assert_matches
 from cnf_fuzzy_ros.report.generated_docs import BLOCKS, blocks_in, DOC_BLOCKS, render_blocks
 from cnf_fuzzy_ros.report.generated_docs import replace_blocks
 import pytest
 import shared_runs
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-#: Keys whose values are measurements of the machine, not results of the code.
-MACHINE_KEYS = {'wall_time_s'}
+#: A number in a report.md: masked there, since metrics.json carries it (with its tolerance).
+_NUMBER = re.compile(r'(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?')
 
 
 def _read(path):
@@ -20,23 +21,9 @@ def _read(path):
         return stream.read()
 
 
-def assert_same(committed, fresh, where='document'):
-    """Equal structure; numbers equal to 1e-9 relative (the runs are deterministic)."""
-    if isinstance(committed, dict):
-        assert isinstance(fresh, dict), where
-        keys = set(committed) - MACHINE_KEYS
-        assert keys == set(fresh) - MACHINE_KEYS, f'{where}: keys differ'
-        for key in keys:
-            assert_same(committed[key], fresh[key], f'{where}.{key}')
-    elif isinstance(committed, list):
-        assert isinstance(fresh, list) and len(committed) == len(fresh), where
-        for i, (a, b) in enumerate(zip(committed, fresh)):
-            assert_same(a, b, f'{where}[{i}]')
-    elif isinstance(committed, float) or isinstance(fresh, float):
-        assert math.isclose(committed, fresh, rel_tol=1e-9, abs_tol=1e-12), \
-            f'{where}: committed {committed!r}, now {fresh!r}'
-    else:
-        assert committed == fresh, f'{where}: committed {committed!r}, now {fresh!r}'
+def _masked(text):
+    """Return a report with every number replaced by '#': its words, tables and verdicts."""
+    return _NUMBER.sub('#', text)
 
 
 def test_every_generated_block_is_in_the_readme_and_matches_its_source():
@@ -91,9 +78,10 @@ def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_pat
     assert simulate.main(args) == 0
     committed = json.loads(_read(os.path.join(out_dir, 'metrics.json')))
     fresh = json.loads((fresh_dir / 'metrics.json').read_text(encoding='utf-8'))
-    assert_same(committed, fresh, out_dir)
-    assert _read(os.path.join(out_dir, 'report.md')) == \
-        (fresh_dir / 'report.md').read_text(encoding='utf-8')
+    # core/result_tolerance: smooth runs to 1e-9, chattering runs per quantity
+    assert_matches(committed, fresh, out_dir)
+    assert _masked(_read(os.path.join(out_dir, 'report.md'))) == \
+        _masked((fresh_dir / 'report.md').read_text(encoding='utf-8'))
     committed_figures = {f for f in os.listdir(os.path.join(ROOT, out_dir)) if f.endswith('.png')}
     assert committed_figures == {f for f in os.listdir(fresh_dir) if f.endswith('.png')}
 

@@ -6,6 +6,7 @@ import os
 from cnf_fuzzy_ros.apps import simulate
 from cnf_fuzzy_ros.core import claims, cnf_design, cnf_law, step_response
 from cnf_fuzzy_ros.core.controllers import TrackingController
+from cnf_fuzzy_ros.core.result_tolerance import assert_matches
 from cnf_fuzzy_ros.core.schema import load_config
 from cnf_fuzzy_ros.core.simulation import simulate as run_loop
 import numpy as np
@@ -160,32 +161,20 @@ def test_steps_scenario_refuses_bad_input_with_exit_2(argv, where, capsys):
 
 
 def test_committed_design_and_paper_study_equal_fresh_runs(monkeypatch):
+    # core/result_tolerance: smooth runs to 1e-9, chattering ones per quantity, verdicts
+    # exact (the committed study was made on another processor)
     monkeypatch.chdir(ROOT)
     committed = json.load(open(os.path.join(ROOT, 'docs/cnf_design/paper.json')))
     fresh = cnf_design.design_from_config(load_config('config/paper.yaml', node='sim'))
-    _same(committed, fresh, 'design')
+    assert_matches(committed, fresh, 'design')
     committed = json.load(open(os.path.join(ROOT, 'docs/step_study/paper/steps.json')))
     # two of the five step sizes rerun (the CI budget); the verdicts from the committed runs
     document, _ = step_response.run_study('config/paper.yaml', {}, 'paper',
                                           multiples=(1.0, 3.0), keep_series=())
-    _same([r for r in committed['runs'] if r['multiple'] in (1.0, 3.0)], document['runs'],
-          'runs')
+    assert_matches({'runs': [r for r in committed['runs'] if r['multiple'] in (1.0, 3.0)]},
+                   {'runs': document['runs']})
     for key in ('arm', 'joints', 'delta', 'design', 'duration'):
-        _same(committed[key], document[key], key)
-    _same(committed['claims'], step_response.study_claims(committed), 'claims')
-    _same(committed['guarantee_checks'], step_response.guarantee_checks(committed), 'checks')
-
-
-def _same(a, b, where):
-    if isinstance(a, dict):
-        assert set(a) == set(b), where
-        for key in a:
-            _same(a[key], b[key], f'{where}.{key}')
-    elif isinstance(a, list):
-        assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b)):
-            _same(x, y, f'{where}[{i}]')
-    elif isinstance(a, float) or isinstance(b, float):
-        assert a == pytest.approx(b, rel=1e-9, abs=1e-12), where
-    else:
-        assert a == b, where
+        assert_matches(committed[key], document[key], key)
+    assert_matches(committed['claims'], step_response.study_claims(committed), 'claims')
+    assert_matches(committed['guarantee_checks'], step_response.guarantee_checks(committed),
+                   'checks')

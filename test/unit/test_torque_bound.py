@@ -5,6 +5,7 @@ import os
 
 from cnf_fuzzy_ros.campaigns import torque_bound
 from cnf_fuzzy_ros.core.manipulator import forward_dynamics, TwoLinkArm
+from cnf_fuzzy_ros.core.result_tolerance import assert_matches
 from cnf_fuzzy_ros.core.schema import load_config
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
 import numpy as np
@@ -55,14 +56,15 @@ def test_committed_sweep_replays_and_report_matches(committed):
     least = committed['least_case']
     assert least['fraction'] == committed['least_fraction_meeting_bounds']
     assert torque_bound.meets_bounds(least)
-    assert torque_bound.run_witness(cfg, least['alpha'], least['fraction'],
-                                    committed['duration']) == least
+    assert_matches(least, torque_bound.run_witness(cfg, least['alpha'], least['fraction'],
+                                                   committed['duration']), 'least_case')
     failing = [e for e in committed['bisection'] + committed['entries']
                if e['fraction'] < least['fraction'] and e['alpha'] == least['alpha']]
     closest = max(failing, key=lambda e: e['fraction'])
     rerun = torque_bound.run_witness(cfg, closest['alpha'], closest['fraction'],
                                      committed['duration'])
-    assert rerun == closest and not torque_bound.meets_bounds(rerun)
+    assert_matches(closest, rerun, 'closest failing')
+    assert not torque_bound.meets_bounds(rerun)
     with open(os.path.join(OUT, 'report.md'), encoding='utf-8') as stream:
         assert stream.read() == torque_bound.report_markdown(committed)
 
