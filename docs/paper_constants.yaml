@@ -1,0 +1,13 @@
+# Numbers the prose may print without a record: constants of the paper, of its units and
+# of the configuration that config/paper.yaml and core/schema.py do not hold as values.
+# Read by cnf_fuzzy_ros/report/traced_numbers.py (test/unit/test_traced_numbers.py).  A
+# phrase allows the numbers inside it, and only where the prose has the whole phrase.
+constants:
+  - phrase: 1 kHz
+    reason: the paper's control rate (simulation.control_rate is 1000 Hz)
+  - phrase: Q = 50 I
+    reason: the paper's Lyapunov weight (control.lyapunov_q holds the 16 entries)
+  - phrase: 2-DOF
+    reason: the paper's arm has two joints
+  - phrase: 6-DOF
+    reason: the UR5e has six joints
