@@ -28,6 +28,8 @@
   <!-- Campaigns (tuning, Monte Carlo): Optuna, Dask distributed and cmaes (the tuner's
        optional CMA-ES sampler) have no rosdep key (rosdistro rosdep/python.yaml, checked
        2026-12-17); pip install '.[campaigns]'. -->
+  <!-- MuJoCo as the plant engine (plant.engine: mujoco): PyPI mujoco-core has no rosdep
+       key (rosdistro rosdep/python.yaml has none for it); pip install '.[mujoco]'. -->
   <!--
     rosbags (>= 0.11) is also needed at run time, but rosdistro has no
     rosdep key for it (neither python3-rosbags nor python3-rosbags-pip),

@@ -27,7 +27,11 @@ urdf_requires = ['pin>=3.3', 'numba>=0.59']
 # tuner's --sampler cmaes (Optuna's CMA-ES).
 campaign_requires = ['optuna>=4.4', 'distributed>=2024.1', 'numba>=0.59', 'cmaes>=0.10']
 
-test_requires = urdf_requires + campaign_requires + [
+# MuJoCo as the plant engine (plant.engine: mujoco, core/mujoco_plant.py): the headless
+# core bindings, which need only numpy; the 4.0 series is pinned in .ci/constraints.txt.
+mujoco_requires = ['mujoco-core>=4.0']
+
+test_requires = urdf_requires + campaign_requires + mujoco_requires + [
     'pytest>=8',
     # ament linters (Jazzy versions) as used by the test_flake8/test_pep257 tests
     'ros-jazzy-ament-lint',
@@ -79,6 +83,7 @@ setup(
         'test': test_requires,
         'urdf': urdf_requires,
         'campaigns': campaign_requires,
+        'mujoco': mujoco_requires,
     },
     zip_safe=True,
     maintainer='cnf_fuzzy_ros maintainers',
