@@ -24,7 +24,6 @@ UNFINISHED = (
     'docs/errata.md',
     'docs/ros_interface.md',
     'docs/real_robot.md',
-    'docs/tuning.md',
     'docs/robots.md',
     'docs/cnf_design.md',
 )
