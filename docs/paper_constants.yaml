@@ -11,3 +11,5 @@ constants:
     reason: the paper's arm has two joints
   - phrase: 6-DOF
     reason: the UR5e has six joints
+  - phrase: 0–101
+    reason: ROS 2's documented domain IDs that are safe on Linux (DDS ports below the ephemeral range)

@@ -23,7 +23,6 @@ UNFINISHED = (
     'docs/paper.md',
     'docs/errata.md',
     'docs/ros_interface.md',
-    'docs/real_robot.md',
     'docs/robots.md',
     'docs/cnf_design.md',
 )
