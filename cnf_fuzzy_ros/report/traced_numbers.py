@@ -12,7 +12,7 @@ fails on any that is untraced.  The rule:
   7, law 2, joint 1, E4), ordinal list markers, version strings (Python 3.11, ROS 2)
   and digits inside names (q2, UR5e, float64, ur5e.yaml).
 * A constant: a number equal to a value of ``config/paper.yaml`` or a default of the
-  schema (``core/schema.py``: ``default`` and ``any_arm``), a bound the tuner and the
+  schema (``core/schema.py``: ``default``, ``any_arm``, ``minimum``, ``maximum``), a bound the tuner and the
   Monte Carlo goal are given in the code, a numeric literal of a Python file the same
   unit of prose names (a test's tolerance, a scenario's rate), or a phrase or pattern of
   the allow-list (``docs/paper_constants.yaml``: the paper's and the units' constants,
@@ -341,7 +341,7 @@ def configuration_constants(root):
     """
     Return the constants of the configuration, taken from the repository.
 
-    The values of config/paper.yaml, the schema's defaults and any-arm defaults, the
+    The values of config/paper.yaml, the schema's defaults, any-arm defaults and bounds, the
     tuner's four bounds (campaigns/torque_bound.BOUNDS) and the Monte Carlo goal
     (campaigns/montecarlo.robustness_markdown's ``goal_rms``).
     """
@@ -351,7 +351,7 @@ def configuration_constants(root):
     with open(os.path.join(root, 'config', 'paper.yaml'), encoding='utf-8') as stream:
         values = _numbers_in(yaml.safe_load(stream))
     for spec in SCHEMA:
-        values += _numbers_in(spec.default) + _numbers_in(spec.any_arm)
+        values += _numbers_in([spec.default, spec.any_arm, spec.minimum, spec.maximum])
     values += _numbers_in(BOUNDS)
     values.append(inspect.signature(robustness_markdown).parameters['goal_rms'].default)
     return sorted(set(values))

@@ -22,7 +22,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 UNFINISHED = (
     'docs/paper.md',
     'docs/errata.md',
-    'docs/ros_interface.md',
     'docs/robots.md',
     'docs/cnf_design.md',
 )
