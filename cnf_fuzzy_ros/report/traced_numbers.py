@@ -11,9 +11,9 @@ fails on any that is untraced.  The rule:
 * Not a figure: references (Eq. (10), Figs. 1, 4, Section 3.1, issue 11, claims 4 and
   7, law 2, joint 1, E4), ordinal list markers, version strings (Python 3.11, ROS 2)
   and digits inside names (q2, UR5e, float64, ur5e.yaml).
-* A constant: a number equal to a value of ``config/paper.yaml`` or a default of the
-  schema (``core/schema.py``: ``default``, ``any_arm``, ``minimum``, ``maximum``), a bound the tuner and the
-  Monte Carlo goal are given in the code, a numeric literal of a Python file the same
+* A constant: a number equal to a value of ``config/paper.yaml`` or of the schema
+  (``core/schema.py``: ``default``, ``any_arm``, ``minimum``, ``maximum``), a bound the
+  tuner and the Monte Carlo goal are given in the code, a numeric literal of a Python file the same
   unit of prose names (a test's tolerance, a scenario's rate), or a phrase or pattern of
   the allow-list (``docs/paper_constants.yaml``: the paper's and the units' constants,
   each with its reason).
