@@ -60,7 +60,8 @@ _REFERENCE = re.compile(
     r'|\s*[-–]\s*)\(?\d+(?:\.\d+)*\)?)*)')
 _ORDINAL = re.compile(r'^(\s*)(\d+)([.)]\s)', re.M)
 #: The year of a cited publication: "Lin, Pachter & Banda (1998)", "..., 2003."
-_YEAR = re.compile(r'(?<=\()(?:19|20)\d\d(?=\))|(?<=, )(?:19|20)\d\d(?=\.(?:\s|$))', re.M)
+_YEAR = re.compile(r'(?<=\()(?:19|20)\d\d(?=\))|(?:(?<=, )|(?<=^  ))(?:19|20)\d\d(?=\.(?:\s|$))',
+                   re.M)
 _GENERATED = re.compile(r'<!-- generated: (?P<name>[a-z0-9_]+) .*?-->.*?'
                         r'<!-- end generated: (?P=name) -->', re.S)
 _COMMENT = re.compile(r'<!--.*?-->', re.S)

@@ -23,7 +23,6 @@ UNFINISHED = (
     'docs/paper.md',
     'docs/errata.md',
     'docs/robots.md',
-    'docs/cnf_design.md',
 )
 FINISHED = tuple(d for d in DOCUMENTS if d not in UNFINISHED)
 #: Single figures of a finished document left untraced, each with its reason; an entry
