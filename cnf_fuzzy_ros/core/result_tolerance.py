@@ -11,7 +11,7 @@ round-off, and that depends on the run:
   :data:`SMOOTH` (1e-9 relative).
 * **chattering**: sat_h or the torque limit is active on some tick (the record says so:
   an ``accel_saturation_fraction`` or ``torque_limit_fraction`` above zero, or
-  ``sat_h_active``).  A switching saturation, and above all the high-gain rho term
+  ``sat_h_active``), or the record cannot show that sat_h stayed idle.  A switching saturation, and above all the high-gain rho term
   switching sat_h every tick (errata E11), turns a round-off change into another
   switching sequence, and the run's metrics move by far more than round-off.
 
@@ -100,17 +100,38 @@ _ACTIVITY_KEYS = ('accel_saturation_fraction', 'torque_limit_fraction')
 
 
 def chatters(record):
-    """Return True if a saturation acts anywhere in ``record`` (a run's dict or list)."""
+    """
+    Return True unless ``record`` (a run's dict or list) shows that no saturation acts.
+
+    A run is smooth only if its record says so: an ``accel_saturation_fraction`` (or a
+    ``sat_h_active``) is there and every activity value is zero.  A record that keeps
+    only the torque-limit fraction (a Monte Carlo case, a tuner trial) cannot show that
+    sat_h stayed idle, and is taken as chattering.
+    """
+    return _active(record) or not _knows_sat_h(record)
+
+
+def _active(record):
     if isinstance(record, dict):
         for key, value in record.items():
             if key == 'sat_h_active' and value is True:
                 return True
             if key in _ACTIVITY_KEYS and any(v > 0 for v in _numbers(value)):
                 return True
-            if isinstance(value, (dict, list)) and chatters(value):
+            if isinstance(value, (dict, list)) and _active(value):
                 return True
     elif isinstance(record, list):
-        return any(chatters(item) for item in record if isinstance(item, (dict, list)))
+        return any(_active(item) for item in record if isinstance(item, (dict, list)))
+    return False
+
+
+def _knows_sat_h(record):
+    if isinstance(record, dict):
+        return any(key in ('accel_saturation_fraction', 'sat_h_active')
+                   or (isinstance(value, (dict, list)) and _knows_sat_h(value))
+                   for key, value in record.items())
+    if isinstance(record, list):
+        return any(_knows_sat_h(item) for item in record)
     return False
 
 

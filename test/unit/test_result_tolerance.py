@@ -78,6 +78,13 @@ def test_the_regime_is_decided_per_run():
     assert len(found) == 2 and all('runs[0]' in line and 'smooth' in line for line in found)
 
 
+def test_a_record_that_cannot_show_sat_h_idle_is_taken_as_chattering():
+    # a Monte Carlo case keeps the torque-limit fraction only
+    assert rt.chatters({'metrics': {'rms_error': [0.1], 'torque_limit_fraction': [0.0]}})
+    assert not rt.chatters({'metrics': {'rms_error': [0.1], 'torque_limit_fraction': [0.0],
+                                        'accel_saturation_fraction': [0.0, 0.0]}})
+
+
 @pytest.mark.parametrize('fresh, where', [
     ({'runs': [_run(100.0, status='diverged')]}, 'status'),             # verdicts exact
     ({'runs': [{**_run(100.0), 'extra': 1}]}, 'keys differ'),
