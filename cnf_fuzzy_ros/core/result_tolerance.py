@@ -11,9 +11,10 @@ round-off, and that depends on the run:
   :data:`SMOOTH` (1e-9 relative).
 * **chattering**: sat_h or the torque limit is active on some tick (the record says so:
   an ``accel_saturation_fraction`` or ``torque_limit_fraction`` above zero, or
-  ``sat_h_active``), or the record cannot show that sat_h stayed idle.  A switching saturation, and above all the high-gain rho term
-  switching sat_h every tick (errata E11), turns a round-off change into another
-  switching sequence, and the run's metrics move by far more than round-off.
+  ``sat_h_active``), or the record cannot show that sat_h stayed idle.  A switching
+  saturation, and above all the high-gain rho term switching sat_h every tick (errata
+  E11), turns a round-off change into another switching sequence, and the run's
+  metrics move by far more than round-off.
 
 How far, is measured (core/round_off.py; the record docs/result_tolerance/
 sensitivity.json, made by ``python -m cnf_fuzzy_ros.apps.measure_round_off``): the
