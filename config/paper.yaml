@@ -137,6 +137,21 @@
       divergence_position: 1000.0
       # |qdot| beyond this stops a run as diverged [rad/s]; rule: > 0, finite
       divergence_velocity: 1000.0
+    plant:
+      # rk4: the project's plant (core/plant.py, fixed-step RK4 on Eq. (1)); mujoco: MuJoCo builds the arm from the same URDF (for model.source paper config/robots/paper_arm.urdf) and steps it with F as a generalized force (core/mujoco_plant.py; pip install -e '.[mujoco]'); rule: one of rk4, mujoco
+      engine: rk4
+      # plant.engine mujoco: MuJoCo's integrator, one step per control period / simulation.plant_substeps: rk4 (mjINT_RK4), euler (semi-implicit) or implicitfast; rule: one of rk4, euler, implicitfast
+      mujoco_integrator: rk4
+      # plant.engine mujoco: rotor inertia reflected to each joint, added to the diagonal of M (MuJoCo joint armature) [kg*m^2]; rule: one value for every joint or one per joint, >= 0, finite
+      armature: [0.0, 0.0]
+      # plant.engine mujoco: viscous joint damping, torque -damping qdot (MuJoCo joint damping), added to the URDF's <dynamics damping> [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
+      damping: [0.0, 0.0]
+      # plant.engine mujoco: dry friction of each joint (MuJoCo frictionloss, a soft constraint), added to the URDF's <dynamics friction> [N*m]; rule: one value for every joint or one per joint, >= 0, finite
+      friction_loss: [0.0, 0.0]
+      # plant.engine mujoco: enforce the URDF's <limit lower upper> as MuJoCo joint limits (false: the joints move freely, as in the rk4 plant); rule: any
+      joint_limits: false
+      # plant.engine mujoco: contacts between the URDF's <collision> geometries of links that are not parent and child (a mesh with a package:// path is dropped); false: no contacts; rule: any
+      self_collision: false
     watchdog:
       # Joint states or reference older than this switch to the safe output [s]; rule: > 0, finite
       timeout: 0.05

@@ -333,6 +333,38 @@ SCHEMA = (
     ParameterSpec('simulation.divergence_velocity', 1000.0, 'rad/s',
                   '|qdot| beyond this stops a run as diverged', (PLANT, SIM), minimum=0.0,
                   exclusive_minimum=True),
+    # The plant's engine: the project's RK4 plant or MuJoCo (docs/mujoco.md)
+    ParameterSpec('plant.engine', 'rk4', '',
+                  "rk4: the project's plant (core/plant.py, fixed-step RK4 on Eq. (1)); "
+                  'mujoco: MuJoCo builds the arm from the same URDF (for model.source paper '
+                  'config/robots/paper_arm.urdf) and steps it with F as a generalized force '
+                  "(core/mujoco_plant.py; pip install -e '.[mujoco]')", (PLANT, SIM),
+                  choices=('rk4', 'mujoco'), read_only=True),
+    ParameterSpec('plant.mujoco_integrator', 'rk4', '',
+                  "plant.engine mujoco: MuJoCo's integrator, one step per control period / "
+                  'simulation.plant_substeps: rk4 (mjINT_RK4), euler (semi-implicit) or '
+                  'implicitfast', (PLANT, SIM), choices=('rk4', 'euler', 'implicitfast'),
+                  read_only=True),
+    ParameterSpec('plant.armature', [0.0, 0.0], 'kg*m^2',
+                  'plant.engine mujoco: rotor inertia reflected to each joint, added to the '
+                  'diagonal of M (MuJoCo joint armature)', (PLANT, SIM), minimum=0.0,
+                  per_joint=True, any_arm=0.0),
+    ParameterSpec('plant.damping', [0.0, 0.0], 'N*m*s/rad',
+                  'plant.engine mujoco: viscous joint damping, torque -damping qdot (MuJoCo '
+                  "joint damping), added to the URDF's <dynamics damping>", (PLANT, SIM),
+                  minimum=0.0, per_joint=True, any_arm=0.0),
+    ParameterSpec('plant.friction_loss', [0.0, 0.0], 'N*m',
+                  'plant.engine mujoco: dry friction of each joint (MuJoCo frictionloss, a '
+                  "soft constraint), added to the URDF's <dynamics friction>", (PLANT, SIM),
+                  minimum=0.0, per_joint=True, any_arm=0.0),
+    ParameterSpec('plant.joint_limits', False, '',
+                  "plant.engine mujoco: enforce the URDF's <limit lower upper> as MuJoCo joint "
+                  'limits (false: the joints move freely, as in the rk4 plant)', (PLANT, SIM),
+                  read_only=True),
+    ParameterSpec('plant.self_collision', False, '',
+                  "plant.engine mujoco: contacts between the URDF's <collision> geometries of "
+                  'links that are not parent and child (a mesh with a package:// path is '
+                  'dropped); false: no contacts', (PLANT, SIM), read_only=True),
     # Real-robot safety of the controller node (not in the paper)
     ParameterSpec('watchdog.timeout', 0.05, 's',
                   'Joint states or reference older than this switch to the safe output',
