@@ -22,7 +22,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- Pinocchio: an arm's model from its URDF (core/urdf_model.py) -->
+  <!-- Pinocchio: an arm's model from its URDF (model/urdf_model.py) -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <!-- Campaigns (tuning, Monte Carlo): Optuna, Dask distributed and cmaes (the tuner's

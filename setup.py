@@ -27,7 +27,7 @@ urdf_requires = ['pin>=3.3', 'numba>=0.59']
 # tuner's --sampler cmaes (Optuna's CMA-ES).
 campaign_requires = ['optuna>=4.4', 'distributed>=2024.1', 'numba>=0.59', 'cmaes>=0.10']
 
-# MuJoCo as the plant engine (plant.engine: mujoco, core/mujoco_plant.py): the headless
+# MuJoCo as the plant engine (plant.engine: mujoco, sim/mujoco_plant.py): the headless
 # core bindings, which need only numpy; the 4.0 series is pinned in .ci/constraints.txt.
 mujoco_requires = ['mujoco-core>=4.0']
 

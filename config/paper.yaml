@@ -1,6 +1,6 @@
 # The paper's configuration (Section 3.1 with the errata readings of README).
-# Generated from cnf_fuzzy_ros/core/schema.py:
-#   python -m cnf_fuzzy_ros.core.schema --write config/paper.yaml
+# Generated from cnf_fuzzy_ros/params/schema.py:
+#   python -m cnf_fuzzy_ros.apps.parameter_file --write config/paper.yaml
 # The same file serves --params-file for every node and --config for cnf_fuzzy_sim.
 /**:
   ros__parameters:
@@ -138,7 +138,7 @@
       # |qdot| beyond this stops a run as diverged [rad/s]; rule: > 0, finite
       divergence_velocity: 1000.0
     plant:
-      # rk4: the project's plant (core/plant.py, fixed-step RK4 on Eq. (1)); mujoco: MuJoCo builds the arm from the same URDF (for model.source paper config/robots/paper_arm.urdf) and steps it with F as a generalized force (core/mujoco_plant.py; pip install -e '.[mujoco]'); rule: one of rk4, mujoco
+      # rk4: the project's plant (sim/plant.py, fixed-step RK4 on Eq. (1)); mujoco: MuJoCo builds the arm from the same URDF (for model.source paper config/robots/paper_arm.urdf) and steps it with F as a generalized force (sim/mujoco_plant.py; pip install -e '.[mujoco]'); rule: one of rk4, mujoco
       engine: rk4
       # plant.engine mujoco: MuJoCo's integrator, one step per control period / simulation.plant_substeps: rk4 (mjINT_RK4), euler (semi-implicit) or implicitfast; rule: one of rk4, euler, implicitfast
       mujoco_integrator: rk4

@@ -1,5 +1,5 @@
 # Numbers the prose may print without a record: constants of the paper, of its units and
-# of the configuration that config/paper.yaml and core/schema.py do not hold as values.
+# of the configuration that config/paper.yaml and params/schema.py do not hold as values.
 # Read by cnf_fuzzy_ros/report/traced_numbers.py (test/unit/test_traced_numbers.py).  A
 # phrase allows the numbers inside it, and only where the prose has the whole phrase.
 constants:

@@ -78,7 +78,7 @@ def pytest_sessionstart(session):
     # Compile the n-joint kernels once, before any test starts URDF nodes: in a fresh
     # checkout each node process would otherwise compile them at the same time.
     try:
-        from cnf_fuzzy_ros.core import joint_space_kernels
+        from cnf_fuzzy_ros.control import joint_space_kernels
     except ImportError:      # the paper-arm install (no urdf extra): nothing to compile
         pass
     else:

@@ -12,7 +12,7 @@ domain.
 ``--urdf FILE`` runs the scenario on that arm: the bringup publishes the file on
 /robot_description (transient local, as robot_state_publisher does) and the nodes run
 with ``model.source: urdf`` and take the URDF from the topic.  Every parameter is the
-schema's default, every per-joint one the arm's (core/robot_model.py), unless
+schema's default, every per-joint one the arm's (model/robot_model.py), unless
 ``--config`` gives a parameter file; the URDF alone is enough.  A bad URDF (missing
 file, not a URDF, ...) is one line naming it, and exit status 2 before any node starts.
 Each run's JSON entry names its joints (``"joints"``).
@@ -53,21 +53,21 @@ import tempfile
 import threading
 import time
 
-from cnf_fuzzy_ros.apps.node_processes import log_tail, node_command, NodeProcesses
-from cnf_fuzzy_ros.apps.node_processes import ProcessSpec, RECORDER, ros_value, STOP_GRACE_S
 from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incomplete_lines
 from cnf_fuzzy_ros.bags.completeness import RunRates, topic_tally, topics_behind
 from cnf_fuzzy_ros.bags.run_reading import read_run
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import recorder_command, run_bag_dir
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import ConfigError, CONTROLLER, load_config, PLANT
-from cnf_fuzzy_ros.core.schema import default_config, SIM, single_point_clock_problems
-from cnf_fuzzy_ros.core.schema import TRAJECTORY
-from cnf_fuzzy_ros.core.simulation import run_entry
-from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.orchestration.node_processes import log_tail, node_command, NodeProcesses
+from cnf_fuzzy_ros.orchestration.node_processes import ProcessSpec, RECORDER, ros_value
+from cnf_fuzzy_ros.orchestration.node_processes import STOP_GRACE_S
+from cnf_fuzzy_ros.params.schema import ConfigError, CONTROLLER, default_config, load_config, PLANT
+from cnf_fuzzy_ros.params.schema import SIM, single_point_clock_problems, TRAJECTORY
 from cnf_fuzzy_ros.report.outputs import metrics_markdown, output_problems, write_outputs
 from cnf_fuzzy_ros.ros.environment import ros_environment as isolated_environment
+from cnf_fuzzy_ros.sim.simulation import run_entry
+from cnf_fuzzy_ros.wire.topic_contract import DIVERGED_EXIT
 
 #: After the recorder reports a publisher on every topic of the run, let the publishers'
 #: side of the matching finish before the plant starts.
@@ -244,7 +244,7 @@ def run_nodes(args, controller, label, cfg, env, log_dir, context=None, stop=Non
     from rclpy.parameter_client import AsyncParameterClient
 
     from cnf_fuzzy_ros.ros.transport import make_executor
-    from cnf_fuzzy_ros.ros.run_monitor import MonitorError, RunMonitor
+    from cnf_fuzzy_ros.orchestration.run_monitor import MonitorError, RunMonitor
     period_ns = int(round(1e9 * cfg.dt))
     last_index = int(round(args.duration / cfg.dt)) - 1
     bag_dir = None if args.no_bag else run_bag_dir(args.bag, controller)
@@ -784,7 +784,7 @@ def main(argv=None):
     if cfg['model.source'] == 'urdf':
         # compile the n-joint kernels (or load them from Numba's cache) once, here, so
         # that the node processes load them instead of compiling at the same time
-        from cnf_fuzzy_ros.core import joint_space_kernels
+        from cnf_fuzzy_ros.control import joint_space_kernels
         joint_space_kernels.warm_up()
     names = args.controllers
     log_root = os.path.join(args.out, 'logs') if args.out else tempfile.mkdtemp(

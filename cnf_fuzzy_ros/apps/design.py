@@ -4,7 +4,7 @@ Set-point design of the CNF law (``cnf_fuzzy_design``): invariant ellipsoid, adm
     cnf_fuzzy_design --config config/paper.yaml --json design.json --out out/design
     cnf_fuzzy_design --urdf config/robots/ur5e.urdf --delta 0.2
 
-Per joint (core/cnf_design.py, derivations in docs/cnf_design.md): the closed-loop linear
+Per joint (control/cnf_design.py, derivations in docs/cnf_design.md): the closed-loop linear
 part and P, the invariant ellipsoid level c_delta, the largest step from rest inside it,
 the rho function and its sampled-loop limit.  ``--out`` draws each joint's ellipsoid
 against its linear region |F x| <= h.  This module also draws the step study's figures
@@ -17,8 +17,8 @@ import os
 import sys
 
 from cnf_fuzzy_ros.apps.simulate import set_overrides
-from cnf_fuzzy_ros.core import cnf_design
-from cnf_fuzzy_ros.core.schema import ConfigError, load_config
+from cnf_fuzzy_ros.control import cnf_design
+from cnf_fuzzy_ros.params.schema import ConfigError, load_config
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json
 import numpy as np
 

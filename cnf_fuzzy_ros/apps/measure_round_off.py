@@ -3,7 +3,7 @@ Measure how far one ulp moves each quantity of a run, into a JSON record.
 
     python -m cnf_fuzzy_ros.apps.measure_round_off [--out docs/result_tolerance/sensitivity.json]
 
-The measurement is core/round_off.measure (about a minute); the record names this
+The measurement is campaigns/round_off.measure (about a minute); the record names this
 command, the commit and the machine (its processor among them).
 """
 
@@ -13,8 +13,8 @@ import os
 import sys
 
 from cnf_fuzzy_ros.benchmarks.bench import machine_block
-from cnf_fuzzy_ros.core.round_off import measure
-from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
+from cnf_fuzzy_ros.campaigns.round_off import measure
+from cnf_fuzzy_ros.params.schema import SOURCE_ROOT
 
 DEFAULT_OUT = 'docs/result_tolerance/sensitivity.json'
 

@@ -22,8 +22,8 @@ import time
 from cnf_fuzzy_ros.campaigns import montecarlo
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.campaigns.scale_out import connect, format_progress
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import ConfigError
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json
 
 PROG = 'cnf_fuzzy_montecarlo'
@@ -207,7 +207,7 @@ def replay(args):
     same = not differences and entry['status'] == case['status']
     print(f"{PROG}: case {args.case} ({case['controller']}, {case['config']['label']}, run "
           f"{case['run']}): {entry['status']}; metrics "
-          + ("equal to the campaign's (core/result_tolerance)" if same else
+          + ("equal to the campaign's (evaluation/result_tolerance)" if same else
              'DIFFER: ' + '; '.join(f'{k}[{j}] {a} -> {b}' for k, j, a, b in differences)),
           file=sys.stderr)
     document = {'case': case['case'], 'replayed': entry, 'same_as_campaign': same}

@@ -67,7 +67,7 @@ import time
 
 from cnf_fuzzy_ros.apps import design, simulate
 from cnf_fuzzy_ros.campaigns.tuning import write_report
-from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
+from cnf_fuzzy_ros.params.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.report.generated_docs import COMMAND, DOC_BLOCKS, render_blocks
 from cnf_fuzzy_ros.report.generated_docs import replace_blocks
 

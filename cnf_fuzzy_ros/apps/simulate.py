@@ -13,11 +13,11 @@ import argparse
 import json
 import sys
 
-from cnf_fuzzy_ros.core.claims import theta_envelope, THETA_RUNS
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import ConfigError, load_config
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.evaluation.claims import theta_envelope, THETA_RUNS
+from cnf_fuzzy_ros.params.schema import ConfigError, load_config
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json, write_outputs
+from cnf_fuzzy_ros.sim.simulation import simulate
 import yaml
 
 
@@ -44,7 +44,7 @@ def parse_args(argv):
                         help='override one parameter, e.g. --set fuzzy.gamma=40 (YAML value)')
     parser.add_argument('--scenario', choices=('tracking', 'steps'), default='tracking',
                         help='tracking: the configured reference (default); steps: the '
-                        'set-point step study of core/step_response.py (steps of 0.25-3 x '
+                        'set-point step study of campaigns/step_response.py (steps of 0.25-3 x '
                         'the admissible step, every CNF variant, with and without F; '
                         '--duration is per step, default 4 s)')
     return parser.parse_args(argv)
@@ -65,7 +65,7 @@ def run_steps(args, overrides):
     """``--scenario steps``: the step-response study on the configured arm."""
     # imported here: the tracking scenario's start-up stays as light as before
     from cnf_fuzzy_ros.apps.design import draw_step_figure
-    from cnf_fuzzy_ros.core import step_response
+    from cnf_fuzzy_ros.campaigns import step_response
     import os
     if args.controller is not None:
         raise ConfigError([f'--controller {args.controller!r}: --scenario steps runs every '

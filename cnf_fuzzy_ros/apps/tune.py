@@ -26,9 +26,8 @@ import time
 
 from cnf_fuzzy_ros.campaigns import study_storage, tuning
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
-from cnf_fuzzy_ros.core.schema import shipped_file
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.params.schema import ConfigError, make_config, read_parameter_file, shipped_file
 from cnf_fuzzy_ros.report.outputs import output_problems
 
 PROG = 'cnf_fuzzy_tune'
@@ -195,8 +194,8 @@ def _storage_label(url):
 
 def _evaluator():
     if tuning.batch_runner() is not None:
-        return 'campaigns.batch_simulation.run_batch'
-    return 'a loop over core.simulation.simulate'
+        return 'sim.batch_simulation.run_batch'
+    return 'a loop over sim.simulation.simulate'
 
 
 def prepare(args):

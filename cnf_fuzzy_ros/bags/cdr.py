@@ -5,18 +5,19 @@ Messages of one publisher share their layout (length, joint names, array label),
 message per layout is parsed, its field offsets are checked against rosbags'
 deserializer, and the numbers of all messages whose other bytes are the same are taken
 as arrays at once.  A message that differs is deserialized on its own.  Joint states
-are mapped by joint name (core.joint_order.JointOrder) into the configured joint order.
+are mapped by joint name (wire.joint_order.JointOrder) into the configured joint order.
 
-The field offsets come from bags.cdr_layout, which also writes such messages.
+The field offsets come from wire.cdr_layout, which also writes such messages.
 """
 
 import struct
 
-from cnf_fuzzy_ros.bags.cdr_layout import _CDR_LE, _joint_state_fields, _multiarray_fields
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import TYPESTORE
-from cnf_fuzzy_ros.core import topic_contract
-from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
+from cnf_fuzzy_ros.wire import topic_contract
+from cnf_fuzzy_ros.wire.cdr_layout import _joint_state_fields, _multiarray_fields
+from cnf_fuzzy_ros.wire.cdr_primitives import CDR_LE
+from cnf_fuzzy_ros.wire.joint_order import JointOrder, MissingJoints
 import numpy as np
 from rosbags.typesys import get_typestore
 
@@ -72,7 +73,7 @@ class TopicDecoder:
 
     def _fields(self, raw, finder):
         try:
-            return finder(raw) if bytes(raw[:4]) == _CDR_LE else None
+            return finder(raw) if bytes(raw[:4]) == CDR_LE else None
         except struct.error:
             return None
 

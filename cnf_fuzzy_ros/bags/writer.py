@@ -25,8 +25,8 @@ import os
 import struct
 import sys
 
-from cnf_fuzzy_ros.core import topic_contract
-from cnf_fuzzy_ros.core.joint_order import JointOrder
+from cnf_fuzzy_ros.wire import topic_contract
+from cnf_fuzzy_ros.wire.joint_order import JointOrder
 import numpy as np
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime
@@ -298,7 +298,7 @@ def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
     One message per default topic per sample k, stamped t_k = k dt (sim time) and
     received at ``start_ns`` + t_k: the joint state (effort: the torque applied over the
     last period, as plant_sim publishes it), the plant's uncertainty, /clock, the
-    reference point, the internals row (core.topic_contract.internals_fields(n); fhat
+    reference point, the internals row (wire.topic_contract.internals_fields(n); fhat
     and the compute time from ``series.extra`` when present, else zeros) and the command.
     ``joints`` names the n joints of the series' (N, n) columns.  The joint states name
     ``state_names`` (default: ``joints``; other joints and any order are allowed, their
@@ -380,7 +380,7 @@ def internals_rows(series, stamps_ns, dt):
     """
     Return the internals data of every sample of ``series``, shape (N, 10 n + 5).
 
-    Placed by name through core.topic_contract.internals_index(n), n the series' joint
+    Placed by name through wire.topic_contract.internals_index(n), n the series' joint
     count; row k answers the joint state stamped ``stamps_ns[k]``.  e = q - q_ref and
     edot = qdot - qdot_ref, as the controller computes them.
     """

@@ -24,10 +24,10 @@ import time
 
 from cnf_fuzzy_ros.bags.run_reading import read_run
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command, write_run_series
-from cnf_fuzzy_ros.core import topic_contract
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import run_entry, simulate
+from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
+from cnf_fuzzy_ros.sim.simulation import run_entry, simulate
+from cnf_fuzzy_ros.wire import topic_contract
 
 ANALYSIS_TARGET_S = 2.0
 

@@ -28,9 +28,9 @@ import subprocess
 import sys
 import time
 
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS, equation_step, TrackingController
-from cnf_fuzzy_ros.core.schema import make_config, shipped_file, SOURCE_ROOT
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
+from cnf_fuzzy_ros.params.schema import make_config, shipped_file, SOURCE_ROOT
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 
 TARGETS = {'controller_step_us_median': 10.0, 'paper_run_wall_s_median': 0.2,

@@ -3,9 +3,9 @@ Throughput of the batch simulator against single runs, measured in the same proc
 
 ``python -m cnf_fuzzy_ros.benchmarks.campaign_bench [--runs 1000] [--duration 20]
 [--single-sample 20] [--out PATH]`` prints a JSON record: N paper-arm runs through
-campaigns.batch_simulation.run_batch (the four controllers in turn, each run with its
+sim.batch_simulation.run_batch (the four controllers in turn, each run with its
 own model error sampled from +-20 % inertia and +-50 % friction), against a sample of
-the same runs through core.simulation.simulate one by one, scaled to N (the JSON says
+the same runs through sim.simulation.simulate one by one, scaled to N (the JSON says
 so).  The sample takes runs of every controller (:func:`sample_per_controller`), and
 each controller's time is scaled to its own runs before the sum
 (:func:`scaled_to_batch`): the controllers cost differently, so a pooled scale would
@@ -24,11 +24,11 @@ import sys
 import time
 
 from cnf_fuzzy_ros.benchmarks.bench import load_average, machine_block, out_problem
-from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.sim.batch_simulation import run_batch
+from cnf_fuzzy_ros.sim.simulation import simulate
 
 #: The issue's targets for 1000 runs of 20 s at 1 kHz.
 TARGETS = {'batch_wall_s': 30.0, 'speedup': 10.0}

@@ -6,7 +6,7 @@ DDS measurements of the ROS nodes, for ``cnf_fuzzy_bench --ros`` (issue 11's set
 floor is measured beside what it bounds:
 
 * ``floor``: a bare JointState -> Float64MultiArray round trip between two rclpy
-  processes on the events executor (benchmarks/ping_pong.py);
+  processes on the events executor (ros/ping_pong.py);
 * ``pair_lockstep``: the plant (here, a PlantNode, so its counters and timings can be
   read) and the controller (its own process) alone: the reference is one window over the
   whole run, published once from here before t_0 (the controller's watchdog.timeout is
@@ -45,18 +45,17 @@ import tempfile
 import time
 
 from cnf_fuzzy_ros.apps.bringup import extra_specs, node_specs, recorded_counts
-from cnf_fuzzy_ros.apps.node_processes import NodeProcesses, signal_group
 from cnf_fuzzy_ros.bags.completeness import RunRates
 from cnf_fuzzy_ros.benchmarks.bench import robot_file, UR5E_URDF
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import CONTROLLER, default_config, load_config, PLANT
-from cnf_fuzzy_ros.core.schema import TRAJECTORY
-from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, internals_index
-from cnf_fuzzy_ros.core.topic_contract import JOINT_REFERENCE, split_ns, stamp_ns
+from cnf_fuzzy_ros.orchestration.node_processes import NodeProcesses, signal_group
+from cnf_fuzzy_ros.params.schema import CONTROLLER, default_config, load_config, PLANT, TRAJECTORY
 from cnf_fuzzy_ros.ros.environment import ros_environment
 from cnf_fuzzy_ros.ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros.transport import executor_name, EXECUTOR_VARIABLE, make_executor
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, set_thread_priority, time_msg
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.wire.topic_contract import CONTROLLER_INTERNALS, internals_index
+from cnf_fuzzy_ros.wire.topic_contract import JOINT_REFERENCE, split_ns, stamp_ns
 import rclpy
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -337,7 +336,7 @@ def bench_bringup(config, env, duration=20.0, record=True):
     return transport
 
 
-PING_PONG = [sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.ping_pong']
+PING_PONG = [sys.executable, '-m', 'cnf_fuzzy_ros.ros.ping_pong']
 
 
 def bench_ping_pong(env, count=5000):

@@ -1,5 +1,5 @@
 """
-Distributions of model error (core.model_error.ModelError) for Monte Carlo and tuning.
+Distributions of model error (model.model_error.ModelError) for Monte Carlo and tuning.
 
 A YAML mapping of ModelError field -> one distribution, e.g.::
 
@@ -23,9 +23,9 @@ chunking or the number of workers.
 from dataclasses import fields
 import math
 
-from cnf_fuzzy_ros.core.model_error import (ModelError, NOISES, NON_NEGATIVE_SCALES,
-                                            OFFSETS, POSITIVE_SCALES)
-from cnf_fuzzy_ros.core.schema import ConfigError
+from cnf_fuzzy_ros.model.model_error import ModelError, NOISES, NON_NEGATIVE_SCALES, OFFSETS
+from cnf_fuzzy_ros.model.model_error import POSITIVE_SCALES
+from cnf_fuzzy_ros.params.schema import ConfigError
 import numpy as np
 import yaml
 

@@ -4,7 +4,7 @@ Monte Carlo over model error: N runs per controller and configuration, percentil
 Run i of a campaign (0-based) plays against the plant of ModelError sample i of the
 seed (campaigns.distributions: ``default_rng([seed, i])``), the same for every
 controller and configuration, so the comparison is paired: each controller meets the
-same N perturbed arms.  The runs go through campaigns.batch_simulation.run_batch in
+same N perturbed arms.  The runs go through sim.batch_simulation.run_batch in
 chunks, in-process or on a Dask cluster (campaigns.scale_out), and the results do not
 depend on the chunking or the number of workers.
 
@@ -12,7 +12,7 @@ Percentiles (p50, p95, p99, max; numpy's linear interpolation) are taken per joi
 the runs that did not diverge; the diverged runs are counted apart.  The worst runs
 (highest worst-joint RMS error, and every diverged run) are kept as reproducible cases:
 seed, run index, the sampled ModelError and the metrics, which ``--replay`` re-runs
-singly through core.simulation.simulate.
+singly through sim.simulation.simulate.
 """
 
 from dataclasses import dataclass
@@ -25,15 +25,14 @@ import os
 
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.campaigns.scale_out import map_runs
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.model_error import ModelError
-from cnf_fuzzy_ros.core.result_tolerance import chatters, tolerance_for
-from cnf_fuzzy_ros.core.schema import ConfigError, make_config, read_parameter_file
-from cnf_fuzzy_ros.core.schema import shipped_file
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.evaluation.result_tolerance import chatters, tolerance_for
+from cnf_fuzzy_ros.model.model_error import ModelError
+from cnf_fuzzy_ros.params.schema import ConfigError, make_config, read_parameter_file, shipped_file
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 
-#: Metrics of every run kept by a campaign (core.metrics names, one value per joint).
+#: Metrics of every run kept by a campaign (evaluation.metrics names, one value per joint).
 METRICS = ('rms_error', 'max_abs_error_after_5s', 'torque_total_variation',
            'torque_limit_fraction')
 #: Statistic name -> percentile over the non-diverged runs.
@@ -70,7 +69,7 @@ class ConfigSource:
     values: tuple     # sorted (name, value) pairs, hashable
 
     def config(self):
-        """Return the validated core.schema Config (built once per process)."""
+        """Return the validated params.schema Config (built once per process)."""
         return _config_of(self.values)
 
     def as_dict(self):
@@ -200,7 +199,7 @@ def run_chunk(campaign, chunk):
     Pure: the same chunk gives the same results on any worker.
     """
     # imported here: the batch kernels compile when loaded, the tables below need none
-    from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
+    from cnf_fuzzy_ros.sim.batch_simulation import run_batch
     configs, names, errors = [], [], []
     for pair, run in chunk:
         source, name = campaign.pairs[pair]
@@ -294,7 +293,7 @@ def worst_cases(campaign, by_pair, command_prefix):
 
 def replay_case(case):
     """
-    Re-run one case singly (core.simulation.simulate); returns its run entry.
+    Re-run one case singly (sim.simulation.simulate); returns its run entry.
 
     The configuration is read again from its file (and URDF); ``config_changed`` in the
     entry says whether the file's sha256 differs from the one recorded.
@@ -313,7 +312,7 @@ def metric_differences(recorded, replayed):
     """
     Return the (metric, joint, recorded, replayed) that differ beyond their tolerance.
 
-    The tolerance is core/result_tolerance's for the recorded run's regime: 1e-9 for a
+    The tolerance is evaluation/result_tolerance's for the recorded run's regime: 1e-9 for a
     smooth run, the measured round-off spread for a chattering one (a replay on another
     processor is not bit for bit).
     """

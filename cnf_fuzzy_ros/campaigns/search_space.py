@@ -1,7 +1,7 @@
 """
 A tuner's search space: schema parameters with ranges, read from YAML and checked first.
 
-The file has one key, ``parameters``: a mapping of core.schema parameter names to
+The file has one key, ``parameters``: a mapping of params.schema parameter names to
 ranges (config/search_spaces/paper_arm.yaml), entries such as::
 
       control.alpha: {low: 1.0, high: 30.0, log: true, per_joint: true}
@@ -9,22 +9,22 @@ ranges (config/search_spaces/paper_arm.yaml), entries such as::
       control.accel_limit: {low: 10.0, high: 500.0, step: 10.0}
       fuzzy.structure: {choices: [paper, per_joint]}
 
-A per-joint parameter (core.schema ``per_joint``) is either one value for every joint
+A per-joint parameter (params.schema ``per_joint``) is either one value for every joint
 (the default) or, with ``per_joint: true``, one Optuna parameter per joint, named
-``NAME[i]``.  A list parameter of fixed length (core.schema ``length``: the five
+``NAME[i]``.  A list parameter of fixed length (params.schema ``length``: the five
 ``fuzzy.centers`` or ``fuzzy.theta_initial`` entries) is tuned with ``per_entry: true``,
 one Optuna parameter per entry, ``NAME[k]``, each in the same range::
 
       fuzzy.theta_initial: {low: -50.0, high: 50.0, per_entry: true}
 
-Every problem is a core.schema.ConfigError naming the entry and the rule, raised before
+Every problem is a params.schema.ConfigError naming the entry and the rule, raised before
 any trial runs.
 """
 
 from dataclasses import dataclass
 import math
 
-from cnf_fuzzy_ros.core.schema import check_value, ConfigError, CONTROLLER, PLANT, SPECS
+from cnf_fuzzy_ros.params.schema import check_value, ConfigError, CONTROLLER, PLANT, SPECS
 import yaml
 
 RANGE_KEYS = frozenset({'low', 'high', 'log', 'step', 'per_joint', 'per_entry'})
@@ -101,7 +101,7 @@ def _dimension(name, entry):
     where = f"search space entry '{name}'"
     spec = SPECS.get(name)
     if spec is None:
-        raise ConfigError([f'{where}: unknown parameter (not in core/schema.py)'])
+        raise ConfigError([f'{where}: unknown parameter (not in params/schema.py)'])
     if not tunable(spec):
         raise ConfigError([f"{where}: cannot be tuned (only the controller's own parameters "
                            'are: not the plant, reference, metrics or node settings)'])

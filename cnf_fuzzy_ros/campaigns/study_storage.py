@@ -18,7 +18,7 @@ the public path.
 import json
 import warnings
 
-from cnf_fuzzy_ros.core.schema import ConfigError
+from cnf_fuzzy_ros.params.schema import ConfigError
 
 
 def open_storage(url):

@@ -17,8 +17,8 @@ fraction is 0 by construction; its RMS and max|e| then say whether a motion that
 the error bounds with that torque budget exists on this arm, from this start.  It is an
 achievable point (an upper bound of the least torque the start needs), not a proof of a
 floor: a better-timed motion may need less.  The runs use the paper's arm, friction,
-torque limit, reference and initial state unchanged (core.plant.ArmPlant with the
-config's model and F, core.reference.Reference, core.metrics.compute_metrics).
+torque limit, reference and initial state unchanged (sim.plant.ArmPlant with the
+config's model and F, sim.reference.Reference, evaluation.metrics.compute_metrics).
 
     python -m cnf_fuzzy_ros.campaigns.torque_bound --json docs/tuning_torque_bound/witness.json
 """
@@ -29,13 +29,13 @@ import math
 import os
 import sys
 
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.core.metrics import compute_metrics
-from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import ConfigError, load_config
-from cnf_fuzzy_ros.core.simulation import build_series
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.evaluation.metrics import compute_metrics
+from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.params.schema import ConfigError, load_config
+from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.sim.simulation import build_series
 
 PROG = 'cnf_fuzzy_torque_bound'
 #: Torque budgets (fractions of the torque limit) and loop gains the sweep runs.
@@ -71,7 +71,7 @@ def run_witness(cfg, alpha, fraction, duration=None):
     Run the witness on the config's arm, F, reference and start; return its metrics entry.
 
     The entry has ``alpha``, ``fraction``, ``status`` and each of :data:`KEPT` per joint
-    (core.metrics.compute_metrics against the config's torque limit; ``max_abs_torque``
+    (evaluation.metrics.compute_metrics against the config's torque limit; ``max_abs_torque``
     from the series).
     """
     model = TwoLinkArm.from_config(cfg)

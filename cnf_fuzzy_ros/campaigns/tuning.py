@@ -4,7 +4,7 @@ The tuner's core (``cnf_fuzzy_tune``): an Optuna study over a search space of sc
 A trial is one point of the search space (campaigns.search_space) on top of a base
 configuration.  Its runs -- one per sampled model error, or one nominal run -- are
 simulated together with the other trials of its batch (:func:`evaluate_configs`), and
-scored by terms taken from the run metrics (core.metrics): ``rms_error``,
+scored by terms taken from the run metrics (evaluation.metrics): ``rms_error``,
 ``torque_total_variation``, ``torque_limit_fraction`` and ``max_abs_error_after_5s``,
 each the worst joint (``NAME``) or one joint (``NAME[i]``, 0-based), and over the model
 errors the worst run or the 95th percentile.
@@ -32,7 +32,7 @@ import time
 import warnings
 
 from cnf_fuzzy_ros.campaigns.study_storage import add_trials
-from cnf_fuzzy_ros.core.schema import ConfigError, make_config
+from cnf_fuzzy_ros.params.schema import ConfigError, make_config
 import numpy as np
 
 #: The metrics a term can use (one value per joint in every run entry).
@@ -179,9 +179,9 @@ def base_config(base_values):
 
 
 def batch_runner():
-    """Return campaigns.batch_simulation.run_batch, or None where it is not available."""
+    """Return sim.batch_simulation.run_batch, or None where it is not available."""
     try:
-        from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
+        from cnf_fuzzy_ros.sim.batch_simulation import run_batch
     except ImportError:
         return None
     return run_batch
@@ -191,9 +191,9 @@ def evaluate_configs(configs, duration, model_errors=None):
     """
     Simulate every config once per model error; return ``entries[config][run]``.
 
-    One call of campaigns.batch_simulation.run_batch when that module exists (same
-    results as single runs, faster), else a loop over core.simulation.simulate; each
-    entry is core.simulation.run_entry's.  Every config names its controller.
+    One call of sim.batch_simulation.run_batch when that module exists (same
+    results as single runs, faster), else a loop over sim.simulation.simulate; each
+    entry is sim.simulation.run_entry's.  Every config names its controller.
     """
     errors = [None] if not model_errors else list(model_errors)
     run_configs = [cfg for cfg in configs for _ in errors]
@@ -203,7 +203,7 @@ def evaluate_configs(configs, duration, model_errors=None):
         entries = run_batch(run_configs, None, duration,
                             None if model_errors is None else run_errors)
     else:
-        from cnf_fuzzy_ros.core.simulation import simulate
+        from cnf_fuzzy_ros.sim.simulation import simulate
         entries = []
         for cfg, error in zip(run_configs, run_errors):
             extra = {} if error is None else {'model_error': error}
@@ -599,7 +599,7 @@ def parameter_file(setup, trial, command, study_name, storage_label):
     The header records the command that made it, the study and the trial, and the
     trial's scores.  The file loads like config/tuned.yaml (schema.load_config).
     """
-    from cnf_fuzzy_ros.core.schema import _yaml_value, defaults
+    from cnf_fuzzy_ros.params.schema import _yaml_value, defaults
     paper = defaults()
     values = dict(setup.base_values)
     overrides = best_overrides(setup, trial)

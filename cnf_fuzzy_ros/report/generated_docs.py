@@ -17,7 +17,7 @@ import os
 import re
 
 from cnf_fuzzy_ros.campaigns.torque_bound import BOUNDS as TUNER_TARGET
-from cnf_fuzzy_ros.core.claims import claims_markdown
+from cnf_fuzzy_ros.evaluation.claims import claims_markdown
 from cnf_fuzzy_ros.report.outputs import metrics_markdown
 
 COMMAND = 'python -m cnf_fuzzy_ros.apps.regenerate_docs'
@@ -304,9 +304,9 @@ def ros_rows(ros, ur5e_dds=()):
 
 
 def set_point_design_table(path):
-    """Render the set-point design table of a cnf_fuzzy_design JSON (core/cnf_design.py)."""
+    """Render the set-point design table of a cnf_fuzzy_design JSON (control/cnf_design.py)."""
     def render(root):
-        from cnf_fuzzy_ros.core.cnf_design import design_table
+        from cnf_fuzzy_ros.control.cnf_design import design_table
         return design_table(_load_json(root, path))
     return render
 
@@ -314,7 +314,7 @@ def set_point_design_table(path):
 def step_study_verdicts(paths):
     """Render the step study's verdict table of each arm's steps.json, arm after arm."""
     def render(root):
-        from cnf_fuzzy_ros.core.step_response import claims_markdown
+        from cnf_fuzzy_ros.campaigns.step_response import claims_markdown
         return claims_markdown([row for path in paths
                                 for row in _load_json(root, path)['claims']])
     return render
@@ -323,7 +323,7 @@ def step_study_verdicts(paths):
 def step_study_runs(paths, multiples=(1.0,)):
     """Render each arm's step measurements at ``multiples`` x r_max, one table per arm."""
     def render(root):
-        from cnf_fuzzy_ros.core.step_response import runs_markdown
+        from cnf_fuzzy_ros.campaigns.step_response import runs_markdown
         parts = []
         for path in paths:
             document = _load_json(root, path)

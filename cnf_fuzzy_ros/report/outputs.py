@@ -3,7 +3,7 @@
 import json
 import os
 
-from cnf_fuzzy_ros.core.claims import claims_markdown, evaluate_claims
+from cnf_fuzzy_ros.evaluation.claims import claims_markdown, evaluate_claims
 from cnf_fuzzy_ros.report.figures import draw_figures, FIGURES
 import numpy as np
 

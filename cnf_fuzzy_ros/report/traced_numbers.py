@@ -12,7 +12,7 @@ fails on any that is untraced.  The rule:
   7, law 2, joint 1, E4), ordinal list markers, version strings (Python 3.11, ROS 2)
   and digits inside names (q2, UR5e, float64, ur5e.yaml).
 * A constant: a number equal to a value of ``config/paper.yaml`` or of the schema
-  (``core/schema.py``: ``default``, ``any_arm``, ``minimum``, ``maximum``), a bound the
+  (``params/schema.py``: ``default``, ``any_arm``, ``minimum``, ``maximum``), a bound the
   tuner and the Monte Carlo goal are given in the code, a numeric literal of a Python file the same
   unit of prose names (a test's tolerance, a scenario's rate), or a phrase or pattern of
   the allow-list (``docs/paper_constants.yaml``: the paper's and the units' constants,
@@ -244,7 +244,7 @@ def allowed_spans(text, entries):
 
 
 def named_sources(raw):
-    """Return the Python files of this repository a unit of prose names (core/claims.py)."""
+    """Return the Python files of this repository a unit of prose names (evaluation/claims.py)."""
     found = []
     for match in _SOURCE.finditer(raw):
         for base in ('', 'cnf_fuzzy_ros'):
@@ -348,7 +348,7 @@ def configuration_constants(root):
     """
     from cnf_fuzzy_ros.campaigns.montecarlo import robustness_markdown
     from cnf_fuzzy_ros.campaigns.torque_bound import BOUNDS
-    from cnf_fuzzy_ros.core.schema import SCHEMA
+    from cnf_fuzzy_ros.params.schema import SCHEMA
     with open(os.path.join(root, 'config', 'paper.yaml'), encoding='utf-8') as stream:
         values = _numbers_in(yaml.safe_load(stream))
     for spec in SCHEMA:

@@ -13,9 +13,9 @@ messages is safety.guarded_controller: inputs checked and counted, each state pa
 with the reference at its stamp (the stored point, or the quintic between the two that
 bracket it; in lockstep the step waits until a point at or after it is known), dt from
 the stamps, commands never NaN and within control.torque_limit.  The reference is
-taken serialized and read by safety.trajectory_cdr (a 101-point window costs ~0.15 ms
+taken serialized and read by wire.trajectory_cdr (a 101-point window costs ~0.15 ms
 there instead of ~4 ms of rclpy message conversion, a stall of the control loop).
-/joint_states too is taken serialized, read by safety.joint_state_cdr (the callback
+/joint_states too is taken serialized, read by wire.joint_state_cdr (the callback
 costs ~30 us less per state than with rclpy's message) into the same fields of the
 same types, so the commands are those of the deserialized message, bit for bit.  A
 message in another encoding than little-endian CDR (big endian, XCDR2) goes through
@@ -63,20 +63,20 @@ zero effort once, as ros2_control's effort controller does on deactivation.
 import sys
 import time
 
-from cnf_fuzzy_ros.core.schema import ConfigError, CONTROLLER
-from cnf_fuzzy_ros.core.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, internals_fields
-from cnf_fuzzy_ros.core.topic_contract import internals_label, JOINT_REFERENCE, JOINT_STATES
-from cnf_fuzzy_ros.core.topic_contract import stamp_ns
+from cnf_fuzzy_ros.params.schema import ConfigError, CONTROLLER
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
 from cnf_fuzzy_ros.ros.transport import apply_thread_priority, joint_states_qos
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, ROBOT_DESCRIPTION
 from cnf_fuzzy_ros.ros.transport import ROBOT_DESCRIPTION_QOS, run_node, STATE_QOS
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController, THROTTLE_REJECTED
 from cnf_fuzzy_ros.safety.input_validation import RejectedInput
-from cnf_fuzzy_ros.safety.joint_state_cdr import JointStateFields, JointStateReader
-from cnf_fuzzy_ros.safety.trajectory_cdr import CdrEncodingError, CdrError, checked_points
-from cnf_fuzzy_ros.safety.trajectory_cdr import WindowReader
 from cnf_fuzzy_ros.safety.watchdog import ERROR, OK, WARN
+from cnf_fuzzy_ros.wire.joint_state_cdr import JointStateFields, JointStateReader
+from cnf_fuzzy_ros.wire.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, internals_fields
+from cnf_fuzzy_ros.wire.topic_contract import internals_label, JOINT_REFERENCE, JOINT_STATES
+from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
+from cnf_fuzzy_ros.wire.trajectory_cdr import CdrEncodingError, CdrError, checked_points
+from cnf_fuzzy_ros.wire.trajectory_cdr import WindowReader
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration

@@ -13,7 +13,7 @@ same state and stamp) and, when simulated time is in use, /clock; takes effort c
 on /effort_controller/commands
 (std_msgs/Float64MultiArray, one entry per joint in the configured order), clamped to
 control.torque_limit.  The commands come serialized and their data is read from the
-CDR bytes (bags.cdr_layout.multiarray_data; another encapsulation goes through rclpy's
+CDR bytes (wire.cdr_layout.multiarray_data; another encapsulation goes through rclpy's
 deserialize_message), a fifth of the cost of rclpy's conversion to a Python message.
 A non-finite, wrong-length or unreadable command is rejected and counted; the last
 good one is held.
@@ -47,7 +47,7 @@ stall of a lockstep_timeout per state, seen in 1 of 3 benchmark runs); it goes o
 every CLOCK_REPEAT_S while the state waits.  With no new subscriber nothing is
 repeated, so a slow step under load puts no second tick in a bag.  Joint
 states, F and /clock are serialized once and then rewritten in place each period
-(bags.cdr_layout.FixedLayout), a third of the cost of converting a Python message.
+(wire.cdr_layout.FixedLayout), a third of the cost of converting a Python message.
 While simulation.paused is true the plant does not advance (nor start t_0).  t_0 comes
 once simulation.wait_for_subscribers joint state subscribers and a command publisher
 are matched, and each subscriber of its topics that the graph shows is matched too (at
@@ -60,16 +60,16 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout, multiarray_data
-from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
-from cnf_fuzzy_ros.core.schema import clock_decimation, PLANT
-from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT, EFFORT_COMMANDS, JOINT_STATES
-from cnf_fuzzy_ros.core.topic_contract import split_ns
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.params.schema import clock_decimation, PLANT
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
 from cnf_fuzzy_ros.ros.robot_description import node_with_model
 from cnf_fuzzy_ros.ros.transport import apply_thread_priority, PUBLISHER_QOS, QUIET
 from cnf_fuzzy_ros.ros.transport import run_node, STATE_QOS
+from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged
+from cnf_fuzzy_ros.wire.cdr_layout import FixedLayout, multiarray_data
+from cnf_fuzzy_ros.wire.topic_contract import DIVERGED_EXIT, EFFORT_COMMANDS, JOINT_STATES
+from cnf_fuzzy_ros.wire.topic_contract import split_ns
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -177,7 +177,7 @@ class PlantNode(Node):
         """
         Step a spare plant once, so that the first real step is as fast as the others.
 
-        A URDF arm's first step loads its compiled kernels (Numba, core/plant.py): half a
+        A URDF arm's first step loads its compiled kernels (Numba, sim/plant.py): half a
         second here, which at t_0 would be a late realtime period or a stalled lockstep.
         """
         try:

@@ -36,9 +36,9 @@ import time
 
 from cnf_fuzzy_ros.bags.writer import BagWriteError, BagWriter, CONTROLLER_KEY
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, JOINTS_KEY, qos_from_profile, STORAGES
-from cnf_fuzzy_ros.core.schema import ConfigError
-from cnf_fuzzy_ros.core.topic_contract import TOPIC_TYPES
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.ros.transport import run_node
+from cnf_fuzzy_ros.wire.topic_contract import TOPIC_TYPES
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType

@@ -22,7 +22,7 @@ import signal
 import sys
 import time
 
-from cnf_fuzzy_ros.core.schema import ConfigError, SPECS
+from cnf_fuzzy_ros.params.schema import ConfigError, SPECS
 from cnf_fuzzy_ros.ros.transport import QUIET, ROBOT_DESCRIPTION, ROBOT_DESCRIPTION_QOS
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException

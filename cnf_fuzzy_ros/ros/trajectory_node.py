@@ -43,12 +43,12 @@ import math
 import sys
 
 from builtin_interfaces.msg import Duration
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import ConfigError, single_point_clock_problems, TRAJECTORY
-from cnf_fuzzy_ros.core.topic_contract import CLOCK, JOINT_REFERENCE, split_ns, stamp_ns
+from cnf_fuzzy_ros.params.schema import ConfigError, single_point_clock_problems, TRAJECTORY
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
 from cnf_fuzzy_ros.ros.robot_description import node_with_model
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, run_node, time_msg
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.wire.topic_contract import CLOCK, JOINT_REFERENCE, split_ns, stamp_ns
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy

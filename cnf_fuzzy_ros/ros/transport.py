@@ -33,10 +33,10 @@ import signal
 import sys
 
 from builtin_interfaces.msg import Time
-from cnf_fuzzy_ros.core.schema import ConfigError
-from cnf_fuzzy_ros.core.topic_contract import split_ns
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.ros.environment import ParentWatch
 from cnf_fuzzy_ros.ros.parameters import refuse_start
+from cnf_fuzzy_ros.wire.topic_contract import split_ns
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor

@@ -20,15 +20,15 @@ None or one of the THROTTLE_* periods), watchdog switches also to ``on_change()`
 
 import time
 
-from cnf_fuzzy_ros.core.controllers import TrackingController
-from cnf_fuzzy_ros.core.topic_contract import internals_row, JOINT_REFERENCE, JOINT_STATES
-from cnf_fuzzy_ros.core.topic_contract import stamp_ns
+from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.safety.adaptive_state import ThetaFile
 from cnf_fuzzy_ros.safety.input_validation import JointStateInput, ReferenceInput, RejectedInput
 from cnf_fuzzy_ros.safety.input_validation import RejectionCounter
 from cnf_fuzzy_ros.safety.reference_buffer import ReferenceBuffer, step_dt
 from cnf_fuzzy_ros.safety.watchdog import change_message, diagnostic_status, limit_output
 from cnf_fuzzy_ros.safety.watchdog import safe_output, Watchdog
+from cnf_fuzzy_ros.wire.topic_contract import internals_row, JOINT_REFERENCE, JOINT_STATES
+from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
 import numpy as np
 
 __all__ = ['GuardedController', 'THROTTLE_REJECTED', 'THROTTLE_SAVE_FAILED']

@@ -13,7 +13,7 @@ ROS-free: the controller node passes message fields in and gets floats back, or 
 - Stamps must increase: an older stamp is 'stamp_backwards', an equal one 'duplicate'.
 - Values beyond ``plausible_limit`` are 'implausible' (a stuck encoder or garbage).
 - Serialized bytes that are not a message of the topic's type (truncated, counts
-  beyond the end: safety.joint_state_cdr, safety.trajectory_cdr) are 'malformed'.
+  beyond the end: wire.joint_state_cdr, wire.trajectory_cdr) are 'malformed'.
 """
 
 from array import array
@@ -22,7 +22,7 @@ import math
 from operator import itemgetter
 import sys
 
-from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
+from cnf_fuzzy_ros.wire.joint_order import JointOrder, MissingJoints
 
 REASONS = ('empty', 'length_mismatch', 'missing_joint', 'non_finite', 'implausible',
            'stamp_backwards', 'duplicate', 'reference_joint_names', 'reference_values',

@@ -1,5 +1,5 @@
 # Search space of cnf_fuzzy_tune for the paper arm (config/paper.yaml as the base).
-# Names are core/schema.py parameters; log: true samples the logarithm (the gains span
+# Names are params/schema.py parameters; log: true samples the logarithm (the gains span
 # decades); per_joint: true gives each joint its own Optuna parameter (NAME[0], NAME[1]).
 # Why these: the paper run's error comes from a low loop gain (alpha) against joint 2's
 # friction and from a slow fuzzy adaptation (gamma, width of the sets, leakage k1); its

@@ -6,7 +6,7 @@ starts them (the generator on the plant's /clock, the controller on wall time), 
 RUN_S of simulated time.  This process takes every /clock, reference and joint state.
 Oracles, written out here: the ticks every 10 ms of simulated time (1 ms at 1 kHz); the
 windows at the first tick and every 50 ms after, the single points every grid point
-one ahead; lockstep states equal to the offline simulator's (core.simulation), bit for
+one ahead; lockstep states equal to the offline simulator's (sim.simulation), bit for
 bit; in realtime each step's q_d the sine's sample at the state's stamp (the stored
 point: windows arrived in time).  The package's bag rule
 (bags.completeness.expected_counts) must give the same counts.  Single points on a
@@ -15,13 +15,13 @@ clock sparser than their grid are refused at start, with one line.
 
 import time
 
-from cnf_fuzzy_ros.apps.node_processes import node_command
 from cnf_fuzzy_ros.bags.completeness import expected_counts, RunRates
-from cnf_fuzzy_ros.core import topic_contract as tc
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import simulate
-from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX, stamp_ns
+from cnf_fuzzy_ros.orchestration.node_processes import node_command
+from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.sim.simulation import simulate
+from cnf_fuzzy_ros.wire import topic_contract as tc
+from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX, stamp_ns
 import numpy as np
 import pytest
 from ros_isolation import in_process_node

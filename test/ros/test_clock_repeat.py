@@ -15,10 +15,10 @@ state for simulation.lockstep_timeout (30 s here) and the run could not end in t
 import re
 import time
 
-from cnf_fuzzy_ros.apps.node_processes import node_command
 from cnf_fuzzy_ros.benchmarks.ros_bench import whole_run_window
-from cnf_fuzzy_ros.core import topic_contract as tc
-from cnf_fuzzy_ros.core.topic_contract import stamp_ns
+from cnf_fuzzy_ros.orchestration.node_processes import node_command
+from cnf_fuzzy_ros.wire import topic_contract as tc
+from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
 import pytest
 from ros_isolation import in_process_node, spin_until
 

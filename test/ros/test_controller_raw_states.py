@@ -14,9 +14,9 @@ import os
 import random
 import struct
 
-from cnf_fuzzy_ros.core.topic_contract import JOINT_REFERENCE, JOINT_STATES
 from cnf_fuzzy_ros.ros.controller_node import ControllerNode
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
+from cnf_fuzzy_ros.wire.topic_contract import JOINT_REFERENCE, JOINT_STATES
 import pytest
 import rclpy
 from rclpy.parameter import Parameter

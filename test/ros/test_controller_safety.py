@@ -11,9 +11,9 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.core.controllers import TrackingController
-from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX
+from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.safety.adaptive_state import save_theta
+from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest

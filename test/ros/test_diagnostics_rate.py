@@ -15,10 +15,10 @@ RunRates.of_run) must give the same counts.
 
 import time
 
-from cnf_fuzzy_ros.apps.node_processes import node_command
 from cnf_fuzzy_ros.bags.completeness import expected_counts, RunRates
 from cnf_fuzzy_ros.bags.writer import recorder_command
-from cnf_fuzzy_ros.core import topic_contract
+from cnf_fuzzy_ros.orchestration.node_processes import node_command
+from cnf_fuzzy_ros.wire import topic_contract
 import pytest
 from ros_isolation import in_process_node, wait_for_log
 from rosbags.rosbag2 import Reader

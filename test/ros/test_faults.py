@@ -19,8 +19,8 @@ import functools
 import json
 import re
 
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.sim.simulation import simulate
 import fault_scenarios as fs
 import numpy as np
 import pytest

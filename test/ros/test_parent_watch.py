@@ -4,7 +4,7 @@ A node whose starter dies stops by itself (ros.environment.ParentWatch in run_no
 The bringup, the benchmarks and this harness start nodes in sessions of their own, so a
 starter killed with SIGKILL cannot stop them; each node then sees its parent gone and
 stops as on SIGINT.  The starter here is a small Python process that starts one node the
-way apps.node_processes does (child_environment) and is then SIGKILLed.
+way orchestration.node_processes does (child_environment) and is then SIGKILLed.
 """
 
 import os

@@ -11,8 +11,8 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX, stamp_ns
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX, stamp_ns
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy

@@ -15,9 +15,9 @@ import subprocess
 import sys
 import time
 
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest
 from run_comparison import assert_series_equal, differing_metrics, same_to_1e9

@@ -13,10 +13,9 @@ import subprocess
 import sys
 import time
 
-from cnf_fuzzy_ros.core.schema import CONTROLLER, PLANT, SPECS, TRAJECTORY
-from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX
-from cnf_fuzzy_ros.core.topic_contract import stamp_ns
+from cnf_fuzzy_ros.params.schema import CONTROLLER, PLANT, SPECS, TRAJECTORY
 from cnf_fuzzy_ros.ros.parameters import parameters_markdown
+from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX, stamp_ns
 import pytest
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient

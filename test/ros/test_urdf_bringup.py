@@ -15,10 +15,10 @@ import os
 import subprocess
 import sys
 
-from cnf_fuzzy_ros.core import topic_contract
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import make_config, SOURCE_ROOT
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.params.schema import make_config, SOURCE_ROOT
+from cnf_fuzzy_ros.sim.simulation import simulate
+from cnf_fuzzy_ros.wire import topic_contract
 import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores

@@ -14,8 +14,7 @@ import os
 import sys
 import time
 
-from cnf_fuzzy_ros.core.topic_contract import internals_fields, internals_index
-from cnf_fuzzy_ros.core.topic_contract import internals_label
+from cnf_fuzzy_ros.wire.topic_contract import internals_fields, internals_index, internals_label
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.parameter import Parameter

@@ -33,9 +33,9 @@ import argparse
 import sys
 import time
 
-from cnf_fuzzy_ros.core.plant import ArmPlant
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.sim.plant import ArmPlant
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node

@@ -48,11 +48,11 @@ import sys
 import time
 
 from cnf_fuzzy_ros.bags.writer import recorder_command
-from cnf_fuzzy_ros.core.metrics import RunSeries
-from cnf_fuzzy_ros.core.schema import SOURCE_ROOT
-from cnf_fuzzy_ros.core.topic_contract import CONTROLLER_INTERNALS, DIAGNOSTICS, EFFORT_COMMANDS
-from cnf_fuzzy_ros.core.topic_contract import internals_index, joint_fields
+from cnf_fuzzy_ros.evaluation.metrics import RunSeries
+from cnf_fuzzy_ros.params.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.report.figures import draw_figures
+from cnf_fuzzy_ros.wire.topic_contract import CONTROLLER_INTERNALS, DIAGNOSTICS, EFFORT_COMMANDS
+from cnf_fuzzy_ros.wire.topic_contract import internals_index, joint_fields
 from diagnostic_msgs.msg import DiagnosticArray
 from driver_standin import arm_config, broadcast_order
 import numpy as np
@@ -921,7 +921,7 @@ def main(argv=None):
         parser.error(f'--rate {args.rate:g}: must be > 0 [Hz]')
     set_rate(args.rate)
     if ARMS[args.arm].urdf is not None:   # (pytest's session start does it for the tests)
-        from cnf_fuzzy_ros.core import joint_space_kernels
+        from cnf_fuzzy_ros.control import joint_space_kernels
         joint_space_kernels.warm_up()
     only = [name for name in args.only.split(',') if name]
     unknown = [name for name in only if name not in SCENARIOS]

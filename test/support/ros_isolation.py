@@ -8,7 +8,7 @@ subprocesses in their own process group and makes sure every one of them is
 stopped (SIGINT, then SIGKILL) and reaped.
 
 The harness may import only the ROS-free modules of the package under test
-(``cnf_fuzzy_ros.ros.environment``, ``cnf_fuzzy_ros.apps.node_processes``) at import
+(``cnf_fuzzy_ros.ros.environment``, ``cnf_fuzzy_ros.orchestration.node_processes``) at import
 time: conftest.py imports this module before it knows whether rclpy imports, and a
 broken rclpy must be reported by ``rclpy_import_error`` (a CI failure), not crash the
 harness.  Anything that needs rclpy imports it inside the function that uses it.
@@ -19,7 +19,7 @@ import signal
 import subprocess
 import time
 
-from cnf_fuzzy_ros.apps.node_processes import group_alive, signal_group
+from cnf_fuzzy_ros.orchestration.node_processes import group_alive, signal_group
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
 
 DOMAIN_ID_OVERRIDE_VAR = 'CNF_FUZZY_TEST_ROS_DOMAIN_ID'

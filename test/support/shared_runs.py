@@ -3,7 +3,7 @@ One offline closed-loop run per (configuration, controller, duration, dt) in a t
 
 Several tests read the same deterministic run: test_claims' 200 s theta runs of the paper
 configuration are the long runs of the committed docs/offline_paper report, which
-test_generated_docs reproduces.  ``simulate`` here is core.simulation.simulate with the
+test_generated_docs reproduces.  ``simulate`` here is sim.simulation.simulate with the
 result kept under a key of every configuration value, so the second test reads the
 first one's result instead of running the 200 s again.  A run with another uncertainty
 or a model error is not kept (its objects are not part of the key).
@@ -11,7 +11,7 @@ or a model error is not kept (its objects are not part of the key).
 
 import json
 
-from cnf_fuzzy_ros.core import simulation
+from cnf_fuzzy_ros.sim import simulation
 
 _RUNS = {}
 
@@ -27,7 +27,7 @@ def run_key(cfg, controller=None, duration=None, dt=None):
 
 def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
              model_error=None):
-    """Run core.simulation.simulate once per key in this process; return its result."""
+    """Run sim.simulation.simulate once per key in this process; return its result."""
     if uncertainty is not None or model_error is not None:
         return simulation.simulate(cfg, controller, duration, dt, uncertainty, model_error)
     key = run_key(cfg, controller, duration, dt)

@@ -8,10 +8,10 @@ import sys
 
 from cnf_fuzzy_ros.apps import analyze
 from cnf_fuzzy_ros.bags.writer import BagWriter
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.report.figures import FIGURES
+from cnf_fuzzy_ros.sim.simulation import simulate
 import pytest
 from simulated_bag import write_simulated_run
 

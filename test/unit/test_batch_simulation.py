@@ -3,14 +3,14 @@
 import math
 import os
 
-from cnf_fuzzy_ros.campaigns import batch_simulation
-from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
-from cnf_fuzzy_ros.core.controllers import equation_step, TrackingController
-from cnf_fuzzy_ros.core.model_error import ModelError
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import ConfigError, make_config
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import equation_step, TrackingController
+from cnf_fuzzy_ros.model.model_error import ModelError
+from cnf_fuzzy_ros.params.schema import ConfigError, make_config
+from cnf_fuzzy_ros.sim import batch_simulation
+from cnf_fuzzy_ros.sim.batch_simulation import run_batch
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest
 
@@ -119,7 +119,7 @@ def _urdf_oracle(cfg, name, duration, error):
     The law is controllers.equation_step (cnf_law and fuzzy composed as printed) with the
     theta_max bound; the plant is Eq. (1) solved as M qddot = tau + F - h, with M from
     crba and h = C qdot + G from rnea on a model built here from the URDF, scaled as
-    core/model_error.py documents (M, C by s_I, G by s_m), F of Section 3.1 written out,
+    model/model_error.py documents (M, C by s_I, G by s_m), F of Section 3.1 written out,
     RK4 with the configured substeps and the torque held over each tick.  The noise is
     the documented default_rng(seed).standard_normal((ticks, 2 n)) times the deviations.
     Returns (rms_error, iae, torque_total_variation, theta_norm_final, ticks).

@@ -10,8 +10,8 @@ import io
 import os
 
 from cnf_fuzzy_ros.apps import bringup
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-from cnf_fuzzy_ros.core.schema import ConfigError
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.params.schema import ConfigError
 import pytest
 
 

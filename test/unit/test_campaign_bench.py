@@ -3,7 +3,7 @@
 import math
 
 from cnf_fuzzy_ros.benchmarks import campaign_bench
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 import numpy as np
 import pytest
 

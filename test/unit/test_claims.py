@@ -2,10 +2,10 @@
 
 import copy
 
-from cnf_fuzzy_ros.core.claims import (better, claims_markdown, compare, EQUAL_MARGIN,
-                                       evaluate_claims, growth_ratio, LOG_GROWTH_RATIO,
-                                       theta_bounded, theta_envelope, verdict)
-from cnf_fuzzy_ros.core.schema import make_config
+from cnf_fuzzy_ros.evaluation.claims import better, claims_markdown, compare, EQUAL_MARGIN
+from cnf_fuzzy_ros.evaluation.claims import evaluate_claims, growth_ratio, LOG_GROWTH_RATIO
+from cnf_fuzzy_ros.evaluation.claims import theta_bounded, theta_envelope, verdict
+from cnf_fuzzy_ros.params.schema import make_config
 import numpy as np
 import pytest
 import shared_runs

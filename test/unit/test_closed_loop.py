@@ -2,15 +2,15 @@
 
 import math
 
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS, equation_step, TrackingController
-from cnf_fuzzy_ros.core.fuzzy import fuzzy_basis, lyapunov_function
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.core.metrics import assert_finite_metrics
-from cnf_fuzzy_ros.core.plant import ArmPlant
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.simulation import simulate
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance, Uncertainty
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
+from cnf_fuzzy_ros.control.fuzzy import fuzzy_basis, lyapunov_function
+from cnf_fuzzy_ros.evaluation.metrics import assert_finite_metrics
+from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance, Uncertainty
+from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.sim.plant import ArmPlant
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest
 

@@ -1,11 +1,11 @@
-"""The set-point design (core/cnf_design.py, cnf_fuzzy_design): its quantities, its refusals."""
+"""The set-point design (control/cnf_design.py, cnf_fuzzy_design): its quantities, its refusals."""
 
 import json
 import math
 
 from cnf_fuzzy_ros.apps import design as design_cli
-from cnf_fuzzy_ros.core import cnf_design, cnf_law
-from cnf_fuzzy_ros.core.schema import ConfigError, load_config
+from cnf_fuzzy_ros.control import cnf_design, cnf_law
+from cnf_fuzzy_ros.params.schema import ConfigError, load_config
 import numpy as np
 import pytest
 from scipy import linalg

@@ -2,9 +2,9 @@
 
 import os
 
-from cnf_fuzzy_ros.core import cnf_law
-from cnf_fuzzy_ros.core.controllers import TrackingController
-from cnf_fuzzy_ros.core.urdf_model import UrdfArm
+from cnf_fuzzy_ros.control import cnf_law
+from cnf_fuzzy_ros.control.controllers import TrackingController
+from cnf_fuzzy_ros.model.urdf_model import UrdfArm
 import numpy as np
 import pytest
 
@@ -217,9 +217,9 @@ def test_rho_and_saturation_take_broadcast_per_joint_values():
 @pytest.mark.parametrize('name', ['cnf', 'af', 'cnf_af1', 'cnf_af2'])
 def test_the_n_joint_functions_compose_the_four_controllers_of_the_paper_arm(name):
     # the n-joint pieces, set up from the schema defaults alone, against the 2-joint fast path
-    from cnf_fuzzy_ros.core import fuzzy
-    from cnf_fuzzy_ros.core.controllers import CONTROLLERS
-    from cnf_fuzzy_ros.core.schema import defaults
+    from cnf_fuzzy_ros.control import fuzzy
+    from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+    from cnf_fuzzy_ros.params.schema import defaults
     d = defaults()
     n, dt = 2, 1e-3
     kind = CONTROLLERS[name]

@@ -2,9 +2,9 @@
 
 import os
 
-from cnf_fuzzy_ros.core.controllers import CONTROLLERS, equation_step, TrackingController
-from cnf_fuzzy_ros.core.schema import defaults, make_config, SOURCE_ROOT, SPECS
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
+from cnf_fuzzy_ros.params.schema import defaults, make_config, SOURCE_ROOT, SPECS
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest
 

@@ -12,7 +12,7 @@ import importlib
 import os
 import re
 
-from cnf_fuzzy_ros.core.schema import SPECS
+from cnf_fuzzy_ros.params.schema import SPECS
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -127,8 +127,9 @@ def test_readme_points_to_the_paper_summary_and_the_errata():
     assert {'docs/paper.md', 'docs/errata.md'} <= targets
 
 
-CORE_MODULES = ('manipulator', 'uncertainty', 'cnf_law', 'fuzzy', 'controllers', 'reference',
-                'plant', 'simulation', 'claims', 'metrics', 'schema')
+CORE_MODULES = ('model.manipulator', 'model.uncertainty', 'control.cnf_law', 'control.fuzzy',
+                'control.controllers', 'sim.reference', 'sim.plant', 'sim.simulation',
+                'evaluation.claims', 'evaluation.metrics', 'params.schema')
 CODE_SPAN = re.compile(r'`([^`\n]+)`')
 
 
@@ -136,8 +137,8 @@ def core_names():
     """{name: object} of the core modules and of the classes defined in them."""
     names = {}
     for module_name in CORE_MODULES:
-        module = importlib.import_module(f'cnf_fuzzy_ros.core.{module_name}')
-        names[module_name] = module
+        module = importlib.import_module(f'cnf_fuzzy_ros.{module_name}')
+        names[module_name.rpartition('.')[2]] = module
         for attribute, value in vars(module).items():
             if isinstance(value, type) and value.__module__ == module.__name__:
                 names[attribute] = value

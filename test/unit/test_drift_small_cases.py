@@ -7,7 +7,7 @@ tables made from them are not rerun whole.  Each has a *small case* instead
 cnf_fuzzy_ros.apps.regenerate_docs --small-cases`` beside its record): the same command
 at a small size (a few runs, a few tuner trials with the same seed and space, a short
 benchmark).  Here each small case is rerun from the code and compared with the committed
-one by core.result_tolerance.assert_matches: smooth runs to 1e-9, chattering runs per
+one by evaluation.result_tolerance.assert_matches: smooth runs to 1e-9, chattering runs per
 quantity, strings, counts, statuses and verdicts exactly.  The exact-model torque witness
 (campaigns.torque_bound) takes seconds: it is rerun whole against its committed record.
 
@@ -30,7 +30,7 @@ import os
 
 from cnf_fuzzy_ros.apps import regenerate_docs
 from cnf_fuzzy_ros.apps.regenerate_docs import SMALL_CASES
-from cnf_fuzzy_ros.core.result_tolerance import assert_matches, MACHINE_KEYS
+from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches, MACHINE_KEYS
 from cnf_fuzzy_ros.report import generated_docs
 from cnf_fuzzy_ros.report.generated_docs import BLOCKS, blocks_in, DOC_BLOCKS
 import pytest

@@ -1,9 +1,9 @@
 """Properties of the arm model (Eq. (1), Section 1) and the CNF pieces (Eq. (2), Section 2)."""
 
-from cnf_fuzzy_ros.core import cnf_law
-from cnf_fuzzy_ros.core.manipulator import forward_dynamics, TwoLinkArm
-from cnf_fuzzy_ros.core.plant import ArmPlant, paper_arm_acceleration
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.control import cnf_law
+from cnf_fuzzy_ros.model.manipulator import forward_dynamics, TwoLinkArm
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.sim.plant import ArmPlant, paper_arm_acceleration
 import numpy as np
 import pytest
 

@@ -7,10 +7,10 @@ than calling the model or controller code they check.
 
 import math
 
-from cnf_fuzzy_ros.core.controllers import TrackingController
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import make_config
+from cnf_fuzzy_ros.control.controllers import TrackingController
+from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.sim.reference import Reference
 import numpy as np
 
 RNG = np.random.default_rng(20261215)

@@ -1,11 +1,11 @@
-"""bags.cdr_layout.FixedLayout: a message rewritten in place is the message serialized anew."""
+"""wire.cdr_layout.FixedLayout: a message rewritten in place is the message serialized anew."""
 
 import struct
 
 from builtin_interfaces.msg import Time
-from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout, internals_stamp_offset
 from cnf_fuzzy_ros.bags.writer import TYPESTORE
-from cnf_fuzzy_ros.core import topic_contract
+from cnf_fuzzy_ros.wire import topic_contract
+from cnf_fuzzy_ros.wire.cdr_layout import FixedLayout, internals_stamp_offset
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message

@@ -2,8 +2,8 @@
 
 import itertools
 
-from cnf_fuzzy_ros.core import fuzzy
-from cnf_fuzzy_ros.core.schema import defaults
+from cnf_fuzzy_ros.control import fuzzy
+from cnf_fuzzy_ros.params.schema import defaults
 import numpy as np
 import pytest
 

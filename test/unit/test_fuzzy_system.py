@@ -2,10 +2,10 @@
 
 import math
 
-from cnf_fuzzy_ros.core.controllers import TrackingController
-from cnf_fuzzy_ros.core.fuzzy import (adaptive_law_gradient, adaptive_law_leakage, fuzzy_basis,
-                                      fuzzy_basis_of_sum, fuzzy_output, membership)
-from cnf_fuzzy_ros.core.schema import defaults
+from cnf_fuzzy_ros.control.controllers import TrackingController
+from cnf_fuzzy_ros.control.fuzzy import adaptive_law_gradient, adaptive_law_leakage, fuzzy_basis
+from cnf_fuzzy_ros.control.fuzzy import fuzzy_basis_of_sum, fuzzy_output, membership
+from cnf_fuzzy_ros.params.schema import defaults
 import numpy as np
 
 CENTERS = defaults()['fuzzy.centers']

@@ -5,7 +5,7 @@ import os
 import re
 
 from cnf_fuzzy_ros.apps import regenerate_docs, simulate
-from cnf_fuzzy_ros.core.result_tolerance import assert_matches
+from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches
 from cnf_fuzzy_ros.report.generated_docs import BLOCKS, blocks_in, DOC_BLOCKS, render_blocks
 from cnf_fuzzy_ros.report.generated_docs import replace_blocks
 import pytest
@@ -70,7 +70,7 @@ def test_replace_blocks_touches_only_the_named_block():
 @pytest.mark.parametrize('out_dir, arguments', regenerate_docs.OFFLINE_REPORTS)
 def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)   # the report names its config by the path given
-    # the same runs as core.simulation.simulate, each kept: the paper's 200 s theta runs
+    # the same runs as sim.simulation.simulate, each kept: the paper's 200 s theta runs
     # are test_claims' (one run of a deterministic loop, read by both tests)
     monkeypatch.setattr(simulate, 'simulate', shared_runs.simulate)
     fresh_dir = tmp_path / 'report'
@@ -78,7 +78,7 @@ def test_committed_offline_report_equals_a_fresh_run(out_dir, arguments, tmp_pat
     assert simulate.main(args) == 0
     committed = json.loads(_read(os.path.join(out_dir, 'metrics.json')))
     fresh = json.loads((fresh_dir / 'metrics.json').read_text(encoding='utf-8'))
-    # core/result_tolerance: smooth runs to 1e-9, chattering runs per quantity
+    # evaluation/result_tolerance: smooth runs to 1e-9, chattering runs per quantity
     assert_matches(committed, fresh, out_dir)
     assert _masked(_read(os.path.join(out_dir, 'report.md'))) == \
         _masked((fresh_dir / 'report.md').read_text(encoding='utf-8'))

@@ -2,9 +2,9 @@
 
 import math
 
-from cnf_fuzzy_ros.core.schema import make_config
-from cnf_fuzzy_ros.core.topic_contract import INTERNALS_INDEX
+from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
+from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX
 
 MS = 1_000_000   # [ns]
 JOINTS = ['joint1', 'joint2']

@@ -9,7 +9,7 @@ T_{i-1,i} = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i).  Sources: the URDF's header com
 
 import os
 
-from cnf_fuzzy_ros.core.urdf_model import UrdfArm
+from cnf_fuzzy_ros.model.urdf_model import UrdfArm
 import numpy as np
 import pytest
 

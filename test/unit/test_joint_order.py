@@ -1,6 +1,6 @@
 """JointOrder: configured joints found by name in any message order."""
 
-from cnf_fuzzy_ros.core.joint_order import JointOrder, MissingJoints
+from cnf_fuzzy_ros.wire.joint_order import JointOrder, MissingJoints
 import pytest
 
 

@@ -1,5 +1,5 @@
 """
-safety.joint_state_cdr against rclpy's own (de)serialization of sensor_msgs/JointState.
+wire.joint_state_cdr against rclpy's own (de)serialization of sensor_msgs/JointState.
 
 The oracle is rclpy: serialize_message writes the random messages, deserialize_message
 reads them back; the reader must give the same stamp, names and arrays (bit for bit,
@@ -12,10 +12,10 @@ import math
 import random
 import struct
 
-from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout
 from cnf_fuzzy_ros.bags.writer import TYPESTORE
 from cnf_fuzzy_ros.safety.input_validation import JointStateInput, RejectedInput
-from cnf_fuzzy_ros.safety.joint_state_cdr import CdrEncodingError, CdrError, JointStateReader
+from cnf_fuzzy_ros.wire.cdr_layout import FixedLayout
+from cnf_fuzzy_ros.wire.joint_state_cdr import CdrEncodingError, CdrError, JointStateReader
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -93,7 +93,7 @@ def test_random_joint_states_read_as_rclpy_deserializes_them():
 
 
 def test_one_layout_is_decoded_once_and_its_later_messages_read_at_the_offsets():
-    # the plant's own bytes (bags.cdr_layout.FixedLayout), two layouts taking turns
+    # the plant's own bytes (wire.cdr_layout.FixedLayout), two layouts taking turns
     layouts = {2: FixedLayout.joint_state(['joint1', 'joint2']),
                7: FixedLayout.joint_state(JOINTS + ['gripper_joint'])}
     reader = JointStateReader()

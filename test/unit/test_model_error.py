@@ -3,14 +3,14 @@
 import math
 import os
 
-from cnf_fuzzy_ros.core.controllers import TrackingController
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.core.metrics import SERIES_FIELDS
-from cnf_fuzzy_ros.core.model_error import ModelError
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import ConfigError, make_config
-from cnf_fuzzy_ros.core.simulation import simulate
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.control.controllers import TrackingController
+from cnf_fuzzy_ros.evaluation.metrics import SERIES_FIELDS
+from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.model_error import ModelError
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.params.schema import ConfigError, make_config
+from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest
 
@@ -46,7 +46,7 @@ def test_paper_arm_scales_m_and_c_by_inertia_and_g_by_mass():
 
 @pytest.fixture(scope='module')
 def ur5e():
-    from cnf_fuzzy_ros.core.urdf_model import UrdfArm
+    from cnf_fuzzy_ros.model.urdf_model import UrdfArm
     return UrdfArm(urdf_path=UR5E_URDF)
 
 
@@ -189,7 +189,7 @@ def test_the_scaled_urdf_plant_is_what_simulate_integrates():
 
 def test_the_scaled_paper_plant_is_what_simulate_integrates():
     """Each tick of a perturbed paper-arm run equals a textbook RK4 step of the scaled arm."""
-    from cnf_fuzzy_ros.core.manipulator import forward_dynamics
+    from cnf_fuzzy_ros.model.manipulator import forward_dynamics
     cfg = make_config()
     error = ModelError(inertia_scale=0.85, mass_scale=1.2, coulomb_scale=0.5,
                        disturbance_amplitude_scale=1.5)

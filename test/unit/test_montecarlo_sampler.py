@@ -11,7 +11,7 @@ on any machine but a wrong range or law fails them.
 The committed campaigns (regenerate_docs.MONTECARLO_CAMPAIGNS): every stored case's
 model error is the sampler's draw for its run, every stored case (the worst runs of
 each controller and configuration, not only case 1) replays to its committed metrics
-(core.result_tolerance), and runs that are not stored lie within the committed
+(evaluation.result_tolerance), and runs that are not stored lie within the committed
 statistics: below the maximum, below the fifth-worst, and about half of them below p50.
 """
 
@@ -22,10 +22,10 @@ import os
 
 from cnf_fuzzy_ros.apps import regenerate_docs
 from cnf_fuzzy_ros.campaigns import montecarlo
-from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
-from cnf_fuzzy_ros.core import result_tolerance
-from cnf_fuzzy_ros.core.model_error import ModelError
+from cnf_fuzzy_ros.evaluation import result_tolerance
+from cnf_fuzzy_ros.model.model_error import ModelError
+from cnf_fuzzy_ros.sim.batch_simulation import run_batch
 import numpy as np
 import pytest
 from scipy import stats

@@ -4,8 +4,8 @@ import math
 import os
 
 from cnf_fuzzy_ros.apps.simulate import main as simulate_main
-from cnf_fuzzy_ros.core.schema import (ConfigError, defaults, load_config, main, make_config,
-                                       render_parameter_file, SCHEMA)
+from cnf_fuzzy_ros.params.schema import ConfigError, defaults, load_config, main, make_config
+from cnf_fuzzy_ros.params.schema import render_parameter_file, SCHEMA
 import pytest
 
 PAPER_YAML = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'paper.yaml')
@@ -14,7 +14,7 @@ PAPER_YAML = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'pape
 def test_paper_yaml_is_generated_from_the_schema():
     with open(PAPER_YAML, encoding='utf-8') as stream:
         assert stream.read() == render_parameter_file(), \
-            'regenerate: python -m cnf_fuzzy_ros.core.schema --write config/paper.yaml'
+            'regenerate: python -m cnf_fuzzy_ros.apps.parameter_file --write config/paper.yaml'
 
 
 def test_paper_yaml_holds_every_parameter_at_its_paper_value():
@@ -83,12 +83,12 @@ def test_node_section_overrides_the_wildcard(tmp_path):
 
 
 def test_core_settings_name_schema_parameters_and_unknown_ones_are_refused():
-    from cnf_fuzzy_ros.core.controllers import TrackingController
-    from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-    from cnf_fuzzy_ros.core.plant import ArmPlant
-    from cnf_fuzzy_ros.core.reference import Reference
-    from cnf_fuzzy_ros.core.schema import SPECS
-    from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+    from cnf_fuzzy_ros.control.controllers import TrackingController
+    from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+    from cnf_fuzzy_ros.sim.plant import ArmPlant
+    from cnf_fuzzy_ros.sim.reference import Reference
+    from cnf_fuzzy_ros.params.schema import SPECS
+    from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
     for cls in (TrackingController, TwoLinkArm, ArmPlant, Reference, FrictionDisturbance):
         assert set(cls.SETTINGS.values()) <= set(SPECS), cls
     with pytest.raises(TypeError, match='TwoLinkArm: unknown setting.*a4'):
@@ -98,7 +98,7 @@ def test_core_settings_name_schema_parameters_and_unknown_ones_are_refused():
 
 
 def test_a_shipped_file_is_found_in_the_source_tree_or_refused_in_one_line():
-    from cnf_fuzzy_ros.core.schema import shipped_file, SOURCE_ROOT
+    from cnf_fuzzy_ros.params.schema import shipped_file, SOURCE_ROOT
     found = shipped_file('config', 'robots', 'ur5e.urdf')
     assert found == os.path.join(SOURCE_ROOT, 'config', 'robots', 'ur5e.urdf')
     with pytest.raises(ConfigError) as error:

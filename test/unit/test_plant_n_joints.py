@@ -3,10 +3,10 @@
 import math
 import os
 
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged, rk4, rk4_two_joints
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
-from cnf_fuzzy_ros.core.urdf_model import UrdfArm
+from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.model.urdf_model import UrdfArm
+from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged, rk4, rk4_two_joints
 import numpy as np
 import pinocchio
 import pytest
@@ -264,7 +264,7 @@ def test_scalars_broadcast_and_wrong_lengths_are_refused_by_name():
 
 def test_the_compiled_urdf_rk4_equals_the_readable_rk4(ur5e):
     """The URDF arm's fast path (ABA + Numba kernels) against plant.rk4 with the same F."""
-    from cnf_fuzzy_ros.core.plant import CompiledRk4
+    from cnf_fuzzy_ros.sim.plant import CompiledRk4
     friction = FrictionDisturbance(n_joints=6, viscous=[0.5, 2.0, 1.0, 0.1, 0.05, 0.01],
                                    coulomb=0.3, disturbance_amplitude=0.05)
     plant = ArmPlant(ur5e, friction, initial_position=UR5E_Q0)

@@ -2,8 +2,8 @@
 
 import math
 
-from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.safety.reference_buffer import quintic, ReferenceBuffer
+from cnf_fuzzy_ros.sim.reference import Reference
 import numpy as np
 import pytest
 

@@ -1,8 +1,8 @@
 """The watchdog's reference rules with trajectory windows, on fake times (no ROS)."""
 
-from cnf_fuzzy_ros.core.reference import Reference
-from cnf_fuzzy_ros.core.schema import make_config
+from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
+from cnf_fuzzy_ros.sim.reference import Reference
 
 MS = 1_000_000   # [ns]
 JOINTS = ['joint1', 'joint2']

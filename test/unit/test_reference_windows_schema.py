@@ -1,6 +1,6 @@
-"""The reference window parameters: defaults and the overlap rule (core/schema.py)."""
+"""The reference window parameters: defaults and the overlap rule (params/schema.py)."""
 
-from cnf_fuzzy_ros.core.schema import ConfigError, make_config
+from cnf_fuzzy_ros.params.schema import ConfigError, make_config
 import pytest
 
 

@@ -1,10 +1,10 @@
-"""The tolerance rule of core/result_tolerance.py, against the round-off it is meant for."""
+"""The tolerance rule of evaluation/result_tolerance.py, against the round-off it is meant for."""
 
 import json
 import os
 
-from cnf_fuzzy_ros.core import result_tolerance as rt
-from cnf_fuzzy_ros.core.round_off import step_metrics_perturbed
+from cnf_fuzzy_ros.campaigns.round_off import step_metrics_perturbed
+from cnf_fuzzy_ros.evaluation import result_tolerance as rt
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

@@ -3,7 +3,7 @@
 import json
 import math
 
-from cnf_fuzzy_ros.core.controllers import TrackingController
+from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.safety.adaptive_state import AdaptiveStateError, load_theta, save_theta
 from cnf_fuzzy_ros.safety.input_validation import (JointStateInput, ReferenceInput, RejectedInput,
                                                    RejectionCounter)

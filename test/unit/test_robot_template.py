@@ -2,8 +2,8 @@
 
 import os
 
-from cnf_fuzzy_ros.core.robot_model import ModelMissing
-from cnf_fuzzy_ros.core.schema import load_config, SOURCE_ROOT
+from cnf_fuzzy_ros.model.robot_model import ModelMissing
+from cnf_fuzzy_ros.params.schema import load_config, SOURCE_ROOT
 import pytest
 
 TEMPLATE = os.path.join(SOURCE_ROOT, 'config', 'robot_template.yaml')

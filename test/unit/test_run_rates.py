@@ -2,7 +2,7 @@
 
 from cnf_fuzzy_ros.bags.completeness import decimated_count, expected_counts, RunRates
 from cnf_fuzzy_ros.bags.completeness import topics_behind
-from cnf_fuzzy_ros.core import topic_contract as tc
+from cnf_fuzzy_ros.wire import topic_contract as tc
 import pytest
 
 DT_NS = 1_000_000

@@ -9,8 +9,8 @@ ModelMissing, configure(robot_description=...) gives the Config); the generated 
 
 import os
 
-from cnf_fuzzy_ros.core.robot_model import ModelMissing
-from cnf_fuzzy_ros.core.schema import ConfigError, CONTROLLER, SPECS
+from cnf_fuzzy_ros.model.robot_model import ModelMissing
+from cnf_fuzzy_ros.params.schema import ConfigError, CONTROLLER, SPECS
 from cnf_fuzzy_ros.ros.parameters import parameters_markdown, SchemaParameters
 import pytest
 

@@ -3,7 +3,7 @@
 import os
 
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
-from cnf_fuzzy_ros.core.schema import ConfigError, defaults, make_config
+from cnf_fuzzy_ros.params.schema import ConfigError, defaults, make_config
 import optuna
 import pytest
 

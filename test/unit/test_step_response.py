@@ -1,14 +1,16 @@
-"""The set-point guarantee along simulated steps, and the step study (core/step_response.py)."""
+"""The set-point guarantee along simulated steps; the step study (campaigns/step_response.py)."""
 
 import json
 import os
 
 from cnf_fuzzy_ros.apps import simulate
-from cnf_fuzzy_ros.core import claims, cnf_design, cnf_law, step_response
-from cnf_fuzzy_ros.core.controllers import TrackingController
-from cnf_fuzzy_ros.core.result_tolerance import assert_matches
-from cnf_fuzzy_ros.core.schema import load_config
-from cnf_fuzzy_ros.core.simulation import simulate as run_loop
+from cnf_fuzzy_ros.campaigns import step_response
+from cnf_fuzzy_ros.control import cnf_design, cnf_law
+from cnf_fuzzy_ros.control.controllers import TrackingController
+from cnf_fuzzy_ros.evaluation import claims
+from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches
+from cnf_fuzzy_ros.params.schema import load_config
+from cnf_fuzzy_ros.sim.simulation import simulate as run_loop
 import numpy as np
 import pytest
 
@@ -161,7 +163,7 @@ def test_steps_scenario_refuses_bad_input_with_exit_2(argv, where, capsys):
 
 
 def test_committed_design_and_paper_study_equal_fresh_runs(monkeypatch):
-    # core/result_tolerance: smooth runs to 1e-9, chattering ones per quantity, verdicts
+    # evaluation/result_tolerance: smooth runs to 1e-9, chattering ones per quantity, verdicts
     # exact (the committed study was made on another processor)
     monkeypatch.chdir(ROOT)
     committed = json.load(open(os.path.join(ROOT, 'docs/cnf_design/paper.json')))

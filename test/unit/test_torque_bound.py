@@ -4,10 +4,10 @@ import json
 import os
 
 from cnf_fuzzy_ros.campaigns import torque_bound
-from cnf_fuzzy_ros.core.manipulator import forward_dynamics, TwoLinkArm
-from cnf_fuzzy_ros.core.result_tolerance import assert_matches
-from cnf_fuzzy_ros.core.schema import load_config
-from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches
+from cnf_fuzzy_ros.model.manipulator import forward_dynamics, TwoLinkArm
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.params.schema import load_config
 import numpy as np
 import pytest
 

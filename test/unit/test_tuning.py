@@ -6,11 +6,11 @@ import shlex
 
 from cnf_fuzzy_ros.apps import tune
 from cnf_fuzzy_ros.campaigns import study_storage, tuning
-from cnf_fuzzy_ros.campaigns.batch_simulation import run_batch
-from cnf_fuzzy_ros.core.model_error import ModelError
-from cnf_fuzzy_ros.core.result_tolerance import assert_matches
-from cnf_fuzzy_ros.core.schema import load_config, read_parameter_file
-from cnf_fuzzy_ros.core.simulation import simulate
+from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches
+from cnf_fuzzy_ros.model.model_error import ModelError
+from cnf_fuzzy_ros.params.schema import load_config, read_parameter_file
+from cnf_fuzzy_ros.sim.batch_simulation import run_batch
+from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import optuna
 import pytest
@@ -234,7 +234,7 @@ def test_single_runs_of_the_committed_file_give_the_tuners_metrics(out_dir, para
         (lambda v: float(np.percentile(v, 95.0)))
     replayed = {name: [reduce([e['metrics'][name][j] for e in entries])
                        for j in range(cfg.n_joints)] for name in tuning.METRICS}
-    # committed on another processor: core/result_tolerance's rule for the regime
+    # committed on another processor: evaluation/result_tolerance's rule for the regime
     assert_matches({'runs': [{'metrics': {n: document['best']['metrics'][n]
                                           for n in tuning.METRICS}}]},
                    {'runs': [{'metrics': replayed}]}, out_dir)

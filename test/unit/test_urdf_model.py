@@ -4,9 +4,9 @@ import os
 import subprocess
 import sys
 
-from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.core.schema import ConfigError
-from cnf_fuzzy_ros.core.urdf_model import UrdfArm
+from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.urdf_model import UrdfArm
+from cnf_fuzzy_ros.params.schema import ConfigError
 import numpy as np
 import pytest
 
@@ -101,7 +101,7 @@ def test_aba_equals_m_inverse_of_tau_minus_c_qdot_minus_g():
 
 
 def test_paper_urdf_forward_dynamics_equals_the_closed_form(paper_urdf):
-    from cnf_fuzzy_ros.core.manipulator import forward_dynamics
+    from cnf_fuzzy_ros.model.manipulator import forward_dynamics
     closed = TwoLinkArm(gravity_first_angle='q1')
     for q, qdot in random_states(seed=8, n=50):
         tau = np.array([40.0, -20.0]) * np.sin(q)
@@ -144,7 +144,7 @@ def test_configured_torque_limits_override_the_urdf():
 
 
 def test_pinocchio_is_not_imported_for_the_closed_form_arm():
-    code = ('import sys; import cnf_fuzzy_ros.core.urdf_model, cnf_fuzzy_ros.core.manipulator; '
+    code = ('import sys; import cnf_fuzzy_ros.model.urdf_model, cnf_fuzzy_ros.model.manipulator; '
             "print('pinocchio' in sys.modules)")
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True)

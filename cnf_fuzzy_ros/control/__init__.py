@@ -1,0 +1,1 @@
+"""The control law: CNF gains and rho, the fuzzy system, the four controllers."""

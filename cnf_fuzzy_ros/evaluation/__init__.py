@@ -1,0 +1,1 @@
+"""Pure functions of a run's record: metrics, claims, result tolerances."""

@@ -1,0 +1,1 @@
+"""Node processes started, watched and stopped; one run over DDS."""

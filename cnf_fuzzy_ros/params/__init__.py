@@ -1,0 +1,1 @@
+"""The parameter schema as data: defaults, units, rules, parameter files."""

@@ -1,0 +1,1 @@
+"""Simulation: plants, references, the offline closed loop, batches of runs."""

@@ -1,0 +1,259 @@
+"""
+Offline closed-loop simulation of Section 3: digital controller + RK4 plant.
+
+Each control tick k (t_k = k dt): the controller reads the plant state and the
+reference at t_k and returns tau_k, which the plant holds over [t_k, t_k + dt]
+(zero-order hold).  A run that diverges stops with status 'diverged' and the time.
+"""
+
+from dataclasses import dataclass
+import gc
+import time
+
+from cnf_fuzzy_ros.control.controllers import CONTROLLERS, TrackingController
+from cnf_fuzzy_ros.evaluation.metrics import compute_metrics, RunSeries
+from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.model_error import NoisyMeasurement
+from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged
+from cnf_fuzzy_ros.sim.reference import Reference
+import numpy as np
+
+
+@dataclass
+class SimulationResult:
+    """One run: its series, status ('ok' or 'diverged'), and the divergence time."""
+
+    controller: str
+    series: RunSeries
+    status: str
+    diverged_at: float = None
+    reason: str = ''
+    wall_time: float = 0.0
+
+    def summary(self, cfg):
+        """Return the run's JSON entry: controller, status and metrics (schema in README)."""
+        return run_entry(self.controller, self.series, cfg, self.status, self.diverged_at,
+                         self.reason)
+
+
+def run_entry(controller, series, cfg, status='ok', diverged_at=None, reason=''):
+    """
+    One entry of the metrics JSON ``{"runs": [...]}`` for a RunSeries.
+
+    Shared by the offline simulator, the bringup and the bag analysis.
+    """
+    entry = {'controller': controller, 'joints': list(cfg['joints']), 'status': status,
+             'metrics': compute_metrics(
+                 series, cfg['control.torque_limit'], cfg['metrics.error_window_start'],
+                 cfg['metrics.settling_band'], CONTROLLERS[controller].adaptive_law is not None)}
+    if status != 'ok':
+        entry['diverged_at'] = diverged_at
+        entry['reason'] = reason
+    return entry
+
+
+def build_series(uncertainty, rows, n_joints=2):
+    """
+    Assemble a RunSeries from per-tick rows.
+
+    Each row is (t, q, qdot, q_ref, qdot_ref, tau, comp, theta_norm, rho, accel_sat,
+    torque_sat), every group but t and theta_norm one entry per joint (9 n + 2 values),
+    where comp is M(q) fhat [N*m].
+    """
+    n = n_joints
+    data = np.array(rows, dtype=float).reshape(-1, 9 * n + 2)
+
+    def group(i):           # the i-th per-joint group after t
+        return data[:, 1 + i * n:1 + (i + 1) * n]
+    t = data[:, 0]
+    q, qdot = group(0), group(1)
+    theta_column = 1 + 6 * n
+    rest = data[:, theta_column + 1:]
+    return RunSeries(
+        t=t, q=q, qdot=qdot, q_ref=group(2), qdot_ref=group(3), tau=group(4),
+        uncertainty=uncertainty.torque_series(t, q, qdot),
+        compensation=group(5), theta_norm=data[:, theta_column],
+        rho=rest[:, :n], accel_saturated=rest[:, n:2 * n] > 0.5,
+        torque_saturated=rest[:, 2 * n:] > 0.5)
+
+
+def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
+             model_error=None):
+    """
+    Run the closed loop for ``cfg`` (a parameters.Config); returns a SimulationResult.
+
+    ``controller`` overrides ``control.controller``; ``duration`` [s] and ``dt`` [s]
+    override ``simulation.duration`` and 1 / ``simulation.control_rate``;
+    ``uncertainty`` replaces the configured F with any uncertainty.Uncertainty.
+    ``model_error`` (a model.model_error.ModelError) perturbs the plant's model, F and
+    initial state and adds noise to what the controller measures; the controller keeps
+    the nominal model and the series hold the plant's true state and F.  None or a
+    nominal one leaves the run exactly as without it.
+    """
+    name = controller or cfg['control.controller']
+    dt = float(dt if dt is not None else cfg.dt)
+    duration = float(duration if duration is not None else cfg['simulation.duration'])
+    model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
+    n = int(getattr(model, 'n_joints', 2))
+    if uncertainty is None:
+        uncertainty = FrictionDisturbance.from_config(cfg, n)
+    ctrl = TrackingController.from_config(cfg, name, model)
+    perturbed = model_error is not None and not model_error.is_nominal()
+    if perturbed:
+        uncertainty = model_error.plant_uncertainty(uncertainty)
+        plant = ArmPlant.from_config(cfg, model_error.plant_model(model), uncertainty)
+        plant.state = model_error.initial_state(plant.state, n)
+    else:
+        plant = ArmPlant.from_config(cfg, model, uncertainty)
+    reference = Reference.from_config(cfg)
+    ticks = int(round(duration / dt))
+    noise = model_error.measurement_noise(ticks, n) if perturbed else None
+    if noise is not None:
+        ctrl = NoisyMeasurement(ctrl, noise)
+    times = np.arange(ticks) * dt
+    ref_q, ref_qd, ref_qdd = (a.tolist() for a in reference.series(times))
+    times = times.tolist()
+    rows = []
+    log = rows.append
+    status, diverged_at, reason = 'ok', None, ''
+    # The loop allocates only short-lived tuples; cyclic GC passes over the growing log
+    # cost about 7 % of the run, so the collector pauses for the loop (as timeit does).
+    collecting = gc.isenabled()
+    gc.disable()
+    start = time.perf_counter()
+    try:
+        if ctrl.fast_path and n == 2:
+            _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log)
+        else:
+            _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log)
+    except Diverged as error:
+        status, diverged_at, reason = 'diverged', error.time, error.reason
+    finally:
+        wall = time.perf_counter() - start
+        if collecting:
+            gc.enable()
+    series = build_series(uncertainty, rows, n)
+    return SimulationResult(name, series, status, diverged_at, reason, wall)
+
+
+def _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
+    """Run the paper arm's loop: scalars unpacked by hand (the offline fast path)."""
+    step, advance = ctrl.step, plant.step
+    q1, q2, w1, w2 = plant.state
+    for k in range(len(times)):
+        qr, qdr = ref_q[k], ref_qd[k]
+        tau = step((q1, q2), (w1, w2), qr, qdr, ref_qdd[k], dt)
+        fh, rh = ctrl.compensation, ctrl.rho
+        sa, st = ctrl.accel_saturated, ctrl.torque_saturated
+        log((times[k], q1, q2, w1, w2, qr[0], qr[1], qdr[0], qdr[1], tau[0], tau[1],
+             fh[0], fh[1], ctrl.theta_norm, rh[0], rh[1], sa[0], sa[1], st[0], st[1]))
+        q1, q2, w1, w2 = advance(tau, dt)
+
+
+def _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
+    """Run any arm's loop: the same tick as :func:`_run_two_joints`, for n joints."""
+    compiled = _compiled_parts(ctrl, plant)
+    if compiled is not None:
+        _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
+        return
+    step, advance = ctrl.step, plant.step
+    n = plant.n_joints
+    state = plant.state
+    for k in range(len(times)):
+        q, w = state[:n], state[n:]
+        qr, qdr = ref_q[k], ref_qd[k]
+        tau = step(q, w, qr, qdr, ref_qdd[k], dt)
+        log((times[k], *q, *w, *qr, *qdr, *tau, *ctrl.compensation, ctrl.theta_norm,
+             *ctrl.rho, *ctrl.accel_saturated, *ctrl.torque_saturated))
+        state = advance(tau, dt)
+
+
+def _compiled_parts(ctrl, plant):
+    """
+    Return the compiled loop's parts (law arrays, CompiledRk4, two Pinocchio handles) or None.
+
+    The loop applies to URDF arms (the controller's and the plant's, one model or two)
+    whose q is Pinocchio's, a TrackingController itself (not a wrapper such as
+    model_error.NoisyMeasurement, whose step reads something else) on the compiled law
+    and an ArmPlant on the compiled RK4 (FrictionDisturbance).
+    """
+    if type(ctrl) is not TrackingController or type(plant) is not ArmPlant:
+        return None
+    handles = []
+    for model in (ctrl.model, plant.model):
+        pinocchio_arguments = getattr(model, 'pinocchio_arguments', None)
+        handles.append(pinocchio_arguments() if pinocchio_arguments is not None else None)
+    law = ctrl._compiled_law()
+    rk4 = plant.compiled_workspace()
+    if None in handles or law is None or rk4 is None:
+        return None
+    return law, rk4, handles[0], handles[1]
+
+
+def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log):
+    """
+    :func:`_run_n_joints` with the work between Pinocchio's calls in Numba kernels.
+
+    The tick of TrackingController.step then ArmPlant.step (clamp, zero-order hold,
+    RK4 on the integer clock, divergence check) as ten calls: crba and nonLinearEffects
+    at the state, :func:`joint_space_kernels.offline_tick` (law, log row, clamp, first
+    stage), then per RK4 substep four ABA calls each followed by
+    :func:`joint_space_kernels.rk4_stage`.  The same kernels and Pinocchio calls in the
+    same order as the step methods, so the run is bit-identical to theirs (a test
+    checks it).  The rows go to a preallocated array, handed to ``log`` once as a block
+    (build_series reshapes it); ctrl and plant end in the state the step loop leaves.
+    """
+    from cnf_fuzzy_ros.control import joint_space_kernels as kernels
+    law, rk4, (pinocchio, control_model, control_data), (_, model, data) = compiled
+    gains, btp, theta, centers, flags, scalars, out = law
+    scalars[0] = dt
+    n = plant.n_joints
+    ticks = len(times)
+    reference = np.empty((ticks, 3 * n + 1))
+    reference[:, 0] = times
+    for column, values in enumerate((ref_q, ref_qd, ref_qdd)):
+        if ticks:
+            reference[:, 1 + column * n:1 + (column + 1) * n] = values
+    rows = np.zeros((ticks, 9 * n + 2))
+    work = rk4.work
+    q, w = rk4.position, rk4.velocity
+    stage_q, stage_w, stage_torque = rk4.stage_q, rk4.stage_w, rk4.stage_torque
+    crba, bias, aba = pinocchio.crba, pinocchio.nonLinearEffects, pinocchio.aba
+    tick, stage, begin = kernels.offline_tick, kernels.rk4_stage, kernels.rk4_begin
+    substeps = plant.substeps
+    h = dt / substeps
+    period_ns = int(round(dt * 1e9))
+    time_ns = plant.time_ns
+    logged, last_out_taken = 0, True
+    try:
+        for k in range(ticks):
+            start = time_ns / 1e9
+            if tick(k, start, work, crba(control_model, control_data, q),
+                    bias(control_model, control_data, q, w), reference, rows, gains, btp,
+                    theta, centers, flags, scalars, out):
+                last_out_taken = False
+                raise ctrl._torque_not_finite(q.tolist(), w.tolist())
+            logged = k + 1
+            for i in range(substeps):
+                t = start + i * h
+                if i:
+                    begin(work, t)
+                stage(work, 0, aba(model, data, stage_q, stage_w, stage_torque), t, h)
+                stage(work, 1, aba(model, data, stage_q, stage_w, stage_torque), t, h)
+                stage(work, 2, aba(model, data, stage_q, stage_w, stage_torque), t, h)
+                diverged = stage(work, 3, aba(model, data, stage_q, stage_w, stage_torque),
+                                 t, h)
+            time_ns += period_ns
+            if diverged:
+                plant.time_ns = time_ns
+                plant.check_bounds(q.tolist(), w.tolist())
+    finally:
+        plant.state = tuple(work[kernels.X].tolist())
+        plant.time_ns = time_ns
+        if logged:
+            plant.applied = tuple(work[kernels.TAU, :n].tolist())
+            plant._period, plant._period_ns = dt, period_ns
+            if last_out_taken:
+                ctrl._take_outputs(out.tolist())
+        log(rows[:logged])

@@ -1,0 +1,1 @@
+"""The wire format: topics, joint order, CDR bytes read and written."""
