@@ -23,7 +23,8 @@ import time
 
 from cnf_fuzzy_ros.bags.run_reading import BagError, read_run, ROLES
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
-from cnf_fuzzy_ros.params.schema import ConfigError, load_config
+from cnf_fuzzy_ros.model.robot_model import load_config
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.report.outputs import output_problems, write_outputs
 from cnf_fuzzy_ros.sim.simulation import run_entry
 import numpy as np

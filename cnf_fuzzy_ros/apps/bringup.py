@@ -59,10 +59,11 @@ from cnf_fuzzy_ros.bags.run_reading import read_run
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import recorder_command, run_bag_dir
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.orchestration.node_processes import log_tail, node_command, NodeProcesses
 from cnf_fuzzy_ros.orchestration.node_processes import ProcessSpec, RECORDER, ros_value
 from cnf_fuzzy_ros.orchestration.node_processes import STOP_GRACE_S
-from cnf_fuzzy_ros.params.schema import ConfigError, CONTROLLER, default_config, load_config, PLANT
+from cnf_fuzzy_ros.params.schema import ConfigError, CONTROLLER, default_config, PLANT
 from cnf_fuzzy_ros.params.schema import SIM, single_point_clock_problems, TRAJECTORY
 from cnf_fuzzy_ros.report.outputs import metrics_markdown, output_problems, write_outputs
 from cnf_fuzzy_ros.ros.environment import ros_environment as isolated_environment

@@ -24,6 +24,7 @@ from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.campaigns.scale_out import connect, format_progress
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.params.schema import ConfigError
+from cnf_fuzzy_ros.report import montecarlo_report
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json
 
 PROG = 'cnf_fuzzy_montecarlo'
@@ -178,9 +179,9 @@ def write_campaign_outputs(document, campaign, by_pair, out_dir):
     cases = montecarlo.worst_cases(campaign, by_pair, prefix)
     write_json(document, os.path.join(out_dir, 'montecarlo.json'))
     write_json({'campaign': document['campaign'], 'cases': cases}, cases_path)
-    figures = montecarlo.draw_figures(document, by_pair, out_dir)
+    figures = montecarlo_report.draw_figures(document, by_pair, out_dir)
     with open(os.path.join(out_dir, 'report.md'), 'w', encoding='utf-8') as stream:
-        stream.write(montecarlo.report_markdown(document, cases, figures))
+        stream.write(montecarlo_report.report_markdown(document, cases, figures))
 
 
 def replay(args):

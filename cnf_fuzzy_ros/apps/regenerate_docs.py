@@ -66,10 +66,10 @@ import tempfile
 import time
 
 from cnf_fuzzy_ros.apps import design, simulate
-from cnf_fuzzy_ros.campaigns.tuning import write_report
 from cnf_fuzzy_ros.params.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.report.generated_docs import COMMAND, DOC_BLOCKS, render_blocks
 from cnf_fuzzy_ros.report.generated_docs import replace_blocks
+from cnf_fuzzy_ros.report.tuning_report import write_report
 
 #: (output folder, cnf_fuzzy_sim arguments) of the committed offline reports.  The UR5e
 #: runs use only its URDF (the any-arm defaults) and skip the paper's 200 s theta runs.

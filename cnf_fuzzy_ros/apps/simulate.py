@@ -13,12 +13,13 @@ import argparse
 import json
 import sys
 
+from cnf_fuzzy_ros.apps.overrides import overrides_of
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.evaluation.claims import theta_envelope, THETA_RUNS
-from cnf_fuzzy_ros.params.schema import ConfigError, load_config
+from cnf_fuzzy_ros.model.robot_model import load_config
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json, write_outputs
 from cnf_fuzzy_ros.sim.simulation import simulate
-import yaml
 
 
 def parse_args(argv):
@@ -50,21 +51,10 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
-def set_overrides(pairs):
-    """Return the schema overrides of ``--set NAME=VALUE`` pairs (ConfigError on a bad one)."""
-    values = {}
-    for pair in pairs:
-        name, sep, text = pair.partition('=')
-        if not sep:
-            raise ConfigError([f'--set {pair!r}: expected NAME=VALUE'])
-        values[name.strip()] = yaml.safe_load(text)
-    return values
-
-
 def run_steps(args, overrides):
     """``--scenario steps``: the step-response study on the configured arm."""
     # imported here: the tracking scenario's start-up stays as light as before
-    from cnf_fuzzy_ros.apps.design import draw_step_figure
+    from cnf_fuzzy_ros.report.design_figures import draw_step_figure
     from cnf_fuzzy_ros.campaigns import step_response
     import os
     if args.controller is not None:
@@ -103,9 +93,7 @@ def run_steps(args, overrides):
 
 def run(args):
     """Run the requested controllers; returns (exit code, JSON document)."""
-    overrides = set_overrides(args.set)
-    if args.urdf is not None:
-        overrides.update({'model.source': 'urdf', 'model.urdf': args.urdf})
+    overrides = overrides_of(args.set, args.urdf)
     if args.scenario == 'steps':
         return run_steps(args, overrides)
     cfg = load_config(args.config, node='sim', overrides=overrides)

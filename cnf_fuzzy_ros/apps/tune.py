@@ -27,7 +27,9 @@ import time
 from cnf_fuzzy_ros.campaigns import study_storage, tuning
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
-from cnf_fuzzy_ros.params.schema import ConfigError, make_config, read_parameter_file, shipped_file
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import ConfigError, read_parameter_file, shipped_file
+from cnf_fuzzy_ros.report import tuning_report
 from cnf_fuzzy_ros.report.outputs import output_problems
 
 PROG = 'cnf_fuzzy_tune'
@@ -243,7 +245,7 @@ def main(argv=None):
         'session': {'trials': done, 'wall_time_s': round(wall, 1), 'evaluator': _evaluator()}})
     with open(os.path.join(args.out, 'results.json'), 'w', encoding='utf-8') as stream:
         stream.write(tuning.dump_results(document))
-    tuning.write_report(document, args.out)
+    tuning_report.write_report(document, args.out)
     best = tuning.best_trial(setup, study)
     if best is None:
         print(f'{PROG}: no trial completed; no parameter file written', file=sys.stderr)

@@ -24,7 +24,7 @@ import time
 
 from cnf_fuzzy_ros.bags.run_reading import read_run
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command, write_run_series
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
 from cnf_fuzzy_ros.sim.simulation import run_entry, simulate
 from cnf_fuzzy_ros.wire import topic_contract

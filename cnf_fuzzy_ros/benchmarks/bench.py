@@ -29,7 +29,8 @@ import sys
 import time
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
-from cnf_fuzzy_ros.params.schema import make_config, shipped_file, SOURCE_ROOT
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import shipped_file, SOURCE_ROOT
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 

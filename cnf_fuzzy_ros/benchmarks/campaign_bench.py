@@ -26,7 +26,7 @@ import time
 from cnf_fuzzy_ros.benchmarks.bench import load_average, machine_block, out_problem
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.sim.batch_simulation import run_batch
 from cnf_fuzzy_ros.sim.simulation import simulate
 

@@ -47,8 +47,9 @@ import time
 from cnf_fuzzy_ros.apps.bringup import extra_specs, node_specs, recorded_counts
 from cnf_fuzzy_ros.bags.completeness import RunRates
 from cnf_fuzzy_ros.benchmarks.bench import robot_file, UR5E_URDF
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.orchestration.node_processes import NodeProcesses, signal_group
-from cnf_fuzzy_ros.params.schema import CONTROLLER, default_config, load_config, PLANT, TRAJECTORY
+from cnf_fuzzy_ros.params.schema import CONTROLLER, default_config, PLANT, TRAJECTORY
 from cnf_fuzzy_ros.ros.environment import ros_environment
 from cnf_fuzzy_ros.ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros.transport import executor_name, EXECUTOR_VARIABLE, make_executor

@@ -22,7 +22,7 @@ tolerances of evaluation/result_tolerance.py against.
 from cnf_fuzzy_ros.campaigns import step_response
 from cnf_fuzzy_ros.control import cnf_design
 from cnf_fuzzy_ros.evaluation.result_tolerance import chatters
-from cnf_fuzzy_ros.params.schema import load_config
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 

@@ -31,8 +31,9 @@ import sys
 
 from cnf_fuzzy_ros.evaluation.metrics import compute_metrics
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
-from cnf_fuzzy_ros.params.schema import ConfigError, load_config
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.sim.reference import Reference
 from cnf_fuzzy_ros.sim.simulation import build_series

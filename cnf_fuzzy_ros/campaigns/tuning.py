@@ -32,7 +32,8 @@ import time
 import warnings
 
 from cnf_fuzzy_ros.campaigns.study_storage import add_trials
-from cnf_fuzzy_ros.params.schema import ConfigError, make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import ConfigError
 import numpy as np
 
 #: The metrics a term can use (one value per joint in every run entry).
@@ -597,9 +598,9 @@ def parameter_file(setup, trial, command, study_name, storage_label):
     Return the ROS 2 parameter file of a trial: what differs from the paper, and a header.
 
     The header records the command that made it, the study and the trial, and the
-    trial's scores.  The file loads like config/tuned.yaml (schema.load_config).
+    trial's scores.  The file loads like config/tuned.yaml (model.robot_model.load_config).
     """
-    from cnf_fuzzy_ros.params.schema import _yaml_value, defaults
+    from cnf_fuzzy_ros.params.schema import defaults, yaml_value
     paper = defaults()
     values = dict(setup.base_values)
     overrides = best_overrides(setup, trial)
@@ -642,7 +643,7 @@ def parameter_file(setup, trial, command, study_name, storage_label):
             lines.append(f'    {group}:')
             indent = '      '
         for leaf, value in groups[group]:
-            lines.append(f'{indent}{leaf}: {_yaml_value(value)}')
+            lines.append(f'{indent}{leaf}: {yaml_value(value)}')
     return '\n'.join(lines) + '\n'
 
 
@@ -691,177 +692,3 @@ def results_document(setup, study, info):
             'constraints': best.user_attrs.get('constraints')},
     }
     return document
-
-
-def _log_axis(ax, which):
-    """Log scale with plain tick labels (mathtext labels cost a second per figure here)."""
-    from matplotlib.ticker import FormatStrFormatter, NullFormatter
-    getattr(ax, f'set_{which}scale')('log')
-    axis = ax.xaxis if which == 'x' else ax.yaxis
-    axis.set_major_formatter(FormatStrFormatter('%g'))
-    axis.set_minor_formatter(NullFormatter())
-
-
-def _plottable(record):
-    return record['state'] == 'COMPLETE' and not record['diverged_runs']
-
-
-def draw_history(document, path):
-    """Plot each objective per trial, feasible or not, and the best feasible so far."""
-    from cnf_fuzzy_ros.report.figures import _pyplot
-    pyplot = _pyplot()
-    labels = (document['setup']['objectives'] if document['setup']['multi_objective']
-              else [' + '.join(document['setup']['objective_labels'])])
-    fig, axes = pyplot.subplots(len(labels), 1, figsize=(8, 1.5 + 2.5 * len(labels)),
-                                squeeze=False, sharex=True)
-    records = [r for r in history_records(document) if _plottable(r)]
-    for i, (ax, label) in enumerate(zip(axes[:, 0], labels)):
-        for ok, style in ((True, {'color': 'tab:blue', 'marker': 'o', 'label': 'feasible'}),
-                          (False, {'color': '0.6', 'marker': 'x', 'label': 'infeasible'})):
-            chosen = [r for r in records if r['feasible'] == ok]
-            ax.scatter([r['number'] for r in chosen], [r['values'][i] for r in chosen],
-                       s=10, **style)
-        best, xs, ys = math.inf, [], []
-        for r in records:
-            if r['feasible'] and r['values'][i] < best:
-                best = r['values'][i]
-            if math.isfinite(best):
-                xs.append(r['number'])
-                ys.append(best)
-        if xs and not document['setup']['multi_objective']:
-            ax.step(xs, ys, where='post', color='tab:red', label='best feasible so far')
-        _log_axis(ax, 'y')
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    axes[-1, 0].set_xlabel('trial')
-    diverged = sum(1 for r in history_records(document) if r['diverged_runs'])
-    fig.suptitle(f"Optimisation history: study {document['study']['name']}"
-                 + (f' ({diverged} trials with diverged runs not drawn)' if diverged else ''))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    pyplot.close(fig)
-
-
-def draw_pareto(document, path):
-    """
-    Plot the trade-off between two quantities, the Pareto front and the best trial.
-
-    Multi-objective: the first two objectives.  Single objective: the worst-joint RMS
-    error against the worst-joint torque total variation, with their bounds.
-    """
-    from cnf_fuzzy_ros.report.figures import _pyplot
-    pyplot = _pyplot()
-    setup = document['setup']
-    records = [r for r in history_records(document) if _plottable(r)]
-    if setup['multi_objective']:
-        names = setup['objectives'][:2]
-
-        def point(r):
-            return r['values'][0], r['values'][1]
-    else:
-        names = ['rms_error', 'torque_total_variation']
-
-        def point(r):
-            return r['worst_joint']['rms_error'], r['worst_joint']['torque_total_variation']
-    fig, ax = pyplot.subplots(figsize=(7, 5.5))
-    for ok, style in ((True, {'color': 'tab:blue', 'marker': 'o', 'label': 'feasible'}),
-                      (False, {'color': '0.6', 'marker': 'x', 'label': 'infeasible'})):
-        chosen = [point(r) for r in records if r['feasible'] == ok]
-        if chosen:
-            ax.scatter(*zip(*chosen), s=12, **style)
-    if len(names) == 2:
-        pool = [r for r in records if r['feasible']] or records
-        front = [r for r in pool if not any(
-            all(b <= a for a, b in zip(point(r), point(o)))
-            and any(b < a for a, b in zip(point(r), point(o))) for o in pool)]
-        front.sort(key=point)
-        if front:
-            ax.plot(*zip(*[point(r) for r in front]), color='tab:orange', marker='s',
-                    markersize=4, label='Pareto front')
-    best = document['best']
-    if best is not None:
-        record = next(r for r in history_records(document) if r['number'] == best['trial'])
-        if _plottable(record):
-            ax.scatter(*point(record), s=120, marker='*', color='tab:red', zorder=5,
-                       label=f"chosen: trial {best['trial']}")
-    for bound in setup['constraint_bounds']:
-        if bound['term'] == names[0]:
-            ax.axvline(bound['bound'], color='k', linestyle='--', linewidth=0.8)
-        if len(names) > 1 and bound['term'] == names[1]:
-            ax.axhline(bound['bound'], color='k', linestyle='--', linewidth=0.8)
-    _log_axis(ax, 'x')
-    _log_axis(ax, 'y')
-    ax.set_xlabel(f'{names[0]} (worst joint)' if '[' not in names[0] else names[0])
-    ax.set_ylabel(f'{names[1]} (worst joint)' if '[' not in names[1] else names[1])
-    ax.grid(True, alpha=0.3, which='both')
-    ax.legend(fontsize=8)
-    ax.set_title('Trade-off of the trials (dashed: constraint bounds)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    pyplot.close(fig)
-
-
-def report_markdown(document):
-    """Return report.md of a tuning run: command, space, objective, best trial, figures."""
-    setup, study, best = document['setup'], document['study'], document['best']
-    lines = [f"# Tuning: study {study['name']}", '',
-             f"Command: `{document['command']}`", '',
-             f"Storage: {document['storage']}; {study['trials']} trials in the study "
-             f"({study['completed']} completed, {study['feasible']} feasible); this session "
-             f"ran {document['session']['trials']} trials in "
-             f"{document['session']['wall_time_s']:.0f} s "
-             f"(evaluated by {document['session']['evaluator']}).", '',
-             f"Base: {document['base']}; controller {setup['controller']}; "
-             f"{setup['duration']:g} s runs; "
-             + ('nominal model (no model error)' if not setup['model_errors'] else
-                f"each trial over {setup['model_errors']} sampled model errors "
-                f"({setup['aggregate']} run counts)") + '.', '',
-             '## Search space', '', '| parameter | range |', '|---|---|']
-    lines += [f'| `{name}` | {_describe(entry)} |'
-              for name, entry in setup['space']['parameters'].items()]
-    lines += ['', '## Objective and constraints', '',
-              ('Multi-objective (NSGA-II), minimise each of: ' if setup['multi_objective']
-               else 'Minimise (TPE): ') + ' + '.join(setup['objective_labels']) + '.',
-              'Constraints: ' + (', '.join(setup['constraints']) or 'none') + '.', '']
-    if best is None:
-        lines.append('No trial completed.')
-    else:
-        lines += [f"## Chosen: trial {best['trial']} ("
-                  + ('feasible' if best['feasible'] else 'NOT feasible: no trial met every '
-                     'constraint; the least violation') + ')', '',
-                  '| parameter | value |', '|---|---|']
-        lines += [f'| `{k}` | {_cell(v)} |' for k, v in best['overrides'].items()]
-        lines += ['', '| metric (per joint) | value |', '|---|---|']
-        lines += [f'| {k} | {_cell(v)} |' for k, v in (best['metrics'] or {}).items()]
-    lines += ['', '![optimisation history](history.png)', '', '![trade-off](pareto.png)', '']
-    return '\n'.join(lines)
-
-
-def write_report(document, out_dir):
-    """Write report.md, history.png and pareto.png of a results document into ``out_dir``."""
-    import os
-    draw_history(document, os.path.join(out_dir, 'history.png'))
-    draw_pareto(document, os.path.join(out_dir, 'pareto.png'))
-    with open(os.path.join(out_dir, 'report.md'), 'w', encoding='utf-8') as stream:
-        stream.write(report_markdown(document))
-
-
-def _describe(entry):
-    if 'choices' in entry:
-        text = 'one of ' + ', '.join(map(str, entry['choices']))
-    else:
-        text = f"[{entry['low']:g}, {entry['high']:g}]" + (', log' if entry['log'] else '')
-        text += f", step {entry['step']:g}" if entry.get('step') else ''
-    return text + (', one per joint' if entry.get('per_joint') else
-                   ', one per entry' if entry.get('per_entry') else '')
-
-
-def _cell(value):
-    if value is None:
-        return '-'
-    if isinstance(value, list):
-        return ' / '.join(_cell(v) for v in value)
-    if isinstance(value, float):
-        return f'{value:.4g}'
-    return str(value)

@@ -20,10 +20,12 @@ ROS-free; Pinocchio is imported only for a URDF arm (model/urdf_model.py).
 from dataclasses import dataclass
 import math
 
-from cnf_fuzzy_ros.params.schema import ConfigError, SPECS
+from cnf_fuzzy_ros.params.schema import checked_values, Config, ConfigError
+from cnf_fuzzy_ros.params.schema import read_parameter_file, SPECS
 import numpy as np
 
-__all__ = ['Arm', 'lyapunov_q', 'ModelMissing', 'resolve_arm', 'UNSET_VALUES']
+__all__ = ['Arm', 'load_config', 'lyapunov_q', 'make_config', 'ModelMissing', 'resolve_arm',
+           'UNSET_VALUES']
 
 #: Unset per-joint values: the arm's default applies.
 UNSET_VALUES = (None, [], ())
@@ -179,7 +181,7 @@ def resolve_arm(values):
     """
     Build the arm of ``values`` and make every per-joint parameter n entries long, in place.
 
-    ``values`` is the flat, individually checked ``{name: value}`` of schema.make_config.
+    ``values`` is the flat, checked ``{name: value}`` of params.schema.checked_values.
     Returns the :class:`Arm`; raises ConfigError (:class:`ModelMissing` when a URDF arm
     has no URDF yet) naming each parameter that breaks a rule.
     """
@@ -246,3 +248,65 @@ def _derived_start(name, values):
     if values['reference.mode'] == 'step':
         return list(offset)
     return [o + a * math.sin(p) for o, a, p in zip(offset, amplitude, values['reference.phase'])]
+
+
+def make_config(overrides=None, strict=True):
+    """
+    Merge ``overrides`` onto the defaults, validate everything, return a Config.
+
+    Parameters
+    ----------
+    overrides : dict, optional
+        ``{name: value}`` of schema parameters (``'control.alpha': 6.0``); a per-joint
+        one takes a number (every joint) or one value per joint.
+    strict : bool
+        Refuse a name the schema does not know (else it is left out).
+
+    Returns
+    -------
+    params.schema.Config
+        Every parameter, per-joint ones n entries long, and :attr:`Config.arm`.
+
+    Raises
+    ------
+    params.schema.ConfigError
+        Listing every problem; :class:`ModelMissing` when a URDF arm has no URDF yet.
+
+    Notes
+    -----
+    The values are checked by params.schema.checked_values; the arm is then built
+    (a URDF arm, ``model.source: urdf``, through Pinocchio) and the per-joint
+    parameters left unset take its defaults (:func:`resolve_arm`).
+
+    """
+    values = checked_values(overrides, strict)
+    arm = resolve_arm(values)
+    return Config(values, arm)
+
+
+def load_config(path=None, node=None, overrides=None):
+    """
+    Return the validated Config of a parameter file: defaults, the file, then overrides.
+
+    Parameters
+    ----------
+    path : str, optional
+        A ROS 2 parameter file (``config/paper.yaml``); None: the defaults alone.
+    node : str, optional
+        Also merge that node's section (``sim``, ``plant_sim``, ...) over ``/**``.
+    overrides : dict, optional
+        ``{name: value}`` applied last, as :func:`make_config` takes them.
+
+    Returns
+    -------
+    params.schema.Config
+
+    Raises
+    ------
+    params.schema.ConfigError
+        A file that cannot be read, or any value that breaks a rule.
+
+    """
+    values = read_parameter_file(path, node) if path else {}
+    values.update(overrides or {})
+    return make_config(values)

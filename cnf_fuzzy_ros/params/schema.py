@@ -11,11 +11,9 @@ The file layout is the ROS 2 parameter-file layout (``node: ros__parameters: ...
 one file serves ``--params-file`` and ``cnf_fuzzy_sim --config`` alike.
 """
 
-import argparse
 from dataclasses import dataclass
 import math
 import os
-import sys
 
 import numpy as np
 import yaml
@@ -648,16 +646,16 @@ class Config(dict):
         return self.arm.model
 
 
-def make_config(overrides=None, strict=True):
+def checked_values(overrides=None, strict=True):
     """
-    Merge ``overrides`` onto the defaults, validate everything, return a :class:`Config`.
+    Merge ``overrides`` onto the defaults and check them; return the flat values.
 
-    Per-joint parameters left unset take the arm's defaults (model/robot_model.py).  A
-    URDF arm (``model.source: urdf``) is built here, through Pinocchio.  Raises
-    :class:`ConfigError` listing every problem (robot_model.ModelMissing when a URDF arm
-    has no URDF yet); an unknown name is a problem when ``strict``.
+    Every value is checked against its rule, then the rules between parameters.
+    Per-joint values left unset stay None: the arm gives them
+    (model.robot_model.make_config, which resolves the arm and returns the
+    :class:`Config`).  Raises :class:`ConfigError` listing every problem; an unknown
+    name is a problem when ``strict``.
     """
-    from cnf_fuzzy_ros.model.robot_model import resolve_arm
     values = {s.name: None if s.per_joint else s.default for s in SCHEMA}
     values.update({name: list(value) for name, value in values.items()
                    if isinstance(value, list)})
@@ -673,8 +671,7 @@ def make_config(overrides=None, strict=True):
         problems.extend(cross_check(values, set(overrides or {})))
     if problems:
         raise ConfigError(problems)
-    arm = resolve_arm(values)
-    return Config(values, arm)
+    return values
 
 
 def _flatten(tree, prefix=''):
@@ -719,20 +716,14 @@ def read_parameter_file(path, node=None):
     return flat
 
 
-def load_config(path=None, node=None, overrides=None):
-    """Defaults, then the parameter file at ``path``, then ``overrides``; validated."""
-    values = read_parameter_file(path, node) if path else {}
-    values.update(overrides or {})
-    return make_config(values)
-
-
-def _yaml_value(value):
+def yaml_value(value):
+    """Return ``value`` as the parameter files write it (YAML flow style)."""
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, str):
         return value if value else "''"
     if isinstance(value, list):
-        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+        return '[' + ', '.join(yaml_value(v) for v in value) + ']'
     return repr(float(value)) if isinstance(value, float) else str(value)
 
 
@@ -756,7 +747,7 @@ def render_parameter_file():
         indent = '      ' if head else '    '
         unit = f' [{spec.unit}]' if spec.unit else ''
         lines.append(f'{indent}# {spec.description}{unit}; rule: {spec.rule() or "any"}')
-        lines.append(f'{indent}{leaf}: {_yaml_value(spec.default)}')
+        lines.append(f'{indent}{leaf}: {yaml_value(spec.default)}')
     return '\n'.join(lines) + '\n'
 
 
@@ -786,28 +777,3 @@ def shipped_file(*parts, option=None):
 def default_config():
     """Return config/paper.yaml (see :func:`shipped_file`)."""
     return shipped_file('config', 'paper.yaml', option='--config')
-
-
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--write', metavar='PATH', help='write the paper parameter file')
-    parser.add_argument('--check', metavar='PATH', help='validate a parameter file')
-    args = parser.parse_args(argv)
-    if args.write:
-        with open(args.write, 'w', encoding='utf-8') as stream:
-            stream.write(render_parameter_file())
-        return 0
-    if args.check:
-        try:
-            load_config(args.check)
-        except ConfigError as error:
-            print(f'{args.check}: {error}', file=sys.stderr)
-            return 2
-        print(f'{args.check}: ok')
-        return 0
-    sys.stdout.write(render_parameter_file())
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

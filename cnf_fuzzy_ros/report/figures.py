@@ -24,7 +24,7 @@ COLORS = dict(zip(CONTROLLER_NAMES, ('tab:red', 'tab:orange', 'tab:blue', 'tab:g
                   strict=True))
 
 
-def _pyplot():
+def load_pyplot():
     """Import pyplot on the Agg backend, only when a figure is drawn (0.3 s of startup)."""
     import matplotlib
     matplotlib.use('Agg')
@@ -39,7 +39,7 @@ def warm_up():
     The first figure of a process pays the import (about 0.7 s) and the font and text
     set-up; this pays them before the figures are due.
     """
-    pyplot = _pyplot()
+    pyplot = load_pyplot()
     fig, ax = pyplot.subplots(figsize=(2, 1.5))
     ax.plot([0.0, 1.0], [0.0, 1.0], label='warm-up')
     ax.set_xlabel('t [s]')
@@ -49,7 +49,8 @@ def warm_up():
     pyplot.close(fig)
 
 
-def _color(label, index):
+def run_color(label, index):
+    """Return the colour of a run: its controller's (``label`` or ``... [name]``), else C<i>."""
     for name, color in COLORS.items():
         if label == name or label.endswith(f'[{name}]'):
             return color
@@ -58,8 +59,8 @@ def _color(label, index):
 
 def _joint_axes(title, ylabel, n_joints):
     """One row of axes per joint; 2 joints give the paper-sized 9 x 6.5 in figure."""
-    fig, axes = _pyplot().subplots(n_joints, 1, figsize=(9, 1.0 + 2.75 * n_joints),
-                                   sharex=True, squeeze=False)
+    fig, axes = load_pyplot().subplots(n_joints, 1, figsize=(9, 1.0 + 2.75 * n_joints),
+                                       sharex=True, squeeze=False)
     axes = axes[:, 0]
     fig.suptitle(title)
     for j, ax in enumerate(axes):
@@ -90,7 +91,7 @@ def _save(fig, out_dir, name):
     path = os.path.join(out_dir, f'{name}.png')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
+    load_pyplot().close(fig)
     return path
 
 
@@ -102,7 +103,7 @@ def _tracking(runs, n_joints, torque_limit):
             ax.plot(s0.t, s0.q_ref[:, j], 'k--', lw=1.2, label='reference q_d')
     for i, (label, s, _) in enumerate(runs):
         for j, ax in enumerate(axes):
-            ax.plot(s.t, s.q[:, j], color=_color(label, i), lw=1.0, label=label)
+            ax.plot(s.t, s.q[:, j], color=run_color(label, i), lw=1.0, label=label)
     _legend(axes[0], 'upper right', 8)
     return fig
 
@@ -111,7 +112,7 @@ def _tracking_error(runs, n_joints, torque_limit):
     fig, axes = _joint_axes('Tracking error e = q - q_d', 'e [rad]', n_joints)
     for i, (label, s, _) in enumerate(runs):
         for j, ax in enumerate(axes):
-            ax.plot(s.t, s.error[:, j], color=_color(label, i), lw=0.9, label=label)
+            ax.plot(s.t, s.error[:, j], color=run_color(label, i), lw=0.9, label=label)
     _legend(axes[0], 'upper right', 8)
     return fig
 
@@ -122,7 +123,7 @@ def _uncertainty_estimate(runs, n_joints, torque_limit):
     for i, (label, s, comp) in enumerate(runs):
         if not (comp and s.extra.get('has_uncertainty', True)):
             continue
-        color = _color(label, i)
+        color = run_color(label, i)
         for j, ax in enumerate(axes):
             ax.plot(s.t, s.uncertainty[:, j], color=color, ls='--', lw=0.9, alpha=0.8,
                     label=f'{label}: true F')
@@ -138,7 +139,7 @@ def _compensation_error(runs, n_joints, torque_limit):
         if comp and s.extra.get('has_uncertainty', True):
             for j, ax in enumerate(axes):
                 ax.plot(s.t, s.uncertainty[:, j] - s.compensation[:, j],
-                        color=_color(label, i), lw=0.8, label=label)
+                        color=run_color(label, i), lw=0.8, label=label)
     _legend(axes[0], 'upper right', 8)
     return fig
 
@@ -147,7 +148,7 @@ def _control_input(runs, n_joints, torque_limit):
     fig, axes = _joint_axes('Control input (paper Fig. 7)', 'tau [N*m]', n_joints)
     for i, (label, s, _) in enumerate(runs):
         for j, ax in enumerate(axes):
-            ax.plot(s.t, s.tau[:, j], color=_color(label, i), lw=0.7, alpha=0.85, label=label)
+            ax.plot(s.t, s.tau[:, j], color=run_color(label, i), lw=0.7, alpha=0.85, label=label)
     if torque_limit is not None:
         for j, ax in enumerate(axes):
             for sign in (1, -1):
@@ -158,11 +159,11 @@ def _control_input(runs, n_joints, torque_limit):
 
 
 def _theta_norm(runs, n_joints, torque_limit):
-    fig, ax = _pyplot().subplots(figsize=(9, 3.8))
+    fig, ax = load_pyplot().subplots(figsize=(9, 3.8))
     ax.set_title('Norm of the fuzzy parameters ||theta-hat||_F')
     for i, (label, s, comp) in enumerate(runs):
         if comp:
-            ax.plot(s.t, s.theta_norm, color=_color(label, i), lw=1.0, label=label)
+            ax.plot(s.t, s.theta_norm, color=run_color(label, i), lw=1.0, label=label)
     ax.set_xlabel('time t [s]')
     ax.set_ylabel('||theta-hat||_F [rad/s^2]')
     ax.grid(True, alpha=0.3)

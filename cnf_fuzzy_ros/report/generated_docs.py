@@ -354,7 +354,7 @@ STEP_STUDY_JSON = ('docs/step_study/paper/steps.json', 'docs/step_study/ur5e/ste
 def montecarlo_table(path):
     """Render a cnf_fuzzy_montecarlo campaign JSON: what ran, then RMS p50 / p95 / max."""
     def render(root):
-        from cnf_fuzzy_ros.campaigns.montecarlo import campaign_caption, robustness_markdown
+        from cnf_fuzzy_ros.report.montecarlo_report import campaign_caption, robustness_markdown
         document = _load_json(root, path)
         return campaign_caption(document) + '\n' + robustness_markdown(document)
     return render

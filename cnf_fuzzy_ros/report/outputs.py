@@ -5,6 +5,7 @@ import os
 
 from cnf_fuzzy_ros.evaluation.claims import claims_markdown, evaluate_claims
 from cnf_fuzzy_ros.report.figures import draw_figures, FIGURES
+from cnf_fuzzy_ros.report.markdown import cell
 import numpy as np
 
 TABLE_METRICS = (
@@ -13,14 +14,6 @@ TABLE_METRICS = (
     ('torque_total_variation', 'TV(tau) [N*m]'), ('torque_limit_fraction', 'at limit'),
     ('rms_compensation_error', 'RMS(F - M fhat) [N*m]'),
 )
-
-
-def _cell(value):
-    if value is None:
-        return '-'
-    if isinstance(value, list):
-        return ' / '.join(_cell(v) for v in value)
-    return f'{value:.4g}'
 
 
 def _joint_counts(entries):
@@ -60,9 +53,9 @@ def metrics_markdown(entries):
     lines = [head, '|' + '---|' * (len(TABLE_METRICS) + 3)]
     for entry in entries:
         m = entry['metrics']
-        cells = [_cell(m.get(key)) for key, _ in TABLE_METRICS]
+        cells = [cell(m.get(key)) for key, _ in TABLE_METRICS]
         lines.append(f"| {entry.get('label', entry['controller'])} | {_status(entry)} | "
-                     + ' | '.join(cells) + f" | {_cell(m.get('theta_norm_final'))} |")
+                     + ' | '.join(cells) + f" | {cell(m.get('theta_norm_final'))} |")
     return '\n'.join(lines) + '\n'
 
 
@@ -75,13 +68,13 @@ def _per_joint_markdown(entries):
         n_joints = len(m['rms_error'])
         names = entry.get('joints') or [str(j + 1) for j in range(n_joints)]
         for j in range(n_joints):
-            cells = [_cell(m[key][j] if isinstance(m.get(key), list) else m.get(key))
+            cells = [cell(m[key][j] if isinstance(m.get(key), list) else m.get(key))
                      for key, _ in TABLE_METRICS]
             first = j == 0
             lines.append(f"| {entry.get('label', entry['controller'])} | "
                          f"{_status(entry) if first else ''} | {names[j]} | "
                          + ' | '.join(cells)
-                         + f" | {_cell(m.get('theta_norm_final')) if first else ''} |")
+                         + f" | {cell(m.get('theta_norm_final')) if first else ''} |")
     return '\n'.join(lines) + '\n'
 
 

@@ -344,9 +344,9 @@ def configuration_constants(root):
 
     The values of config/paper.yaml, the schema's defaults, any-arm defaults and bounds, the
     tuner's four bounds (campaigns/torque_bound.BOUNDS) and the Monte Carlo goal
-    (campaigns/montecarlo.robustness_markdown's ``goal_rms``).
+    (report/montecarlo_report.robustness_markdown's ``goal_rms``).
     """
-    from cnf_fuzzy_ros.campaigns.montecarlo import robustness_markdown
+    from cnf_fuzzy_ros.report.montecarlo_report import robustness_markdown
     from cnf_fuzzy_ros.campaigns.torque_bound import BOUNDS
     from cnf_fuzzy_ros.params.schema import SCHEMA
     with open(os.path.join(root, 'config', 'paper.yaml'), encoding='utf-8') as stream:

@@ -69,13 +69,14 @@ from cnf_fuzzy_ros.ros.transport import apply_thread_priority, joint_states_qos
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, ROBOT_DESCRIPTION
 from cnf_fuzzy_ros.ros.transport import ROBOT_DESCRIPTION_QOS, run_node, STATE_QOS
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController, THROTTLE_REJECTED
+from cnf_fuzzy_ros.safety.input_validation import checked_points
 from cnf_fuzzy_ros.safety.input_validation import RejectedInput
 from cnf_fuzzy_ros.safety.watchdog import ERROR, OK, WARN
 from cnf_fuzzy_ros.wire.joint_state_cdr import JointStateFields, JointStateReader
 from cnf_fuzzy_ros.wire.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, internals_fields
 from cnf_fuzzy_ros.wire.topic_contract import internals_label, JOINT_REFERENCE, JOINT_STATES
 from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
-from cnf_fuzzy_ros.wire.trajectory_cdr import CdrEncodingError, CdrError, checked_points
+from cnf_fuzzy_ros.wire.trajectory_cdr import CdrEncodingError, CdrError
 from cnf_fuzzy_ros.wire.trajectory_cdr import WindowReader
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType

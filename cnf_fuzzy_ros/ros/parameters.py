@@ -30,7 +30,8 @@ import math
 import re
 import sys
 
-from cnf_fuzzy_ros.params.schema import check_value, ConfigError, CONTROLLER, make_config, PLANT
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import check_value, ConfigError, CONTROLLER, PLANT
 from cnf_fuzzy_ros.params.schema import SCHEMA, specs_for, TRAJECTORY
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult

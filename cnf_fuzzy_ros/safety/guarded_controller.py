@@ -152,7 +152,7 @@ class GuardedController:
         Store one message's points that passed the checks: times [ns], (q, qdot, qddot).
 
         take_reference ends here; the node calls it directly for a window that
-        trajectory_cdr.checked_points checked at once.
+        input_validation.checked_points checked at once.
         """
         self.references.add_window(stamps, samples)
         self.watchdog.observe_reference(now)

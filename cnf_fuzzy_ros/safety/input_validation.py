@@ -23,6 +23,7 @@ from operator import itemgetter
 import sys
 
 from cnf_fuzzy_ros.wire.joint_order import JointOrder, MissingJoints
+import numpy as np
 
 REASONS = ('empty', 'length_mismatch', 'missing_joint', 'non_finite', 'implausible',
            'stamp_backwards', 'duplicate', 'reference_joint_names', 'reference_values',
@@ -222,3 +223,43 @@ class RejectionCounter(Counter):
         if not self:
             return 'none'
         return ', '.join(f'{topic} {reason}={n}' for (topic, reason), n in sorted(self.items()))
+
+
+def checked_points(reference_input, window):
+    """
+    Return (times, samples) of a window whose every point passes ``reference_input``.
+
+    ``window`` is a wire.trajectory_cdr.Window read from the serialized bytes;
+    ``reference_input`` is the controller's :class:`ReferenceInput`.  The first
+    point goes through its ``select`` (joint names, lengths: RejectedInput as usual);
+    the rest are checked at once (finite, within the plausible limit, times increasing).
+    None: some check failed or the window is not in arrays; take the points one by one
+    (GuardedController.take_reference), which refuses the message naming the problem.
+    """
+    if window.positions is None:
+        return None
+    times = window.times
+    if not np.all(times[1:] > times[:-1]):
+        return None
+    first = [() if v is None else v[0] for v in
+             (window.positions, window.velocities, window.accelerations)]
+    try:
+        reference_input.select(window.names, *first)   # names and lengths
+    except RejectedInput:
+        return None
+    index = np.array(reference_input.order.indices(window.names), dtype=np.intp)
+    limit = reference_input.plausible_limit
+    picked = []
+    for values in (window.positions, window.velocities, window.accelerations):
+        if values is None:
+            picked.append(None)
+            continue
+        if values.shape[1] != len(window.names):
+            return None
+        values = values[:, index]
+        if not np.all(np.abs(values) <= limit):       # NaN fails too
+            return None
+        picked.append(values.tolist())
+    zeros = (0.0,) * len(index)
+    rows = [map(tuple, p) if p is not None else [zeros] * len(times) for p in picked]
+    return times.tolist(), list(zip(*rows))

@@ -13,9 +13,8 @@ skipped) are read straight from the CDR bytes:
   by point and its offsets kept; a later message whose length, names and every count
   match is read as numpy arrays at those offsets at once (a short message, a single
   point say, is decoded point by point: cheaper there);
-- :func:`checked_points`: the controller's input checks (input_validation
-  ReferenceInput) for a whole window at once when they all pass, else None so that the
-  caller takes the point-by-point path that names the problem.
+- safety.input_validation.checked_points takes a :class:`Window`'s arrays through the
+  controller's input checks at once.
 
 Layout: the XCDR1 encoding of ROS 2, read with wire.cdr_primitives (a 4-byte
 encapsulation header, then each primitive aligned to its size from the start of the
@@ -25,14 +24,12 @@ including the NUL).
 
 import struct
 
-from cnf_fuzzy_ros.safety.input_validation import RejectedInput
 from cnf_fuzzy_ros.wire.cdr_primitives import CdrEncodingError, CdrError, check_encapsulation
 from cnf_fuzzy_ros.wire.cdr_primitives import float64_sequences, read_stamp, read_strings, read_u32
 from cnf_fuzzy_ros.wire.cdr_primitives import skip_header, STAMP
 import numpy as np
 
-__all__ = ['CdrEncodingError', 'CdrError', 'checked_points', 'decode_joint_trajectory',
-           'Window', 'WindowReader']
+__all__ = ['CdrEncodingError', 'CdrError', 'decode_joint_trajectory', 'Window', 'WindowReader']
 
 
 #: Shorter messages (single points, windows of a few points) are decoded point by point:
@@ -180,42 +177,3 @@ def _window_of(stamp, names, points):
     """Return a Window of points whose arrays differ in length (kept as the point list)."""
     return Window(stamp, names, np.array([p[0] for p in points], dtype=np.int64),
                   None, None, None, points)
-
-
-def checked_points(reference_input, window):
-    """
-    Return (times, samples) of a window whose every point passes ``reference_input``.
-
-    ``reference_input`` is the controller's input_validation.ReferenceInput.  The first
-    point goes through its ``select`` (joint names, lengths: RejectedInput as usual);
-    the rest are checked at once (finite, within the plausible limit, times increasing).
-    None: some check failed or the window is not in arrays; take the points one by one
-    (GuardedController.take_reference), which refuses the message naming the problem.
-    """
-    if window.positions is None:
-        return None
-    times = window.times
-    if not np.all(times[1:] > times[:-1]):
-        return None
-    first = [() if v is None else v[0] for v in
-             (window.positions, window.velocities, window.accelerations)]
-    try:
-        reference_input.select(window.names, *first)   # names and lengths
-    except RejectedInput:
-        return None
-    index = np.array(reference_input.order.indices(window.names), dtype=np.intp)
-    limit = reference_input.plausible_limit
-    picked = []
-    for values in (window.positions, window.velocities, window.accelerations):
-        if values is None:
-            picked.append(None)
-            continue
-        if values.shape[1] != len(window.names):
-            return None
-        values = values[:, index]
-        if not np.all(np.abs(values) <= limit):       # NaN fails too
-            return None
-        picked.append(values.tolist())
-    zeros = (0.0,) * len(index)
-    rows = [map(tuple, p) if p is not None else [zeros] * len(times) for p in picked]
-    return times.tolist(), list(zip(*rows))

@@ -25,7 +25,7 @@ import sys
 
 from cnf_fuzzy_ros.apps import analyze
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.sim.simulation import simulate
 from cnf_fuzzy_ros.wire import topic_contract
 import numpy as np

@@ -16,8 +16,8 @@ clock sparser than their grid are refused at start, with one line.
 import time
 
 from cnf_fuzzy_ros.bags.completeness import expected_counts, RunRates
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.orchestration.node_processes import node_command
-from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.sim.reference import Reference
 from cnf_fuzzy_ros.sim.simulation import simulate
 from cnf_fuzzy_ros.wire import topic_contract as tc

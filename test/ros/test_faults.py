@@ -19,7 +19,7 @@ import functools
 import json
 import re
 
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.sim.simulation import simulate
 import fault_scenarios as fs
 import numpy as np

@@ -16,7 +16,7 @@ import sys
 import time
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest

@@ -16,7 +16,8 @@ import subprocess
 import sys
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
-from cnf_fuzzy_ros.params.schema import make_config, SOURCE_ROOT
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.sim.simulation import simulate
 from cnf_fuzzy_ros.wire import topic_contract
 import pytest

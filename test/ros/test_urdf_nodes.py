@@ -15,7 +15,8 @@ import os
 import sys
 import time
 
-from cnf_fuzzy_ros.params.schema import make_config, SOURCE_ROOT
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import SOURCE_ROOT
 from cnf_fuzzy_ros.ros.transport import ROBOT_DESCRIPTION_QOS
 import pytest
 from rclpy.parameter import Parameter

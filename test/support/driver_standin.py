@@ -33,8 +33,8 @@ import argparse
 import sys
 import time
 
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
-from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.sim.plant import ArmPlant
 import rclpy
 from rclpy.executors import ExternalShutdownException

@@ -9,7 +9,7 @@ import sys
 from cnf_fuzzy_ros.apps import analyze
 from cnf_fuzzy_ros.bags.writer import BagWriter
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.report.figures import FIGURES
 from cnf_fuzzy_ros.sim.simulation import simulate
 import pytest

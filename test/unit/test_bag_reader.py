@@ -9,7 +9,7 @@ from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incompl
 from cnf_fuzzy_ros.bags.completeness import topic_tally, topics_behind
 from cnf_fuzzy_ros.bags.run_reading import BagError, read_run
 from cnf_fuzzy_ros.bags.writer import BAG_VERSION, BagWriter, DEFAULT_TOPICS
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.sim.simulation import run_entry, simulate
 from cnf_fuzzy_ros.wire import topic_contract
 import numpy as np

@@ -6,7 +6,8 @@ import os
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.control.controllers import equation_step, TrackingController
 from cnf_fuzzy_ros.model.model_error import ModelError
-from cnf_fuzzy_ros.params.schema import ConfigError, make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.sim import batch_simulation
 from cnf_fuzzy_ros.sim.batch_simulation import run_batch
 from cnf_fuzzy_ros.sim.reference import Reference

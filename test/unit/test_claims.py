@@ -5,7 +5,7 @@ import copy
 from cnf_fuzzy_ros.evaluation.claims import better, claims_markdown, compare, EQUAL_MARGIN
 from cnf_fuzzy_ros.evaluation.claims import evaluate_claims, growth_ratio, LOG_GROWTH_RATIO
 from cnf_fuzzy_ros.evaluation.claims import theta_bounded, theta_envelope, verdict
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 import numpy as np
 import pytest
 import shared_runs

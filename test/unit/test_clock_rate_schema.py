@@ -1,6 +1,7 @@
 """simulation.clock_rate: its rules, each one ConfigError line naming the parameter."""
 
-from cnf_fuzzy_ros.params.schema import clock_decimation, ConfigError, load_config, make_config
+from cnf_fuzzy_ros.model.robot_model import load_config, make_config
+from cnf_fuzzy_ros.params.schema import clock_decimation, ConfigError
 from cnf_fuzzy_ros.params.schema import PLANT, single_point_clock_problems, SOURCE_ROOT, specs_for
 from cnf_fuzzy_ros.params.schema import TRAJECTORY
 import pytest

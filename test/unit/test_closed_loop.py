@@ -6,8 +6,8 @@ from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, Tracki
 from cnf_fuzzy_ros.control.fuzzy import fuzzy_basis, lyapunov_function
 from cnf_fuzzy_ros.evaluation.metrics import assert_finite_metrics
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance, Uncertainty
-from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.sim.plant import ArmPlant
 from cnf_fuzzy_ros.sim.reference import Reference
 from cnf_fuzzy_ros.sim.simulation import simulate

@@ -3,7 +3,8 @@
 import os
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
-from cnf_fuzzy_ros.params.schema import defaults, make_config, SOURCE_ROOT, SPECS
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import defaults, SOURCE_ROOT, SPECS
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest

@@ -9,7 +9,7 @@ import math
 
 from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.sim.reference import Reference
 import numpy as np
 

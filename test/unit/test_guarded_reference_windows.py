@@ -2,7 +2,7 @@
 
 import math
 
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
 from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX
 

@@ -7,8 +7,9 @@ from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.evaluation.metrics import SERIES_FIELDS
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.model.model_error import ModelError
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
-from cnf_fuzzy_ros.params.schema import ConfigError, make_config
+from cnf_fuzzy_ros.params.schema import ConfigError
 from cnf_fuzzy_ros.sim.reference import Reference
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np

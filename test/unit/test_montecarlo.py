@@ -8,7 +8,7 @@ from cnf_fuzzy_ros.apps import montecarlo as montecarlo_app
 from cnf_fuzzy_ros.apps import regenerate_docs
 from cnf_fuzzy_ros.campaigns import montecarlo
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
-from cnf_fuzzy_ros.params.schema import load_config
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 import pytest

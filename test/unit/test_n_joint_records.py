@@ -11,7 +11,7 @@ from cnf_fuzzy_ros.bags.run_reading import BagError, read_run
 from cnf_fuzzy_ros.bags.writer import write_run_series
 from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.evaluation.metrics import compute_metrics, RunSeries, SERIES_FIELDS
-from cnf_fuzzy_ros.params.schema import load_config
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.report import figures
 from cnf_fuzzy_ros.wire import topic_contract
 from matplotlib import pyplot

@@ -3,8 +3,10 @@
 import math
 import os
 
+from cnf_fuzzy_ros.apps.parameter_file import main
 from cnf_fuzzy_ros.apps.simulate import main as simulate_main
-from cnf_fuzzy_ros.params.schema import ConfigError, defaults, load_config, main, make_config
+from cnf_fuzzy_ros.model.robot_model import load_config, make_config
+from cnf_fuzzy_ros.params.schema import ConfigError, defaults
 from cnf_fuzzy_ros.params.schema import render_parameter_file, SCHEMA
 import pytest
 

@@ -1,6 +1,6 @@
 """The watchdog's reference rules with trajectory windows, on fake times (no ROS)."""
 
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
 from cnf_fuzzy_ros.sim.reference import Reference
 

@@ -3,7 +3,8 @@
 import os
 
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
-from cnf_fuzzy_ros.params.schema import ConfigError, defaults, make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import ConfigError, defaults
 import optuna
 import pytest
 

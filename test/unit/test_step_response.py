@@ -9,7 +9,7 @@ from cnf_fuzzy_ros.control import cnf_design, cnf_law
 from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.evaluation import claims
 from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches
-from cnf_fuzzy_ros.params.schema import load_config
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.sim.simulation import simulate as run_loop
 import numpy as np
 import pytest

@@ -6,8 +6,8 @@ import os
 from cnf_fuzzy_ros.campaigns import torque_bound
 from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches
 from cnf_fuzzy_ros.model.manipulator import forward_dynamics, TwoLinkArm
+from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
-from cnf_fuzzy_ros.params.schema import load_config
 import numpy as np
 import pytest
 

@@ -1,9 +1,10 @@
 """wire.trajectory_cdr against rclpy's own serialization of JointTrajectory messages."""
 
 from builtin_interfaces.msg import Duration, Time
-from cnf_fuzzy_ros.params.schema import make_config
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
-from cnf_fuzzy_ros.wire.trajectory_cdr import CdrError, checked_points, decode_joint_trajectory
+from cnf_fuzzy_ros.safety.input_validation import checked_points
+from cnf_fuzzy_ros.wire.trajectory_cdr import CdrError, decode_joint_trajectory
 from cnf_fuzzy_ros.wire.trajectory_cdr import WindowReader
 import numpy as np
 import pytest

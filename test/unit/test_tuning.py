@@ -8,7 +8,9 @@ from cnf_fuzzy_ros.apps import tune
 from cnf_fuzzy_ros.campaigns import study_storage, tuning
 from cnf_fuzzy_ros.evaluation.result_tolerance import assert_matches
 from cnf_fuzzy_ros.model.model_error import ModelError
-from cnf_fuzzy_ros.params.schema import load_config, read_parameter_file
+from cnf_fuzzy_ros.model.robot_model import load_config
+from cnf_fuzzy_ros.params.schema import read_parameter_file
+from cnf_fuzzy_ros.report import tuning_report
 from cnf_fuzzy_ros.sim.batch_simulation import run_batch
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
@@ -203,7 +205,7 @@ def test_the_committed_parameter_file_is_the_chosen_trial_and_names_its_command(
             assert cfg[name] == pytest.approx(expected, rel=1e-12), name
     assert read_parameter_file(path)['control.controller'] == cfg['control.controller']
     with open(os.path.join(ROOT, out_dir, 'report.md'), encoding='utf-8') as stream:
-        assert stream.read() == tuning.report_markdown(document)
+        assert stream.read() == tuning_report.report_markdown(document)
 
 
 @pytest.mark.parametrize('out_dir, parameter_file', COMMITTED)

@@ -13,8 +13,8 @@ import os
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
 from cnf_fuzzy_ros.evaluation.metrics import compute_metrics, RunSeries
 from cnf_fuzzy_ros.model.model_error import ModelError, NoisyMeasurement
+from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
-from cnf_fuzzy_ros.params.schema import make_config
 from cnf_fuzzy_ros.sim import simulation
 from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged, rk4
 from cnf_fuzzy_ros.sim.reference import Reference
