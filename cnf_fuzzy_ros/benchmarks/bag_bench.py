@@ -3,8 +3,10 @@ Benchmarks of bag recording and analysis; ``run()`` returns them as a dict.
 
 * analysis: a 20 s / 1 kHz bag of an offline cnf_af2 run (all six default topics,
   written with bags.writer.write_run_series) read into metrics (target <= 2 s),
-  and the same plus figures and report.md (the whole ``cnf_fuzzy_analyze``);
-* recorder: ``bag_recorder`` recording a load publisher that publishes every default
+  and the same plus figures and report.md (what ``cnf_fuzzy_analyze`` does:
+  report.bag_report.analyse_bags);
+* recorder: ``bag_recorder`` recording a load publisher (ros/load_publisher.py) that
+  publishes every default
   topic at 1 kHz for 10 s, and a 5 kHz burst of 2 s after which the recorder is stopped
   at once; the counts recorded are compared with the counts published (drops).
 
@@ -22,12 +24,16 @@ import sys
 import tempfile
 import time
 
+from cnf_fuzzy_ros.bags.run_analysis import AnalysisError
 from cnf_fuzzy_ros.bags.run_reading import read_run
+from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command, write_run_series
 from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.schema import ConfigError
+from cnf_fuzzy_ros.report.bag_report import analyse_bags
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
+from cnf_fuzzy_ros.ros.load_publisher import publish_load
 from cnf_fuzzy_ros.sim.simulation import run_entry, simulate
-from cnf_fuzzy_ros.wire import topic_contract
 
 ANALYSIS_TARGET_S = 2.0
 
@@ -39,7 +45,6 @@ def bag_size(path):
 
 def bench_analysis(scratch, duration=20.0, storage='mcap', repeats=3):
     """Time reading a ``duration`` s, 1 kHz bag into metrics, and the full report."""
-    from cnf_fuzzy_ros.apps import analyze
     cfg = make_config()
     result = simulate(cfg, 'cnf_af2', duration)
     bag = os.path.join(scratch, f'analysis_{storage}')
@@ -56,7 +61,11 @@ def bench_analysis(scratch, duration=20.0, storage='mcap', repeats=3):
         metrics_s.append(time.perf_counter() - start)
     offline = result.summary(cfg)['metrics']
     start = time.perf_counter()
-    code = analyze.main([bag, '--out', os.path.join(scratch, 'report'), '--quiet'])
+    try:
+        analyse_bags([bag], os.path.join(scratch, 'report'), quiet=True)
+        code = 0
+    except (AnalysisError, BagError, ConfigError):
+        code = 2            # what cnf_fuzzy_analyze exits with
     report_s = time.perf_counter() - start
     return {'bag_duration_s': duration, 'storage': storage, 'messages': sum(counts.values()),
             'bag_bytes': bag_size(bag), 'write_s': round(write_s, 3),
@@ -85,85 +94,6 @@ def max_relative_difference(metrics, reference):
             if b is not None:
                 worst = max(worst, abs(a - b) / max(abs(b), 1e-12))
     return worst
-
-
-# -- load publisher --------------------------------------------------------------------
-def publish_load(duration, rate, wait_for_subscribers=1, timeout=30.0):
-    """
-    Publish every default topic at ``rate`` Hz for ``duration`` s; return the counts.
-
-    The messages look like the nodes' (two joints, 25 internals entries with their
-    label).  Publishing starts once every topic has ``wait_for_subscribers``
-    subscriptions and ends after every reliable publisher's messages are acknowledged.
-    """
-    import rclpy
-    from rclpy.duration import Duration
-    from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
-    rclpy.init()
-    node = rclpy.create_node('bag_load_publisher')
-    kinds = {topic_contract.JOINT_STATES: JointState,
-             topic_contract.JOINT_REFERENCE: JointTrajectory,
-             topic_contract.EFFORT_COMMANDS: Float64MultiArray,
-             topic_contract.CONTROLLER_INTERNALS: Float64MultiArray,
-             topic_contract.PLANT_UNCERTAINTY: JointState,
-             topic_contract.CLOCK: Clock}
-    # as deep as the nodes' publishers: a recorder that lags for a moment still gets all
-    publishers = {topic: node.create_publisher(kind, topic, 10000)
-                  for topic, kind in kinds.items()}
-    deadline = time.monotonic() + timeout
-    while any(p.get_subscription_count() < wait_for_subscribers for p in publishers.values()):
-        if time.monotonic() > deadline:
-            raise RuntimeError('no recorder subscribed within the timeout')
-        time.sleep(0.05)
-    time.sleep(0.5)  # discovery reports subscriptions slightly before they match
-    state = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0], velocity=[0.0, 0.0],
-                       effort=[0.0, 0.0])
-    uncertainty = JointState(name=['joint1', 'joint2'], effort=[0.0, 0.0])
-    reference = JointTrajectory(joint_names=['joint1', 'joint2'], points=[JointTrajectoryPoint(
-        positions=[0.0, 0.0], velocities=[0.0, 0.0], accelerations=[0.0, 0.0])])
-    command = Float64MultiArray(data=[0.0, 0.0])
-    internals = Float64MultiArray(data=[0.0] * len(topic_contract.INTERNALS_FIELDS))
-    internals.layout.dim = [MultiArrayDimension(
-        label=topic_contract.INTERNALS_LABEL, size=len(topic_contract.INTERNALS_FIELDS),
-        stride=len(topic_contract.INTERNALS_FIELDS))]
-    clock = Clock()
-    ticks = int(round(duration * rate))
-    period = 1.0 / rate
-    counts = dict.fromkeys(publishers, 0)
-    late = 0
-    start = time.perf_counter()
-    for k in range(ticks):
-        wake = start + k * period
-        pause = wake - time.perf_counter()
-        if pause > 0:
-            time.sleep(pause)
-        else:
-            late += pause < -period
-        ns = k * int(round(1e9 / rate))
-        sec, nanosec = topic_contract.split_ns(ns)
-        for message in (state, uncertainty, reference):
-            message.header.stamp.sec, message.header.stamp.nanosec = sec, nanosec
-        clock.clock.sec, clock.clock.nanosec = sec, nanosec
-        state.position = [float(k), -float(k)]
-        internals.data[0], internals.data[1] = float(sec), float(nanosec)
-        for topic, message in ((topic_contract.CLOCK, clock),
-                               (topic_contract.JOINT_STATES, state),
-                               (topic_contract.PLANT_UNCERTAINTY, uncertainty),
-                               (topic_contract.JOINT_REFERENCE, reference),
-                               (topic_contract.CONTROLLER_INTERNALS, internals),
-                               (topic_contract.EFFORT_COMMANDS, command)):
-            publishers[topic].publish(message)
-            counts[topic] += 1
-    wall = time.perf_counter() - start
-    acked = all(p.wait_for_all_acked(Duration(seconds=10)) for p in publishers.values())
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return {'published': counts, 'ticks': ticks, 'rate_hz': rate,
-            'publish_wall_s': round(wall, 3), 'late_ticks': late, 'all_acked': acked}
 
 
 def process_cpu_seconds(pid):

@@ -30,7 +30,7 @@ import time
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
 from cnf_fuzzy_ros.model.robot_model import make_config
-from cnf_fuzzy_ros.params.schema import shipped_file, SOURCE_ROOT
+from cnf_fuzzy_ros.params.schema import robot_file, SOURCE_ROOT, UR5E_URDF
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 
@@ -39,13 +39,7 @@ TARGETS = {'controller_step_us_median': 10.0, 'paper_run_wall_s_median': 0.2,
 #: Targets that are a floor (measured >= target); every other one is a ceiling.
 AT_LEAST = frozenset({'ur5e_run_real_time_factor'})
 #: The shipped 6-DOF arm the n-joint measurements run on.
-UR5E_URDF = 'ur5e.urdf'
 FUZZY_STRUCTURES = ('paper', 'per_joint')
-
-
-def robot_file(name):
-    """Return config/robots/``name`` (schema.shipped_file)."""
-    return shipped_file('config', 'robots', name)
 
 
 def ur5e_config(structure='paper', **values):

@@ -774,6 +774,15 @@ def shipped_file(*parts, option=None):
                        f'directory{hint}'])
 
 
+#: The UR5e's URDF among config/robots/ (the 6-joint arm of the benchmarks and docs).
+UR5E_URDF = 'ur5e.urdf'
+
+
+def robot_file(name):
+    """Return config/robots/``name``, a URDF the package ships (see :func:`shipped_file`)."""
+    return shipped_file('config', 'robots', name)
+
+
 def default_config():
     """Return config/paper.yaml (see :func:`shipped_file`)."""
     return shipped_file('config', 'paper.yaml', option='--config')

@@ -164,3 +164,24 @@ def write_report(entries, runs, out_dir, torque_limit, title, preamble=''):
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write('\n'.join(lines))
     return path
+
+
+def bag_counts_markdown(entries):
+    """Return the report's table of recorded vs expected messages per run and topic."""
+    recorded = [e for e in entries if e.get('bag_counts')]
+    if not recorded:
+        return ''
+    topics = list(recorded[0]['bag_counts'])
+    lines = ['Bags: messages recorded / expected per topic (stamped topics: distinct '
+             'stamps).', '', '| run | ' + ' | '.join(f'`{t}`' for t in topics) + ' |',
+             '|---|' + '---|' * len(topics)]
+    for entry in recorded:
+        counts = entry['bag_counts']
+        lines.append(f"| {entry['label']} | " + ' | '.join(
+            f"{counts[t]['recorded']} / {counts[t]['expected']}" if t in counts else '-'
+            for t in topics) + ' |')
+    problems = [f"- {e['label']}: {line}"
+                for e in entries for line in e.get('bag_incomplete', [])]
+    lines += (['', 'Incomplete bags:', ''] + problems) if problems else \
+        ['', 'Every bag is complete.']
+    return '\n'.join(lines)

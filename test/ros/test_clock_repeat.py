@@ -15,8 +15,8 @@ state for simulation.lockstep_timeout (30 s here) and the run could not end in t
 import re
 import time
 
-from cnf_fuzzy_ros.benchmarks.ros_bench import whole_run_window
 from cnf_fuzzy_ros.orchestration.node_processes import node_command
+from cnf_fuzzy_ros.orchestration.plant_probe import whole_run_window
 from cnf_fuzzy_ros.wire import topic_contract as tc
 from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
 import pytest

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 from cnf_fuzzy_ros.apps import analyze
+from cnf_fuzzy_ros.bags import run_analysis
 from cnf_fuzzy_ros.bags.writer import BagWriter
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.model.robot_model import make_config
@@ -109,10 +110,10 @@ def test_controller_flag_overrides_and_is_checked(four_bags, tmp_path, capsys):
 
 
 def test_controller_from_bag_name():
-    assert analyze.controller_from_name('bags/20260101_120000_cnf_af1') == 'cnf_af1'
-    assert analyze.controller_from_name('bags/run-af/') == 'af'
-    assert analyze.controller_from_name('x/cnf.mcap') == 'cnf'
-    assert analyze.controller_from_name('bags/run_cnf_af3') is None
+    assert run_analysis.controller_from_name('bags/20260101_120000_cnf_af1') == 'cnf_af1'
+    assert run_analysis.controller_from_name('bags/run-af/') == 'af'
+    assert run_analysis.controller_from_name('x/cnf.mcap') == 'cnf'
+    assert run_analysis.controller_from_name('bags/run_cnf_af3') is None
 
 
 def test_config_joints_and_topic_overrides(four_bags, tmp_path, capsys):

@@ -165,7 +165,7 @@ def test_issue_11_rows_show_the_summary_medians_and_the_floor_bound(tmp_path):
 
 
 def test_ros_bench_percentiles_count_late_commands_above_every_value():
-    from cnf_fuzzy_ros.benchmarks.ros_bench import percentiles
+    from cnf_fuzzy_ros.orchestration.plant_probe import percentiles
     values = [i * 1e-5 for i in range(1, 99)]   # 98 on time, 0.01 .. 0.98 ms
     # the 99th and 100th of 100 periods came late: p50 in the values, p99 among the late
     got = percentiles(values, points=(50, 99), over=2)
