@@ -15,7 +15,7 @@ import struct
 from cnf_fuzzy_ros.bags.storage import BagError
 from cnf_fuzzy_ros.bags.writer import TYPESTORE
 from cnf_fuzzy_ros.wire import topic_contract
-from cnf_fuzzy_ros.wire.cdr_layout import _joint_state_fields, _multiarray_fields
+from cnf_fuzzy_ros.wire.cdr_layout import joint_state_fields, multiarray_fields
 from cnf_fuzzy_ros.wire.cdr_primitives import CDR_LE
 from cnf_fuzzy_ros.wire.joint_order import JointOrder, MissingJoints
 import numpy as np
@@ -103,7 +103,7 @@ class TopicDecoder:
             first = self.message(raws, rows[0])
             index = self._joint_index(first, rows[0])
             group = [raws[i] for i in rows]
-            fields = self._fields(group[0], _joint_state_fields)
+            fields = self._fields(group[0], joint_state_fields)
             same = np.zeros(len(rows), dtype=bool)
             if fields is not None:
                 stamps, (pos, vel, eff), same = _take_fields(group, fields, True)
@@ -143,7 +143,7 @@ class TopicDecoder:
             first = self.message(raws, rows[0])
             n_joints = _check_layout(self.path, self.topic, first, rows[0], n_joints)
             group = [raws[i] for i in rows]
-            fields = self._fields(group[0], _multiarray_fields)
+            fields = self._fields(group[0], multiarray_fields)
             same = np.zeros(len(rows), dtype=bool)
             if fields is not None:
                 _, (data,), same = _take_fields(group, fields, False)

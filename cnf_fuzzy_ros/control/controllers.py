@@ -106,20 +106,20 @@ class TrackingController:
             self.p = cnf_law.lyapunov_p_per_joint(*cnf_law.cnf_gains_per_joint(alpha, n), q)
         else:
             self.p = cnf_law.lyapunov_p_full(*cnf_law.cnf_gains_per_joint(alpha, n), q)
-        self._btp = self.p[n:].copy()                              # B^T P, n x 2n
-        self._kp_vec, self._kv_vec = np.diag(kp).copy(), np.diag(kv).copy()
+        self.btp = self.p[n:].copy()                              # B^T P, n x 2n
+        self.kp_vec, self.kv_vec = np.diag(kp).copy(), np.diag(kv).copy()
 
         def per_joint(key):
             return cnf_law.broadcast_per_joint(value[key], n, self.SETTINGS[key])
-        self._rho_a_vec, self._rho_b_vec = per_joint('rho_amplitude'), per_joint('rho_decay')
+        self.rho_a_vec, self.rho_b_vec = per_joint('rho_amplitude'), per_joint('rho_decay')
         # rho_form set_point (docs/cnf_design.md) runs on the n-joint path only
         self.rho_form = value['rho_form']
         if self.rho_form not in cnf_law.RHO_FORMS:
             raise ValueError(f'rho_form must be one of {cnf_law.RHO_FORMS}')
         self._rho_c_vec = per_joint('rho_error_decay')
-        self._h_vec = per_joint('accel_limit')
+        self.h_vec = per_joint('accel_limit')
         self._limit_vec = per_joint('torque_limit')
-        if not np.all(self._limit_vec > 0.0) or not np.all(self._h_vec > 0.0):
+        if not np.all(self._limit_vec > 0.0) or not np.all(self.h_vec > 0.0):
             raise ValueError('TrackingController: torque_limit and accel_limit must be > 0 '
                              'for every joint')
         self.torque_limit = tuple(float(v) for v in self._limit_vec)
@@ -136,24 +136,24 @@ class TrackingController:
                                                  n, len(centers))
         self.gamma = float(value['gamma'])
         self.leakage_k1 = float(value['leakage_k1'])
-        self._leak_sign = -1.0 if value['leakage_sign'] == 'corrected' else 1.0
+        self.leak_sign = -1.0 if value['leakage_sign'] == 'corrected' else 1.0
         self.theta_max = float(value['theta_max'])
         # xi depends on x only through sum(x) (E12); the one implementation is in fuzzy.py
         self._rule_weights = fuzzy.rule_weights_of_sum(2 * n, self.fuzzy_centers,
                                                        self.fuzzy_width)
         can_be_fast = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
-                       and self._kp_vec[0] == self._kp_vec[1] and self.rho_form == 'paper')
+                       and self.kp_vec[0] == self.kp_vec[1] and self.rho_form == 'paper')
         if fast_path and not can_be_fast:
             raise ValueError('TrackingController: the scalar fast path needs the paper arm '
                              '(a 2-joint ManipulatorModel), equal gains, the paper '
                              'fuzzy structure and the paper rho')
         self.fast_path = can_be_fast if fast_path is None else bool(fast_path)
         if self.fast_path:
-            self._p_rows = tuple(float(v) for v in self._btp.ravel())
-            self._kp, self._kv = float(self._kp_vec[0]), float(self._kv_vec[0])
-            self._rho_a = tuple(float(v) for v in self._rho_a_vec)
-            self._rho_b = tuple(float(v) for v in self._rho_b_vec)
-            self._h = tuple(float(v) for v in self._h_vec)
+            self._p_rows = tuple(float(v) for v in self.btp.ravel())
+            self._kp, self._kv = float(self.kp_vec[0]), float(self.kv_vec[0])
+            self._rho_a = tuple(float(v) for v in self.rho_a_vec)
+            self._rho_b = tuple(float(v) for v in self.rho_b_vec)
+            self._h = tuple(float(v) for v in self.h_vec)
         else:
             self._compile_n_joint_law()
         self.reset()
@@ -179,20 +179,20 @@ class TrackingController:
         self._dynamics = _inertia_and_bias(self.model)
         self._control_law = kernels.control_law
         # set_point: the kernel's rho = a exp(-0 |edot|) = a, with a set before each tick
-        decay = self._rho_b_vec if self.rho_form == 'paper' else np.zeros(self.n_joints)
+        decay = self.rho_b_vec if self.rho_form == 'paper' else np.zeros(self.n_joints)
         self._gains = np.ascontiguousarray(np.vstack([
-            self._kp_vec, self._kv_vec, self._rho_a_vec, decay, self._h_vec,
+            self.kp_vec, self.kv_vec, self.rho_a_vec, decay, self.h_vec,
             self._limit_vec]))
         if self.rho_form == 'set_point':
             self.step = self._step_set_point
-        self._btp = np.ascontiguousarray(self._btp)
+        self.btp = np.ascontiguousarray(self.btp)
         self._centers_array = np.array(self.fuzzy_centers)
         law = {None: kernels.LAW_NONE, 'gradient': kernels.LAW_GRADIENT,
                'leakage': kernels.LAW_LEAKAGE}[self.kind.adaptive_law]
         structure = (kernels.STRUCTURE_PAPER if self.fuzzy_structure == 'paper'
                      else kernels.STRUCTURE_PER_JOINT)
         self._flags = np.array([int(self.kind.cnf_terms), law, structure], dtype=np.int64)
-        self._scalars = np.array([0.0, self.gamma, self.leakage_k1, self._leak_sign,
+        self._scalars = np.array([0.0, self.gamma, self.leakage_k1, self.leak_sign,
                                   self.theta_max, self.fuzzy_width])
         self._out = np.zeros(9 * self.n_joints + 1)
 
@@ -283,7 +283,7 @@ class TrackingController:
             gv1, gv2 = g * v1, g * v2
             keep = 1.0
             if law == 'leakage':
-                keep += self._leak_sign * dt * self.leakage_k1 * self.gamma * math.sqrt(
+                keep += self.leak_sign * dt * self.leakage_k1 * self.gamma * math.sqrt(
                     e1 * e1 + e2 * e2 + ed1 * ed1 + ed2 * ed2)
             self._th1 = [keep * t0 + gv1 * w0, keep * t1 + gv1 * w1, keep * t2 + gv1 * w2,
                          keep * t3 + gv1 * w3, keep * t4 + gv1 * w4]
@@ -325,12 +325,12 @@ class TrackingController:
         scalars = self._scalars
         scalars[0] = dt
         out = self._out
-        self._control_law(inputs, self._gains, self._btp, inertia, bias, self._theta,
+        self._control_law(inputs, self._gains, self.btp, inertia, bias, self._theta,
                           self._centers_array, self._flags, scalars, out)
         values = out.tolist()
         if not math.isfinite(sum(values[7 * n:8 * n])):
-            raise self._torque_not_finite(q, qdot)
-        return self._take_outputs(values)
+            raise self.torque_not_finite(q, qdot)
+        return self.take_outputs(values)
 
     def _step_set_point(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         """One tick with the set-point rho: e(0) taken when q_d changes, then the n-joint law."""
@@ -338,29 +338,29 @@ class TrackingController:
         reference = tuple(q_ref)
         if reference != self._set_point:
             self._set_point, self._e_start = reference, e
-        self._gains[2] = cnf_law.set_point_gain(e, self._e_start, self._rho_a_vec,
+        self._gains[2] = cnf_law.set_point_gain(e, self._e_start, self.rho_a_vec,
                                                 self._rho_c_vec)
         return self._step_n(q, qdot, q_ref, qdot_ref, qddot_ref, dt)
 
-    def _torque_not_finite(self, q, qdot):
+    def torque_not_finite(self, q, qdot):
         return FloatingPointError(f'{self.name}: torque is not finite for q={tuple(q)}, '
                                   f'qdot={tuple(qdot)}')
 
-    def _compiled_law(self):
+    def compiled_law(self):
         """
         Return the n-joint law's arrays for a caller that runs the kernels itself, or None.
 
         (gains, B^T P, theta, centres, flags, scalars, out) as
         joint_space_kernels.control_law takes them, for the offline loop of
         sim/simulation.py, which sets scalars[0] = dt; theta is updated in place.  None
-        on the scalar fast path.  The caller hands the last ``out`` to :meth:`_take_outputs`.
+        on the scalar fast path.  The caller hands the last ``out`` to :meth:`take_outputs`.
         """
         if self.fast_path or self.rho_form == 'set_point':
             return None
-        return (self._gains, self._btp, self._theta, self._centers_array, self._flags,
+        return (self._gains, self.btp, self._theta, self._centers_array, self._flags,
                 self._scalars, self._out)
 
-    def _take_outputs(self, values):
+    def take_outputs(self, values):
         """Set the internals from control_law's ``out`` (a list); returns the torque."""
         n = self.n_joints
         torque = tuple(values[7 * n:8 * n])
@@ -436,9 +436,9 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
     e, edot = q - np.asarray(q_ref, float), qdot - np.asarray(qdot_ref, float)
     x = np.concatenate([e, edot])
     v = ctrl.p[n:] @ x                                             # B^T P x
-    kp, kv = ctrl._kp_vec, ctrl._kv_vec
-    u, _ = cnf_law.commanded_acceleration(e, edot, qddot_ref, kp, kv, v, ctrl._rho_a_vec,
-                                          ctrl._rho_b_vec, ctrl._h_vec, ctrl.kind.cnf_terms)
+    kp, kv = ctrl.kp_vec, ctrl.kv_vec
+    u, _ = cnf_law.commanded_acceleration(e, edot, qddot_ref, kp, kv, v, ctrl.rho_a_vec,
+                                          ctrl.rho_b_vec, ctrl.h_vec, ctrl.kind.cnf_terms)
     theta_next = theta
     fhat = np.zeros(n)
     if ctrl.kind.adaptive_law is not None:
@@ -450,7 +450,7 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         fhat = fuzzy.structure_output(structure, theta, xi)
         rate = fuzzy.structure_rate(structure, ctrl.kind.adaptive_law, xi, v, theta,
                                     np.linalg.norm(x), ctrl.gamma, ctrl.leakage_k1,
-                                    ctrl._leak_sign)
+                                    ctrl.leak_sign)
         theta_next = theta + dt * rate
     m = ctrl.model.inertia(q)
     h = ctrl.model.coriolis(q, qdot) @ qdot + ctrl.model.gravity(q)

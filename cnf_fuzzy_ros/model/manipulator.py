@@ -70,8 +70,8 @@ class TwoLinkArm(ManipulatorModel):
         gravity_first_angle, coriolis_c21 = value['gravity_first_angle'], value['coriolis_c21']
         self.a1, self.a2, self.a3, self.g1, self.g2 = (
             float(value[key]) for key in ('a1', 'a2', 'a3', 'g1', 'g2'))
-        self._g1_on_q1 = gravity_first_angle == 'q1'
-        self._c21_printed = coriolis_c21 == 'printed'
+        self.g1_on_q1 = gravity_first_angle == 'q1'
+        self.c21_printed = coriolis_c21 == 'printed'
 
     @classmethod
     def from_config(cls, cfg):
@@ -83,15 +83,15 @@ class TwoLinkArm(ManipulatorModel):
         c12 = self.g2 * math.cos(q1 + q2)
         a3c2 = self.a3 * c2
         m12 = self.a2 + a3c2
-        g1 = self.g1 * (math.cos(q1) if self._g1_on_q1 else c2) + c12
-        c21_rate = qd2 if self._c21_printed else qd1
+        g1 = self.g1 * (math.cos(q1) if self.g1_on_q1 else c2) + c12
+        c21_rate = qd2 if self.c21_printed else qd1
         h1 = -s * qd2 * qd1 - s * (qd1 + qd2) * qd2 + g1
         h2 = s * c21_rate * qd1 + c12
         return self.a1 + 2.0 * a3c2, m12, self.a2, h1, h2
 
     def coriolis(self, q, qdot):
         s = self.a3 * math.sin(q[1])
-        c21_rate = qdot[1] if self._c21_printed else qdot[0]
+        c21_rate = qdot[1] if self.c21_printed else qdot[0]
         return np.array([[-s * qdot[1], -s * (qdot[0] + qdot[1])], [s * c21_rate, 0.0]])
 
     def inertia_derivative(self, q, qdot):

@@ -148,8 +148,8 @@ class ModelError:
             scaled.a1, scaled.a2, scaled.a3 = (s_i * model.a1, s_i * model.a2, s_i * model.a3)
             scaled.g1, scaled.g2 = s_m * model.g1, s_m * model.g2
             return scaled
-        if hasattr(model, '_pin') and hasattr(model, 'model'):     # model.urdf_model.UrdfArm
-            pin = model._pin
+        if hasattr(model, 'pinocchio') and hasattr(model, 'model'):     # model.urdf_model.UrdfArm
+            pin = model.pinocchio
             pin_model = pin.Model(model.model)
             for i, inertia in enumerate(model.model.inertias):
                 pin_model.inertias[i] = pin.Inertia(s_i * inertia.mass, inertia.lever,

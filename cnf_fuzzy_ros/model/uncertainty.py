@@ -72,9 +72,9 @@ class FrictionDisturbance(Uncertainty):
             raise ValueError("FrictionDisturbance: 'disturbance_frequency' "
                              f'(uncertainty.disturbance_frequency) is {self.w!r} (rule: finite)')
         self.sign = -1.0 if friction_sign == 'opposing' else 1.0
-        self._joint1_sgn = coulomb_velocity == 'joint1'
+        self.joint1_sgn = coulomb_velocity == 'joint1'
         #: True for the printed reading (E3): every joint's sgn() takes joint 1's velocity
-        self.coulomb_of_joint1 = self._joint1_sgn
+        self.coulomb_of_joint1 = self.joint1_sgn
         # sign folded in once: F = sign (b qdot + f sgn(qdot)) + d sin(w t)
         self._signed_viscous = self.sign * self.viscous
         self._signed_coulomb = self.sign * self.coulomb
@@ -93,7 +93,7 @@ class FrictionDisturbance(Uncertainty):
             raise ValueError(f'FrictionDisturbance.torque takes 2 joints, this one has '
                              f'{self.n_joints}: use joint_torque(t, q, qdot)')
         sgn1 = int(qd1 > 0.0) - int(qd1 < 0.0)
-        v2 = qd1 if self._joint1_sgn else qd2
+        v2 = qd1 if self.joint1_sgn else qd2
         sgn2 = int(v2 > 0.0) - int(v2 < 0.0)
         swt = math.sin(self.w * t)
         return (self.sign * (self.b1 * qd1 + self.f1 * sgn1) + self.d1 * swt,
@@ -105,7 +105,7 @@ class FrictionDisturbance(Uncertainty):
         if qdot.shape != (self.n_joints,):
             raise ValueError(f'FrictionDisturbance: qdot has shape {qdot.shape}, '
                              f'expected ({self.n_joints},)')
-        if self._joint1_sgn:
+        if self.joint1_sgn:
             coulomb = self._signed_coulomb * (int(qdot[0] > 0.0) - int(qdot[0] < 0.0))
         else:
             coulomb = self._signed_coulomb * np.sign(qdot)
@@ -118,7 +118,7 @@ class FrictionDisturbance(Uncertainty):
         if qdot.ndim != 2 or qdot.shape[1] != self.n_joints:
             raise ValueError(f'FrictionDisturbance: qdot has shape {qdot.shape}, '
                              f'expected (N, {self.n_joints})')
-        coulomb_rate = qdot[:, :1] if self._joint1_sgn else qdot
+        coulomb_rate = qdot[:, :1] if self.joint1_sgn else qdot
         swt = np.sin(self.w * t)[:, None]
         return (self.sign * (self.viscous * qdot + self.coulomb * np.sign(coulomb_rate))
                 + self.amplitude * swt)

@@ -49,7 +49,7 @@ class UrdfArm:
                                'one (a URDF file or URDF text)'])
         import pinocchio
 
-        self._pin = pinocchio
+        self.pinocchio = pinocchio
         if urdf_path is not None:
             self.source = f"'model.urdf' ({urdf_path})"
             full = _build_from_file(pinocchio, urdf_path, self.source)
@@ -80,29 +80,30 @@ class UrdfArm:
 
     def inertia(self, q):
         """M(q), n x n: crba's upper triangle, mirrored so that M = M^T exactly."""
-        m = self._pin.crba(self.model, self.data, self.configuration(q)).copy()
+        m = self.pinocchio.crba(self.model, self.data, self.configuration(q)).copy()
         m[self._lower_triangle] = m[self._mirrored]
         return m
 
     def coriolis(self, q, qdot):
         """C(q, qdot), n x n, with Mdot - 2C skew-symmetric (computeCoriolisMatrix)."""
-        return self._pin.computeCoriolisMatrix(
+        return self.pinocchio.computeCoriolisMatrix(
             self.model, self.data, self.configuration(q), np.asarray(qdot, dtype=float)).copy()
 
     def gravity(self, q):
         """G(q), length n (computeGeneralizedGravity; Pinocchio's g = (0, 0, -9.81))."""
-        return self._pin.computeGeneralizedGravity(
+        return self.pinocchio.computeGeneralizedGravity(
             self.model, self.data, self.configuration(q)).copy()
 
     def bias(self, q, qdot):
         """Return h = C(q, qdot) qdot + G(q), length n (nonLinearEffects, one RNEA pass)."""
-        return self._pin.nonLinearEffects(
+        return self.pinocchio.nonLinearEffects(
             self.model, self.data, self.configuration(q), np.asarray(qdot, dtype=float)).copy()
 
     def forward_dynamics(self, q, qdot, tau):
         """Solve Eq. (1) for qddot = M^-1 (tau - C qdot - G) with the ABA."""
-        return self._pin.aba(self.model, self.data, self.configuration(q),
-                             np.asarray(qdot, dtype=float), np.asarray(tau, dtype=float)).copy()
+        return self.pinocchio.aba(self.model, self.data, self.configuration(q),
+                                  np.asarray(qdot, dtype=float),
+                                  np.asarray(tau, dtype=float)).copy()
 
     def forward_dynamics_of_arrays(self, copy=True):
         """
@@ -112,7 +113,7 @@ class UrdfArm:
         ``copy`` False the result is Pinocchio's own buffer, which the next call
         overwrites (for a caller that copies it at once).
         """
-        aba, model, data = self._pin.aba, self.model, self.data
+        aba, model, data = self.pinocchio.aba, self.model, self.data
         if not self._angles_are_configuration:
             return self.forward_dynamics
         if not copy:
@@ -129,7 +130,7 @@ class UrdfArm:
         """
         if not self._angles_are_configuration:
             return None
-        return self._pin, self.model, self.data
+        return self.pinocchio, self.model, self.data
 
     @property
     def position_limits(self):

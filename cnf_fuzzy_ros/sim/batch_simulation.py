@@ -153,14 +153,14 @@ def _parameters(run, kernels):
     arm, ctrl_arm, friction = plant.model, ctrl.model, plant.uncertainty
     inv = 1.0 / (ctrl.fuzzy_width * ctrl.fuzzy_width)
     values = {
-        'kp1': ctrl._kp_vec[0], 'kp2': ctrl._kp_vec[1],
-        'kv1': ctrl._kv_vec[0], 'kv2': ctrl._kv_vec[1],
-        **{f'p{k}': v for k, v in enumerate(ctrl._btp.ravel())},
-        'rho_a1': ctrl._rho_a_vec[0], 'rho_a2': ctrl._rho_a_vec[1],
-        'rho_b1': ctrl._rho_b_vec[0], 'rho_b2': ctrl._rho_b_vec[1],
-        'h1': ctrl._h_vec[0], 'h2': ctrl._h_vec[1],
+        'kp1': ctrl.kp_vec[0], 'kp2': ctrl.kp_vec[1],
+        'kv1': ctrl.kv_vec[0], 'kv2': ctrl.kv_vec[1],
+        **{f'p{k}': v for k, v in enumerate(ctrl.btp.ravel())},
+        'rho_a1': ctrl.rho_a_vec[0], 'rho_a2': ctrl.rho_a_vec[1],
+        'rho_b1': ctrl.rho_b_vec[0], 'rho_b2': ctrl.rho_b_vec[1],
+        'h1': ctrl.h_vec[0], 'h2': ctrl.h_vec[1],
         'lim1': ctrl.torque_limit[0], 'lim2': ctrl.torque_limit[1],
-        'gamma': ctrl.gamma, 'leakage_k1': ctrl.leakage_k1, 'leak_sign': ctrl._leak_sign,
+        'gamma': ctrl.gamma, 'leakage_k1': ctrl.leakage_k1, 'leak_sign': ctrl.leak_sign,
         'theta_max': ctrl.theta_max,
         'ctrl_a1': ctrl_arm.a1, 'ctrl_a2': ctrl_arm.a2, 'ctrl_a3': ctrl_arm.a3,
         'ctrl_g1': ctrl_arm.g1, 'ctrl_g2': ctrl_arm.g2,
@@ -187,10 +187,10 @@ def _parameters(run, kernels):
         values[f'th2_{k}'] = ctrl.theta_initial[k, 1]
     fparams = [float(values[name]) for name in kernels.F_FIELDS]
     iparams = {'cnf_terms': int(ctrl.kind.cnf_terms), 'law': _LAWS[ctrl.kind.adaptive_law],
-               'ctrl_g1_on_q1': int(ctrl_arm._g1_on_q1),
-               'ctrl_c21_printed': int(ctrl_arm._c21_printed),
-               'plant_g1_on_q1': int(arm._g1_on_q1), 'plant_c21_printed': int(arm._c21_printed),
-               'coulomb_joint1': int(friction._joint1_sgn), 'substeps': plant.substeps,
+               'ctrl_g1_on_q1': int(ctrl_arm.g1_on_q1),
+               'ctrl_c21_printed': int(ctrl_arm.c21_printed),
+               'plant_g1_on_q1': int(arm.g1_on_q1), 'plant_c21_printed': int(arm.c21_printed),
+               'coulomb_joint1': int(friction.joint1_sgn), 'substeps': plant.substeps,
                'noise_index': -1, 'reference_index': 0,
                'n_joint_order': int(not ctrl.fast_path)}
     return fparams, iparams

@@ -81,7 +81,7 @@ class ArmPlant:
         self.state = (_per_joint('initial_position', value['initial_position'], n)
                       + _per_joint('initial_velocity', value['initial_velocity'], n))
         self.applied = (0.0,) * n
-        self._period, self._period_ns = 0.0, 0    # the last step's period, in ns
+        self.last_period, self.last_period_ns = 0.0, 0    # the last step's period, in ns
         self._acceleration = _acceleration_for(model, uncertainty, n)
         self._rk4 = rk4_for(model)
         if hasattr(model, 'forward_dynamics_of_arrays') and \
@@ -122,9 +122,9 @@ class ArmPlant:
         state = self.state
         q, w = self._rk4(self._acceleration, self.time_ns / 1e9, period / self.substeps,
                          self.substeps, state[:n], state[n:], tau)
-        if period != self._period:
-            self._period, self._period_ns = period, int(round(period * 1e9))
-        self.time_ns += self._period_ns
+        if period != self.last_period:
+            self.last_period, self.last_period_ns = period, int(round(period * 1e9))
+        self.time_ns += self.last_period_ns
         self.state = q + w
         self.check_bounds(q, w)
         return self.state
@@ -361,10 +361,10 @@ def _paper_arm_kernel(model, uncertainty):
     a local (the plant's RK4 calls it four times per substep).
     """
     a1, a2, a3, g1c, g2c = model.a1, model.a2, model.a3, model.g1, model.g2
-    g1_on_q1, c21_printed = model._g1_on_q1, model._c21_printed
+    g1_on_q1, c21_printed = model.g1_on_q1, model.c21_printed
     sign, b1, b2, f1c, f2c = (uncertainty.sign, uncertainty.b1, uncertainty.b2,
                               uncertainty.f1, uncertainty.f2)
-    d1, d2, w, joint1_sgn = uncertainty.d1, uncertainty.d2, uncertainty.w, uncertainty._joint1_sgn
+    d1, d2, w, joint1_sgn = uncertainty.d1, uncertainty.d2, uncertainty.w, uncertainty.joint1_sgn
     cos, sin = math.cos, math.sin
 
     def acc(t, q, qd, tau):

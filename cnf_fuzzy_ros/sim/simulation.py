@@ -184,7 +184,7 @@ def _compiled_parts(ctrl, plant):
     for model in (ctrl.model, plant.model):
         pinocchio_arguments = getattr(model, 'pinocchio_arguments', None)
         handles.append(pinocchio_arguments() if pinocchio_arguments is not None else None)
-    law = ctrl._compiled_law()
+    law = ctrl.compiled_law()
     rk4 = plant.compiled_workspace()
     if None in handles or law is None or rk4 is None:
         return None
@@ -233,7 +233,7 @@ def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
                     bias(control_model, control_data, q, w), reference, rows, gains, btp,
                     theta, centers, flags, scalars, out):
                 last_out_taken = False
-                raise ctrl._torque_not_finite(q.tolist(), w.tolist())
+                raise ctrl.torque_not_finite(q.tolist(), w.tolist())
             logged = k + 1
             for i in range(substeps):
                 t = start + i * h
@@ -253,7 +253,7 @@ def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
         plant.time_ns = time_ns
         if logged:
             plant.applied = tuple(work[kernels.TAU, :n].tolist())
-            plant._period, plant._period_ns = dt, period_ns
+            plant.last_period, plant.last_period_ns = dt, period_ns
             if last_out_taken:
-                ctrl._take_outputs(out.tolist())
+                ctrl.take_outputs(out.tolist())
         log(rows[:logged])

@@ -21,9 +21,8 @@ from cnf_fuzzy_ros.wire.cdr_primitives import CDR_LE, CdrError, float64_sequence
 from cnf_fuzzy_ros.wire.cdr_primitives import put_string, put_u32, read_u32, skip_header
 from cnf_fuzzy_ros.wire.cdr_primitives import skip_string, STAMP
 
-__all__ = ['FixedLayout', 'internals_stamp_offset', 'multiarray_data']
-
-_CDR_LE = CDR_LE     # the name bags.cdr imports
+__all__ = ['FixedLayout', 'internals_stamp_offset', 'joint_state_fields', 'multiarray_data',
+           'multiarray_fields']
 
 
 def _offsets(finder):
@@ -38,7 +37,7 @@ def _offsets(finder):
 
 
 @_offsets
-def _joint_state_fields(body):
+def joint_state_fields(body):
     """Return [(offset in raw, count)] of JointState's position, velocity, effort."""
     names, position = read_u32(body, skip_header(body))
     for _ in range(names):
@@ -51,7 +50,7 @@ def _joint_state_fields(body):
 
 
 @_offsets
-def _multiarray_fields(body):
+def multiarray_fields(body):
     """Return [(offset in raw, count)] of Float64MultiArray's data."""
     dims, position = read_u32(body, 0)
     for _ in range(dims):
@@ -74,7 +73,7 @@ class FixedLayout:
     """
 
     def __init__(self, raw, fields=()):
-        if bytes(raw[:4]) != _CDR_LE:
+        if bytes(raw[:4]) != CDR_LE:
             raise ValueError('not a little-endian CDR message')
         self.buffer = bytearray(raw)
         self.fields = tuple((float64s(count), offset) for offset, count in fields)
@@ -98,13 +97,13 @@ class FixedLayout:
             if count:
                 body.extend(bytes(-len(body) % 8))   # float64 aligned to 8 in the body
                 body.extend(bytes(8 * count))
-        raw = _CDR_LE + bytes(body)
-        return cls(raw, _joint_state_fields(raw))
+        raw = CDR_LE + bytes(body)
+        return cls(raw, joint_state_fields(raw))
 
     @classmethod
     def clock(cls):
         """Return the layout of a rosgraph_msgs/Clock (the stamp is all of it)."""
-        return cls(_CDR_LE + STAMP.pack(0, 0))
+        return cls(CDR_LE + STAMP.pack(0, 0))
 
     def pack(self, sec, nanosec, *values):
         """Return the message stamped (sec, nanosec) with ``values`` (one per field)."""
@@ -123,7 +122,7 @@ def internals_stamp_offset(raw):
     and nanosec, so ``struct.unpack_from('<2d', raw, offset)`` reads them; the offset is
     the same for every message of one layout (one length).
     """
-    return _multiarray_fields(raw)[0][0]
+    return multiarray_fields(raw)[0][0]
 
 
 def multiarray_data(raw):
@@ -133,10 +132,10 @@ def multiarray_data(raw):
     None when ``raw`` is not little-endian CDR (the caller deserializes it another way);
     ValueError naming what is wrong when the bytes end before their own counts say.
     """
-    if len(raw) >= 4 and bytes(raw[:4]) != _CDR_LE:
+    if len(raw) >= 4 and bytes(raw[:4]) != CDR_LE:
         return None
     try:
-        ((offset, count),) = _multiarray_fields(raw)
+        ((offset, count),) = multiarray_fields(raw)
         if offset + 8 * count > len(raw):
             raise struct.error
         return struct.unpack_from(f'<{count}d', raw, offset)

@@ -96,7 +96,7 @@ def test_direct_construction_on_a_urdf_arm_takes_the_any_arm_defaults():
     cfg = ur5e_config()
     ctrl = TrackingController('cnf_af2', cfg.model)
     assert ctrl.torque_limit == (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
-    assert ctrl._rho_a_vec.tolist() == [SPECS['control.rho_amplitude'].any_arm] * 6
+    assert ctrl.rho_a_vec.tolist() == [SPECS['control.rho_amplitude'].any_arm] * 6
     assert ctrl.theta.shape == (5, 6)
     per_joint = TrackingController('cnf_af2', cfg.model, fuzzy_structure='per_joint')
     assert per_joint.theta.shape == (25, 6)

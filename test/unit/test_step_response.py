@@ -89,9 +89,9 @@ def _law_by_hand(ctrl, q, qdot, q_ref, e_start):
     n = len(q)
     e, edot = np.subtract(q, q_ref), np.asarray(qdot, float)
     v = ctrl.p[n:] @ np.concatenate([e, edot])
-    rho = cnf_law.set_point_gain(e, e_start, ctrl._rho_a_vec, ctrl._rho_c_vec)
-    u, _ = cnf_law.commanded_acceleration(e, edot, np.zeros(n), ctrl._kp_vec, ctrl._kv_vec,
-                                          v, rho, 0.0, ctrl._h_vec)
+    rho = cnf_law.set_point_gain(e, e_start, ctrl.rho_a_vec, ctrl._rho_c_vec)
+    u, _ = cnf_law.commanded_acceleration(e, edot, np.zeros(n), ctrl.kp_vec, ctrl.kv_vec,
+                                          v, rho, 0.0, ctrl.h_vec)
     model = ctrl.model
     bias = model.coriolis(np.asarray(q), edot) @ edot + model.gravity(np.asarray(q))
     tau, _ = cnf_law.joint_torque(model.inertia(np.asarray(q)), bias, u, np.zeros(n),
