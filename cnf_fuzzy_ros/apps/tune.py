@@ -6,9 +6,10 @@ cnf_fuzzy_tune: search the controller's parameters with Optuna; write the best a
         --constraint max_abs_error_after_5s<=0.02 --constraint torque_total_variation<=1000 \
         --timeout 840 --out docs/tuning --write config/tuned.yaml
 
-The study is kept in ``--storage`` (default ``sqlite:///OUT/study.db``): the same command
-again resumes it.  ``--objectives a,b`` without ``--weights`` is multi-objective
-(NSGA-II, a Pareto front); with ``--weights`` a weighted sum.  A single objective is
+The study is kept in ``--storage`` (default ``OUT/study.journal``, an Optuna journal file;
+or a database URL, ``sqlite:///study.db``): the same command again resumes it.
+``--objectives a,b`` without ``--weights`` is multi-objective (NSGA-II, a Pareto
+front); with ``--weights`` a weighted sum.  A single objective is
 searched by multivariate TPE, or with ``--sampler cmaes`` by Optuna's CMA-ES (one
 generation per batch; under Deb's rules the constraints rank the value it is told).
 With ``--model-errors K --distribution FILE`` every trial runs under the same K sampled
@@ -77,8 +78,9 @@ def parse_args(argv):
     parser.add_argument('--population', type=int, default=20,
                         help='NSGA-II population size (multi-objective; default 20)')
     parser.add_argument('--seed', type=int, default=0, help='sampler and model-error seed')
-    parser.add_argument('--storage', metavar='URL',
-                        help='Optuna storage URL (default sqlite:///OUT/study.db)')
+    parser.add_argument('--storage', metavar='FILE|URL',
+                        help='Optuna journal file, or a database URL such as '
+                        'sqlite:///study.db (default OUT/study.journal)')
     parser.add_argument('--study-name', default='cnf_fuzzy_tune', help='study to create or resume')
     parser.add_argument('--out', metavar='DIR', default='tuning_out',
                         help='results.json, report.md and plots (default ./tuning_out)')
@@ -187,6 +189,8 @@ def build_setup(args):
 
 
 def _storage_label(url):
+    if not study_storage.is_url(url):
+        return url                      # a journal file
     try:
         from sqlalchemy.engine import make_url
         return make_url(url).render_as_string(hide_password=True)
@@ -208,7 +212,7 @@ def prepare(args):
     problems += output_problems(write, None)
     if problems:
         raise ConfigError(problems[:1])
-    url = args.storage or f"sqlite:///{os.path.join(args.out, 'study.db')}"
+    url = args.storage or os.path.join(args.out, 'study' + study_storage.JOURNAL_SUFFIX)
     storage = study_storage.open_storage(url)
     study = tuning.open_study(setup, storage, args.study_name)
     return setup, study, url, write

@@ -1,10 +1,11 @@
-"""study_storage.add_trials stores what Optuna's own Study.add_trials stores, in one go."""
+"""study_storage keeps a tuner's study in a journal file or a database, Optuna's public way."""
 
 import datetime
 import math
 import multiprocessing
 
 from cnf_fuzzy_ros.campaigns import study_storage
+from cnf_fuzzy_ros.params.schema import ConfigError
 import optuna
 from optuna.distributions import (CategoricalDistribution, FloatDistribution,
                                   IntDistribution)
@@ -42,56 +43,62 @@ def _trials(count, objectives=1):
 
 
 def _fields(trial):
-    return (trial.number, trial.state, trial.values, trial.params, trial.distributions,
-            trial.user_attrs, trial.system_attrs, trial.intermediate_values,
-            trial.datetime_start, trial.datetime_complete)
+    return (trial.state, trial.values, trial.params, trial.distributions, trial.user_attrs,
+            trial.system_attrs, trial.intermediate_values, trial.datetime_start,
+            trial.datetime_complete)
 
 
-def _study(url, name='s', directions=('minimize',)):
-    return optuna.create_study(storage=study_storage.open_storage(url), study_name=name,
+def _study(storage, name='s', directions=('minimize',)):
+    return optuna.create_study(storage=study_storage.open_storage(storage), study_name=name,
                                directions=list(directions), load_if_exists=True)
 
 
+STORAGES = {'journal': lambda tmp: str(tmp / 'study.journal'),
+            'sqlite': lambda tmp: f"sqlite:///{tmp / 'study.db'}"}
+
+
+@pytest.mark.parametrize('kind', STORAGES)
 @pytest.mark.parametrize('directions', [('minimize',), ('minimize', 'maximize')])
-def test_the_rows_load_back_as_optunas_own_add_trials_stores_them(tmp_path, directions):
+def test_every_field_of_every_trial_loads_back_as_it_was_stored(tmp_path, kind, directions):
     trials = _trials(23, objectives=len(directions))
-    ours = _study(f"sqlite:///{tmp_path / 'ours.db'}", directions=directions)
-    optunas = _study(f"sqlite:///{tmp_path / 'optuna.db'}", directions=directions)
-    ours.add_trial(trials[0])                       # a trial already stored the public way
+    storage = STORAGES[kind](tmp_path)
+    ours = _study(storage, directions=directions)
+    ours.add_trial(trials[0])                       # a trial already stored the plain way
     study_storage.add_trials(ours, trials[1:12])
     study_storage.add_trials(ours, trials[12:])
-    optunas.add_trials(trials)
-    loaded = [optuna.load_study(study_name='s', storage=f'sqlite:///{tmp_path / name}').trials
-              for name in ('ours.db', 'optuna.db')]
-    assert [t.number for t in loaded[0]] == list(range(23))
-    assert [_fields(t) for t in loaded[0]] == [_fields(t) for t in loaded[1]]
-    # the study object that stored them sees them too (Optuna caches its trials)
+    loaded = optuna.load_study(study_name='s',
+                               storage=study_storage.open_storage(storage)).trials
+    assert [t.number for t in loaded] == list(range(23))
+    assert [_fields(t) for t in loaded] == [_fields(t) for t in trials]
+    # the study object that stored them sees them too
     assert [_fields(t) for t in ours.get_trials(deepcopy=False)] == \
-        [_fields(t) for t in loaded[1]]
+        [_fields(t) for t in trials]
 
 
-def _writer(url, batches, size):
-    study = _study(url)
+def _writer(storage, batches, size):
+    study = _study(storage)
     for _ in range(batches):
         study_storage.add_trials(study, _trials(size))
 
 
-def test_workers_sharing_one_file_get_distinct_gap_free_numbers(tmp_path):
-    url = f"sqlite:///{tmp_path / 'shared.db'}"
-    _study(url)
+@pytest.mark.parametrize('kind', STORAGES)
+def test_workers_sharing_one_file_get_distinct_gap_free_numbers(tmp_path, kind):
+    storage = STORAGES[kind](tmp_path)
+    _study(storage)
     context = multiprocessing.get_context('spawn')
-    workers = [context.Process(target=_writer, args=(url, 6, 15)) for _ in range(2)]
+    workers = [context.Process(target=_writer, args=(storage, 6, 15)) for _ in range(2)]
     for worker in workers:
         worker.start()
     for worker in workers:
         worker.join(120)
         assert worker.exitcode == 0
-    numbers = [t.number for t in optuna.load_study(study_name='s', storage=url).trials]
+    numbers = [t.number for t in optuna.load_study(
+        study_name='s', storage=study_storage.open_storage(storage)).trials]
     assert sorted(numbers) == list(range(2 * 6 * 15))
 
 
 def test_an_unfinished_trial_is_refused_and_nothing_is_stored(tmp_path):
-    study = _study(f"sqlite:///{tmp_path / 's.db'}")
+    study = _study(str(tmp_path / 's.journal'))
     running = create_trial(state=TrialState.COMPLETE, value=1.0)
     running.state = TrialState.RUNNING
     with pytest.raises(ValueError, match='not finished'):
@@ -99,7 +106,15 @@ def test_an_unfinished_trial_is_refused_and_nothing_is_stored(tmp_path):
     assert study.get_trials(deepcopy=False) == []
 
 
-def test_an_in_memory_study_takes_the_public_path():
+def test_an_in_memory_study_takes_them_too():
     study = optuna.create_study()
     study_storage.add_trials(study, _trials(4))
-    assert [_fields(t)[1:] for t in study.trials] == [_fields(t)[1:] for t in _trials(4)]
+    assert [_fields(t) for t in study.trials] == [_fields(t) for t in _trials(4)]
+
+
+@pytest.mark.parametrize('storage', ['/nonexistent/dir/study.journal', 'nosuchdb://x/y'])
+def test_a_storage_that_cannot_be_opened_is_one_line(storage):
+    with pytest.raises(ConfigError) as error:
+        study_storage.open_storage(storage)
+    (problem,) = error.value.problems
+    assert problem.startswith(f'--storage {storage}: cannot be opened (')

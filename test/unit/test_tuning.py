@@ -37,8 +37,8 @@ def _results(tmp, out='out'):
 
 
 def _stored(tmp, out='out'):
-    return optuna.load_study(study_name='cnf_fuzzy_tune',
-                             storage=f"sqlite:///{tmp / out / 'study.db'}")
+    return optuna.load_study(study_name='cnf_fuzzy_tune', storage=study_storage.open_storage(
+        str(tmp / out / 'study.journal')))
 
 
 def _bad(capsys, argv):
@@ -90,8 +90,7 @@ def test_single_objective_study_resumes_with_the_same_command(files, capsys):
     code, err = _bad(capsys, _args(tmp, base, space, 'out', '--objectives',
                                    'torque_total_variation'))
     assert code == 2 and 'another search space, objective' in err
-    assert len(optuna.load_study(study_name='cnf_fuzzy_tune',
-                                 storage=f"sqlite:///{tmp / 'out' / 'study.db'}").trials) == 4
+    assert len(_stored(tmp).trials) == 4
 
 
 def test_the_seed_makes_the_sampled_parameters_deterministic(files):
@@ -130,8 +129,7 @@ def test_multi_objective_gives_a_pareto_front_and_weights_a_sum(files):
                            'rms_error,torque_total_variation', '--weights', '1,1e-4')) == 0
     document = _results(tmp, 'sum')
     assert not document['setup']['multi_objective']
-    for trial in optuna.load_study(study_name='cnf_fuzzy_tune', storage='sqlite:///'
-                                   + str(tmp / 'sum' / 'study.db')).trials:
+    for trial in _stored(tmp, 'sum').trials:
         m = trial.user_attrs['metrics']
         assert trial.value == pytest.approx(max(m['rms_error'])
                                             + 1e-4 * max(m['torque_total_variation']))
@@ -167,7 +165,7 @@ def test_each_bad_input_is_one_line_and_exit_2_before_any_work(files, capsys, ch
     for word in words:
         assert word in err
     assert not (tmp / 'bad' / 'results.json').exists()
-    assert not (tmp / 'bad' / 'study.db').exists() or option == '--storage'
+    assert not (tmp / 'bad' / 'study.journal').exists() or option == '--storage'
 
 
 COMMITTED = [('docs/tuning', 'config/tuned.yaml'), ('docs/tuning_ur5e', 'config/tuned_ur5e.yaml'),

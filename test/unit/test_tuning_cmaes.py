@@ -5,7 +5,7 @@ import os
 import pickle
 
 from cnf_fuzzy_ros.apps import tune
-from cnf_fuzzy_ros.campaigns import tuning
+from cnf_fuzzy_ros.campaigns import study_storage, tuning
 import optuna
 import pytest
 from tuning_files import write_study_files
@@ -42,7 +42,7 @@ def test_a_cmaes_study_runs_generations_resumes_and_ranks_feasible_first(files):
             '--startup-trials', '4', '--batch', '4', '--trials', '8', '--seed', '3',
             '--out', str(tmp / 'out')]
     assert tune.main(argv) == 0
-    storage = f"sqlite:///{tmp / 'out' / 'study.db'}"
+    storage = study_storage.open_storage(str(tmp / 'out' / 'study.journal'))
     study = optuna.load_study(study_name='cnf_fuzzy_tune', storage=storage)
     assert isinstance(tune.tuning._sampler(
         tune.build_setup(tune.parse_args(argv)), 0), optuna.samplers.CmaEsSampler)
@@ -84,11 +84,11 @@ def test_cmaes_refuses_a_multi_objective_study_in_one_line(files, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
     assert '--sampler cmaes' in err and 'single objective' in err
-    assert not os.path.exists(tmp / 'bad' / 'study.db')
+    assert not os.path.exists(tmp / 'bad' / 'study.journal')
 
 
 def _stored(out):
-    storage = f"sqlite:///{out / 'study.db'}"
+    storage = study_storage.open_storage(str(out / 'study.journal'))
     return optuna.load_study(study_name='cnf_fuzzy_tune', storage=storage).trials
 
 

@@ -3,6 +3,7 @@
 import json
 
 from cnf_fuzzy_ros.apps import tune
+from cnf_fuzzy_ros.campaigns import study_storage
 import optuna
 from tuning_files import write_study_files
 
@@ -13,7 +14,7 @@ def test_a_session_after_an_interrupted_one_keeps_the_storage_numbering(tmp_path
             '--trials', '3', '--batch', '2', '--startup-trials', '2',
             '--out', str(tmp_path / 'out')]
     assert tune.main(argv) == 0
-    storage = f"sqlite:///{tmp_path / 'out' / 'study.db'}"
+    storage = study_storage.open_storage(str(tmp_path / 'out' / 'study.journal'))
     optuna.load_study(study_name='cnf_fuzzy_tune', storage=storage).ask()   # left running
     assert tune.main(argv) == 0
     stored = optuna.load_study(study_name='cnf_fuzzy_tune', storage=storage).trials
