@@ -1,0 +1,1 @@
+"""The command lines: arguments, their checks and what they print (argparse only)."""

@@ -1,0 +1,1 @@
+"""Bags, ROS-free: writing them, opening them, reading a run back, its completeness."""

@@ -114,16 +114,34 @@ def _custom_joints(custom):
 
 def read_run(path, joints=None, topics=None, progress=None):
     """
-    Read the run recorded in the bag at ``path`` into a :class:`RecordedRun`.
+    Read the run recorded in a bag (ROS-free).
 
-    ``joints``: the configured joint order (default: the bag's custom_data ``joints``;
-    without it, the schema default when the internals have as many joints, else the
-    joint states' names when they name exactly as many joints as the internals have);
-    ``run.joints_from`` says which ('argument', 'custom_data', 'schema default', 'joint
-    states').  ``topics``: {role key: topic name} overrides of :func:`default_topics`;
-    ``progress(messages read, messages to read, sim time [s], done)`` is called about
-    twice a second and at the end.  Raises :class:`BagError`, also when the joints and
-    the internals' joint count differ.
+    Parameters
+    ----------
+    path : str
+        A bag directory, or its .mcap / .db3 storage file.
+    joints : list of str, optional
+        The configured joint order (default: the bag's custom_data ``joints``; without
+        it, the schema default when the internals have as many joints, else the joint
+        states' names when they name exactly as many joints as the internals have).
+    topics : dict, optional
+        {role key: topic name} overrides of :func:`default_topics`.
+    progress : callable, optional
+        ``progress(messages read, messages to read, sim time [s], done)``, called about
+        twice a second and at the end.
+
+    Returns
+    -------
+    RecordedRun
+        The run's joint states, internals and F; ``run.series()`` gives its RunSeries,
+        ``run.joints_from`` says where the joints came from ('argument', 'custom_data',
+        'schema default', 'joint states').
+
+    Raises
+    ------
+    BagError
+        An unreadable bag, or joints that do not match the internals' joint count.
+
     """
     names = default_topics()
     names.update({k: v for k, v in (topics or {}).items() if v})

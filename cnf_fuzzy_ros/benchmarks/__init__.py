@@ -1,0 +1,1 @@
+"""Benchmarks of the package: the controller step, runs, DDS, bags and campaigns."""

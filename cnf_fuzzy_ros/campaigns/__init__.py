@@ -1,1 +1,1 @@
-"""Campaigns over many closed-loop runs: batch simulation, tuning, Monte Carlo, scale-out."""
+"""Studies over many runs: Monte Carlo, tuning, the step study, round-off, scale-out."""

@@ -228,14 +228,28 @@ def _check_decoupled(p_full, idx, name):
 
 def design_from_config(cfg, delta=DEFAULT_DELTA):
     """
-    :func:`design` for a schema Config (paper arm or URDF): its gains, h, Q and rho.
+    Return the set-point design of a configuration: per joint P, c_delta, the step, rho.
 
-    Adds per joint torque_at_h (:func:`torque_at_h` at rest at reference.offset),
-    torque_limit, torque_allows_h and rest_position (reference.offset, where the step
-    starts).
+    Parameters
+    ----------
+    cfg : params.schema.Config
+        The configuration (paper arm or URDF): its gains, h, Q and rho are designed for.
+    delta : float
+        The margin of c_delta, 0 < delta < 1.
 
-    ``control.printed_double_kp: true`` is refused: the law's kp is then twice the one P
-    is solved for, so P is no Lyapunov matrix of the law's linear part.
+    Returns
+    -------
+    dict
+        :func:`design`'s document (``{'delta', 'joints': [...]}``), with per joint also
+        torque_at_h (:func:`torque_at_h` at rest at reference.offset), torque_limit,
+        torque_allows_h and rest_position (reference.offset, where the step starts).
+
+    Raises
+    ------
+    params.schema.ConfigError
+        ``control.printed_double_kp: true`` (the law's kp is then twice the one P is
+        solved for, so P is no Lyapunov matrix of the law's linear part), or a bad input.
+
     """
     if cfg['control.printed_double_kp']:
         raise ConfigError(["parameter 'control.printed_double_kp' = True: the set-point "

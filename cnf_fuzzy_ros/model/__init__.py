@@ -1,1 +1,1 @@
-"""Arm models: the paper arm, URDF arms, uncertainty, model error, a Config's arm."""
+"""Arm models: the paper arm, URDF arms, uncertainty, model error; a Config for one arm."""

@@ -1,1 +1,1 @@
-"""Node processes started, watched and stopped; one run over DDS."""
+"""Node processes started, watched and stopped: the bringup's runs over DDS, its probe."""

@@ -1,0 +1,1 @@
+"""ROS-free safety of the controller: input checks, watchdog, reference buffer, state."""

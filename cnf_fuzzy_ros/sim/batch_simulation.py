@@ -50,14 +50,30 @@ def _per_run(value, runs, what):
 
 def run_batch(configs, controller=None, duration=None, model_errors=None, compiled=True):
     """
-    Run every configuration's closed loop; returns one run entry (a dict) per run.
+    Run many closed loops at once; each entry equals the single run's.
 
-    ``configs``: params.schema Config objects, one per run (gains, gamma, rho ... may
-    differ; the same arm, joints and control rate for all).  ``controller``: None (each
-    config's ``control.controller``), a name, or one name per run.  ``duration`` [s]:
-    None for each config's ``simulation.duration``.  ``model_errors``: None or one
-    model.model_error.ModelError (or None) per run.  ``compiled`` False runs every run
-    through simulate (the reference the kernel is tested against).
+    Parameters
+    ----------
+    configs : list of params.schema.Config
+        One per run (gains, gamma, rho ... may differ; the same arm, joints and control
+        rate for all).
+    controller : str or list of str, optional
+        None (each config's ``control.controller``), a name, or one name per run.
+    duration : float, optional
+        Simulated time [s]; None for each config's ``simulation.duration``.
+    model_errors : list of model.model_error.ModelError, optional
+        None, or one ModelError (or None) per run.
+    compiled : bool
+        False runs every run through sim.simulation.simulate (the reference the
+        kernel is tested against).
+
+    Returns
+    -------
+    list of dict
+        One run entry per run: what ``simulate(cfg, name, duration,
+        model_error=me).summary(cfg)`` gives (controller, status, metrics, and
+        ``diverged_at`` / ``reason`` for a diverged run).
+
     """
     configs = list(configs)
     runs = len(configs)

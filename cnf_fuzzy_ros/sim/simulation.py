@@ -81,15 +81,32 @@ def build_series(uncertainty, rows, n_joints=2):
 def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
              model_error=None):
     """
-    Run the closed loop for ``cfg`` (a parameters.Config); returns a SimulationResult.
+    Run one closed loop of Section 3: the digital controller and the RK4 plant.
 
-    ``controller`` overrides ``control.controller``; ``duration`` [s] and ``dt`` [s]
-    override ``simulation.duration`` and 1 / ``simulation.control_rate``;
-    ``uncertainty`` replaces the configured F with any uncertainty.Uncertainty.
-    ``model_error`` (a model.model_error.ModelError) perturbs the plant's model, F and
-    initial state and adds noise to what the controller measures; the controller keeps
-    the nominal model and the series hold the plant's true state and F.  None or a
-    nominal one leaves the run exactly as without it.
+    Parameters
+    ----------
+    cfg : params.schema.Config
+        The configuration (model.robot_model.load_config or make_config).
+    controller : str, optional
+        One of control.controllers.CONTROLLERS; default ``control.controller``.
+    duration : float, optional
+        Simulated time [s]; default ``simulation.duration``.
+    dt : float, optional
+        Control period [s]; default 1 / ``simulation.control_rate``.
+    uncertainty : model.uncertainty.Uncertainty, optional
+        Replaces the configured F (friction and disturbance).
+    model_error : model.model_error.ModelError, optional
+        Perturbs the plant's model, F and initial state and adds noise to what the
+        controller measures; the controller keeps the nominal model and the series hold
+        the plant's true state and F.  None or a nominal one leaves the run exactly as
+        without it.
+
+    Returns
+    -------
+    SimulationResult
+        The run's series, status ('ok' or 'diverged') and divergence time;
+        ``result.summary(cfg)`` is its entry of the metrics JSON.
+
     """
     name = controller or cfg['control.controller']
     dt = float(dt if dt is not None else cfg.dt)
