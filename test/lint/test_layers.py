@@ -165,7 +165,13 @@ def where(modules, name, line):
 
 
 def module_cycle_problems(modules):
-    return [' -> '.join(component) for component in cycles(graph(modules))]
+    edges = graph(modules)
+    problems = []
+    for component in cycles(edges):
+        arrows = [f'{a} -> {b} ({where(modules, a, edges[a][b])})'
+                  for a in component for b in component if b in edges[a]]
+        problems.append('; '.join(arrows))
+    return problems
 
 
 def layer_cycle_problems(modules):
@@ -363,7 +369,9 @@ def test_the_checker_finds_a_back_import_into_report_inside_a_function(tmp_path)
     assert layer_cycle_problems(modules) == [
         'control/ -> report/ (pkg/control/law.py:2); report/ -> control/ '
         '(pkg/report/figures.py:1)']
-    assert module_cycle_problems(modules) == ['pkg.control.law -> pkg.report.figures']
+    assert module_cycle_problems(modules) == [
+        'pkg.control.law -> pkg.report.figures (pkg/control/law.py:2); '
+        'pkg.report.figures -> pkg.control.law (pkg/report/figures.py:1)']
     assert order_problems(modules, LOW_TO_HIGH) == [
         'pkg/control/law.py:2: pkg.control.law imports pkg.report.figures: control/ is '
         'below report/ in LAYERS']
