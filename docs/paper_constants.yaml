@@ -13,3 +13,5 @@ constants:
     reason: the UR5e has six joints
   - phrase: 0–101
     reason: ROS 2's documented domain IDs that are safe on Linux (DDS ports below the ephemeral range)
+  - pattern: '9\.81\)? m/s²'
+    reason: standard gravity, as Pinocchio's default gravity (0, 0, -9.81) m/s² has it

@@ -9,21 +9,23 @@ fails on any that is untraced.  The rule:
 * Not prose: generated blocks, fenced and indented code blocks, inline code spans,
   link targets, HTML comments and tags.
 * Not a figure: references (Eq. (10), Figs. 1, 4, Section 3.1, issue 11, claims 4 and
-  7, law 2, joint 1, E4), ordinal list markers, version strings (Python 3.11, ROS 2)
-  and digits inside names (q2, UR5e, float64, ur5e.yaml).
+  7, law 2, joint 1, E4, the year of a citation), ordinal list markers, version strings
+  (Python 3.11, ROS 2, pin 4.1) and digits inside names (q2, UR5e, float64, ur5e.yaml).
 * A constant: a number equal to a value of ``config/paper.yaml`` or of the schema
   (``core/schema.py``: ``default``, ``any_arm``, ``minimum``, ``maximum``), a bound the
-  tuner and the Monte Carlo goal are given in the code, a numeric literal of a Python file the same
-  unit of prose names (a test's tolerance, a scenario's rate), or a phrase or pattern of
-  the allow-list (``docs/paper_constants.yaml``: the paper's and the units' constants,
-  each with its reason).
+  tuner and the Monte Carlo goal are given in the code, a number in the code of a
+  Python file the same unit of prose names (a literal, or a string that is one: a
+  test's tolerance, a scenario's rate; not a comment), or a phrase or pattern of the
+  allow-list (``docs/paper_constants.yaml``: the paper's and the units' constants, each
+  with its reason).
 * Traced: a number of a unit of prose (a paragraph, list item, table row or heading)
   that names one or more record files (an existing path under ``docs/<dir>/`` or
   ``config/``, or such a directory: its files) held by one of them at the printed
-  precision.  A value v of the record matches the printed p with d decimals when
-  |v - p| <= 10^-d / 2; a percentage also matches the fraction (97.4 % and 0.974), a
-  figure in ms or us also the record's seconds, one in s also the record's ms.  A date
-  (2026-12-15) matches a string of the record that contains it.
+  precision.  The items of a list and the rows of a table also have what the paragraph
+  they follow names (their caption).  A value v of the record matches the printed p
+  with d decimals when |v - p| <= 10^-d / 2; a percentage also matches the fraction
+  (97.4 % and 0.974), a figure in ms or us also the record's seconds, one in s also
+  the record's ms.  A date (2026-12-15) matches a string of the record that contains it.
 * Anything else is untraced.
 """
 
@@ -33,6 +35,7 @@ import json
 import math
 import os
 import re
+import tokenize
 import unicodedata
 
 import yaml
@@ -55,8 +58,8 @@ _FOLLOWER = re.compile(r'(?:\s*(?:[-–/]|,|\bto\b|\band\b|\bor\b)\s*[-−]?'
 _REFERENCE = re.compile(
     r'(?<![\w])(?:Eqs?\.|Equations?|Figs?\.|Figures?|Sections?|Sec\.|Tables?|[Ii]ssues?'
     r'|[Ii]tems?|[Cc]laims?|[Ll]aws?|[Jj]oints?|[Cc]ontrollers?|[Rr]ules?|Python|ROS'
-    r'|License|[Vv]ersions?|Ubuntu|Jazzy|Humble|Rolling)'
-    r'(?:\s|&nbsp;)*(?P<numbers>\(?\d+(?:\.\d+)*\)?(?:(?:\s*,\s*|\s+and\s+|\s+or\s+'
+    r'|License|[Vv]ersions?|Ubuntu|Jazzy|Humble|Rolling|pin|Pinocchio|REP)'
+    r'(?:\s|&nbsp;|-)*(?P<numbers>\(?\d+(?:\.\d+)*\)?(?:(?:\s*,\s*|\s+and\s+|\s+or\s+'
     r'|\s*[-–]\s*)\(?\d+(?:\.\d+)*\)?)*)')
 _ORDINAL = re.compile(r'^(\s*)(\d+)([.)]\s)', re.M)
 #: The year of a cited publication: "Lin, Pachter & Banda (1998)", "..., 2003."
@@ -70,10 +73,9 @@ _LINK_TARGET = re.compile(r'\]\([^)\s]*(?:\s+"[^"]*")?\)')
 _REFERENCE_DEFINITION = re.compile(r'^\s*\[[^\]]+\]:\s*\S+.*$', re.M)
 _URL = re.compile(r'<?https?://[^\s>)]+>?')
 _TAG = re.compile(r'</?[A-Za-z][^>\n]*>')
-_PATH = re.compile(r'(?:\.\./)?[\w.-]+(?:/[\w.-]+)*(?:\.(?:json|md|yaml|yml)|/)')
+_PATH = re.compile(r'(?:\.\./)?[\w.-]+(?:/[\w.-]+)*(?:\.(?:json|md|yaml|yml|urdf)|/)')
 _LIST_ITEM = re.compile(r'^\s*(?:[-*+]|\d+[.)])\s')
 _SOURCE = re.compile(r'(?<![\w/.])(?:[\w.-]+/)+[\w.-]+\.py\b')
-_PY_NUMBER = re.compile(r'(?<![\w.])\d+(?:\.\d*)?(?:[eE][-+]?\d+)?(?![\w.])')
 
 
 class Number:
@@ -256,9 +258,21 @@ def named_sources(raw):
 
 
 def source_values(path):
-    """Return the numeric literals of a Python file: the constants it defines or checks."""
-    with open(path, encoding='utf-8') as stream:
-        return [float(m.group(0)) for m in _PY_NUMBER.finditer(stream.read())]
+    """Return the numeric literals of a Python file's code (not its comments or strings)."""
+    with open(path, 'rb') as stream:
+        tokens = list(tokenize.tokenize(stream.readline))
+    values = []
+    for token in tokens:
+        text = token.string
+        if token.type == tokenize.STRING:   # '0.002', an argument given as text
+            text = text.strip('\'"')
+            if not re.fullmatch(r'\d+(?:\.\d*)?(?:[eE][-+]?\d+)?', text):
+                continue
+        elif token.type != tokenize.NUMBER or text.endswith(('j', 'J')):
+            continue
+        values.append(float(int(text, 0)) if text[:2].lower() in ('0x', '0o', '0b')
+                      else float(text.replace('_', '')))
+    return values
 
 
 def _walk(document):
@@ -317,7 +331,7 @@ def named_records(root, document, raw):
             if os.path.isdir(full):
                 found += sorted(os.path.relpath(p, root).replace(os.sep, '/')
                                 for p in glob.glob(os.path.join(full, '*'))
-                                if p.endswith(('.json', '.md', '.yaml', '.yml')))
+                                if p.endswith(('.json', '.md', '.yaml', '.yml', '.urdf')))
             else:
                 found.append(path)
             break
@@ -392,9 +406,16 @@ def check_text(root, document, text, constants=None, allow_list=None):
     constants = configuration_constants(root) if constants is None else constants
     allow_list = load_allow_list(root) if allow_list is None else allow_list
     cache, findings = {}, []
+    caption = ([], [])   # what the paragraph a list or a table follows names
     for first, raw in units(text):
         records = named_records(root, document, raw)
         sources = named_sources(raw)
+        if raw.startswith('#'):
+            caption = ([], [])
+        elif _LIST_ITEM.match(raw) or raw.startswith('|'):
+            records, sources = records + caption[0], sources + caption[1]
+        else:
+            caption = (records, sources)
         masked = _masked(raw)
         spans = allowed_spans(masked, allow_list)
         for number in numbers(raw, first):

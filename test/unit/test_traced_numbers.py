@@ -22,7 +22,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 UNFINISHED = (
     'docs/paper.md',
     'docs/errata.md',
-    'docs/robots.md',
 )
 FINISHED = tuple(d for d in DOCUMENTS if d not in UNFINISHED)
 #: Single figures of a finished document left untraced, each with its reason; an entry
@@ -172,7 +171,7 @@ def test_references_versions_names_and_list_markers_are_not_figures(tmp_path, co
     ('The timeout is 50 ms, sat_h is [47.5, 30].', []),
     ('The timeout is 51 ms.', ['README.md:1: 51 ms is untraced']),
     # a source file named beside the number holds it (a test's tolerance)
-    ('Equal to 1e-9 (`test/unit/test_generated_docs.py`).', []),
+    ('Equal to 1e-9 (`test/unit/test_batch_simulation.py`).', []),
     ('Equal to 1e-9.', ['README.md:1: 1e-9 is untraced']),
 ])
 def test_constants_of_the_configuration_the_code_and_the_allow_list(tmp_path, constants,
@@ -189,3 +188,25 @@ def test_the_constants_come_from_the_configuration():
     values = traced_numbers.configuration_constants(ROOT)
     # control.lyapunov_q, control.accel_limit, the tuner's torque-limit bound, the goal
     assert {50.0, 47.5, 30.0, 0.005, 0.03} <= set(values)
+
+
+def test_a_list_or_a_table_has_what_its_caption_names(tmp_path, constants):
+    text = ('Measured (`docs/bench/record.json`):\n\n- took 18.6 s\n- and 2.9 s\n\n'
+            '| run | wall |\n|---|---|\n| batch | 18.6 s |\n\n# Next\n\n- took 18.6 s\n')
+    assert _untraced(tmp_path, constants, text, {'wall_s': 18.6}) == [
+        'README.md:4: 2.9 s is untraced (names docs/bench/record.json, none holds it)',
+        'README.md:12: 18.6 s is untraced']
+
+
+#: Numbers of this file for the next test: one in its code, one only in a comment.
+CODE_ONLY = 27.1828   # and 31.4159 is only in this comment
+
+
+@pytest.mark.parametrize('text, untraced', [
+    ('A code constant, 27.1828 (`test/unit/test_traced_numbers.py`).', []),
+    ('A comment, 31.4159 (`test/unit/test_traced_numbers.py`).',
+     ['README.md:1: 31.4159 is untraced']),
+])
+def test_a_source_file_holds_its_code_s_numbers_not_its_comments(tmp_path, constants,
+                                                                 text, untraced):
+    assert _untraced(tmp_path, constants, text + '\n') == untraced
