@@ -15,3 +15,5 @@ constants:
     reason: ROS 2's documented domain IDs that are safe on Linux (DDS ports below the ephemeral range)
   - pattern: '9\.81\)? m/s²'
     reason: standard gravity, as Pinocchio's default gravity (0, 0, -9.81) m/s² has it
+  - pattern: 'π/(?:24|12|6)\b'
+    reason: the paper's membership width π/24 and centres ±π/12, ±π/6 (fuzzy.width and fuzzy.centers hold them as decimals)

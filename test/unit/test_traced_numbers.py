@@ -21,7 +21,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 #: the document passes (test_no_finished_document_is_listed_as_unfinished says when).
 UNFINISHED = (
     'docs/paper.md',
-    'docs/errata.md',
 )
 FINISHED = tuple(d for d in DOCUMENTS if d not in UNFINISHED)
 #: Single figures of a finished document left untraced, each with its reason; an entry
