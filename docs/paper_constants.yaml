@@ -17,3 +17,7 @@ constants:
     reason: standard gravity, as Pinocchio's default gravity (0, 0, -9.81) m/s² has it
   - pattern: 'π/(?:24|12|6)\b'
     reason: the paper's membership width π/24 and centres ±π/12, ±π/6 (fuzzy.width and fuzzy.centers hold them as decimals)
+  - phrase: 2.4 cos q2
+    reason: the paper's printed M11 = 3.46 + 2.4 cos q2 (2 a3)
+  - phrase: 2.4 − 1.44 cos² q2
+    reason: det M = a1 a2 − a2² − a3² cos² q2 with the paper's printed a1, a2, a3

@@ -19,9 +19,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 #: Documents not yet brought under the rule, each still printing untraced figures.  An
 #: entry here is a known gap, listed so that it is not silently skipped; remove it once
 #: the document passes (test_no_finished_document_is_listed_as_unfinished says when).
-UNFINISHED = (
-    'docs/paper.md',
-)
+#: Empty: every document of DOCUMENTS is under the rule.
+UNFINISHED = ()
 FINISHED = tuple(d for d in DOCUMENTS if d not in UNFINISHED)
 #: Single figures of a finished document left untraced, each with its reason; an entry
 #: that is no longer untraced fails test_every_known_gap_is_still_there.
