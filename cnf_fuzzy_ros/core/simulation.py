@@ -1,5 +1,5 @@
 """
-Offline closed-loop simulation of Section 3: digital controller + RK4 plant.
+Offline closed-loop simulation of Section 3: digital controller + plant (RK4 or MuJoCo).
 
 Each control tick k (t_k = k dt): the controller reads the plant state and the
 reference at t_k and returns tau_k, which the plant holds over [t_k, t_k + dt]
@@ -14,6 +14,7 @@ from cnf_fuzzy_ros.core.controllers import CONTROLLERS, TrackingController
 from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.core.metrics import compute_metrics, RunSeries
 from cnf_fuzzy_ros.core.model_error import NoisyMeasurement
+from cnf_fuzzy_ros.core.mujoco_plant import plant_for
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
@@ -100,12 +101,9 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
         uncertainty = FrictionDisturbance.from_config(cfg, n)
     ctrl = TrackingController.from_config(cfg, name, model)
     perturbed = model_error is not None and not model_error.is_nominal()
-    if perturbed:
-        uncertainty = model_error.plant_uncertainty(uncertainty)
-        plant = ArmPlant.from_config(cfg, model_error.plant_model(model), uncertainty)
-        plant.state = model_error.initial_state(plant.state, n)
-    else:
-        plant = ArmPlant.from_config(cfg, model, uncertainty)
+    # plant.engine: the rk4 ArmPlant or MuJoCo, each with the model error's plant
+    plant = plant_for(cfg, model, uncertainty, model_error if perturbed else None, record=True)
+    uncertainty = plant.uncertainty
     reference = Reference.from_config(cfg)
     ticks = int(round(duration / dt))
     noise = model_error.measurement_noise(ticks, n) if perturbed else None
@@ -133,7 +131,9 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
         wall = time.perf_counter() - start
         if collecting:
             gc.enable()
-    series = build_series(uncertainty, rows, n)
+    # the true F of each row: the plant's F, or MuJoCo's lumped uncertainty (mujoco_plant)
+    series = build_series(plant.series_uncertainty() if hasattr(plant, 'series_uncertainty')
+                          else uncertainty, rows, n)
     return SimulationResult(name, series, status, diverged_at, reason, wall)
 
 
