@@ -12,9 +12,9 @@ parallel over runs, with equal gains (the controller's scalar fast path) or a ga
 joint (its n-joint path, whose order of operations the kernel then follows); the
 controller and the plant are built as simulate builds them and the kernel reads their
 parameters, so no setting is resolved twice.  Every other run (a URDF arm, the
-per_joint fuzzy structure, the set-point rho) goes through simulate itself, and so does
-every run where Numba (the 'campaigns' extra) is not installed.  A caller never depends
-on which path ran.
+per_joint fuzzy structure, the set-point rho, a plant on ``plant.engine: mujoco``, which
+the kernel's RK4 is not) goes through simulate itself, and so does every run where Numba
+(the 'campaigns' extra) is not installed.  A caller never depends on which path ran.
 """
 
 import math
@@ -120,6 +120,10 @@ def _kernel_law(ctrl):
 
 def _kernel_run(cfg, name, duration, error):
     """Build run's controller and plant as simulate does; None if the kernel can't run it."""
+    if cfg.get('plant.engine', 'rk4') != 'rk4':
+        # the kernel is the rk4 plant (the paper arm's closed form, RK4 in Numba): a run
+        # on another engine (MuJoCo, core/mujoco_plant.py) steps that engine in simulate
+        return None
     model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
     if type(model) is not TwoLinkArm:
         return None

@@ -62,7 +62,7 @@ import xml.etree.ElementTree as ElementTree
 from cnf_fuzzy_ros.core import settings
 from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
-from cnf_fuzzy_ros.core.schema import ConfigError, shipped_file
+from cnf_fuzzy_ros.core.schema import ConfigError, engine_problems, shipped_file
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
 import numpy as np
 
@@ -75,9 +75,6 @@ INTEGRATORS = {'rk4': 'mjINT_RK4', 'euler': 'mjINT_EULER', 'implicitfast': 'mjIN
 #: The drive, per joint: schema parameter -> MuJoCo joint attribute.
 DRIVE = {'plant.armature': 'armature', 'plant.damping': 'damping',
          'plant.friction_loss': 'frictionloss'}
-#: Parameters only the MuJoCo plant models (refused with plant.engine rk4 unless at default).
-MUJOCO_ONLY = tuple(DRIVE) + ('plant.joint_limits', 'plant.self_collision',
-                              'plant.mujoco_integrator')
 #: The paper arm's URDF, below the repository root or the package's share directory.
 PAPER_ARM_URDF = ('config', 'robots', 'paper_arm.urdf')
 #: Section 3.1's parameters that paper_arm.urdf holds.
@@ -99,18 +96,7 @@ def import_mujoco():
 
 def rk4_problems(cfg):
     """Return the problems of MuJoCo-only parameters off their defaults with plant.engine rk4."""
-    problems = []
-    for name in MUJOCO_ONLY:
-        if name not in cfg:
-            continue
-        value = cfg[name]
-        unset = (value == 'rk4' if isinstance(value, str) else value is False
-                 if isinstance(value, bool) else not any(float(v) for v in np.ravel(value)))
-        if not unset:
-            problems.append(f"parameter '{name}' = {value!r}: the rk4 plant does not model it "
-                            '(rule: its default with plant.engine rk4; set plant.engine: '
-                            'mujoco)')
-    return problems
+    return engine_problems(cfg)
 
 
 def plant_for(cfg, model, uncertainty, model_error=None, log=None, record=False):

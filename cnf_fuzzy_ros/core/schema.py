@@ -511,6 +511,28 @@ def cross_check(values, given=None):
                             'definite for all q (need a1 a2 - a2^2 - a3^2 > 0)')
     problems.extend(clock_problems(values, given))
     problems.extend(window_problems(values, given))
+    problems.extend(engine_problems(values))
+    return problems
+
+
+#: Parameters that only plant.engine mujoco models (core/mujoco_plant.py).
+MUJOCO_ONLY = ('plant.armature', 'plant.damping', 'plant.friction_loss', 'plant.joint_limits',
+               'plant.self_collision', 'plant.mujoco_integrator')
+
+
+def engine_problems(values):
+    """Return the problems of MuJoCo-only parameters off their defaults with plant.engine rk4."""
+    if values.get('plant.engine', 'rk4') != 'rk4':
+        return []
+    problems = []
+    for name in MUJOCO_ONLY:
+        value = values.get(name)
+        spec = SPECS[name]
+        if value is None or value == spec.default or (
+                spec.per_joint and not any(float(v) for v in np.ravel(value))):
+            continue
+        problems.append(f"parameter '{name}' = {value!r}: the rk4 plant does not model it "
+                        '(rule: its default with plant.engine rk4; or plant.engine: mujoco)')
     return problems
 
 
