@@ -22,19 +22,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 #: Empty: every document of DOCUMENTS is under the rule.
 UNFINISHED = ()
 FINISHED = tuple(d for d in DOCUMENTS if d not in UNFINISHED)
-#: Single figures of a finished document left untraced, each with its reason; an entry
-#: that is no longer untraced fails test_every_known_gap_is_still_there.
-KNOWN_UNTRACED = {
-    # README's Quick start paragraph after the two install commands belongs to the
-    # pinned-versions change, not to this one: its "about 380 MB" for Pinocchio with its
-    # C++ headers has no record (drop it, or measure it into one)
-    ('README.md', '380'),
-}
 
 
 def _gaps(findings):
-    return [f for f in findings if f.untraced
-            and (f.document, f.number.text) not in KNOWN_UNTRACED]
+    return [f for f in findings if f.untraced]
 
 
 @pytest.fixture(scope='module')
@@ -53,13 +44,6 @@ def test_every_number_of_the_prose_is_traced(document):
 def test_no_finished_document_is_listed_as_unfinished():
     passing = [d for d in UNFINISHED if not _gaps(check(ROOT, [d]))]
     assert not passing, f'these pass now: remove them from UNFINISHED: {passing}'
-
-
-def test_every_known_gap_is_still_there():
-    found = {(f.document, f.number.text) for f in check(ROOT, sorted({d for d, _ in
-                                                                      KNOWN_UNTRACED}))
-             if f.untraced}
-    assert KNOWN_UNTRACED <= found, f'no longer untraced: {KNOWN_UNTRACED - found}'
 
 
 def _untraced(tmp_path, constants, text, record=None):
