@@ -9,7 +9,9 @@ output to hold.  The arm's joints cannot change while it runs.
 
 Publishes /joint_states (sensor_msgs/JointState: the arm's joints, position, velocity,
 and the effort actually applied over the last period), ~/uncertainty (the true F at the
-same state and stamp) and, when simulated time is in use, /clock; takes effort commands
+same state and stamp; with plant.engine mujoco the lumped uncertainty of
+core/mujoco_plant.py, published once the step from that state ran) and, when simulated
+time is in use, /clock; takes effort commands
 on /effort_controller/commands
 (std_msgs/Float64MultiArray, one entry per joint in the configured order), clamped to
 control.torque_limit.  The commands come serialized and their data is read from the
@@ -61,7 +63,8 @@ import sys
 import time
 
 from cnf_fuzzy_ros.bags.cdr_layout import FixedLayout, multiarray_data
-from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
+from cnf_fuzzy_ros.core.mujoco_plant import plant_for
+from cnf_fuzzy_ros.core.plant import Diverged
 from cnf_fuzzy_ros.core.schema import clock_decimation, PLANT
 from cnf_fuzzy_ros.core.topic_contract import DIVERGED_EXIT, EFFORT_COMMANDS, JOINT_STATES
 from cnf_fuzzy_ros.core.topic_contract import split_ns
@@ -83,7 +86,7 @@ CLOCK_REPEAT_S = 0.1      # [s] wall time: lockstep, an unanswered state gets it
 
 
 class PlantNode(Node):
-    """The simulated arm; one instance of plant.ArmPlant stepped from commands or a timer."""
+    """The simulated arm (ArmPlant or MuJoCo, plant.engine), stepped from commands or a timer."""
 
     def __init__(self, **node_options):
         super().__init__(PLANT, **node_options)
@@ -169,9 +172,13 @@ class PlantNode(Node):
         self.uncertainty_layout = FixedLayout.joint_state(self.joints, position=False,
                                                           velocity=False)
 
-    def _make_plant(self, cfg):
-        return ArmPlant.from_config(cfg, cfg.model,
-                                    FrictionDisturbance.from_config(cfg, cfg.n_joints))
+    def _make_plant(self, cfg, log=None):
+        """Return the plant of plant.engine (mujoco_plant.plant_for); MuJoCo's info to ``log``."""
+        plant = plant_for(cfg, cfg.model, FrictionDisturbance.from_config(cfg, cfg.n_joints),
+                          log=log or self.get_logger().info)
+        # MuJoCo's true F is the lumped uncertainty of a step, known once the step ran
+        self.lumped = hasattr(plant, 'last_uncertainty')
+        return plant
 
     def _warm_up(self, cfg):
         """
@@ -181,7 +188,7 @@ class PlantNode(Node):
         second here, which at t_0 would be a late realtime period or a stalled lockstep.
         """
         try:
-            self._make_plant(cfg).step(self.zero_command, self.period)
+            self._make_plant(cfg, log=lambda line: None).step(self.zero_command, self.period)
         except Diverged:
             pass   # the real one will say so at its first step
 
@@ -349,6 +356,8 @@ class PlantNode(Node):
             self.get_logger().error(f'the arm diverged at t = {error.time:.4f} s: '
                                     f'{error.reason}; stopping')
             raise SystemExit(DIVERGED_EXIT)
+        if self.lumped:
+            self.publish_lumped_uncertainty(self.step_index)
         self.step_index += 1
         self.stats['periods'] += 1
         self.publish_state()
@@ -362,7 +371,7 @@ class PlantNode(Node):
             return
         sec, nanosec = split_ns(k * self.period_ns)
         plant = self.plant
-        with_f = self.decimation and not k % self.decimation
+        with_f = self.decimation and not k % self.decimation and not self.lumped
         if self.n_joints == 2:   # the paper arm at 1 kHz: the scalar path
             q1, q2, w1, w2 = state = plant.state
             position, velocity = state[:2], state[2:]
@@ -384,6 +393,19 @@ class PlantNode(Node):
                 self.clock_audience = self.clock_publisher.get_subscription_count()
         if self.timeout_timer is not None:
             self.timeout_timer.reset()
+
+    def publish_lumped_uncertainty(self, k):
+        """
+        Publish MuJoCo's ~/uncertainty for t_k once the step from t_k ran (the same decimation).
+
+        The lumped uncertainty of core/mujoco_plant.py needs MuJoCo's acceleration under
+        the effort applied from t_k, so it goes out after the command for t_k, stamped t_k.
+        """
+        if not self.decimation or k % self.decimation:
+            return
+        sec, nanosec = split_ns(k * self.period_ns)
+        self.uncertainty_publisher.publish(self.uncertainty_layout.pack(
+            sec, nanosec, (), (), self.plant.last_uncertainty().tolist()))
 
     def finish(self):
         """simulation.stop_time reached: publish nothing more, keep answering services."""
