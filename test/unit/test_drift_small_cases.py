@@ -182,6 +182,10 @@ def test_a_small_case_is_of_the_same_campaign_or_study_as_its_record(name):
         {k: v for k, v in full.items() if k not in sizes}
 
 
+#: The lists of witness runs in campaigns.torque_bound's document.
+WITNESS_RUNS = ('entries', 'bisection')
+
+
 def test_the_torque_witness_reruns_whole_to_its_record(tmp_path, monkeypatch):
     """Every witness run of docs/tuning_torque_bound (seconds) and its README table."""
     from cnf_fuzzy_ros.campaigns import torque_bound
@@ -190,7 +194,17 @@ def test_the_torque_witness_reruns_whole_to_its_record(tmp_path, monkeypatch):
     assert torque_bound.main(regenerate_docs.torque_bound_args(str(out))) == 0
     fresh = json.loads((out / 'witness.json').read_text(encoding='utf-8'))
     fresh['command'] = fresh['command'].replace(str(out), regenerate_docs.TORQUE_BOUND_DIR)
-    assert_matches(_load(generated_docs.TORQUE_BOUND_JSON), fresh, 'torque witness')
+    committed = _load(generated_docs.TORQUE_BOUND_JSON)
+    # each witness run is one run (smooth or chattering by itself); the bounds apart: a
+    # bound named torque_limit_fraction would make the whole document look chattering
+    assert committed['bounds'] == fresh['bounds']
+    for key in WITNESS_RUNS:
+        assert len(committed[key]) == len(fresh[key]), key
+        for i, (a, b) in enumerate(zip(committed[key], fresh[key])):
+            assert_matches(a, b, f'torque witness.{key}[{i}]')
+    assert_matches({k: v for k, v in committed.items() if k not in (*WITNESS_RUNS, 'bounds')},
+                   {k: v for k, v in fresh.items() if k not in (*WITNESS_RUNS, 'bounds')},
+                   'torque witness')
     with open(os.path.join(ROOT, 'README.md'), encoding='utf-8') as stream:
         readme = blocks_in(stream.read())
     assert generated_docs.torque_bound_table(str(tmp_path)) == readme['torque_bound']
