@@ -179,7 +179,10 @@ def test_a_small_case_is_of_the_same_campaign_or_study_as_its_record(name):
     key, sizes = SAME_CASE[name.split('_')[0]]
     small, full = _load(case.path)['record'][key], _load(case.record)[key]
     assert {k: v for k, v in small.items() if k not in sizes} == \
-        {k: v for k, v in full.items() if k not in sizes}
+        {k: v for k, v in full.items() if k not in sizes}, (
+        f"{case.record} is not of the {key} its small case reruns from today's files: "
+        'regenerate the record (its command is in it; regenerate_docs --montecarlo for a '
+        'campaign)')
 
 
 #: The lists of witness runs in campaigns.torque_bound's document.
