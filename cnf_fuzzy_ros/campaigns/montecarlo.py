@@ -523,7 +523,14 @@ def campaign_caption(document):
             f"{distribution_text(campaign['distribution'])}; configurations: "
             + '; '.join(_config_text(c) for c in campaign['configs'])
             + '. Percentiles over the non-diverged runs; cells list one value per joint. '
-            f"Produced by `{campaign['command']}`.\n")
+            f"Produced by `{campaign['command']}`: ran {_where(campaign)}.\n")
+
+
+def _where(campaign):
+    """Where and how long the campaign ran, as its JSON says (ran_on, wall_time_s)."""
+    wall = campaign.get('wall_time_s')
+    return f"{campaign.get('ran_on', 'where not recorded')}" + (
+        '' if wall is None else f', {wall:.1f} s wall')
 
 
 def _config_text(config):

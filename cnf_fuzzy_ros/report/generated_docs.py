@@ -464,6 +464,7 @@ BLOCKS = {
 #: Generated blocks of other documents: path under the root -> {name: renderer(root)}.
 DOC_BLOCKS = {
     'docs/bags.md': {'bag_measurements': bag_measurement_table},
+    'docs/real_robot.md': {'faults': fault_table},
 }
 
 
