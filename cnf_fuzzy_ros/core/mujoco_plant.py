@@ -25,13 +25,18 @@ the URDF's damping and friction), the URDF's position limits with
 ``plant.self_collision``.  The integrator is ``plant.mujoco_integrator`` (mjINT_RK4
 by default) with ``opt.timestep`` = period / ``simulation.plant_substeps``.
 
+The paper's F (core/uncertainty.py) is a generalized force.  Its viscous term
+sign b qdot is MuJoCo joint damping (c = -sign b, negative for errata E2's printed
+sign), which MuJoCo evaluates at every RK4 stage as the rk4 plant evaluates F; the rest
+(the Coulomb term and d(t), or any other Uncertainty whole) is ``qfrc_applied``,
+evaluated at the state and time of each substep's start and held over the substep, as
+the torque is held.
+
 One step (:meth:`MujocoPlant.step`): ArmPlant's clamp, ``ctrl`` = the clamped torque,
-then per substep ``qfrc_applied`` = F(t, q, qdot) of the substep's start (the paper's F
-of core/uncertainty.py as a generalized force, held over the substep as the torque is
-held), ``mj_forward`` and the integrator (``mj_RungeKutta(m, d, 4)``, ``mj_Euler`` or
-``mj_implicit``: what ``mj_step`` runs after its own ``mj_forward``), then ArmPlant's
-divergence check on the integer clock.  MuJoCo's auto-reset is off, so a diverging
-arm is reported, not restarted.
+then per substep ``qfrc_applied`` as above, ``mj_forward`` and the integrator
+(``mj_RungeKutta(m, d, 4)``, ``mj_Euler`` or ``mj_implicit``: what ``mj_step`` runs
+after its own ``mj_forward``), then ArmPlant's divergence check on the integer clock.
+MuJoCo's auto-reset is off, so a diverging arm is reported, not restarted.
 
 What it reports.  ``applied`` is MuJoCo's ``actuator_force`` of the step, the force
 the motors actually applied after the clamp (what a joint_state_broadcaster reports as
@@ -131,7 +136,7 @@ class MujocoPlant:
 
     ``urdf_path`` or ``urdf_text`` gives the URDF (``source`` names it in messages);
     ``nominal`` is the controller's model (the lumped uncertainty's M, C, G),
-    ``uncertainty`` the F applied as a generalized force, ``joints`` the kept joints
+    ``uncertainty`` the F applied (module docstring), ``joints`` the kept joints
     (None: every actuated joint), in the order of every per-joint value.
     ``bias_correction(q, qdot)`` (or None) is added to F; ``inertia_scale`` s_I and
     ``mass_scale`` s_m scale every body's mass and inertia by s_I and gravity by
@@ -186,7 +191,10 @@ class MujocoPlant:
         self.self_collision = bool(value['self_collision'])
         self.integrator = value['integrator']
         self.drive = drive
-        _add_drive(mujoco, spec, kept, drive, self.torque_limit, self.joint_limits)
+        # F's viscous term -b qdot is joint damping, evaluated at every stage as the rk4
+        # plant evaluates F; the rest of F is qfrc_applied, sampled per substep
+        viscous, applied_f = _split_viscous(uncertainty, n)
+        _add_drive(mujoco, spec, kept, drive, self.torque_limit, self.joint_limits, viscous)
         spec.option.integrator = getattr(mujoco.mjtIntegrator, INTEGRATORS[self.integrator])
         try:
             m = spec.compile()
@@ -206,8 +214,13 @@ class MujocoPlant:
         self._direct = (list(self._qpos) == list(range(n)) == list(self._dofs)
                         and m.nq == m.nv == n)
         self._forward = mujoco.mj_forward
-        self._integrate = _integrator(mujoco, self.integrator)
-        self._force = _force_of(uncertainty, bias_correction, n)
+        self._integrate, self._integrate_arguments = _integrator(mujoco, self.integrator)
+        d = self.mj_data
+        # views into MjData's buffers, made once (each attribute access makes a new one)
+        self._views = (d.qpos, d.qvel, d.qacc, d.qfrc_applied, d.ctrl, d.actuator_force)
+        self._h = m.opt.timestep
+        self._force = _force_of(applied_f, bias_correction, n,
+                                d.qfrc_applied if self._direct else None)
         self.bias_correction = bias_correction
         self._inverse_dynamics = _inverse_dynamics_of(nominal)
         self.time_ns = 0
@@ -313,32 +326,35 @@ class MujocoPlant:
         substeps = self.substeps
         if period != self._period:
             self._period, self._period_ns = period, int(round(period * 1e9))
-            m.opt.timestep = period / substeps
-        h = m.opt.timestep
-        d.ctrl[:] = tau
+            self._h = m.opt.timestep = period / substeps
+        h = self._h
+        qpos, qvel, qacc, qfrc, ctrl, motor = self._views
+        ctrl[:] = tau
         start = self.time_ns / 1e9
         forward, integrate, force = self._forward, self._integrate, self._force
+        arguments = self._integrate_arguments
         start_state = self._state
         direct = self._direct
+        d.time = start            # MuJoCo advances it by h per substep
         for i in range(substeps):
-            t = start + i * h
-            d.time = t
             if force is None:
                 pass
             elif direct:
-                d.qfrc_applied[:] = force(t, d.qpos, d.qvel)
+                value = force(start + i * h, qpos, qvel)
+                if value is not qfrc:
+                    qfrc[:] = value
             else:
-                d.qfrc_applied[self._dofs] = force(t, d.qpos[self._qpos], d.qvel[self._dofs])
+                qfrc[self._dofs] = force(start + i * h, qpos[self._qpos], qvel[self._dofs])
             forward(m, d)
             if i == 0:
-                acceleration = d.qacc.tolist() if direct else d.qacc[self._dofs].tolist()
-                self.applied = applied = tuple(d.actuator_force.tolist())
-            integrate(m, d)
+                acceleration = qacc.tolist() if direct else qacc[self._dofs].tolist()
+                self.applied = applied = tuple(motor.tolist())
+            integrate(m, d, *arguments)
         self.time_ns += self._period_ns
         if direct:
-            q, w = d.qpos.tolist(), d.qvel.tolist()
+            q, w = qpos.tolist(), qvel.tolist()
         else:
-            q, w = d.qpos[self._qpos].tolist(), d.qvel[self._dofs].tolist()
+            q, w = qpos[self._qpos].tolist(), qvel[self._dofs].tolist()
         self._state = tuple(q + w)
         self._last = (start_state, acceleration, applied)
         if self.record:
@@ -461,12 +477,30 @@ def _keep_joints(spec, joints, source):
     return kept
 
 
-def _add_drive(mujoco, spec, kept, drive, torque_limit, joint_limits):
-    """Set each kept joint's drive and limits, and put a clamped motor on it."""
+def _split_viscous(uncertainty, n):
+    """
+    Return (damping, the rest of F): a FrictionDisturbance's -sign b as joint damping.
+
+    F_i = sign (b_i qdot_i + f_i sgn(.)) + a_i sin(w t) (core/uncertainty.py): MuJoCo's
+    damping torque -c qdot with c = -sign b is its viscous term (c < 0 for the printed
+    sign, errata E2).  Any other uncertainty stays whole: (zeros, uncertainty).
+    """
+    if type(uncertainty) is not FrictionDisturbance or uncertainty.n_joints != n:
+        return np.zeros(n), uncertainty
+    rest = FrictionDisturbance(
+        n, viscous=0.0, coulomb=uncertainty.coulomb,
+        disturbance_amplitude=uncertainty.amplitude, disturbance_frequency=uncertainty.w,
+        friction_sign='opposing' if uncertainty.sign < 0.0 else 'printed',
+        coulomb_velocity='joint1' if uncertainty.coulomb_of_joint1 else 'own')
+    return -uncertainty.sign * uncertainty.viscous, rest
+
+
+def _add_drive(mujoco, spec, kept, drive, torque_limit, joint_limits, viscous):
+    """Set each kept joint's drive, F's viscous damping and limits; put a clamped motor on it."""
     on, off = mujoco.mjtLimited.mjLIMITED_TRUE, mujoco.mjtLimited.mjLIMITED_FALSE
     for i, joint in enumerate(kept):
         joint.armature += drive['armature'][i]
-        joint.damping[0] += drive['damping'][i]
+        joint.damping[0] += drive['damping'][i] + viscous[i]
         joint.frictionloss += drive['friction_loss'][i]
         has_range = joint.range[0] < joint.range[1]
         joint.limited = on if joint_limits and has_range else off
@@ -481,11 +515,10 @@ def _add_drive(mujoco, spec, kept, drive, torque_limit, joint_limits):
 
 
 def _integrator(mujoco, name):
-    """Return integrate(m, d): the step that follows mj_forward in mj_step."""
+    """Return (integrate, arguments): integrate(m, d, *arguments) follows mj_forward in mj_step."""
     if name == 'rk4':
-        runge_kutta = mujoco.mj_RungeKutta
-        return lambda m, d: runge_kutta(m, d, 4)
-    return mujoco.mj_Euler if name == 'euler' else mujoco.mj_implicit
+        return mujoco.mj_RungeKutta, (4,)
+    return (mujoco.mj_Euler if name == 'euler' else mujoco.mj_implicit), ()
 
 
 def _per_joint(key, value, n):
@@ -504,15 +537,21 @@ def _is_zero(uncertainty):
         or np.any(uncertainty.amplitude))
 
 
-def _force_of(uncertainty, correction, n):
-    """Return force(t, q, qdot) -> F (+ the reading correction), or None when it is zero."""
+def _force_of(uncertainty, correction, n, out=None):
+    """
+    Return force(t, q, qdot) -> F (+ the reading correction), or None when it is zero.
+
+    ``out``: an array the n-joint FrictionDisturbance writes F into (qfrc_applied itself).
+    """
     if uncertainty is not None and getattr(uncertainty, 'n_joints', n) != n:
         raise ConfigError([f'MuJoCo plant: the uncertainty has {uncertainty.n_joints} joints '
                            f'and the arm {n} (rule: the same)'])
     f = None if uncertainty is None or _is_zero(uncertainty) else uncertainty
     if f is None and correction is None:
         return None
-    if n == 2 and f is not None and hasattr(f, 'torque'):
+    if n != 2 and type(f) is FrictionDisturbance and not f.coulomb_of_joint1:
+        paper = _friction_in_place(f, n, np.empty(n) if out is None else out)
+    elif n == 2 and f is not None and hasattr(f, 'torque'):
         torque = f.torque
 
         def two_joint_f(t, q, w):
@@ -532,6 +571,22 @@ def _force_of(uncertainty, correction, n):
         c1, c2 = correction(q, w)
         return f1 + c1, f2 + c2
     return corrected
+
+
+def _friction_in_place(friction, n, out):
+    """Return FrictionDisturbance.joint_torque (own-joint sgn) writing into ``out``."""
+    viscous, coulomb = friction._signed_viscous.copy(), friction._signed_coulomb.copy()
+    amplitude, frequency = friction.amplitude.copy(), friction.w
+    term = np.empty(n)
+    multiply, sign, add, sin = np.multiply, np.sign, np.add, math.sin
+
+    def joint_torque(t, q, qdot):
+        multiply(viscous, qdot, out=out)            # sign b qdot
+        multiply(coulomb, sign(qdot, out=term), out=term)
+        add(out, term, out=out)                     # + sign f sgn(qdot)
+        multiply(amplitude, sin(frequency * t), out=term)
+        return add(out, term, out=out)              # + a sin(w t)
+    return joint_torque
 
 
 def _inverse_dynamics_of(model):
