@@ -574,19 +574,34 @@ def _force_of(uncertainty, correction, n, out=None):
 
 
 def _friction_in_place(friction, n, out):
-    """Return FrictionDisturbance.joint_torque (own-joint sgn) writing into ``out``."""
+    """
+    Return FrictionDisturbance.joint_torque (own-joint sgn) writing into ``out``.
+
+    The same F = sign (b qdot + f sgn(qdot)) + a sin(w t), each term in place and a zero
+    term left out (b is 0 here: the viscous term is MuJoCo's damping, _split_viscous).
+    """
     viscous, coulomb = friction._signed_viscous.copy(), friction._signed_coulomb.copy()
     amplitude, frequency = friction.amplitude.copy(), friction.w
     term = np.empty(n)
     multiply, sign, add, sin = np.multiply, np.sign, np.add, math.sin
+    with_viscous, with_coulomb = bool(np.any(viscous)), bool(np.any(coulomb))
 
     def joint_torque(t, q, qdot):
-        multiply(viscous, qdot, out=out)            # sign b qdot
-        multiply(coulomb, sign(qdot, out=term), out=term)
-        add(out, term, out=out)                     # + sign f sgn(qdot)
+        if with_viscous:
+            multiply(viscous, qdot, out=out)
+        else:
+            out[:] = 0.0
+        if with_coulomb:
+            multiply(coulomb, sign(qdot, out=term), out=term)
+            add(out, term, out=out)
         multiply(amplitude, sin(frequency * t), out=term)
-        return add(out, term, out=out)              # + a sin(w t)
-    return joint_torque
+        return add(out, term, out=out)
+
+    def coulomb_and_disturbance(t, q, qdot):       # the usual case, in four operations
+        multiply(coulomb, sign(qdot, out=term), out=out)
+        multiply(amplitude, sin(frequency * t), out=term)
+        return add(out, term, out=out)
+    return coulomb_and_disturbance if with_coulomb and not with_viscous else joint_torque
 
 
 def _inverse_dynamics_of(model):

@@ -380,3 +380,20 @@ def test_bad_input_the_drive_with_the_rk4_plant(capsys):
     code, err = run_cli(['--set', 'plant.damping=0.5'], capsys)
     assert code == 2 and len(err.splitlines()) == 1, err
     assert "'plant.damping' = 0.5: the rk4 plant does not model it" in err
+
+
+@pytest.mark.parametrize('given', [
+    {'viscous': [1.0, 2.0, 3.0], 'coulomb': [0.5, 0.0, 2.0], 'disturbance_amplitude': 1.0},
+    {'viscous': 0.0, 'coulomb': [1.0, 2.0, 3.0], 'disturbance_amplitude': [0.1, 0.2, 0.3]},
+    {'viscous': 0.0, 'coulomb': 0.0, 'disturbance_amplitude': 0.2, 'friction_sign': 'printed'},
+])
+def test_the_in_place_f_is_friction_disturbances(given):
+    from cnf_fuzzy_ros.core.mujoco_plant import _friction_in_place
+    friction = FrictionDisturbance(3, **given)
+    in_place = _friction_in_place(friction, 3, np.empty(3))
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        t, qdot = rng.uniform(0.0, 5.0), rng.uniform(-1.0, 1.0, 3)
+        qdot[0] = 0.0            # sgn(0) = 0
+        np.testing.assert_array_equal(in_place(t, None, qdot),
+                                      friction.joint_torque(t, None, qdot))
