@@ -106,7 +106,7 @@ def bench_lockstep(engine, duration=20.0):
     with tempfile.TemporaryDirectory(prefix='mujoco_bench_') as logs:
         run = ros_bench._run_plant(None, 'lockstep', duration, env,
                                    os.path.join(logs, engine), model=model)
-    keep = ('duration_s', 'periods', 'answered', 'missed', 'wall_s', 'steps_per_s',
+    keep = ('joints', 'duration_s', 'periods', 'answered', 'missed', 'wall_s', 'steps_per_s',
             'simulated_per_wall', 'state_to_command_ms')
     return {key: run[key] for key in keep}
 
