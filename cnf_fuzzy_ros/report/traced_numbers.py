@@ -40,13 +40,19 @@ import unicodedata
 
 import yaml
 
-#: The documents the rule covers, relative to the repository root.
-DOCUMENTS = ('README.md', 'docs/paper.md', 'docs/errata.md', 'docs/ros_interface.md',
-             'docs/real_robot.md', 'docs/tuning.md', 'docs/robots.md', 'docs/cnf_design.md',
-             'docs/bags.md', 'docs/campaigns.md')
 ALLOW_LIST = 'docs/paper_constants.yaml'
 #: The repository this module belongs to: where the source files a document names are.
 SOURCE_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def hand_written_documents(root=SOURCE_ROOT):
+    """Return README.md and every docs/*.md (the tools write into docs/<folder>/ only)."""
+    return ('README.md', *sorted(os.path.relpath(p, root).replace(os.sep, '/')
+                                 for p in glob.glob(os.path.join(root, 'docs', '*.md'))))
+
+
+#: The documents the rule covers, relative to the repository root.
+DOCUMENTS = hand_written_documents()
 
 _SUPERSCRIPTS = '⁰¹²³⁴⁵⁶⁷⁸⁹'
 _NUMBER = re.compile(r'\d{4}-\d{2}-\d{2}(?:T[\d:+]+)?'            # a date
