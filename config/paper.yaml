@@ -84,9 +84,9 @@
       # Safety bound on every theta entry (not in the paper; no paper run reaches it) [rad/s^2]; rule: > 0, finite
       theta_max: 10000.0
     reference:
-      # sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; rule: one of sine, step
+      # sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; excitation: a multisine within offset +- amplitude, the velocity limits and reference.excitation_max_acceleration, to record a bag to identify from (core/reference.py, docs/identification.md); rule: one of sine, step, excitation
       mode: sine
-      # Sine amplitude per joint [rad]; rule: one value for every joint or one per joint, finite
+      # Sine amplitude per joint (excitation: the bound on |q_d - offset|) [rad]; rule: one value for every joint or one per joint, finite
       amplitude: [1.0, 1.0]
       # Sine angular frequency per joint [rad/s]; rule: one value for every joint or one per joint, >= 0, finite
       frequency: [1.0, 1.0]
@@ -96,6 +96,12 @@
       offset: [0.0, 0.0]
       # Set point of the step mode [rad]; rule: one value for every joint or one per joint, finite
       step_target: [1.0, 1.0]
+      # reference.mode excitation: base frequency f0; the harmonics are k f0, k = 1 .. excitation_harmonics (period 1 / f0) [Hz]; rule: > 0, finite
+      excitation_base_frequency: 0.1
+      # reference.mode excitation: number K of harmonics of the base frequency per joint (Schroeder phases, joint i delayed by i / n of the period); rule: >= 1, <= 100
+      excitation_harmonics: 5
+      # reference.mode excitation: bound on |qddot_d| per joint (keep it below control.accel_limit, the room of sat_h) [rad/s^2]; rule: one value for every joint or one per joint, > 0, finite
+      excitation_max_acceleration: [10.0, 10.0]
       # Time of the step; before it q_d = offset [s]; rule: >= 0, finite
       step_time: 0.0
       # Rate of the reference point grid t_j = j / publish_rate (the points of the windows, or one message per point with window_duration 0) [Hz]; rule: > 0, finite

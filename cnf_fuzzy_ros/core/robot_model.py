@@ -158,7 +158,7 @@ def _within_limits(values, arm):
     """Positions the configuration asks for must lie inside the URDF's joint limits."""
     problems = []
     ranges = {'simulation.initial_position': (values['simulation.initial_position'], 0.0)}
-    if values['reference.mode'] == 'sine':
+    if values['reference.mode'] in ('sine', 'excitation'):   # within offset +- amplitude
         ranges['reference.offset'] = (values['reference.offset'],
                                       [abs(a) for a in values['reference.amplitude']])
     else:
@@ -217,7 +217,8 @@ def resolve_arm(values):
         value = values.get(name)
         try:
             if _unset(value):
-                value = SPECS[name].default if arm.is_paper else _derived_start(name, values)
+                value = SPECS[name].default if arm.is_paper \
+                    else _derived_start(name, values, arm)
             values[name] = _numbers(name, value, n, joints)
         except ConfigError as error:
             problems.extend(error.problems)
@@ -239,10 +240,15 @@ def resolve_arm(values):
     return arm
 
 
-def _derived_start(name, values):
+def _derived_start(name, values, arm):
     offset, amplitude = values['reference.offset'], values['reference.amplitude']
     if name == 'reference.step_target':
         return [o + a for o, a in zip(offset, amplitude)]
     if values['reference.mode'] == 'step':
         return list(offset)
+    if values['reference.mode'] == 'excitation':
+        from cnf_fuzzy_ros.core.reference import Reference, velocity_limits
+        settings = {key: values[name] for key, name in Reference.SETTINGS.items()
+                    if name != 'reference.step_target'}
+        return list(Reference(velocity_limits(arm), **settings).sample(0.0)[0])
     return [o + a * math.sin(p) for o, a, p in zip(offset, amplitude, values['reference.phase'])]

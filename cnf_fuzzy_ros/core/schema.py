@@ -237,9 +237,13 @@ SCHEMA = (
                   (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True),
     # Reference, Section 3.1 and errata E8
     ParameterSpec('reference.mode', 'sine', '',
-                  'sine: q_d = offset + amplitude sin(frequency t + phase); step: set point',
-                  (TRAJECTORY, SIM), choices=('sine', 'step')),
-    ParameterSpec('reference.amplitude', [1.0, 1.0], 'rad', 'Sine amplitude per joint',
+                  'sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; '
+                  'excitation: a multisine within offset +- amplitude, the velocity limits '
+                  'and reference.excitation_max_acceleration, to record a bag to identify '
+                  'from (core/reference.py, docs/identification.md)',
+                  (TRAJECTORY, SIM), choices=('sine', 'step', 'excitation')),
+    ParameterSpec('reference.amplitude', [1.0, 1.0], 'rad',
+                  'Sine amplitude per joint (excitation: the bound on |q_d - offset|)',
                   (TRAJECTORY, SIM), per_joint=True,
                   any_arm='0.5, less where the joint limits leave less room'),
     ParameterSpec('reference.frequency', [1.0, 1.0], 'rad/s', 'Sine angular frequency per joint',
@@ -251,6 +255,18 @@ SCHEMA = (
                   any_arm='0, or the middle of the joint limits if 0 is not inside them'),
     ParameterSpec('reference.step_target', [1.0, 1.0], 'rad', 'Set point of the step mode',
                   (TRAJECTORY, SIM), per_joint=True, any_arm='offset + amplitude'),
+    ParameterSpec('reference.excitation_base_frequency', 0.1, 'Hz',
+                  'reference.mode excitation: base frequency f0; the harmonics are k f0, '
+                  'k = 1 .. excitation_harmonics (period 1 / f0)', (TRAJECTORY, SIM),
+                  minimum=0.0, exclusive_minimum=True),
+    ParameterSpec('reference.excitation_harmonics', 5, '',
+                  'reference.mode excitation: number K of harmonics of the base frequency '
+                  'per joint (Schroeder phases, joint i delayed by i / n of the period)',
+                  (TRAJECTORY, SIM), minimum=1, maximum=100, integer=True),
+    ParameterSpec('reference.excitation_max_acceleration', [10.0, 10.0], 'rad/s^2',
+                  'reference.mode excitation: bound on |qddot_d| per joint (keep it below '
+                  'control.accel_limit, the room of sat_h)', (TRAJECTORY, SIM),
+                  minimum=0.0, exclusive_minimum=True, per_joint=True, any_arm=10.0),
     ParameterSpec('reference.step_time', 0.0, 's',
                   'Time of the step; before it q_d = offset', (TRAJECTORY, SIM), minimum=0.0),
     ParameterSpec('reference.publish_rate', 1000.0, 'Hz',
