@@ -30,6 +30,12 @@
       gravity_first_angle: q2
       # C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed); rule: one of corrected, printed
       coriolis_c21: corrected
+      # The controller's nominal drive: rotor inertia reflected to each joint, added to the diagonal of M (for the controller and the simulator) [kg*m^2]; rule: one value for every joint or one per joint, >= 0, finite
+      armature: [0.0, 0.0]
+      # The controller's nominal drive: viscous friction per joint, torque viscous_friction qdot (for the controller and the simulator) [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
+      viscous_friction: [0.0, 0.0]
+      # The controller's nominal drive: Coulomb friction per joint, torque coulomb_friction sgn(qdot) (for the controller and the simulator) [N*m]; rule: one value for every joint or one per joint, >= 0, finite
+      coulomb_friction: [0.0, 0.0]
     uncertainty:
       # Viscous friction coefficient per joint [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
       viscous: [15.0, 15.0]
