@@ -105,6 +105,7 @@ setup(
             'bag_recorder = cnf_fuzzy_ros.ros.recorder_node:main',
             'cnf_fuzzy_montecarlo = cnf_fuzzy_ros.apps.montecarlo:main',
             'cnf_fuzzy_tune = cnf_fuzzy_ros.apps.tune:main',
+            'cnf_fuzzy_identify = cnf_fuzzy_ros.apps.identify:main',
         ],
     },
 )
