@@ -30,6 +30,8 @@ from cnf_fuzzy_ros.report.identification_outputs import summary_lines
 PROG = 'cnf_fuzzy_identify'
 #: The topics the identification reads (bags.run_reading roles).
 TOPIC_ROLES = ('joint_states', 'internals', 'commands')
+#: The URDF without --urdf: the paper's arm (Section 3.1 with the textbook G, errata E9).
+DEFAULT_URDF = 'config/robots/paper_arm.urdf'
 
 
 class UsageError(Exception):
@@ -42,8 +44,7 @@ def parse_args(argv):
         'from a recorded bag into a ROS 2 parameter file.')
     parser.add_argument('bag', metavar='BAG', help='bag directory, or a .mcap / .db3 file')
     parser.add_argument('--urdf', metavar='FILE',
-                        help="the arm's URDF (default: config/robots/paper_arm.urdf, the "
-                        "paper's arm)")
+                        help=f"the arm's URDF (default: {DEFAULT_URDF}, the paper's arm)")
     parser.add_argument('--out', required=True, metavar='PATH',
                         help='write the ROS 2 parameter file here')
     parser.add_argument('--json', metavar='PATH', help='also write the JSON report here')
@@ -94,8 +95,9 @@ def run(args, argv):
     """Identify the bag of ``args``; returns the JSON report."""
     _check_options(args)
     from cnf_fuzzy_ros.core.urdf_model import UrdfArm
-    urdf = args.urdf or shipped_file('config', 'robots', 'paper_arm.urdf', option='--urdf')
-    arm = UrdfArm(urdf_path=urdf)
+    path = args.urdf or shipped_file('config', 'robots', 'paper_arm.urdf', option='--urdf')
+    urdf = args.urdf or DEFAULT_URDF     # as the user named it, for the outputs
+    arm = UrdfArm(urdf_path=path)
     topics = {key: getattr(args, f'topic_{key}') for key in TOPIC_ROLES}
     data = read_identification_data(args.bag, arm.joints, topics,
                                     joints_source=f'the URDF {urdf}')

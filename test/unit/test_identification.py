@@ -319,3 +319,11 @@ def test_the_threshold_is_finite_and_the_paper_excitation_far_below_it(paper, tm
     report, _ = _identify(tmp_path, bag)
     assert math.isfinite(report['max_condition'])
     assert report['condition_number'] < report['max_condition'] / 10
+
+
+@pytest.mark.parametrize('overrides', [{}, {'model.source': 'urdf', 'model.urdf': UR5E_URDF}])
+def test_the_recording_file_gives_the_excitation_on_either_arm(overrides):
+    path = os.path.join(ROOT, 'config', 'identification.yaml')
+    cfg = load_config(path, overrides=overrides)
+    assert cfg['reference.mode'] == 'excitation'
+    assert cfg['model.gravity_first_angle'] == 'q1'     # the paper arm's URDF G (E9)
