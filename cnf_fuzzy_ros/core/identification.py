@@ -35,7 +35,9 @@ other term of Eq. (I1) is averaged with the same K: the held torque exactly (dt 
 torque_(k+p)), qdot and the bias C qdot + G by the trapezoid within each period, M(q)
 qddot at the centre sample.  Both sides of Eq. (I1) are then the same mean, however much
 the torque chatters (a low-pass of the torque alone would not match the acceleration's).
-Without velocities in the states, qdot is first the filter's derivative of q (less exact).
+Without velocities in the states, qdot is first the filter's derivative of q, itself a
+K-mean of the velocity: every term then takes K twice and Eq. (I3) the doubled window
+(less exact: the centre-sample M(q) over a longer window).
 Eq. (I3): sample k enters joint i's rows only if qdot_i keeps one sign over the whole
 window k - m .. k + m, at a speed of at least a share (5 %) of the joint's peak speed, and
 every signal is finite there: K never mixes the two Coulomb levels, and the slow motion
@@ -208,17 +210,36 @@ def sampled_mean(sampled, kernel, dt):
     return held_mean(per_period, kernel, dt)
 
 
+def kernel_mean(sampled, kernels, dt, held=False):
+    """
+    Return the mean of a signal with each of ``kernels`` in turn (Eq. (I2)), (N, n).
+
+    ``held``: the signal holds over each period (the first kernel sums it exactly); else
+    it is known at the samples (the trapezoid in each period).
+    """
+    out = sampled
+    for i, kernel in enumerate(kernels):
+        out = held_mean(out, kernel, dt) if held and i == 0 else sampled_mean(out, kernel, dt)
+    return out
+
+
 def filtered_signals(q, qdot, torque, dt, width):
     """
-    Return Eq. (I2)'s K-means of the torque and qdot, qddot, K and the velocity used.
+    Return Eq. (I2)'s means of the torque and qdot, qddot, the kernels and the velocity.
 
-    Each (N, n) but K; ``qdot`` None takes the velocity from q (the filter's derivative).
+    Each (N, n) but the kernels: [K], or [K, K] when ``qdot`` is None and the velocity is
+    the filter's derivative of q (itself a K-mean of the true velocity), so that every
+    term is averaged as the acceleration is.
     """
     d, kernel = derivative_kernel(width, dt)
+    kernels = [kernel]
     if qdot is None:
         qdot = _correlate(q, d)
+        kernels = [kernel, kernel]
     qddot = _correlate(qdot, d)
-    return held_mean(torque, kernel, dt), sampled_mean(qdot, kernel, dt), qddot, kernel, qdot
+    # the velocity from q is already one K-mean: it takes one fewer
+    qdot_f = kernel_mean(qdot, kernels[1:] if len(kernels) > 1 else kernels, dt)
+    return kernel_mean(torque, kernels, dt, held=True), qdot_f, qddot, kernels, qdot
 
 
 def _correlate(x, weights):
@@ -295,7 +316,7 @@ def _configurations(arm, q):
     return np.array([arm.configuration(row) for row in q])
 
 
-def rigid_body_torque(arm, q, qdot, qddot, kernel, dt, rows):
+def rigid_body_torque(arm, q, qdot, qddot, kernels, dt, rows):
     """
     Eq. (I2) of the rigid-body part at the ``rows`` samples, (N, n), NaN elsewhere.
 
@@ -310,7 +331,7 @@ def rigid_body_torque(arm, q, qdot, qddot, kernel, dt, rows):
     bias = np.full(q.shape, np.nan)
     bias[finite] = [pin.rnea(model, data, c, v, zero) for c, v in zip(config[finite],
                                                                       qdot[finite])]
-    out = sampled_mean(bias, kernel, dt)
+    out = kernel_mean(bias, kernels, dt)
     out[~rows] = np.nan
     out[rows] += [_inertia_times(pin, model, data, c, a)
                   for c, a in zip(config[rows], qddot[rows])]
@@ -342,7 +363,7 @@ def torque_regressor(arm, q, qdot, qddot):
                      for c, v, a in zip(config, qdot, qddot)])
 
 
-def averaged_regressor(arm, q, qdot, qddot, kernel, dt, rows):
+def averaged_regressor(arm, q, qdot, qddot, kernels, dt, rows):
     """
     Eq. (I2) of Y: Y(q_k, 0, qddot_k) - Y(q_k, 0, 0) plus the K-mean of Y(q, qdot, 0).
 
@@ -356,7 +377,7 @@ def averaged_regressor(arm, q, qdot, qddot, kernel, dt, rows):
         if bias is None:
             bias = np.full((len(q),) + part.shape[1:], np.nan)
         bias[start:stop] = part
-    flat = sampled_mean(bias.reshape(len(q), -1), kernel, dt).reshape(bias.shape)
+    flat = kernel_mean(bias.reshape(len(q), -1), kernels, dt).reshape(bias.shape)
     inertia = torque_regressor(arm, q[rows], zero[rows], qddot[rows]) \
         - torque_regressor(arm, q[rows], zero[rows], zero[rows])
     return flat[rows] + inertia
@@ -440,16 +461,17 @@ def identify(arm, t, q, qdot, torque, window=DEFAULT_WINDOW, inertial=False,
         raise IdentificationError(f'{len(t)} joint states are too few for the filter window '
                                   f'of {width} samples ({window:g} s at {dt:g} s; rule: at '
                                   'least two windows; a shorter --window, or a longer run)')
-    tau_f, qdot_f, qddot, kernel, velocity = filtered_signals(q, qdot, torque, dt, width)
+    tau_f, qdot_f, qddot, kernels, velocity = filtered_signals(q, qdot, torque, dt, width)
     finite = np.isfinite(tau_f).all(axis=1) & np.isfinite(qdot_f).all(axis=1) \
         & np.isfinite(qddot).all(axis=1) & np.isfinite(q).all(axis=1)
-    kept = kept_samples(np.where(np.isfinite(velocity), velocity, 0.0), finite, half,
-                        speed_floor)
+    # the kernels' whole reach: m samples each way per kernel
+    kept = kept_samples(np.where(np.isfinite(velocity), velocity, 0.0), finite,
+                        half * len(kernels), speed_floor)
     rows = kept.any(axis=1)
     residual_torque = np.full_like(tau_f, np.nan)
     if rows.any():
         residual_torque[rows] = tau_f[rows] - rigid_body_torque(
-            arm, q, velocity, qddot, kernel, dt, rows)[rows]
+            arm, q, velocity, qddot, kernels, dt, rows)[rows]
     sign = np.sign(velocity)
     fits = []
     for i in range(n):
@@ -459,7 +481,7 @@ def identify(arm, t, q, qdot, torque, window=DEFAULT_WINDOW, inertial=False,
     result = Identification(names, {}, {}, fits, len(t), width, dt, max_condition)
     if inertial:
         _fit_inertial(arm, result, kept, rows, q, velocity, qdot_f, qddot, sign,
-                      residual_torque, kernel)
+                      residual_torque, kernels)
     else:
         for j, (name, _, _) in enumerate(DRIVE):
             result.drive[name] = np.array([fit.estimate[j] for fit in fits])
@@ -469,14 +491,15 @@ def identify(arm, t, q, qdot, torque, window=DEFAULT_WINDOW, inertial=False,
 
 
 def _fit_inertial(arm, result, kept, rows, q, velocity, qdot_f, qddot, sign, residual_torque,
-                  kernel):
+                  kernels):
     """Eq. (I1'): the stacked, per-joint weighted fit of the drive and the base inertial set."""
     n = len(arm.joints)
     names, urdf = inertial_parameters(arm)
     columns = base_columns(arm)
     regressor = np.zeros((len(kept), n, len(urdf)))
     if rows.any():
-        regressor[rows] = averaged_regressor(arm, q, velocity, qddot, kernel, result.dt, rows)
+        regressor[rows] = averaged_regressor(arm, q, velocity, qddot, kernels, result.dt,
+                                             rows)
     blocks = [_drive_columns(qddot[kept[:, i]], qdot_f[kept[:, i]], sign[kept[:, i]], i)
               for i in range(n)]
     y_rows = [residual_torque[kept[:, i], i] for i in range(n)]

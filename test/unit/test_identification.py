@@ -117,8 +117,8 @@ def test_the_acceleration_is_the_kernel_mean_of_a_held_input():
     u = rng.standard_normal((400, 2)) * 50      # chattering: a new value every period
     qdot = np.vstack([np.zeros((1, 2)), np.cumsum(u[:-1] * dt, axis=0)])
     q = np.vstack([np.zeros((1, 2)), np.cumsum(0.5 * (qdot[:-1] + qdot[1:]) * dt, axis=0)])
-    torque, _, qddot, kernel, _ = identification.filtered_signals(q, qdot, u, dt, width)
-    assert abs(kernel.sum() * dt - 1.0) < 1e-12
+    torque, _, qddot, kernels, _ = identification.filtered_signals(q, qdot, u, dt, width)
+    assert len(kernels) == 1 and abs(kernels[0].sum() * dt - 1.0) < 1e-12
     inside = np.isfinite(qddot).all(axis=1) & np.isfinite(torque).all(axis=1)
     assert inside.sum() == 400 - 2 * (width // 2)
     np.testing.assert_allclose(qddot[inside], torque[inside], rtol=0, atol=1e-9)
@@ -207,8 +207,9 @@ def test_the_mujoco_armature_is_found(tmp_path_factory, tmp_path):
     _assert_drive(report, 15.0, 6.0, armature, _smallest_inertia(cfg, result.series.q))
 
 
-def _joint_state_bag(path, cfg, series, effort=False, commands=False, internals=False):
-    """Write a bag of the run's joint states (effort or none) and, if asked, its commands."""
+def _joint_state_bag(path, cfg, series, effort=False, commands=False, internals=False,
+                     velocity=True):
+    """Write a bag of the run's joint states and, if asked, its commands or internals."""
     bag = BagWriter(path)
     types = bag.typestore.types
     names, dt_ns = list(cfg['joints']), int(round(cfg.dt * 1e9))
@@ -230,7 +231,8 @@ def _joint_state_bag(path, cfg, series, effort=False, commands=False, internals=
         applied = series.tau[k - 1] if k else np.zeros(len(names))
         state = types['sensor_msgs/msg/JointState'](
             header=head, name=names, position=series.q[k].copy(),
-            velocity=series.qdot[k].copy(), effort=applied.copy() if effort else np.zeros(0))
+            velocity=series.qdot[k].copy() if velocity else np.zeros(0),
+            effort=applied.copy() if effort else np.zeros(0))
         received = 10**18 + k * dt_ns
         bag.write(topic_contract.JOINT_STATES, received, bag.typestore.serialize_cdr(
             state, state.__msgtype__))
@@ -258,6 +260,19 @@ def test_without_effort_the_commands_give_the_same_drive(paper, tmp_path, source
     for name in ('armature', 'viscous', 'coulomb'):
         np.testing.assert_allclose(from_commands['drive'][name]['estimate'],
                                    from_effort['drive'][name]['estimate'], rtol=1e-9, atol=1e-12)
+
+
+def test_positions_alone_still_give_the_friction(paper, tmp_path):
+    """No velocity in the states: qdot from q, every term averaged twice (less exact)."""
+    bag, cfg, result = paper
+    positions = _joint_state_bag(tmp_path / 'positions', cfg, result.series, effort=True,
+                                 velocity=False)
+    report, _ = _identify(tmp_path, positions)
+    drive = report['drive']
+    np.testing.assert_allclose(drive['viscous']['estimate'], 15.0, rtol=0.1)
+    np.testing.assert_allclose(drive['coulomb']['estimate'], 6.0, rtol=0.1)
+    inertia = _smallest_inertia(cfg, result.series.q)
+    assert (np.abs(drive['armature']['estimate']) <= 0.05 * inertia).all()
 
 
 def test_the_paper_sine_is_rich_enough_for_the_drive(tmp_path_factory, tmp_path):
