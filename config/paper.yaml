@@ -30,11 +30,11 @@
       gravity_first_angle: q2
       # C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed); rule: one of corrected, printed
       coriolis_c21: corrected
-      # The controller's nominal drive: rotor inertia reflected to each joint, added to the diagonal of M (for the controller and the simulator) [kg*m^2]; rule: one value for every joint or one per joint, >= 0, finite
+      # The controller's nominal drive: rotor inertia reflected to each joint, M_n = M + diag(armature) in Eq. (2) / (5) (Pinocchio model.armature) [kg*m^2]; rule: one value for every joint or one per joint, >= 0, finite
       armature: [0.0, 0.0]
-      # The controller's nominal drive: viscous friction per joint, torque viscous_friction qdot (for the controller and the simulator) [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
+      # The controller's nominal drive: viscous friction b per joint; the law adds + b qdot to cancel the plant's - b qdot (errata E2) [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
       viscous_friction: [0.0, 0.0]
-      # The controller's nominal drive: Coulomb friction per joint, torque coulomb_friction sgn(qdot) (for the controller and the simulator) [N*m]; rule: one value for every joint or one per joint, >= 0, finite
+      # The controller's nominal drive: Coulomb friction c per joint; the law adds + c sgn(qdot), sgn(0) = 0 (errata E2) [N*m]; rule: one value for every joint or one per joint, >= 0, finite
       coulomb_friction: [0.0, 0.0]
     uncertainty:
       # Viscous friction coefficient per joint [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite

@@ -13,8 +13,10 @@ joint (its n-joint path, whose order of operations the kernel then follows); the
 controller and the plant are built as simulate builds them and the kernel reads their
 parameters, so no setting is resolved twice.  Every other run (a URDF arm, the
 per_joint fuzzy structure, the set-point rho, a plant on ``plant.engine: mujoco``, which
-the kernel's RK4 is not) goes through simulate itself, and so does every run where Numba
-(the 'campaigns' extra) is not installed.  A caller never depends on which path ran.
+the kernel's RK4 is not, any option beyond the paper's law such as a drive in the
+controller's model: TrackingController.is_paper_law) goes through simulate itself, and so
+does every run where Numba (the 'campaigns' extra) is not installed.  A caller never
+depends on which path ran.
 """
 
 import math
@@ -113,6 +115,8 @@ def _kernel_law(ctrl):
     its n-joint path; the kernel then takes that path's order of operations, so the
     runs agree bit for bit either way).
     """
+    if not ctrl.is_paper_law:   # a drive in the model (core/drive.py): simulate runs it
+        return False
     return ctrl.fast_path or (type(ctrl.model) is TwoLinkArm and ctrl.n_joints == 2
                               and ctrl.fuzzy_structure == 'paper'
                               and ctrl.rho_form == 'paper')

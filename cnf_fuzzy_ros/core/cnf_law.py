@@ -258,6 +258,26 @@ def joint_torque(inertia, bias, u, fhat, torque_limit):
     return saturate(tau, limit), np.abs(tau) > limit
 
 
+def nominal_drive(inertia, bias, qdot, armature, viscous, coulomb):
+    """
+    Add the drive to the nominal model (issue 20, item 2; docs/drive_and_adaptation.md).
+
+        M_n = M + diag(a)                         (a: model.armature, on M's diagonal)
+        h_n = C qdot + G + b qdot + c sgn(qdot)   (b, c: model.viscous_friction, coulomb)
+
+    The plant's friction opposes motion (errata E2), so the law adds + b qdot + c sgn(qdot)
+    to cancel it; sgn(0) = 0.  ``inertia`` M (n x n) and ``bias`` C qdot + G of the rigid
+    arm; returns (M_n, h_n).  The equation oracle's form; core/drive.py's DriveModel
+    gets M_n from Pinocchio's crba with model.armature instead.
+    """
+    qdot = np.asarray(qdot, dtype=float)
+    sign = np.where(qdot > 0.0, 1.0, np.where(qdot < 0.0, -1.0, 0.0))
+    m = np.array(inertia, dtype=float)
+    m[np.diag_indices_from(m)] += np.asarray(armature, dtype=float)
+    return m, (np.asarray(bias, dtype=float) + np.asarray(viscous, dtype=float) * qdot
+               + np.asarray(coulomb, dtype=float) * sign)
+
+
 # --- set points (issue "CNF's own task") -----------------------------------------------
 
 #: rho forms of ``control.rho_form``: the paper's rho(edot) (E13) and the CNF

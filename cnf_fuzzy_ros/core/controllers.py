@@ -16,6 +16,11 @@ The paper arm (TwoLinkArm, 2 joints, equal gains, paper structure) keeps its sca
 fast path; any other arm takes the numpy path (M from the model's ``inertia``, C qdot
 + G from its ``bias``).
 
+The nominal model may carry a drive (core/drive.py, issue 20 item 2): M_n = M +
+diag(armature) and h_n = C qdot + G + b qdot + c sgn(qdot) take the place of M and
+C qdot + G above.  With every drive value 0 (the paper's configuration) the model is
+the rigid arm itself and the law is the paper's.
+
 fhat = theta^T xi(x) estimates f = M^-1 F (see fuzzy.py).  The digital implementation
 holds tau for one tick and integrates theta once per tick by explicit Euler, after
 fhat has been computed from the current theta.  Beyond the paper, every theta entry is
@@ -26,7 +31,7 @@ raises FloatingPointError instead of being returned.
 from dataclasses import dataclass
 import math
 
-from cnf_fuzzy_ros.core import cnf_law, fuzzy, robot_model, settings
+from cnf_fuzzy_ros.core import cnf_law, drive, fuzzy, robot_model, settings
 from cnf_fuzzy_ros.core.manipulator import ManipulatorModel, TwoLinkArm
 from cnf_fuzzy_ros.core.schema import CONTROLLER_NAMES, SPECS
 import numpy as np
@@ -81,18 +86,23 @@ class TrackingController:
         'leakage_k1': 'fuzzy.leakage_k1', 'leakage_sign': 'fuzzy.leakage_sign',
         'printed_double_kp': 'control.printed_double_kp', 'theta_max': 'fuzzy.theta_max',
         'rho_form': 'control.rho_form', 'rho_error_decay': 'control.rho_error_decay',
+        **drive.DRIVE_PARAMETERS,
     }
 
     def __init__(self, name, model=None, fast_path=None, **given):
         if name not in CONTROLLERS:
             raise ValueError(f"unknown controller '{name}': choose one of "
                              + ', '.join(CONTROLLERS))
-        self.model = model if model is not None else TwoLinkArm()
-        n = self.n_joints = int(getattr(self.model, 'n_joints', 2))
-        paper_arm = isinstance(self.model, ManipulatorModel)
+        rigid = self.rigid_model = model if model is not None else TwoLinkArm()
+        n = self.n_joints = int(getattr(rigid, 'n_joints', 2))
+        paper_arm = isinstance(rigid, ManipulatorModel)
         value = settings.resolve(self.SETTINGS, given, 'TrackingController')
         if not paper_arm:
-            _any_arm_defaults(value, given, self.model)
+            _any_arm_defaults(value, given, rigid)
+        # the nominal drive (core/drive.py): M_n, h_n; the rigid arm itself when it is 0
+        self.drive = {key: cnf_law.broadcast_per_joint(value[key], n, name)
+                      for key, name in drive.DRIVE_PARAMETERS.items()}
+        self.model = drive.nominal_model(rigid, *self.drive.values())
         self.name = name
         self.kind = CONTROLLERS[name]
         alpha = cnf_law.broadcast_per_joint(value['alpha'], n, 'control.alpha')
@@ -140,11 +150,12 @@ class TrackingController:
         self._rule_weights = fuzzy.rule_weights_of_sum(2 * n, self.fuzzy_centers,
                                                        self.fuzzy_width)
         can_be_fast = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
-                       and self._kp_vec[0] == self._kp_vec[1] and self.rho_form == 'paper')
+                       and self._kp_vec[0] == self._kp_vec[1] and self.rho_form == 'paper'
+                       and self.is_paper_law)
         if fast_path and not can_be_fast:
             raise ValueError('TrackingController: the scalar fast path needs the paper arm '
                              '(a 2-joint ManipulatorModel), equal gains, the paper '
-                             'fuzzy structure and the paper rho')
+                             'fuzzy structure and the paper rho, and no drive in the model')
         self.fast_path = can_be_fast if fast_path is None else bool(fast_path)
         if self.fast_path:
             self._p_rows = tuple(float(v) for v in self._btp.ravel())
@@ -164,6 +175,11 @@ class TrackingController:
                 else TwoLinkArm.from_config(cfg)
         return cls(name or cfg['control.controller'], model,
                    **settings.from_config(cls.SETTINGS, cfg))
+
+    @property
+    def is_paper_law(self):
+        """Say whether no option beyond the paper's law is on (no drive in the nominal model)."""
+        return self.model is self.rigid_model
 
     @property
     def has_compensator(self):
@@ -401,6 +417,8 @@ def _any_arm_defaults(value, given, model):
             continue
         if key == 'torque_limit' and hasattr(model, 'effort_limits'):
             value[key] = list(model.effort_limits)
+        elif name in drive.DRIVE_PARAMETERS.values():     # the URDF's <dynamics>, else 0
+            value[key] = drive.urdf_dynamics_defaults(model)[name]
         elif SPECS[name].per_joint and isinstance(SPECS[name].any_arm, (int, float)):
             value[key] = SPECS[name].any_arm
 
@@ -450,7 +468,12 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
                                     np.linalg.norm(x), ctrl.gamma, ctrl.leakage_k1,
                                     ctrl._leak_sign)
         theta_next = theta + dt * rate
-    m = ctrl.model.inertia(q)
-    h = ctrl.model.coriolis(q, qdot) @ qdot + ctrl.model.gravity(q)
+    rigid = ctrl.rigid_model
+    m = rigid.inertia(q)
+    h = rigid.coriolis(q, qdot) @ qdot + rigid.gravity(q)
+    if not ctrl.is_paper_law:   # the drive: M + diag(a), h + b qdot + c sgn(qdot)
+        m, h = cnf_law.nominal_drive(m, h, qdot, ctrl.drive['armature'],
+                                     ctrl.drive['viscous_friction'],
+                                     ctrl.drive['coulomb_friction'])
     tau, _ = cnf_law.joint_torque(m, h, u, fhat, ctrl.torque_limit)
     return tau, theta_next

@@ -65,6 +65,7 @@ import sys
 import xml.etree.ElementTree as ElementTree
 
 from cnf_fuzzy_ros.core import settings
+from cnf_fuzzy_ros.core.drive import nominal_model_of
 from cnf_fuzzy_ros.core.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.core.plant import ArmPlant, Diverged
 from cnf_fuzzy_ros.core.schema import ConfigError, engine_problems, shipped_file
@@ -117,7 +118,8 @@ def plant_for(cfg, model, uncertainty, model_error=None, log=None, record=False)
     """
     perturbed = model_error is not None and not model_error.is_nominal()
     if cfg.get('plant.engine', 'rk4') == 'mujoco':
-        return MujocoPlant.from_config(cfg, model, uncertainty,
+        # the lumped uncertainty is what the controller's nominal model misses: its drive too
+        return MujocoPlant.from_config(cfg, nominal_model_of(cfg, model), uncertainty,
                                        model_error if perturbed else None, log, record)
     problems = rk4_problems(cfg)
     if problems:

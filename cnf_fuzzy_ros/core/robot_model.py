@@ -193,6 +193,9 @@ def resolve_arm(values):
         offset, amplitude = _default_reference(arm, values)
         derived['reference.offset'] = offset
         derived['reference.amplitude'] = amplitude
+        # the nominal drive: the URDF's <dynamics damping friction> unless given (core/drive.py)
+        from cnf_fuzzy_ros.core.drive import urdf_dynamics_defaults
+        derived.update(urdf_dynamics_defaults(arm.model))
     for name, spec in SPECS.items():
         if not spec.per_joint or name in ('joints', 'control.lyapunov_q'):
             continue

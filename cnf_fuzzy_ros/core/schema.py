@@ -149,19 +149,22 @@ SCHEMA = (
     ParameterSpec('model.coriolis_c21', 'corrected', '',
                   'C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed)',
                   MODEL_USERS, choices=('corrected', 'printed')),
-    # The controller's nominal drive (identified by cnf_fuzzy_identify, docs/identification.md)
+    # The controller's nominal drive (identified by cnf_fuzzy_identify, docs/identification.md;
+    # used by the law: core/drive.py, docs/drive_and_adaptation.md)
     ParameterSpec('model.armature', [0.0, 0.0], 'kg*m^2',
                   "The controller's nominal drive: rotor inertia reflected to each joint, "
-                  'added to the diagonal of M (for the controller and the simulator)',
-                  (CONTROLLER, SIM), minimum=0.0, per_joint=True, any_arm=0.0),
+                  'M_n = M + diag(armature) in Eq. (2) / (5) (Pinocchio model.armature)',
+                  MODEL_USERS, minimum=0.0, per_joint=True, any_arm=0.0),
     ParameterSpec('model.viscous_friction', [0.0, 0.0], 'N*m*s/rad',
-                  "The controller's nominal drive: viscous friction per joint, torque "
-                  'viscous_friction qdot (for the controller and the simulator)',
-                  (CONTROLLER, SIM), minimum=0.0, per_joint=True, any_arm=0.0),
+                  "The controller's nominal drive: viscous friction b per joint; the law "
+                  "adds + b qdot to cancel the plant's - b qdot (errata E2)",
+                  MODEL_USERS, minimum=0.0, per_joint=True,
+                  any_arm="the URDF's <dynamics damping>, else 0"),
     ParameterSpec('model.coulomb_friction', [0.0, 0.0], 'N*m',
-                  "The controller's nominal drive: Coulomb friction per joint, torque "
-                  'coulomb_friction sgn(qdot) (for the controller and the simulator)',
-                  (CONTROLLER, SIM), minimum=0.0, per_joint=True, any_arm=0.0),
+                  "The controller's nominal drive: Coulomb friction c per joint; the law "
+                  'adds + c sgn(qdot), sgn(0) = 0 (errata E2)',
+                  MODEL_USERS, minimum=0.0, per_joint=True,
+                  any_arm="the URDF's <dynamics friction>, else 0"),
     # Uncertainty F(q, qdot, t), Section 3.1 with errata E2, E3
     ParameterSpec('uncertainty.viscous', [15.0, 15.0], 'N*m*s/rad',
                   'Viscous friction coefficient per joint', (PLANT, SIM), minimum=0.0,
