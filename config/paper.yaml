@@ -89,6 +89,18 @@
       leakage_sign: corrected
       # Safety bound on every theta entry (not in the paper; no paper run reaches it) [rad/s^2]; rule: > 0, finite
       theta_max: 10000.0
+      # none: Eq. (9) / (10) at every tick, as the paper; dead_zone: joint i adapts by Eq. (9) / (10) only while its model error |f_i| exceeds fuzzy.dead_zone_i (f = M_n^-1 F, Eq. (1) solved over the last tick with the nominal model), and inside the dead zone theta's column i relaxes to 0 at fuzzy.relaxation_rate; rule: one of none, dead_zone
+      modification: none
+      # fuzzy.modification dead_zone: the model error |f_i| at or below which joint i does not adapt (in the units of fhat, so one value suits light and heavy joints) [rad/s^2]; rule: one value for every joint or one per joint, >= 0, finite
+      dead_zone: [0.1, 0.1]
+      # fuzzy.modification dead_zone: time constant of the first-order low-pass of the model error (0: none) [s]; rule: >= 0, finite
+      model_error_time_constant: 0.01
+      # fuzzy.modification dead_zone: sigma of d(theta_i)/dt = -sigma theta_i inside the dead zone [1/s]; rule: > 0, finite
+      relaxation_rate: 20.0
+      # none: one fuzzy.gamma for every joint (the paper); inertia: joint i adapts with gamma_i = gamma max_j M_n,jj / M_n,ii (M_n at the first tick), so every joint learns the same torque per unit of error and a light joint's friction, large in rad/s^2, is within reach; rule: one of none, inertia
+      scaling: none
+      # Projection of theta (not in the paper): every entry of joint i's column within +- projection_bound_i / M_n,ii(q at the first tick), a bound in torque made one in rad/s^2 per joint; 0: none (fuzzy.theta_max only) [N*m]; rule: one value for every joint or one per joint, >= 0, finite
+      projection_bound: [0.0, 0.0]
     reference:
       # sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; excitation: a multisine within offset +- amplitude, the velocity limits and reference.excitation_max_acceleration, to record a bag to identify from (core/reference.py, docs/identification.md); rule: one of sine, step, excitation
       mode: sine
@@ -145,6 +157,8 @@
       initial_position: [0.0, 0.0]
       # Plant initial qdot (errata E8) [rad/s]; rule: one value for every joint or one per joint, finite
       initial_velocity: [0.0, 0.0]
+      # Offline: the plant runs with zero torque (brakes released, no command yet) for this long, rounded to control periods, before the controller's first tick, which is t = 0 of the run (0: the controller starts with the plant) [s]; rule: >= 0, finite
+      command_delay: 0.0
       # |q| beyond this stops a run as diverged [rad]; rule: > 0, finite
       divergence_position: 1000.0
       # |qdot| beyond this stops a run as diverged [rad/s]; rule: > 0, finite

@@ -115,7 +115,7 @@ def _kernel_law(ctrl):
     its n-joint path; the kernel then takes that path's order of operations, so the
     runs agree bit for bit either way).
     """
-    if not ctrl.is_paper_law:   # a drive in the model (core/drive.py): simulate runs it
+    if not ctrl.is_paper_law:   # a drive, a modified adaptive law: simulate runs it
         return False
     return ctrl.fast_path or (type(ctrl.model) is TwoLinkArm and ctrl.n_joints == 2
                               and ctrl.fuzzy_structure == 'paper'
@@ -128,6 +128,8 @@ def _kernel_run(cfg, name, duration, error):
         # the kernel is the rk4 plant (the paper arm's closed form, RK4 in Numba): a run
         # on another engine (MuJoCo, core/mujoco_plant.py) steps that engine in simulate
         return None
+    if cfg.get('simulation.command_delay', 0.0) > 0.0:
+        return None       # the arm let fall before the first command: simulate runs it
     model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
     if type(model) is not TwoLinkArm:
         return None

@@ -18,8 +18,13 @@ fast path; any other arm takes the numpy path (M from the model's ``inertia``, C
 
 The nominal model may carry a drive (core/drive.py, issue 20 item 2): M_n = M +
 diag(armature) and h_n = C qdot + G + b qdot + c sgn(qdot) take the place of M and
-C qdot + G above.  With every drive value 0 (the paper's configuration) the model is
-the rigid arm itself and the law is the paper's.
+C qdot + G above.  The adaptive law may be modified so that it does no harm where the
+nominal model is right (issue 20 item 4, ``fuzzy.modification`` dead_zone: joint i
+adapts only while its model error f_i = (M_n^-1 F)_i, measured over the last tick, is
+outside the dead zone, and relaxes to 0 inside it; ``fuzzy.projection_bound``: theta's
+column i projected onto a box).  Both run on the n-joint law only.  With every drive
+value 0 and the modifications off (the paper's configuration, ``is_paper_law``) the
+model is the rigid arm itself and the law is the paper's, bit for bit.
 
 fhat = theta^T xi(x) estimates f = M^-1 F (see fuzzy.py).  The digital implementation
 holds tau for one tick and integrates theta once per tick by explicit Euler, after
@@ -87,6 +92,10 @@ class TrackingController:
         'printed_double_kp': 'control.printed_double_kp', 'theta_max': 'fuzzy.theta_max',
         'rho_form': 'control.rho_form', 'rho_error_decay': 'control.rho_error_decay',
         **drive.DRIVE_PARAMETERS,
+        'modification': 'fuzzy.modification', 'dead_zone': 'fuzzy.dead_zone',
+        'model_error_time_constant': 'fuzzy.model_error_time_constant',
+        'relaxation_rate': 'fuzzy.relaxation_rate', 'projection_bound': 'fuzzy.projection_bound',
+        'scaling': 'fuzzy.scaling',
     }
 
     def __init__(self, name, model=None, fast_path=None, **given):
@@ -149,13 +158,30 @@ class TrackingController:
         # xi depends on x only through sum(x) (E12); the one implementation is in fuzzy.py
         self._rule_weights = fuzzy.rule_weights_of_sum(2 * n, self.fuzzy_centers,
                                                        self.fuzzy_width)
+        # beyond the paper (issue 20, item 4): only a law with a compensator is modified
+        self.modification = value['modification']
+        self._dead_zone_vec = per_joint('dead_zone')
+        self._projection_vec = per_joint('projection_bound')
+        self.model_error_time_constant = float(value['model_error_time_constant'])
+        self.relaxation_rate = float(value['relaxation_rate'])
+        if (np.any(self._dead_zone_vec < 0.0) or np.any(self._projection_vec < 0.0)
+                or not self.model_error_time_constant >= 0.0
+                or not self.relaxation_rate > 0.0):
+            raise ValueError('TrackingController: dead_zone, projection_bound and '
+                             'model_error_time_constant must be >= 0, relaxation_rate > 0')
+        compensating = self.kind.adaptive_law is not None
+        self.dead_zone_on = compensating and self.modification == 'dead_zone'
+        self.projection_on = compensating and bool(np.any(self._projection_vec > 0.0))
+        self.scaling = value['scaling']
+        self.scaling_on = compensating and self.scaling == 'inertia'
         can_be_fast = (paper_arm and n == 2 and self.fuzzy_structure == 'paper'
                        and self._kp_vec[0] == self._kp_vec[1] and self.rho_form == 'paper'
                        and self.is_paper_law)
         if fast_path and not can_be_fast:
             raise ValueError('TrackingController: the scalar fast path needs the paper arm '
                              '(a 2-joint ManipulatorModel), equal gains, the paper '
-                             'fuzzy structure and the paper rho, and no drive in the model')
+                             'fuzzy structure and the paper rho, and no drive in the model '
+                             'nor modification of the adaptive law')
         self.fast_path = can_be_fast if fast_path is None else bool(fast_path)
         if self.fast_path:
             self._p_rows = tuple(float(v) for v in self._btp.ravel())
@@ -178,8 +204,13 @@ class TrackingController:
 
     @property
     def is_paper_law(self):
-        """Say whether no option beyond the paper's law is on (no drive in the nominal model)."""
-        return self.model is self.rigid_model
+        """Say whether no option beyond the paper's law is on: no drive, no modification."""
+        return self.model is self.rigid_model and not self.modified
+
+    @property
+    def modified(self):
+        """Say whether a dead zone, a projection or a scaling changes the adaptive law."""
+        return self.dead_zone_on or self.projection_on or self.scaling_on
 
     @property
     def has_compensator(self):
@@ -205,10 +236,20 @@ class TrackingController:
                'leakage': kernels.LAW_LEAKAGE}[self.kind.adaptive_law]
         structure = (kernels.STRUCTURE_PAPER if self.fuzzy_structure == 'paper'
                      else kernels.STRUCTURE_PER_JOINT)
-        self._flags = np.array([int(self.kind.cnf_terms), law, structure], dtype=np.int64)
+        modify = ((kernels.MODIFY_DEAD_ZONE if self.dead_zone_on else 0)
+                  | (kernels.MODIFY_PROJECTION if self.projection_on else 0)
+                  | (kernels.MODIFY_SCALING if self.scaling_on else 0))
+        self._flags = np.array([int(self.kind.cnf_terms), law, structure, modify],
+                               dtype=np.int64)
         self._scalars = np.array([0.0, self.gamma, self.leakage_k1, self._leak_sign,
-                                  self.theta_max, self.fuzzy_width])
+                                  self.theta_max, self.fuzzy_width,
+                                  self.model_error_time_constant, self.relaxation_rate])
         self._out = np.zeros(9 * self.n_joints + 1)
+        self._robust = np.zeros((kernels.ROBUST_ROWS + self.n_joints, self.n_joints))
+        self._robust[kernels.ROBUST_DEAD_ZONE] = self._dead_zone_vec
+        self._robust[kernels.ROBUST_TORQUE_BOUND] = self._projection_vec
+        self._robust_rows = (kernels.ROBUST_BOUND, kernels.ROBUST_ERROR,
+                             kernels.ROBUST_ADAPTING, kernels.ROBUST_STATUS)
 
     def reset(self):
         """Restore theta to theta(0) and clear the internals."""
@@ -219,6 +260,11 @@ class TrackingController:
         else:
             self._theta = np.ascontiguousarray(self.theta_initial, dtype=float).copy()
             self._theta_norm = float(np.linalg.norm(self._theta))
+            bound, error, adapting, status = self._robust_rows
+            self._robust[bound] = np.nan        # the box is set from M_n at the first tick
+            self._robust[(error, adapting, status), :] = 0.0
+        self.model_error = (0.0,) * n
+        self.adapting = (not self.dead_zone_on,) * n
         self._set_point, self._e_start = None, np.zeros(n)
         self.error = (0.0,) * (2 * n)
         self.v = self.fhat = self.compensation = self.rho = (0.0,) * n
@@ -340,10 +386,14 @@ class TrackingController:
         scalars[0] = dt
         out = self._out
         self._control_law(inputs, self._gains, self._btp, inertia, bias, self._theta,
-                          self._centers_array, self._flags, scalars, out)
+                          self._centers_array, self._flags, scalars, out, self._robust)
         values = out.tolist()
         if not math.isfinite(sum(values[7 * n:8 * n])):
             raise self._torque_not_finite(q, qdot)
+        if self.dead_zone_on:
+            _, error, adapting, _ = self._robust_rows
+            self.model_error = tuple(self._robust[error].tolist())
+            self.adapting = tuple(map(bool, self._robust[adapting].tolist()))
         return self._take_outputs(values)
 
     def _step_set_point(self, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
@@ -364,15 +414,16 @@ class TrackingController:
         """
         Return the n-joint law's arrays for a caller that runs the kernels itself, or None.
 
-        (gains, B^T P, theta, centres, flags, scalars, out) as
+        (gains, B^T P, theta, centres, flags, scalars, out, robust) as
         joint_space_kernels.control_law takes them, for the offline loop of
-        core/simulation.py, which sets scalars[0] = dt; theta is updated in place.  None
-        on the scalar fast path.  The caller hands the last ``out`` to :meth:`_take_outputs`.
+        core/simulation.py, which sets scalars[0] = dt; theta and robust are updated in
+        place.  None on the scalar fast path.  The caller hands the last ``out`` to
+        :meth:`_take_outputs`.
         """
         if self.fast_path or self.rho_form == 'set_point':
             return None
         return (self._gains, self._btp, self._theta, self._centers_array, self._flags,
-                self._scalars, self._out)
+                self._scalars, self._out, self._robust)
 
     def _take_outputs(self, values):
         """Set the internals from control_law's ``out`` (a list); returns the torque."""
@@ -436,7 +487,7 @@ def _inertia_and_bias(model):
     return two_joint
 
 
-def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
+def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt, memory=None):
     """
     Evaluate one tick of ``ctrl``'s law from the array functions of the equations.
 
@@ -444,9 +495,19 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
     the oracle for TrackingController.step in tests and as the numpy baseline in the
     benchmark.  ``theta`` is theta-hat before the tick; returns (tau, theta after).
     The paper's rho only: the set-point rho needs e(0), a state of the controller.
+
+    With a drive the nominal model is cnf_law.nominal_drive's (M + diag(a), h + b qdot +
+    c sgn(qdot)).  With a modification of the adaptive law (issue 20, item 4) the law
+    has a state besides theta: ``memory``, a dict the caller keeps from tick to tick
+    (start with {}), updated in place: the last tick ('previous': qdot, tau, M_n, h_n),
+    the filtered model error, the projection's box and gamma's factors per joint
+    (fuzzy.model_error_sample, filter_model_error, dead_zone_step, project_box).
     """
     if ctrl.rho_form != 'paper':
         raise ValueError('equation_step: rho_form paper only (the set-point rho keeps e(0))')
+    modified = ctrl.modified
+    if modified and memory is None:
+        raise ValueError('equation_step: a modified adaptive law needs memory (a dict)')
     q, qdot = np.asarray(q, float), np.asarray(qdot, float)
     n = q.size
     e, edot = q - np.asarray(q_ref, float), qdot - np.asarray(qdot_ref, float)
@@ -455,6 +516,13 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
     kp, kv = ctrl._kp_vec, ctrl._kv_vec
     u, _ = cnf_law.commanded_acceleration(e, edot, qddot_ref, kp, kv, v, ctrl._rho_a_vec,
                                           ctrl._rho_b_vec, ctrl._h_vec, ctrl.kind.cnf_terms)
+    rigid = ctrl.rigid_model
+    m = rigid.inertia(q)
+    h = rigid.coriolis(q, qdot) @ qdot + rigid.gravity(q)
+    if ctrl.model is not rigid:   # the drive: M + diag(a), h + b qdot + c sgn(qdot)
+        m, h = cnf_law.nominal_drive(m, h, qdot, ctrl.drive['armature'],
+                                     ctrl.drive['viscous_friction'],
+                                     ctrl.drive['coulomb_friction'])
     theta_next = theta
     fhat = np.zeros(n)
     if ctrl.kind.adaptive_law is not None:
@@ -467,13 +535,40 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt):
         rate = fuzzy.structure_rate(structure, ctrl.kind.adaptive_law, xi, v, theta,
                                     np.linalg.norm(x), ctrl.gamma, ctrl.leakage_k1,
                                     ctrl._leak_sign)
-        theta_next = theta + dt * rate
-    rigid = ctrl.rigid_model
-    m = rigid.inertia(q)
-    h = rigid.coriolis(q, qdot) @ qdot + rigid.gravity(q)
-    if not ctrl.is_paper_law:   # the drive: M + diag(a), h + b qdot + c sgn(qdot)
-        m, h = cnf_law.nominal_drive(m, h, qdot, ctrl.drive['armature'],
-                                     ctrl.drive['viscous_friction'],
-                                     ctrl.drive['coulomb_friction'])
+        if modified and memory.get('gamma_scale') is None:   # M_n,ii at the first tick
+            memory['gamma_scale'] = (np.max(np.diag(m)) / np.diag(m) if ctrl.scaling_on
+                                     else np.ones(n))
+        if ctrl.scaling_on:     # gamma_i = gamma max_j M_jj / M_ii: Eq. (9) / (10) per joint
+            rate = rate * memory['gamma_scale'][None, :]
+        if ctrl.dead_zone_on:
+            error = _equation_model_error(ctrl, memory, qdot, m, h, dt)
+            adapting = np.abs(error) > ctrl._dead_zone_vec
+            theta_next = fuzzy.dead_zone_step(theta, rate, adapting, ctrl.relaxation_rate, dt)
+        else:
+            theta_next = theta + dt * rate
+        if ctrl.projection_on:
+            if memory.get('bounds') is None:      # the box in rad/s^2: B_i / M_n,ii at the start
+                torque = ctrl._projection_vec
+                memory['bounds'] = np.where(torque > 0.0, torque / np.where(
+                    torque > 0.0, np.diag(m), 1.0), np.inf)
+            theta_next = fuzzy.project_box(theta_next, memory['bounds'])
     tau, _ = cnf_law.joint_torque(m, h, u, fhat, ctrl.torque_limit)
+    if modified:
+        memory['previous'] = (qdot, np.asarray(tau, dtype=float), m, h) if dt > 0.0 else None
     return tau, theta_next
+
+
+def _equation_model_error(ctrl, memory, qdot, m, h, dt):
+    """Return the filtered model error of equation_step's memory after this tick."""
+    error = memory.get('model_error', np.zeros(qdot.size))
+    if dt > 0.0:
+        previous = memory.get('previous')
+        if previous is None:              # no tick to compare with: no evidence
+            error = np.zeros(qdot.size)
+        else:
+            qdot_previous, tau_previous, m_previous, h_previous = previous
+            sample = fuzzy.model_error_sample(qdot, qdot_previous, dt, m, m_previous, h,
+                                              h_previous, tau_previous)
+            error = fuzzy.filter_model_error(error, sample, dt, ctrl.model_error_time_constant)
+    memory['model_error'] = error
+    return error

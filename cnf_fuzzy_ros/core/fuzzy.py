@@ -272,3 +272,59 @@ def initial_theta(structure, theta_initial, n_joints, n_sets):
         raise ValueError(f'fuzzy.theta_initial: {t0.size} entries given; the {structure} '
                          f'structure with {n_sets} sets needs {sizes}')
     return np.tile(column[:, None], (1, n_joints))
+
+
+# --- adaptation that does no harm (issue 20, item 4; docs/drive_and_adaptation.md) -------
+# Not in the paper, off by default (fuzzy.modification none, fuzzy.projection_bound 0).
+# The equation oracle's forms; joint_space_kernels.control_law is the controller's.
+
+def model_error_sample(qdot, qdot_previous, dt, inertia, inertia_previous, bias,
+                       bias_previous, tau_previous):
+    """
+    Return the model error of one tick: Eq. (1) solved for f = M_n^-1 F (rad/s^2).
+
+    Over the tick from t_{k-1} to t_k, with the torque tau_{k-1} held and the nominal
+    model's M_n and h_n = C qdot + G (+ the drive) by the trapezoidal rule:
+
+        f = (qdot_k - qdot_{k-1}) / dt - Mbar^-1 (tau_{k-1} - hbar),
+        Mbar = (M_{k-1} + M_k) / 2,  hbar = (h_{k-1} + h_k) / 2.
+
+    Zero (to the rule's O(dt^2)) where the nominal model is the plant's; M_n^-1 F, what
+    fhat estimates, where it is not.
+    """
+    mbar = 0.5 * (np.asarray(inertia, dtype=float) + np.asarray(inertia_previous, dtype=float))
+    hbar = 0.5 * (np.asarray(bias, dtype=float) + np.asarray(bias_previous, dtype=float))
+    rate = (np.asarray(qdot, dtype=float) - np.asarray(qdot_previous, dtype=float)) / dt
+    return rate - np.linalg.solve(mbar, np.asarray(tau_previous, dtype=float) - hbar)
+
+
+def filter_model_error(error, sample, dt, time_constant):
+    """Low-pass the model error over one tick (backward Euler): e + dt / (T + dt) (f - e)."""
+    error = np.asarray(error, dtype=float)
+    return error + dt / (time_constant + dt) * (np.asarray(sample, dtype=float) - error)
+
+
+def dead_zone_step(theta, rate, adapting, relaxation_rate, dt):
+    """
+    Return theta after one tick of the dead-zone modification.
+
+    Column i (joint i) with ``adapting[i]`` (its model error outside the dead zone)
+    takes the law's Euler step theta_i + dt rate_i (Eq. (9) / (10)); any other relaxes
+    to 0 by the exact step of d(theta_i)/dt = -sigma theta_i, theta_i exp(-sigma dt).
+    """
+    theta = np.asarray(theta, dtype=float)
+    adapting = np.asarray(adapting, dtype=bool)
+    return np.where(adapting[None, :], theta + dt * np.asarray(rate, dtype=float),
+                    theta * math.exp(-relaxation_rate * dt))
+
+
+def project_box(theta, bounds):
+    """
+    Return the Euclidean projection of theta onto the box |theta_ri| <= bounds_i.
+
+    One bound per column (joint); an infinite bound leaves its column free.  For any
+    theta* in the box, ||P(theta) - theta*|| <= ||theta - theta*|| (projection onto a
+    convex set), so V of Section 2 does not grow by it.
+    """
+    bounds = np.asarray(bounds, dtype=float)[None, :]
+    return np.clip(np.asarray(theta, dtype=float), -bounds, bounds)

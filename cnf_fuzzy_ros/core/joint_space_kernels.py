@@ -9,8 +9,11 @@ M, C qdot + G and the ABA; these kernels do only what lies between its calls.
 
 * :func:`control_law`: Eq. (2) / (5) with the fuzzy term of Eq. (4) and the adaptive laws
   Eq. (9) / (10) (sign per errata E4), for ``fuzzy.structure`` paper (E7) or per_joint
-  (E12), given M(q) and C qdot + G.  The oracle is controllers.equation_step, built
-  from the array functions of cnf_law and fuzzy.
+  (E12), given M(q) and C qdot + G (the nominal model's, with its drive, core/drive.py).
+  Beyond the paper, off by default (issue 20, item 4, docs/drive_and_adaptation.md): the
+  dead zone on the model error with relaxation inside it, and the projection of theta
+  onto a box per joint (:func:`_model_error`, :func:`_robust_update`).  The oracle is
+  controllers.equation_step, built from the array functions of cnf_law and fuzzy.
 * :func:`rk4_stage_input` / :func:`rk4_stage_rate` / :func:`rk4_combine`: the classical
   RK4 of plant.rk4 on the stacked state x = (q, qdot) with the friction and disturbance
   of Section 3.1 (errata E2, E3) added to the torque; plant.rk4 is their oracle.
@@ -39,6 +42,18 @@ WORKSPACE_ROWS = 14
 #: Flags of control_law.
 LAW_NONE, LAW_GRADIENT, LAW_LEAKAGE = 0, 1, 2
 STRUCTURE_PAPER, STRUCTURE_PER_JOINT = 0, 1
+#: Bits of control_law's flags[3]: the modifications of the adaptive law (0: the paper's).
+MODIFY_DEAD_ZONE, MODIFY_PROJECTION, MODIFY_SCALING = 1, 2, 4
+#: Rows of control_law's ``robust`` array (n columns): the dead zone delta_i [rad/s^2], the
+#: projection bound in torque B_i [N*m] (0: none) and in theta's units b_i = B_i / M_n,ii
+#: (NaN until the first tick sets it, with the gain factor s_i), the filtered model error
+#: f_i [rad/s^2], 1 where joint i adapted this tick, the previous tick's qdot, applied
+#: tau and h_n, in STATUS[0] 1 when that previous tick exists, the factor s_i of gamma
+#: (fuzzy.scaling inertia: max_j M_n,jj / M_n,ii; else 1), then n rows of the previous
+#: tick's M_n.
+ROBUST_DEAD_ZONE, ROBUST_TORQUE_BOUND, ROBUST_BOUND, ROBUST_ERROR, ROBUST_ADAPTING = range(5)
+ROBUST_QDOT, ROBUST_TAU, ROBUST_BIAS, ROBUST_STATUS, ROBUST_GAMMA = range(5, 10)
+ROBUST_INERTIA = ROBUST_ROWS = 10
 
 
 @njit(cache=True)
@@ -141,21 +156,156 @@ def _memberships(value, centers, inv, p):
 
 
 @njit(cache=True)
-def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalars, out):
+def _solve_spd(a, b, out):
+    """
+    Solve a y = b for a symmetric positive definite ``a`` by Cholesky; y into ``out``.
+
+    ``a`` is overwritten with its factor L (lower triangle).  Returns False (``out`` not
+    set) if ``a`` is not positive definite or not finite.
+    """
+    n = b.shape[0]
+    for j in range(n):
+        total = a[j, j]
+        for k in range(j):
+            total -= a[j, k] * a[j, k]
+        if not total > 0.0:
+            return False
+        root = math.sqrt(total)
+        a[j, j] = root
+        for i in range(j + 1, n):
+            value = a[i, j]
+            for k in range(j):
+                value -= a[i, k] * a[j, k]
+            a[i, j] = value / root
+    for i in range(n):                                       # L z = b
+        value = b[i]
+        for k in range(i):
+            value -= a[i, k] * out[k]
+        out[i] = value / a[i, i]
+    for i in range(n - 1, -1, -1):                           # L^T y = z
+        value = out[i]
+        for k in range(i + 1, n):
+            value -= a[k, i] * out[k]
+        out[i] = value / a[i, i]
+    return True
+
+
+@njit(cache=True)
+def _model_error(inputs, inertia, bias, robust, dt, time_constant):
+    """
+    Update the filtered model error f = M_n^-1 F of the last tick (row ROBUST_ERROR).
+
+    Eq. (1) solved for the acceleration the nominal model misses, over the tick from
+    t_{k-1} to t_k with the torque held (trapezoidal rule for M_n and h_n):
+
+        f_raw = (qdot_k - qdot_{k-1}) / dt - Mbar^-1 (tau_{k-1} - hbar),
+        Mbar = (M_n,k-1 + M_n,k) / 2,  hbar = (h_n,k-1 + h_n,k) / 2,
+
+    then the first-order low-pass f <- f + dt / (T + dt) (f_raw - f), T =
+    ``time_constant`` (fuzzy.model_error_time_constant; backward Euler).  Without a
+    previous tick (the first, or after a held tick dt = 0) there is no evidence: f = 0.
+    dt <= 0 leaves f as it is.  A non-positive-definite Mbar leaves f as it is.
+    """
+    n = bias.shape[0]
+    error = robust[ROBUST_ERROR]
+    if not dt > 0.0:
+        return
+    if not robust[ROBUST_STATUS, 0] > 0.0:
+        for i in range(n):
+            error[i] = 0.0
+        return
+    mbar = np.empty((n, n))
+    rhs = np.empty(n)
+    solved = np.empty(n)
+    for i in range(n):
+        for j in range(n):
+            mbar[i, j] = 0.5 * (inertia[i, j] + robust[ROBUST_INERTIA + i, j])
+        rhs[i] = robust[ROBUST_TAU, i] - 0.5 * (bias[i] + robust[ROBUST_BIAS, i])
+    if not _solve_spd(mbar, rhs, solved):
+        return
+    share = dt / (time_constant + dt)
+    for i in range(n):
+        raw = (inputs[n + i] - robust[ROBUST_QDOT, i]) / dt - solved[i]
+        error[i] += share * (raw - error[i])
+
+
+@njit(cache=True)
+def _robust_update(theta, xi, v, keep, gain, robust, modify, decay):
+    """
+    Take theta's Euler step of Eq. (9) / (10) with ``modify``'s changes; return ||theta||^2.
+
+    Column i's step is the law's with gamma_i = s_i gamma (MODIFY_SCALING; s_i = 1
+    otherwise): keep_i = 1 + s_i (keep - 1) and gain_i = s_i gain, the leakage of
+    Eq. (10) being proportional to gamma.  MODIFY_DEAD_ZONE: column i takes that step
+    only while |f_i| > delta_i (the model error outside the dead zone); inside, it relaxes
+    to 0: theta_i <- decay theta_i, decay = exp(-sigma dt), the exact step of
+    d(theta_i)/dt = -sigma theta_i (fuzzy.relaxation_rate).  MODIFY_PROJECTION: then
+    every entry of column i is projected onto [-b_i, b_i] (the Euclidean projection onto
+    the box).
+    """
+    rules, n = theta.shape[0], theta.shape[1]
+    for i in range(n):
+        adapting = 1.0
+        if modify & MODIFY_DEAD_ZONE:
+            adapting = 1.0 if abs(robust[ROBUST_ERROR, i]) > robust[ROBUST_DEAD_ZONE, i] else 0.0
+        robust[ROBUST_ADAPTING, i] = adapting
+        scale = robust[ROBUST_GAMMA, i]
+        keep_i = 1.0 + scale * (keep - 1.0)
+        gain_i = scale * gain
+        for r in range(rules):
+            if adapting > 0.0:
+                theta[r, i] = keep_i * theta[r, i] + gain_i * xi[r, i] * v[i]
+            else:
+                theta[r, i] = decay * theta[r, i]
+    squares = 0.0
+    for r in range(rules):
+        for i in range(n):
+            t = theta[r, i]
+            if modify & MODIFY_PROJECTION:
+                bound = robust[ROBUST_BOUND, i]
+                if t > bound:
+                    t = bound
+                elif t < -bound:
+                    t = -bound
+                theta[r, i] = t
+            squares += t * t
+    return squares
+
+
+@njit(cache=True)
+def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalars, out, robust):
     """
     One tick of the n-joint law; returns nothing, writes ``theta`` and ``out`` in place.
 
     ``inputs`` = (q, qdot, q_d, qdot_d, qddot_d), 5n; ``gains`` rows kp, kv, rho
     amplitude, rho decay, sat_h limit h, torque limit (6 x n); ``btp`` = B^T P (n x 2n);
-    ``inertia`` M(q), ``bias`` C qdot + G; ``theta`` (rules x n); ``centers`` the m fuzzy
-    centres; ``flags`` = (cnf terms 0/1, law LAW_*, structure STRUCTURE_*); ``scalars`` =
-    (dt, gamma, leakage k1, leakage sign, theta_max, width).  ``out`` (9 n + 1) receives
-    e, edot (2n), v, fhat, M fhat, rho, sat_h flags, tau, torque-limit flags (n each)
-    and ||theta||_F.  A non-finite torque is left in ``out`` for the caller to refuse.
+    ``inertia`` M_n(q), ``bias`` h_n = C qdot + G (+ the drive); ``theta`` (rules x n);
+    ``centers`` the m fuzzy centres; ``flags`` = (cnf terms 0/1, law LAW_*, structure
+    STRUCTURE_*, modifications MODIFY_* bits); ``scalars`` = (dt, gamma, leakage k1,
+    leakage sign, theta_max, width, model-error time constant T, relaxation rate sigma).
+    ``out`` (9 n + 1) receives e, edot (2n), v, fhat, M fhat, rho, sat_h flags, tau,
+    torque-limit flags (n each) and ||theta||_F.  ``robust`` (ROBUST_ROWS + n, n) is the
+    modifications' state (the ROBUST_* rows), read and written only when flags[3] is not
+    0: with flags[3] = 0 the tick is the paper's law, operation for operation.  A
+    non-finite torque is left in ``out`` for the caller to refuse.
     """
     n = bias.shape[0]
     dt, gamma, k1, leak_sign, theta_max, width = (scalars[0], scalars[1], scalars[2],
                                                   scalars[3], scalars[4], scalars[5])
+    modify = flags[3]
+    if modify:
+        if robust[ROBUST_BOUND, 0] != robust[ROBUST_BOUND, 0]:   # first tick: M_n,ii(q_0)
+            heaviest = 0.0
+            for i in range(n):
+                heaviest = max(heaviest, inertia[i, i])
+            for i in range(n):
+                torque_bound = robust[ROBUST_TORQUE_BOUND, i]
+                robust[ROBUST_BOUND, i] = (torque_bound / inertia[i, i] if torque_bound > 0.0
+                                           else math.inf)
+                robust[ROBUST_GAMMA, i] = (heaviest / inertia[i, i]
+                                           if modify & MODIFY_SCALING else 1.0)
+        if modify & MODIFY_DEAD_ZONE:
+            _model_error(inputs, inertia, bias, robust, dt, scalars[6])
     x = out[0:2 * n]
     for i in range(2 * n):                                       # x = [e; edot]
         x[i] = inputs[i] - inputs[2 * n + i]
@@ -228,11 +378,15 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
             for r in range(rules):
                 total += theta[r, i] * xi[r, i]
             fhat[i] = total                                      # fhat = theta^T xi
-        squares = 0.0
-        for r in range(rules):                                   # Eq. (9) / (10), Euler
-            for i in range(n):
-                theta[r, i] = keep * theta[r, i] + gain * xi[r, i] * v[i]
-                squares += theta[r, i] * theta[r, i]
+        if modify:                                               # issue 20, item 4
+            squares = _robust_update(theta, xi, v, keep, gain, robust, modify,
+                                     math.exp(-scalars[7] * dt))
+        else:
+            squares = 0.0
+            for r in range(rules):                               # Eq. (9) / (10), Euler
+                for i in range(n):
+                    theta[r, i] = keep * theta[r, i] + gain * xi[r, i] * v[i]
+                    squares += theta[r, i] * theta[r, i]
         if not math.sqrt(squares) <= theta_max:                  # E14 bound; NaN -> 0
             squares = 0.0
             for r in range(rules):
@@ -265,18 +419,27 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
         elif total < -limit:
             total, torque_sat[i] = -limit, 1.0
         tau[i] = total
+    if modify:        # this tick, for the next one's model error (held, dt = 0: none)
+        for i in range(n):
+            robust[ROBUST_QDOT, i] = inputs[n + i]
+            robust[ROBUST_TAU, i] = tau[i]
+            robust[ROBUST_BIAS, i] = bias[i]
+            for j in range(n):
+                robust[ROBUST_INERTIA + i, j] = inertia[i, j]
+        robust[ROBUST_STATUS, 0] = 1.0 if dt > 0.0 else 0.0
 
 
 @njit(cache=True)
 def offline_tick(k, start, work, crba_m, bias, reference, log, gains, btp, theta, centers,
-                 flags, scalars, out):
+                 flags, scalars, out, robust):
     """
     Tick ``k`` of the offline n-joint loop between Pinocchio's calls; returns 0 or 1.
 
     ``work`` is the plant's workspace (its X row the state at tick k), ``crba_m`` crba's
     M (its upper triangle mirrored, as UrdfArm.inertia does), ``bias`` nonLinearEffects'
     C qdot + G, ``reference`` one row per tick (t_k, q_d, qdot_d, qddot_d); the law's
-    arrays are TrackingController's (``scalars[0]`` = dt).  Runs :func:`control_law`;
+    arrays are TrackingController's (``scalars[0]`` = dt, ``robust`` its modifications'
+    state).  Runs :func:`control_law`;
     a non-finite torque returns 1 with nothing logged (the caller raises, as
     TrackingController.step does).  Otherwise writes row k of ``log`` in
     simulation.build_series' layout (t, q, qdot, q_d, qdot_d, tau, M fhat,
@@ -294,7 +457,7 @@ def offline_tick(k, start, work, crba_m, bias, reference, log, gains, btp, theta
     for i in range(n):
         for j in range(n):
             inertia[i, j] = crba_m[j, i] if i > j else crba_m[i, j]
-    control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalars, out)
+    control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalars, out, robust)
     total = 0.0
     for i in range(n):
         total += out[7 * n + i]
@@ -340,13 +503,19 @@ def warm_up():
     rk4_combine(work, 1.0)
     rk4_begin(work, 0.5)
     rk4_stage(work, 3, np.zeros(n), 0.0, 1.0)
-    for law, structure in ((LAW_GRADIENT, STRUCTURE_PAPER), (LAW_LEAKAGE, STRUCTURE_PER_JOINT)):
+    robust = np.zeros((ROBUST_ROWS + n, n))
+    robust[ROBUST_BOUND] = np.nan
+    for law, structure, modify in ((LAW_GRADIENT, STRUCTURE_PAPER, 0),
+                                   (LAW_LEAKAGE, STRUCTURE_PER_JOINT,
+                                    MODIFY_DEAD_ZONE | MODIFY_PROJECTION | MODIFY_SCALING)):
         control_law(np.zeros(5 * n), np.ones((6, n)), np.zeros((n, 2 * n)), np.eye(n),
                     np.zeros(n), np.zeros((25 if structure else 5, n)), np.linspace(-1, 1, 5),
-                    np.array([1, law, structure], dtype=np.int64),
-                    np.array([1e-3, 1.0, 1e-3, -1.0, 1e4, 0.1]), np.zeros(9 * n + 1))
+                    np.array([1, law, structure, modify], dtype=np.int64),
+                    np.array([1e-3, 1.0, 1e-3, -1.0, 1e4, 0.1, 0.01, 20.0]),
+                    np.zeros(9 * n + 1), robust)
     offline_tick(0, 0.0, work, np.eye(n), np.zeros(n), np.zeros((1, 3 * n + 1)),
                  np.zeros((1, 9 * n + 2)), np.ones((6, n)), np.zeros((n, 2 * n)),
                  np.zeros((5, n)), np.linspace(-1, 1, 5),
-                 np.array([1, LAW_GRADIENT, STRUCTURE_PAPER], dtype=np.int64),
-                 np.array([1e-3, 1.0, 1e-3, -1.0, 1e4, 0.1]), np.zeros(9 * n + 1))
+                 np.array([1, LAW_GRADIENT, STRUCTURE_PAPER, 0], dtype=np.int64),
+                 np.array([1e-3, 1.0, 1e-3, -1.0, 1e4, 0.1, 0.01, 20.0]), np.zeros(9 * n + 1),
+                 robust)

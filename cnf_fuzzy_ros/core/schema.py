@@ -251,6 +251,38 @@ SCHEMA = (
     ParameterSpec('fuzzy.theta_max', 1.0e4, 'rad/s^2',
                   'Safety bound on every theta entry (not in the paper; no paper run reaches it)',
                   (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True),
+    # Adaptation that does no harm (issue 20, item 4; not in the paper; off by default;
+    # docs/drive_and_adaptation.md)
+    ParameterSpec('fuzzy.modification', 'none', '',
+                  'none: Eq. (9) / (10) at every tick, as the paper; dead_zone: joint i adapts '
+                  'by Eq. (9) / (10) only while its model error |f_i| exceeds '
+                  'fuzzy.dead_zone_i (f = M_n^-1 F, Eq. (1) solved over the last tick with '
+                  "the nominal model), and inside the dead zone theta's column i relaxes "
+                  'to 0 at fuzzy.relaxation_rate', (CONTROLLER, SIM),
+                  choices=('none', 'dead_zone')),
+    ParameterSpec('fuzzy.dead_zone', [0.1, 0.1], 'rad/s^2',
+                  'fuzzy.modification dead_zone: the model error |f_i| at or below which joint '
+                  'i does not adapt (in the units of fhat, so one value suits light and '
+                  'heavy joints)', (CONTROLLER, SIM), minimum=0.0, per_joint=True,
+                  any_arm=0.1),
+    ParameterSpec('fuzzy.model_error_time_constant', 0.01, 's',
+                  'fuzzy.modification dead_zone: time constant of the first-order low-pass '
+                  'of the model error (0: none)', (CONTROLLER, SIM), minimum=0.0),
+    ParameterSpec('fuzzy.relaxation_rate', 20.0, '1/s',
+                  'fuzzy.modification dead_zone: sigma of d(theta_i)/dt = -sigma theta_i '
+                  'inside the dead zone', (CONTROLLER, SIM), minimum=0.0,
+                  exclusive_minimum=True),
+    ParameterSpec('fuzzy.scaling', 'none', '',
+                  'none: one fuzzy.gamma for every joint (the paper); inertia: joint i adapts '
+                  'with gamma_i = gamma max_j M_n,jj / M_n,ii (M_n at the first tick), so '
+                  'every joint learns the same torque per unit of error and a light '
+                  "joint's friction, large in rad/s^2, is within reach", (CONTROLLER, SIM),
+                  choices=('none', 'inertia')),
+    ParameterSpec('fuzzy.projection_bound', [0.0, 0.0], 'N*m',
+                  "Projection of theta (not in the paper): every entry of joint i's column "
+                  'within +- projection_bound_i / M_n,ii(q at the first tick), a bound in '
+                  'torque made one in rad/s^2 per joint; 0: none (fuzzy.theta_max only)',
+                  (CONTROLLER, SIM), minimum=0.0, per_joint=True, any_arm=0.0),
     # Reference, Section 3.1 and errata E8
     ParameterSpec('reference.mode', 'sine', '',
                   'sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; '
@@ -359,6 +391,11 @@ SCHEMA = (
                   any_arm='q_d(0), the reference at t = 0'),
     ParameterSpec('simulation.initial_velocity', [0.0, 0.0], 'rad/s',
                   'Plant initial qdot (errata E8)', (PLANT, SIM), per_joint=True, any_arm=0.0),
+    ParameterSpec('simulation.command_delay', 0.0, 's',
+                  'Offline: the plant runs with zero torque (brakes released, no command yet) '
+                  "for this long, rounded to control periods, before the controller's first "
+                  'tick, which is t = 0 of the run (0: the controller starts with the plant)',
+                  (SIM,), minimum=0.0),
     ParameterSpec('simulation.divergence_position', 1000.0, 'rad',
                   '|q| beyond this stops a run as diverged', (PLANT, SIM), minimum=0.0,
                   exclusive_minimum=True),

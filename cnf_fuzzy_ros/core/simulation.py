@@ -4,6 +4,8 @@ Offline closed-loop simulation of Section 3: digital controller + plant (RK4 or 
 Each control tick k (t_k = k dt): the controller reads the plant state and the
 reference at t_k and returns tau_k, which the plant holds over [t_k, t_k + dt]
 (zero-order hold).  A run that diverges stops with status 'diverged' and the time.
+With ``simulation.command_delay`` d > 0 the plant first runs with zero torque from
+t = -d to 0 (the arm let fall before the first command, issue 20 item 4), unlogged.
 """
 
 from dataclasses import dataclass
@@ -104,6 +106,7 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
     # plant.engine: the rk4 ArmPlant or MuJoCo, each with the model error's plant
     plant = plant_for(cfg, model, uncertainty, model_error if perturbed else None, record=True)
     uncertainty = plant.uncertainty
+    delay = int(round(float(cfg.get('simulation.command_delay', 0.0)) / dt))
     reference = Reference.from_config(cfg)
     ticks = int(round(duration / dt))
     noise = model_error.measurement_noise(ticks, n) if perturbed else None
@@ -121,6 +124,8 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
     gc.disable()
     start = time.perf_counter()
     try:
+        if delay:
+            _fall(plant, delay, dt)
         if ctrl.fast_path and n == 2:
             _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log)
         else:
@@ -135,6 +140,23 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
     series = build_series(plant.series_uncertainty() if hasattr(plant, 'series_uncertainty')
                           else uncertainty, rows, n)
     return SimulationResult(name, series, status, diverged_at, reason, wall)
+
+
+def _fall(plant, ticks, dt):
+    """
+    Run the plant with zero torque for ``ticks`` periods, from t = -ticks dt to 0.
+
+    simulation.command_delay: the brakes released, no command yet.  The plant's clock
+    ends at 0, where the controller's first tick is; a recording plant (MuJoCo) forgets
+    these steps, so that its rows start with the run's.
+    """
+    plant.time_ns = -ticks * int(round(dt * 1e9))
+    zero = (0.0,) * plant.n_joints
+    for _ in range(ticks):
+        plant.step(zero, dt)
+    steps = getattr(plant, 'steps', None)
+    if steps is not None:
+        steps.clear()
 
 
 def _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
@@ -206,7 +228,7 @@ def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
     """
     from cnf_fuzzy_ros.core import joint_space_kernels as kernels
     law, rk4, (pinocchio, control_model, control_data), (_, model, data) = compiled
-    gains, btp, theta, centers, flags, scalars, out = law
+    gains, btp, theta, centers, flags, scalars, out, robust = law
     scalars[0] = dt
     n = plant.n_joints
     ticks = len(times)
@@ -231,7 +253,7 @@ def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
             start = time_ns / 1e9
             if tick(k, start, work, crba(control_model, control_data, q),
                     bias(control_model, control_data, q, w), reference, rows, gains, btp,
-                    theta, centers, flags, scalars, out):
+                    theta, centers, flags, scalars, out, robust):
                 last_out_taken = False
                 raise ctrl._torque_not_finite(q.tolist(), w.tolist())
             logged = k + 1
