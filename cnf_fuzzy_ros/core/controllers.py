@@ -270,6 +270,17 @@ class TrackingController:
         self.v = self.fhat = self.compensation = self.rho = (0.0,) * n
         self.accel_saturated = self.torque_saturated = (False,) * n
 
+    def restart_model_error(self):
+        """
+        Forget the last tick of the dead zone's model error (after a gap in the ticks).
+
+        The next tick then has no previous one to measure the model error against: no
+        evidence, f = 0 (joint_space_kernels._model_error).  The controller node calls it
+        when its watchdog engages, since the plant got the safe output, not this law's.
+        """
+        if not self.fast_path:
+            self._robust[self._robust_rows[3], 0] = 0.0
+
     @property
     def theta(self):
         """theta-hat as a (rules, joints) array (a copy)."""

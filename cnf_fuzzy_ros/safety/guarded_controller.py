@@ -227,6 +227,7 @@ class GuardedController:
         if change:
             if change == 'engaged':
                 self.last_step_ns = None   # the first step after the gap: nominal dt
+                self.controller.restart_model_error()   # the plant gets the safe output
             self.report('error' if change == 'engaged' else 'info', change_message(
                 change, self.watchdog, now, self.safe_kind, self.watchdog_acts))
             self.on_change()

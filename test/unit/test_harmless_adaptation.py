@@ -27,6 +27,7 @@ from cnf_fuzzy_ros.core.reference import Reference
 from cnf_fuzzy_ros.core.schema import ConfigError, make_config
 from cnf_fuzzy_ros.core.simulation import simulate
 from cnf_fuzzy_ros.core.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
 import numpy as np
 import pinocchio
 import pytest
@@ -293,3 +294,30 @@ def test_a_bad_modification_is_refused_in_one_line_naming_the_parameter(name, va
     with pytest.raises(ConfigError) as caught:
         make_config({name: value})
     assert words in str(caught.value) and '\n' not in str(caught.value)
+
+
+def test_after_a_watchdog_engagement_the_model_error_starts_from_no_evidence():
+    """The plant got the safe output, not the law's torque: no model error across the gap."""
+    cfg = make_config({'simulation.mode': 'realtime', 'watchdog.timeout': 0.05,
+                       'control.controller': 'cnf_af2', **CHOSEN})
+    core = GuardedController(cfg, lambda level, text, throttle=None: None)
+    restarts = []
+    restart = core.controller.restart_model_error
+    core.controller.restart_model_error = lambda: restarts.append(1) or restart()
+    joints = list(cfg['joints'])
+    for k in range(5):
+        core.take_reference(joints, [(k * 1_000_000, [0.0, 0.0], [], [])], k * 1e-3)
+        core.take_state((0, k * 1_000_000), joints, [0.3, 0.2], [0.0, 0.0], k * 1e-3)
+        assert core.step(k * 1e-3) is not None
+    assert core.tick(0.004 + 1.01 * 0.05) == (0.0, 0.0) and restarts == [1]   # engaged
+    # the controller: a tick whose velocity the last torque did not make is measured,
+    # unless the model error was restarted before it
+    ctrl = TrackingController.from_config(cfg)
+    for restarted in (False, True):
+        ctrl.reset()
+        ctrl.step((0.3, 0.2), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 1e-3)
+        if restarted:
+            ctrl.restart_model_error()
+        ctrl.step((0.3, 0.2), (3.0, -2.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 1e-3)
+        assert (ctrl.model_error == (0.0, 0.0)) == restarted
+        assert any(ctrl.adapting) != restarted
