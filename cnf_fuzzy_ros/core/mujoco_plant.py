@@ -41,8 +41,10 @@ MuJoCo's auto-reset is off, so a diverging arm is reported, not restarted.
 What it reports.  ``applied`` is MuJoCo's ``actuator_force`` of the step, the force
 the motors actually applied after the clamp (what a joint_state_broadcaster reports as
 measured effort).  The true uncertainty of a step is the lumped one, Eq. (1) solved for
-F with the controller's nominal model (M, C, G of ``cfg.model``) and MuJoCo's
-acceleration qddot at the step's start (``qacc`` after the first ``mj_forward``):
+F with the controller's nominal model (M, C, G of ``cfg.model``, with the drive of
+model.armature, model.viscous_friction and model.coulomb_friction when one is given,
+core/drive.py) and MuJoCo's acceleration qddot at the step's start (``qacc`` after the
+first ``mj_forward``):
 
     F_lumped = M(q) qddot + C(q, qdot) qdot + G(q) - tau_applied
 
