@@ -43,8 +43,8 @@ SAG = {'model.source': 'urdf', 'model.urdf': UR5E, 'plant.engine': 'mujoco', **N
        'simulation.command_delay': 0.3}
 RNG = np.random.default_rng(4)
 
-#: sha256 (first 16 hex digits) of 2 s of torques, recorded with the code before issue 20
-#: item 4 (commit 0279fb0, /tmp/golden in its report): the defaults must reproduce them.
+#: sha256 (first 16 hex digits) of 2 s of torques, computed as this test computes them with
+#: the code of commit 0279fb0, before issue 20 items 2 and 4: the defaults reproduce them.
 BEFORE = {
     'paper/cnf/simulate': '162d418ae1c48c27', 'paper/cnf/n_joint': '162d418ae1c48c27',
     'paper/af/simulate': '2625660421fe0687', 'paper/af/n_joint': 'c097be49d77f9a62',
