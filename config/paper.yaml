@@ -30,6 +30,12 @@
       gravity_first_angle: q2
       # C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed); rule: one of corrected, printed
       coriolis_c21: corrected
+      # The controller's nominal drive: rotor inertia reflected to each joint, M_n = M + diag(armature) in Eq. (2) / (5) (Pinocchio model.armature) [kg*m^2]; rule: one value for every joint or one per joint, >= 0, finite
+      armature: [0.0, 0.0]
+      # The controller's nominal drive: viscous friction b per joint; the law adds + b qdot to cancel the plant's - b qdot (errata E2) [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
+      viscous_friction: [0.0, 0.0]
+      # The controller's nominal drive: Coulomb friction c per joint; the law adds + c sgn(qdot), sgn(0) = 0 (errata E2) [N*m]; rule: one value for every joint or one per joint, >= 0, finite
+      coulomb_friction: [0.0, 0.0]
     uncertainty:
       # Viscous friction coefficient per joint [N*m*s/rad]; rule: one value for every joint or one per joint, >= 0, finite
       viscous: [15.0, 15.0]
@@ -83,10 +89,22 @@
       leakage_sign: corrected
       # Safety bound on every theta entry (not in the paper; no paper run reaches it) [rad/s^2]; rule: > 0, finite
       theta_max: 10000.0
+      # none: Eq. (9) / (10) at every tick, as the paper; dead_zone: joint i adapts by Eq. (9) / (10) only while its model error |f_i| exceeds fuzzy.dead_zone_i (f = M_n^-1 F, Eq. (1) solved over the last tick with the nominal model), and inside the dead zone theta's column i relaxes to 0 at fuzzy.relaxation_rate; rule: one of none, dead_zone
+      modification: none
+      # fuzzy.modification dead_zone: the model error |f_i| at or below which joint i does not adapt (in the units of fhat, so one value suits light and heavy joints) [rad/s^2]; rule: one value for every joint or one per joint, >= 0, finite
+      dead_zone: [0.1, 0.1]
+      # fuzzy.modification dead_zone: time constant of the first-order low-pass of the model error (0: none) [s]; rule: >= 0, finite
+      model_error_time_constant: 0.01
+      # fuzzy.modification dead_zone: sigma of d(theta_i)/dt = -sigma theta_i inside the dead zone [1/s]; rule: > 0, finite
+      relaxation_rate: 20.0
+      # none: one fuzzy.gamma for every joint (the paper); inertia: joint i adapts with gamma_i = gamma max_j M_n,jj / M_n,ii (M_n at the first tick), so every joint learns the same torque per unit of error and a light joint's friction, large in rad/s^2, is within reach; rule: one of none, inertia
+      scaling: none
+      # Projection of theta (not in the paper): every entry of joint i's column within +- projection_bound_i / M_n,ii(q at the first tick), a bound in torque made one in rad/s^2 per joint; 0: none (fuzzy.theta_max only) [N*m]; rule: one value for every joint or one per joint, >= 0, finite
+      projection_bound: [0.0, 0.0]
     reference:
-      # sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; rule: one of sine, step
+      # sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; excitation: a multisine within offset +- amplitude, the velocity limits and reference.excitation_max_acceleration, to record a bag to identify from (model/reference.py, docs/identification.md); rule: one of sine, step, excitation
       mode: sine
-      # Sine amplitude per joint [rad]; rule: one value for every joint or one per joint, finite
+      # Sine amplitude per joint (excitation: the bound on |q_d - offset|) [rad]; rule: one value for every joint or one per joint, finite
       amplitude: [1.0, 1.0]
       # Sine angular frequency per joint [rad/s]; rule: one value for every joint or one per joint, >= 0, finite
       frequency: [1.0, 1.0]
@@ -96,6 +114,12 @@
       offset: [0.0, 0.0]
       # Set point of the step mode [rad]; rule: one value for every joint or one per joint, finite
       step_target: [1.0, 1.0]
+      # reference.mode excitation: base frequency f0; the harmonics are k f0, k = 1 .. excitation_harmonics (period 1 / f0) [Hz]; rule: > 0, finite
+      excitation_base_frequency: 0.1
+      # reference.mode excitation: number K of harmonics of the base frequency per joint (Schroeder phases, joint i delayed by i / n of the period); rule: >= 1, <= 100
+      excitation_harmonics: 5
+      # reference.mode excitation: bound on |qddot_d| per joint (keep it below control.accel_limit, the room of sat_h) [rad/s^2]; rule: one value for every joint or one per joint, > 0, finite
+      excitation_max_acceleration: [10.0, 10.0]
       # Time of the step; before it q_d = offset [s]; rule: >= 0, finite
       step_time: 0.0
       # Rate of the reference point grid t_j = j / publish_rate (the points of the windows, or one message per point with window_duration 0) [Hz]; rule: > 0, finite
@@ -133,6 +157,8 @@
       initial_position: [0.0, 0.0]
       # Plant initial qdot (errata E8) [rad/s]; rule: one value for every joint or one per joint, finite
       initial_velocity: [0.0, 0.0]
+      # Offline: the plant runs with zero torque (brakes released, no command yet) for this long, rounded to control periods, before the controller's first tick, which is t = 0 of the run (0: the controller starts with the plant) [s]; rule: >= 0, finite
+      command_delay: 0.0
       # |q| beyond this stops a run as diverged [rad]; rule: > 0, finite
       divergence_position: 1000.0
       # |qdot| beyond this stops a run as diverged [rad/s]; rule: > 0, finite

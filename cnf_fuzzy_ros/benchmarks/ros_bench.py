@@ -64,7 +64,7 @@ FIFO_PRIORITY = 50
 REPEATS = 3
 
 
-def _environment():
+def environment():
     """Return the ROS environment: a domain of its own (150..229) unless one is set."""
     return ros_environment(default_domain_id=150 + os.getpid() % 80)
 
@@ -74,7 +74,7 @@ def ur5e_model():
     return {'model.source': 'urdf', 'model.urdf': robot_file(UR5E_URDF)}
 
 
-def _run_plant(*args, **options):
+def run_plant(*args, **options):
     """Run :func:`plant_probe.run_plant` with the benchmark's controller."""
     return plant_probe.run_plant(CONTROLLER_NAME, *args, **options)
 
@@ -214,16 +214,16 @@ def one_round(config, env, logs, index, quick):
     lockstep_s, short_s, realtime_s = (3.0, 3.0, 5.0) if quick else (20.0, 10.0, 60.0)
     where = os.path.join(logs, f'round{index}')
     out = {'floor': bench_ping_pong(env, 2000 if quick else 10000)}
-    out['pair_lockstep'] = _run_plant(config, 'lockstep', short_s, env,
-                                      os.path.join(where, 'pair_lockstep'), 'pair')
-    out['lockstep'] = _run_plant(config, 'lockstep', lockstep_s, env,
-                                 os.path.join(where, 'lockstep'), 'three')
+    out['pair_lockstep'] = run_plant(config, 'lockstep', short_s, env,
+                                     os.path.join(where, 'pair_lockstep'), 'pair')
+    out['lockstep'] = run_plant(config, 'lockstep', lockstep_s, env,
+                                os.path.join(where, 'lockstep'), 'three')
     out['bringup_recording'] = bench_bringup(config, env, short_s, record=True)
     out['bringup_no_bag'] = bench_bringup(config, env, short_s, record=False)
-    out['pair_realtime'] = _run_plant(config, 'realtime', short_s, env,
-                                      os.path.join(where, 'pair_realtime'), 'pair')
-    out['realtime'] = _run_plant(config, 'realtime', realtime_s, env,
-                                 os.path.join(where, 'realtime'), 'recording')
+    out['pair_realtime'] = run_plant(config, 'realtime', short_s, env,
+                                     os.path.join(where, 'pair_realtime'), 'pair')
+    out['realtime'] = run_plant(config, 'realtime', realtime_s, env,
+                                os.path.join(where, 'realtime'), 'recording')
     return out
 
 
@@ -234,22 +234,22 @@ def extended_measurements(config, env, logs, quick):
     return {
         'floor_single': bench_ping_pong(single, 2000 if quick else 20000),
         # SCHED_FIFO 50 (controller_manager's default) for the plant and the controller
-        'realtime_sched_fifo': _run_plant(config, 'realtime', realtime_s, env,
-                                          os.path.join(logs, 'realtime_fifo'), 'recording',
-                                          priority=FIFO_PRIORITY),
+        'realtime_sched_fifo': run_plant(config, 'realtime', realtime_s, env,
+                                         os.path.join(logs, 'realtime_fifo'), 'recording',
+                                         priority=FIFO_PRIORITY),
         'single_threaded_executor': {
-            'lockstep': _run_plant(config, 'lockstep', lockstep_s, env,
-                                   os.path.join(logs, 'lockstep_single'), 'three', 'single'),
-            'realtime': _run_plant(config, 'realtime', realtime_s, env,
-                                   os.path.join(logs, 'realtime_single'), 'recording',
-                                   'single')},
+            'lockstep': run_plant(config, 'lockstep', lockstep_s, env,
+                                  os.path.join(logs, 'lockstep_single'), 'three', 'single'),
+            'realtime': run_plant(config, 'realtime', realtime_s, env,
+                                  os.path.join(logs, 'realtime_single'), 'recording',
+                                  'single')},
     }
 
 
 def run(quick=False, extended=False, repeats=None):
     """Run every measurement; return the JSON-ready report with targets and a summary."""
     config = default_config()
-    env = _environment()
+    env = environment()
     repeats = repeats or (1 if quick else REPEATS)
     report = {'targets': TARGETS, 'ros_domain_id': int(env['ROS_DOMAIN_ID']),
               'controller': CONTROLLER_NAME, 'repeats': repeats,
@@ -257,9 +257,9 @@ def run(quick=False, extended=False, repeats=None):
                                     f'{FLOOR_MULTIPLE:g} x floor fraction over 1 ms)'}
     with tempfile.TemporaryDirectory(prefix='ros_bench_') as logs:
         rounds = [one_round(config, env, logs, i, quick) for i in range(repeats)]
-        report['lockstep_ur5e'] = _run_plant(None, 'lockstep', 3.0 if quick else 20.0, env,
-                                             os.path.join(logs, 'lockstep_ur5e'),
-                                             model=ur5e_model())
+        report['lockstep_ur5e'] = run_plant(None, 'lockstep', 3.0 if quick else 20.0, env,
+                                            os.path.join(logs, 'lockstep_ur5e'),
+                                            model=ur5e_model())
         if extended:
             report['extended'] = extended_measurements(config, env, logs, quick)
     report['rounds'] = rounds

@@ -160,7 +160,7 @@ def _within_limits(values, arm):
     """Positions the configuration asks for must lie inside the URDF's joint limits."""
     problems = []
     ranges = {'simulation.initial_position': (values['simulation.initial_position'], 0.0)}
-    if values['reference.mode'] == 'sine':
+    if values['reference.mode'] in ('sine', 'excitation'):   # within offset +- amplitude
         ranges['reference.offset'] = (values['reference.offset'],
                                       [abs(a) for a in values['reference.amplitude']])
     else:
@@ -195,6 +195,9 @@ def resolve_arm(values):
         offset, amplitude = _default_reference(arm, values)
         derived['reference.offset'] = offset
         derived['reference.amplitude'] = amplitude
+        # the nominal drive: the URDF's <dynamics damping friction> unless given (model/drive.py)
+        from cnf_fuzzy_ros.model.drive import urdf_dynamics_defaults
+        derived.update(urdf_dynamics_defaults(arm.model))
     for name, spec in SPECS.items():
         if not spec.per_joint or name in ('joints', 'control.lyapunov_q'):
             continue
@@ -219,7 +222,8 @@ def resolve_arm(values):
         value = values.get(name)
         try:
             if _unset(value):
-                value = SPECS[name].default if arm.is_paper else _derived_start(name, values)
+                value = SPECS[name].default if arm.is_paper \
+                    else _derived_start(name, values, arm)
             values[name] = _numbers(name, value, n, joints)
         except ConfigError as error:
             problems.extend(error.problems)
@@ -241,12 +245,17 @@ def resolve_arm(values):
     return arm
 
 
-def _derived_start(name, values):
+def _derived_start(name, values, arm):
     offset, amplitude = values['reference.offset'], values['reference.amplitude']
     if name == 'reference.step_target':
         return [o + a for o, a in zip(offset, amplitude)]
     if values['reference.mode'] == 'step':
         return list(offset)
+    if values['reference.mode'] == 'excitation':
+        from cnf_fuzzy_ros.model.reference import Reference, velocity_limits
+        settings = {key: values[name] for key, name in Reference.SETTINGS.items()
+                    if name != 'reference.step_target'}
+        return list(Reference(velocity_limits(arm), **settings).sample(0.0)[0])
     return [o + a * math.sin(p) for o, a, p in zip(offset, amplitude, values['reference.phase'])]
 
 

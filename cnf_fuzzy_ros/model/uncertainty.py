@@ -76,8 +76,8 @@ class FrictionDisturbance(Uncertainty):
         #: True for the printed reading (E3): every joint's sgn() takes joint 1's velocity
         self.coulomb_of_joint1 = self.joint1_sgn
         # sign folded in once: F = sign (b qdot + f sgn(qdot)) + d sin(w t)
-        self._signed_viscous = self.sign * self.viscous
-        self._signed_coulomb = self.sign * self.coulomb
+        self.signed_viscous = self.sign * self.viscous
+        self.signed_coulomb = self.sign * self.coulomb
         if self.n_joints == 2:     # the scalar two-joint path (plant fast path, torque())
             self.b1, self.b2 = self.viscous.tolist()
             self.f1, self.f2 = self.coulomb.tolist()
@@ -106,10 +106,10 @@ class FrictionDisturbance(Uncertainty):
             raise ValueError(f'FrictionDisturbance: qdot has shape {qdot.shape}, '
                              f'expected ({self.n_joints},)')
         if self.joint1_sgn:
-            coulomb = self._signed_coulomb * (int(qdot[0] > 0.0) - int(qdot[0] < 0.0))
+            coulomb = self.signed_coulomb * (int(qdot[0] > 0.0) - int(qdot[0] < 0.0))
         else:
-            coulomb = self._signed_coulomb * np.sign(qdot)
-        return self._signed_viscous * qdot + coulomb + self.amplitude * math.sin(self.w * t)
+            coulomb = self.signed_coulomb * np.sign(qdot)
+        return self.signed_viscous * qdot + coulomb + self.amplitude * math.sin(self.w * t)
 
     def torque_series(self, t, q, qdot):
         """Vectorised F for arrays ``t`` (N,), ``q`` and ``qdot`` (N, n); returns (N, n)."""

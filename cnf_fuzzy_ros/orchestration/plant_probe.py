@@ -14,6 +14,7 @@ import os
 import time
 
 from cnf_fuzzy_ros.bags.completeness import RunRates
+from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.orchestration.bringup import extra_specs, node_specs, recorded_counts
 from cnf_fuzzy_ros.orchestration.node_processes import NodeProcesses
@@ -21,7 +22,6 @@ from cnf_fuzzy_ros.params.schema import CONTROLLER, PLANT, TRAJECTORY
 from cnf_fuzzy_ros.ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros.transport import executor_name, EXECUTOR_VARIABLE, make_executor
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, set_thread_priority, time_msg
-from cnf_fuzzy_ros.sim.reference import Reference
 from cnf_fuzzy_ros.wire.topic_contract import CONTROLLER_INTERNALS, internals_index
 from cnf_fuzzy_ros.wire.topic_contract import JOINT_REFERENCE, split_ns, stamp_ns
 import rclpy

@@ -147,6 +147,22 @@ SCHEMA = (
     ParameterSpec('model.coriolis_c21', 'corrected', '',
                   'C21 = a3 sin(q2) qdot1 (corrected, errata E1) or a3 sin(q2) qdot2 (printed)',
                   MODEL_USERS, choices=('corrected', 'printed')),
+    # The controller's nominal drive (identified by cnf_fuzzy_identify, docs/identification.md;
+    # used by the law: model/drive.py, docs/drive_and_adaptation.md)
+    ParameterSpec('model.armature', [0.0, 0.0], 'kg*m^2',
+                  "The controller's nominal drive: rotor inertia reflected to each joint, "
+                  'M_n = M + diag(armature) in Eq. (2) / (5) (Pinocchio model.armature)',
+                  MODEL_USERS, minimum=0.0, per_joint=True, any_arm=0.0),
+    ParameterSpec('model.viscous_friction', [0.0, 0.0], 'N*m*s/rad',
+                  "The controller's nominal drive: viscous friction b per joint; the law "
+                  "adds + b qdot to cancel the plant's - b qdot (errata E2)",
+                  MODEL_USERS, minimum=0.0, per_joint=True,
+                  any_arm="the URDF's <dynamics damping>, else 0"),
+    ParameterSpec('model.coulomb_friction', [0.0, 0.0], 'N*m',
+                  "The controller's nominal drive: Coulomb friction c per joint; the law "
+                  'adds + c sgn(qdot), sgn(0) = 0 (errata E2)',
+                  MODEL_USERS, minimum=0.0, per_joint=True,
+                  any_arm="the URDF's <dynamics friction>, else 0"),
     # Uncertainty F(q, qdot, t), Section 3.1 with errata E2, E3
     ParameterSpec('uncertainty.viscous', [15.0, 15.0], 'N*m*s/rad',
                   'Viscous friction coefficient per joint', (PLANT, SIM), minimum=0.0,
@@ -233,11 +249,47 @@ SCHEMA = (
     ParameterSpec('fuzzy.theta_max', 1.0e4, 'rad/s^2',
                   'Safety bound on every theta entry (not in the paper; no paper run reaches it)',
                   (CONTROLLER, SIM), minimum=0.0, exclusive_minimum=True),
+    # Adaptation that does no harm (issue 20, item 4; not in the paper; off by default;
+    # docs/drive_and_adaptation.md)
+    ParameterSpec('fuzzy.modification', 'none', '',
+                  'none: Eq. (9) / (10) at every tick, as the paper; dead_zone: joint i adapts '
+                  'by Eq. (9) / (10) only while its model error |f_i| exceeds '
+                  'fuzzy.dead_zone_i (f = M_n^-1 F, Eq. (1) solved over the last tick with '
+                  "the nominal model), and inside the dead zone theta's column i relaxes "
+                  'to 0 at fuzzy.relaxation_rate', (CONTROLLER, SIM),
+                  choices=('none', 'dead_zone')),
+    ParameterSpec('fuzzy.dead_zone', [0.1, 0.1], 'rad/s^2',
+                  'fuzzy.modification dead_zone: the model error |f_i| at or below which joint '
+                  'i does not adapt (in the units of fhat, so one value suits light and '
+                  'heavy joints)', (CONTROLLER, SIM), minimum=0.0, per_joint=True,
+                  any_arm=0.1),
+    ParameterSpec('fuzzy.model_error_time_constant', 0.01, 's',
+                  'fuzzy.modification dead_zone: time constant of the first-order low-pass '
+                  'of the model error (0: none)', (CONTROLLER, SIM), minimum=0.0),
+    ParameterSpec('fuzzy.relaxation_rate', 20.0, '1/s',
+                  'fuzzy.modification dead_zone: sigma of d(theta_i)/dt = -sigma theta_i '
+                  'inside the dead zone', (CONTROLLER, SIM), minimum=0.0,
+                  exclusive_minimum=True),
+    ParameterSpec('fuzzy.scaling', 'none', '',
+                  'none: one fuzzy.gamma for every joint (the paper); inertia: joint i adapts '
+                  'with gamma_i = gamma max_j M_n,jj / M_n,ii (M_n at the first tick), so '
+                  'every joint learns the same torque per unit of error and a light '
+                  "joint's friction, large in rad/s^2, is within reach", (CONTROLLER, SIM),
+                  choices=('none', 'inertia')),
+    ParameterSpec('fuzzy.projection_bound', [0.0, 0.0], 'N*m',
+                  "Projection of theta (not in the paper): every entry of joint i's column "
+                  'within +- projection_bound_i / M_n,ii(q at the first tick), a bound in '
+                  'torque made one in rad/s^2 per joint; 0: none (fuzzy.theta_max only)',
+                  (CONTROLLER, SIM), minimum=0.0, per_joint=True, any_arm=0.0),
     # Reference, Section 3.1 and errata E8
     ParameterSpec('reference.mode', 'sine', '',
-                  'sine: q_d = offset + amplitude sin(frequency t + phase); step: set point',
-                  (TRAJECTORY, SIM), choices=('sine', 'step')),
-    ParameterSpec('reference.amplitude', [1.0, 1.0], 'rad', 'Sine amplitude per joint',
+                  'sine: q_d = offset + amplitude sin(frequency t + phase); step: set point; '
+                  'excitation: a multisine within offset +- amplitude, the velocity limits '
+                  'and reference.excitation_max_acceleration, to record a bag to identify '
+                  'from (model/reference.py, docs/identification.md)',
+                  (TRAJECTORY, SIM), choices=('sine', 'step', 'excitation')),
+    ParameterSpec('reference.amplitude', [1.0, 1.0], 'rad',
+                  'Sine amplitude per joint (excitation: the bound on |q_d - offset|)',
                   (TRAJECTORY, SIM), per_joint=True,
                   any_arm='0.5, less where the joint limits leave less room'),
     ParameterSpec('reference.frequency', [1.0, 1.0], 'rad/s', 'Sine angular frequency per joint',
@@ -249,6 +301,18 @@ SCHEMA = (
                   any_arm='0, or the middle of the joint limits if 0 is not inside them'),
     ParameterSpec('reference.step_target', [1.0, 1.0], 'rad', 'Set point of the step mode',
                   (TRAJECTORY, SIM), per_joint=True, any_arm='offset + amplitude'),
+    ParameterSpec('reference.excitation_base_frequency', 0.1, 'Hz',
+                  'reference.mode excitation: base frequency f0; the harmonics are k f0, '
+                  'k = 1 .. excitation_harmonics (period 1 / f0)', (TRAJECTORY, SIM),
+                  minimum=0.0, exclusive_minimum=True),
+    ParameterSpec('reference.excitation_harmonics', 5, '',
+                  'reference.mode excitation: number K of harmonics of the base frequency '
+                  'per joint (Schroeder phases, joint i delayed by i / n of the period)',
+                  (TRAJECTORY, SIM), minimum=1, maximum=100, integer=True),
+    ParameterSpec('reference.excitation_max_acceleration', [10.0, 10.0], 'rad/s^2',
+                  'reference.mode excitation: bound on |qddot_d| per joint (keep it below '
+                  'control.accel_limit, the room of sat_h)', (TRAJECTORY, SIM),
+                  minimum=0.0, exclusive_minimum=True, per_joint=True, any_arm=10.0),
     ParameterSpec('reference.step_time', 0.0, 's',
                   'Time of the step; before it q_d = offset', (TRAJECTORY, SIM), minimum=0.0),
     ParameterSpec('reference.publish_rate', 1000.0, 'Hz',
@@ -325,6 +389,11 @@ SCHEMA = (
                   any_arm='q_d(0), the reference at t = 0'),
     ParameterSpec('simulation.initial_velocity', [0.0, 0.0], 'rad/s',
                   'Plant initial qdot (errata E8)', (PLANT, SIM), per_joint=True, any_arm=0.0),
+    ParameterSpec('simulation.command_delay', 0.0, 's',
+                  'Offline: the plant runs with zero torque (brakes released, no command yet) '
+                  "for this long, rounded to control periods, before the controller's first "
+                  'tick, which is t = 0 of the run (0: the controller starts with the plant)',
+                  (SIM,), minimum=0.0),
     ParameterSpec('simulation.divergence_position', 1000.0, 'rad',
                   '|q| beyond this stops a run as diverged', (PLANT, SIM), minimum=0.0,
                   exclusive_minimum=True),
@@ -509,6 +578,28 @@ def cross_check(values, given=None):
                             'definite for all q (need a1 a2 - a2^2 - a3^2 > 0)')
     problems.extend(clock_problems(values, given))
     problems.extend(window_problems(values, given))
+    problems.extend(engine_problems(values))
+    return problems
+
+
+#: Parameters that only plant.engine mujoco models (sim/mujoco_plant.py).
+MUJOCO_ONLY = ('plant.armature', 'plant.damping', 'plant.friction_loss', 'plant.joint_limits',
+               'plant.self_collision', 'plant.mujoco_integrator')
+
+
+def engine_problems(values):
+    """Return the problems of MuJoCo-only parameters off their defaults with plant.engine rk4."""
+    if values.get('plant.engine', 'rk4') != 'rk4':
+        return []
+    problems = []
+    for name in MUJOCO_ONLY:
+        value = values.get(name)
+        spec = SPECS[name]
+        if value is None or value == spec.default or (
+                spec.per_joint and not any(float(v) for v in np.ravel(value))):
+            continue
+        problems.append(f"parameter '{name}' = {value!r}: the rk4 plant does not model it "
+                        '(rule: its default with plant.engine rk4; or plant.engine: mujoco)')
     return problems
 
 

@@ -12,9 +12,11 @@ parallel over runs, with equal gains (the controller's scalar fast path) or a ga
 joint (its n-joint path, whose order of operations the kernel then follows); the
 controller and the plant are built as simulate builds them and the kernel reads their
 parameters, so no setting is resolved twice.  Every other run (a URDF arm, the
-per_joint fuzzy structure, the set-point rho) goes through simulate itself, and so does
-every run where Numba (the 'campaigns' extra) is not installed.  A caller never depends
-on which path ran.
+per_joint fuzzy structure, the set-point rho, a plant on ``plant.engine: mujoco``, which
+the kernel's RK4 is not, any option beyond the paper's law such as a drive in the
+controller's model: TrackingController.is_paper_law) goes through simulate itself, and so
+does every run where Numba (the 'campaigns' extra) is not installed.  A caller never
+depends on which path ran.
 """
 
 import math
@@ -22,9 +24,9 @@ import threading
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, TrackingController
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.sim.plant import ArmPlant
-from cnf_fuzzy_ros.sim.reference import Reference
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 
@@ -129,6 +131,8 @@ def _kernel_law(ctrl):
     its n-joint path; the kernel then takes that path's order of operations, so the
     runs agree bit for bit either way).
     """
+    if not ctrl.is_paper_law:   # a drive, a modified adaptive law: simulate runs it
+        return False
     return ctrl.fast_path or (type(ctrl.model) is TwoLinkArm and ctrl.n_joints == 2
                               and ctrl.fuzzy_structure == 'paper'
                               and ctrl.rho_form == 'paper')
@@ -136,6 +140,12 @@ def _kernel_law(ctrl):
 
 def _kernel_run(cfg, name, duration, error):
     """Build run's controller and plant as simulate does; None if the kernel can't run it."""
+    if cfg.get('plant.engine', 'rk4') != 'rk4':
+        # the kernel is the rk4 plant (the paper arm's closed form, RK4 in Numba): a run
+        # on another engine (MuJoCo, sim/mujoco_plant.py) steps that engine in simulate
+        return None
+    if cfg.get('simulation.command_delay', 0.0) > 0.0:
+        return None       # the arm let fall before the first command: simulate runs it
     model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
     if type(model) is not TwoLinkArm:
         return None

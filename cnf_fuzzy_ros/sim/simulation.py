@@ -1,9 +1,11 @@
 """
-Offline closed-loop simulation of Section 3: digital controller + RK4 plant.
+Offline closed-loop simulation of Section 3: digital controller + plant (RK4 or MuJoCo).
 
 Each control tick k (t_k = k dt): the controller reads the plant state and the
 reference at t_k and returns tau_k, which the plant holds over [t_k, t_k + dt]
 (zero-order hold).  A run that diverges stops with status 'diverged' and the time.
+With ``simulation.command_delay`` d > 0 the plant first runs with zero torque from
+t = -d to 0 (the arm let fall before the first command, issue 20 item 4), unlogged.
 """
 
 from dataclasses import dataclass
@@ -14,9 +16,10 @@ from cnf_fuzzy_ros.control.controllers import CONTROLLERS, TrackingController
 from cnf_fuzzy_ros.evaluation.metrics import compute_metrics, RunSeries
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.model.model_error import NoisyMeasurement
+from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
+from cnf_fuzzy_ros.sim.mujoco_plant import plant_for
 from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged
-from cnf_fuzzy_ros.sim.reference import Reference
 import numpy as np
 
 
@@ -117,12 +120,10 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
         uncertainty = FrictionDisturbance.from_config(cfg, n)
     ctrl = TrackingController.from_config(cfg, name, model)
     perturbed = model_error is not None and not model_error.is_nominal()
-    if perturbed:
-        uncertainty = model_error.plant_uncertainty(uncertainty)
-        plant = ArmPlant.from_config(cfg, model_error.plant_model(model), uncertainty)
-        plant.state = model_error.initial_state(plant.state, n)
-    else:
-        plant = ArmPlant.from_config(cfg, model, uncertainty)
+    # plant.engine: the rk4 ArmPlant or MuJoCo, each with the model error's plant
+    plant = plant_for(cfg, model, uncertainty, model_error if perturbed else None, record=True)
+    uncertainty = plant.uncertainty
+    delay = int(round(float(cfg.get('simulation.command_delay', 0.0)) / dt))
     reference = Reference.from_config(cfg)
     ticks = int(round(duration / dt))
     noise = model_error.measurement_noise(ticks, n) if perturbed else None
@@ -140,6 +141,8 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
     gc.disable()
     start = time.perf_counter()
     try:
+        if delay:
+            fall_without_command(plant, delay, dt)
         if ctrl.fast_path and n == 2:
             _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log)
         else:
@@ -150,8 +153,27 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
         wall = time.perf_counter() - start
         if collecting:
             gc.enable()
-    series = build_series(uncertainty, rows, n)
+    # the true F of each row: the plant's F, or MuJoCo's lumped uncertainty (mujoco_plant)
+    series = build_series(plant.series_uncertainty() if hasattr(plant, 'series_uncertainty')
+                          else uncertainty, rows, n)
     return SimulationResult(name, series, status, diverged_at, reason, wall)
+
+
+def fall_without_command(plant, ticks, dt):
+    """
+    Run the plant with zero torque for ``ticks`` periods, from t = -ticks dt to 0.
+
+    simulation.command_delay: the brakes released, no command yet.  The plant's clock
+    ends at 0, where the controller's first tick is; a recording plant (MuJoCo) forgets
+    these steps, so that its rows start with the run's.
+    """
+    plant.time_ns = -ticks * int(round(dt * 1e9))
+    zero = (0.0,) * plant.n_joints
+    for _ in range(ticks):
+        plant.step(zero, dt)
+    steps = getattr(plant, 'steps', None)
+    if steps is not None:
+        steps.clear()
 
 
 def _run_two_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
@@ -223,7 +245,7 @@ def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
     """
     from cnf_fuzzy_ros.control import joint_space_kernels as kernels
     law, rk4, (pinocchio, control_model, control_data), (_, model, data) = compiled
-    gains, btp, theta, centers, flags, scalars, out = law
+    gains, btp, theta, centers, flags, scalars, out, robust = law
     scalars[0] = dt
     n = plant.n_joints
     ticks = len(times)
@@ -248,7 +270,7 @@ def _run_compiled(ctrl, plant, compiled, times, ref_q, ref_qd, ref_qdd, dt, log)
             start = time_ns / 1e9
             if tick(k, start, work, crba(control_model, control_data, q),
                     bias(control_model, control_data, q, w), reference, rows, gains, btp,
-                    theta, centers, flags, scalars, out):
+                    theta, centers, flags, scalars, out, robust):
                 last_out_taken = False
                 raise ctrl.torque_not_finite(q.tolist(), w.tolist())
             logged = k + 1

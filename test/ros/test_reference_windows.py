@@ -11,7 +11,7 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.sim.reference import Reference
+from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX, stamp_ns
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest

@@ -9,8 +9,8 @@ import math
 
 from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
+from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.robot_model import make_config
-from cnf_fuzzy_ros.sim.reference import Reference
 import numpy as np
 
 RNG = np.random.default_rng(20261215)

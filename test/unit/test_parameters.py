@@ -88,7 +88,7 @@ def test_core_settings_name_schema_parameters_and_unknown_ones_are_refused():
     from cnf_fuzzy_ros.control.controllers import TrackingController
     from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
     from cnf_fuzzy_ros.sim.plant import ArmPlant
-    from cnf_fuzzy_ros.sim.reference import Reference
+    from cnf_fuzzy_ros.model.reference import Reference
     from cnf_fuzzy_ros.params.schema import SPECS
     from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
     for cls in (TrackingController, TwoLinkArm, ArmPlant, Reference, FrictionDisturbance):
