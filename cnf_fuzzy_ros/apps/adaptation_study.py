@@ -31,7 +31,7 @@ first to cnf's of the same scenario, its largest entry, and ||theta||_F at the e
 
 ``scaling`` holds the UR5e's M_n,ii at simulation.initial_position and the factors
 gamma_i / gamma = max_j M_n,jj / M_n,ii of fuzzy.scaling inertia there.  ``machine`` is
-benchmarks.bench.machine_block(), ``command`` the command line.
+evaluation.provenance.machine_block(), ``command`` the command line.
 """
 
 import argparse
@@ -39,9 +39,9 @@ import json
 import sys
 import time
 
-from cnf_fuzzy_ros.benchmarks.bench import machine_block
 from cnf_fuzzy_ros.control.controllers import equation_step, TrackingController
 from cnf_fuzzy_ros.evaluation.metrics import compute_metrics, RunSeries
+from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance

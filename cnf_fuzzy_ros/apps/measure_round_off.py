@@ -12,8 +12,8 @@ import json
 import os
 import sys
 
-from cnf_fuzzy_ros.benchmarks.bench import machine_block
 from cnf_fuzzy_ros.campaigns.round_off import measure
+from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.params.schema import SOURCE_ROOT
 
 DEFAULT_OUT = 'docs/result_tolerance/sensitivity.json'

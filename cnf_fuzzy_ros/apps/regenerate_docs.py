@@ -89,12 +89,32 @@ def offline_report_args(out_dir, arguments):
     return [*arguments, '--controller', 'all', '--out', out_dir]
 
 
+def stamp(path, command):
+    """
+    Add to the JSON record ``path`` what made it: ``provenance`` {command, commit, machine}.
+
+    The commit and the machine (platform, processor, CPUs, Python, date) are those of this
+    run (evaluation.provenance.machine_block); drift tests ignore the block
+    (result_tolerance.MACHINE_KEYS): it describes the run, not the result.
+    """
+    from cnf_fuzzy_ros.evaluation.provenance import git_commit, machine_block
+    with open(path, encoding='utf-8') as stream:
+        document = json.load(stream)
+    document['provenance'] = {'command': command, 'commit': git_commit(),
+                              'machine': machine_block()}
+    with open(path, 'w', encoding='utf-8') as stream:
+        json.dump(document, stream, indent=2, allow_nan=False)
+        stream.write('\n')
+
+
 def regenerate_offline(root):
     """Rewrite docs/offline_*: run cnf_fuzzy_sim in ``root``, drop the series files."""
     for out_dir, arguments in OFFLINE_REPORTS:
-        code = simulate.main(offline_report_args(out_dir, arguments))
+        argv = offline_report_args(out_dir, arguments)
+        code = simulate.main(argv)
         if code:
             raise SystemExit(f'regenerate_docs: cnf_fuzzy_sim failed for {out_dir} ({code})')
+        stamp(os.path.join(root, out_dir, 'metrics.json'), 'cnf_fuzzy_sim ' + shlex.join(argv))
         for path in glob.glob(os.path.join(root, out_dir, '*.npz')):
             os.remove(path)
 
@@ -121,15 +141,20 @@ def regenerate_set_point_design(root):
     """Rewrite docs/cnf_design (cnf_fuzzy_design) and docs/step_study (--scenario steps)."""
     for out_dir in ('docs/cnf_design', *(out for out, _ in STEP_STUDIES)):
         os.makedirs(os.path.join(root, out_dir), exist_ok=True)
-    code = design.main(['--config', 'config/paper.yaml', '--json', 'docs/cnf_design/paper.json',
-                        '--out', 'docs/cnf_design'])
+    argv = ['--config', 'config/paper.yaml', '--json', 'docs/cnf_design/paper.json', '--out',
+            'docs/cnf_design']
+    code = design.main(argv)
     if code:
         raise SystemExit(f'regenerate_docs: cnf_fuzzy_design failed ({code})')
+    stamp(os.path.join(root, 'docs/cnf_design/paper.json'), 'cnf_fuzzy_design '
+          + shlex.join(argv))
     for out_dir, arguments in STEP_STUDIES:
-        code = simulate.main(['--scenario', 'steps', *arguments, '--out', out_dir, '--json',
-                              os.path.join(out_dir, 'steps.json')])
+        argv = ['--scenario', 'steps', *arguments, '--out', out_dir, '--json',
+                os.path.join(out_dir, 'steps.json')]
+        code = simulate.main(argv)
         if code:
             raise SystemExit(f'regenerate_docs: the step study failed for {out_dir} ({code})')
+        stamp(os.path.join(root, out_dir, 'steps.json'), 'cnf_fuzzy_sim ' + shlex.join(argv))
 
 
 #: (output folder, cnf_fuzzy_montecarlo arguments) of the committed campaigns.  The UR5e:
@@ -158,26 +183,33 @@ def regenerate_montecarlo(root):
     from cnf_fuzzy_ros.apps import montecarlo
     for out_dir, arguments in MONTECARLO_CAMPAIGNS:
         os.makedirs(os.path.join(root, out_dir), exist_ok=True)
-        code = montecarlo.main(montecarlo_args(out_dir, arguments))
+        argv = montecarlo_args(out_dir, arguments)
+        code = montecarlo.main(argv)
         if code:
             raise SystemExit(f'regenerate_docs: cnf_fuzzy_montecarlo failed for {out_dir} '
                              f'({code})')
+        for name in ('montecarlo.json', 'cases.json'):
+            stamp(os.path.join(root, out_dir, name), 'cnf_fuzzy_montecarlo '
+                  + shlex.join(argv))
 
 
 def regenerate_bench(root):
     """Run the full benchmark and store it as docs/benchmarks/record.json."""
     os.makedirs(os.path.join(root, 'docs', 'benchmarks'), exist_ok=True)
-    subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bench', '--ros', '--bags',
-                    '--out', os.path.join('docs', 'benchmarks', 'record.json')],
+    argv = ['--ros', '--bags', '--out', os.path.join('docs', 'benchmarks', 'record.json')]
+    subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bench', *argv],
                    check=True, stdout=subprocess.DEVNULL, cwd=root)
+    stamp(os.path.join(root, argv[-1]), 'cnf_fuzzy_bench ' + shlex.join(argv))
 
 
 def regenerate_campaign_bench(root):
     """Run the batch simulation benchmark into docs/benchmarks/campaign_throughput.json."""
     os.makedirs(os.path.join(root, 'docs', 'benchmarks'), exist_ok=True)
-    subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.campaign_bench', '--out',
-                    os.path.join('docs', 'benchmarks', 'campaign_throughput.json')],
+    argv = ['--out', os.path.join('docs', 'benchmarks', 'campaign_throughput.json')]
+    subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.campaign_bench', *argv],
                    check=True, stdout=subprocess.DEVNULL, cwd=root)
+    stamp(os.path.join(root, argv[-1]), 'python -m cnf_fuzzy_ros.benchmarks.campaign_bench '
+          + shlex.join(argv))
 
 
 #: The folder of the committed torque witness (campaigns.torque_bound).
@@ -192,15 +224,21 @@ def torque_bound_args(out_dir):
 def regenerate_torque_bound(root):
     """Rerun campaigns.torque_bound into docs/tuning_torque_bound (deterministic, seconds)."""
     from cnf_fuzzy_ros.campaigns import torque_bound
-    code = torque_bound.main(torque_bound_args(TORQUE_BOUND_DIR))
+    argv = torque_bound_args(TORQUE_BOUND_DIR)
+    code = torque_bound.main(argv)
     if code:
         raise SystemExit(f'regenerate_docs: the torque-bound witness failed ({code})')
+    stamp(os.path.join(root, TORQUE_BOUND_DIR, 'witness.json'),
+          'python -m cnf_fuzzy_ros.campaigns.torque_bound ' + shlex.join(argv))
 
 
 def regenerate_faults(root):
     """Run the fault-injection scenarios into docs/faults."""
+    argv = ['--out', os.path.join('docs', 'faults')]
     subprocess.run([sys.executable, os.path.join('test', 'support', 'fault_scenarios.py'),
-                    '--out', os.path.join('docs', 'faults')], check=True, cwd=root)
+                    *argv], check=True, cwd=root)
+    stamp(os.path.join(root, 'docs', 'faults', 'results.json'),
+          'python test/support/fault_scenarios.py ' + shlex.join(argv))
 
 
 # ---- small cases ----------------------------------------------------------------------
@@ -433,7 +471,7 @@ def run_small_case(name, root):
 
 def small_case_document(name, command, record, seconds):
     """Return the small case file of ``name``: what it is, who made it, where, the record."""
-    from cnf_fuzzy_ros.benchmarks.bench import load_average, machine_block
+    from cnf_fuzzy_ros.evaluation.provenance import load_average, machine_block
     case = SMALL_CASES[name]
     machine = machine_block()
     machine['load_average_end'] = load_average()

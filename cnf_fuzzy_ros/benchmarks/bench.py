@@ -19,16 +19,14 @@ and on what code it was measured.
 """
 
 import argparse
-from datetime import datetime, timezone
 import json
 import os
-import platform
 import statistics
-import subprocess
 import sys
 import time
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, equation_step, TrackingController
+from cnf_fuzzy_ros.evaluation.provenance import load_average, machine_block
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.params.schema import robot_file, SOURCE_ROOT, UR5E_URDF
 from cnf_fuzzy_ros.sim.simulation import simulate
@@ -152,48 +150,6 @@ def bench_ur5e(quick=False):
                'ur5e_run_real_time_factor': min(v['real_time_factor'] for v in runs),
                'ur5e_run_duration_s': duration}
     return block, summary
-
-
-def git_commit(directory=None):
-    """Return the commit of the package's checkout (``+dirty`` if modified), or None."""
-    directory = directory or os.path.dirname(os.path.abspath(__file__))
-    try:
-        head = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=directory, capture_output=True,
-                              text=True, timeout=10)
-        if head.returncode != 0:
-            return None
-        status = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                                cwd=directory, capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.TimeoutExpired):
-        return None
-    dirty = '+dirty' if status.returncode == 0 and status.stdout.strip() else ''
-    return head.stdout.strip() + dirty
-
-
-def load_average():
-    """Return the 1, 5 and 15 min load averages, rounded."""
-    return [round(v, 2) for v in os.getloadavg()]
-
-
-def processor():
-    """Return the CPU model name from /proc/cpuinfo, else what the platform module says."""
-    try:
-        with open('/proc/cpuinfo', encoding='utf-8') as stream:
-            for line in stream:
-                if line.startswith('model name'):
-                    return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def machine_block():
-    """Return where and on what code the benchmark runs (load average at start only)."""
-    return {'platform': platform.platform(), 'processor': processor(),
-            'python': platform.python_version(),
-            'cpus': os.cpu_count(), 'load_average_start': load_average(),
-            'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
-            'git_commit': git_commit()}
 
 
 def out_problem(path):

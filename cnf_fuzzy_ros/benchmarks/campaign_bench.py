@@ -23,9 +23,10 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.benchmarks.bench import load_average, machine_block, out_problem
+from cnf_fuzzy_ros.benchmarks.bench import out_problem
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
+from cnf_fuzzy_ros.evaluation.provenance import load_average, machine_block
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.sim.batch_simulation import run_batch
 from cnf_fuzzy_ros.sim.simulation import simulate

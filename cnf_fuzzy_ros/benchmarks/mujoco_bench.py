@@ -23,7 +23,7 @@ Prints one JSON document (medians; both engines measured in the same run):
 * ``with_f``: the same comparison with F (no Coulomb term) on the paper arm and the
   UR5e, and the paper scenario (cnf_af2, all of F) on both engines (with_f_agreement).
 
-``machine`` is benchmarks.bench.machine_block() (platform, processor, commit),
+``machine`` is evaluation.provenance.machine_block() (platform, processor, commit),
 ``command`` the command line, ``targets`` the goals and ``met`` which were met.
 """
 
@@ -36,7 +36,8 @@ import statistics
 import sys
 import time
 
-from cnf_fuzzy_ros.benchmarks.bench import machine_block, out_problem
+from cnf_fuzzy_ros.benchmarks.bench import out_problem
+from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.params.schema import robot_file, SOURCE_ROOT

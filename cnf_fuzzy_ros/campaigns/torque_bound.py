@@ -18,7 +18,7 @@ the error bounds with that torque budget exists on this arm, from this start.  I
 achievable point (an upper bound of the least torque the start needs), not a proof of a
 floor: a better-timed motion may need less.  The runs use the paper's arm, friction,
 torque limit, reference and initial state unchanged (sim.plant.ArmPlant with the
-config's model and F, sim.reference.Reference, evaluation.metrics.compute_metrics).
+config's model and F, model.reference.Reference, evaluation.metrics.compute_metrics).
 
     python -m cnf_fuzzy_ros.campaigns.torque_bound --json docs/tuning_torque_bound/witness.json
 """

@@ -95,7 +95,7 @@ CHATTERING_DEFAULT = Tolerance(
     'leaves room for another processor')
 
 #: Keys whose values measure the machine, not the code: never compared.
-MACHINE_KEYS = frozenset({'wall_time_s'})
+MACHINE_KEYS = frozenset({'wall_time_s', 'provenance'})
 
 _ACTIVITY_KEYS = ('accel_saturation_fraction', 'torque_limit_fraction')
 

@@ -11,6 +11,7 @@ written as 0 (the schema's rule) and the header says so.
 
 import math
 
+from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.model.identification import DRIVE
 import numpy as np
 
@@ -104,8 +105,8 @@ def report_document(result, command, bag, urdf, torque_source, out):
     """Return the JSON report: every estimate with its standard error, cond and residual."""
     values, clipped = written_values(result)
     document = {
-        'command': command, 'bag': bag, 'urdf': urdf, 'parameter_file': out,
-        'torque_source': torque_source, 'joints': list(result.joints),
+        'command': command, 'machine': machine_block(), 'bag': bag, 'urdf': urdf,
+        'parameter_file': out, 'torque_source': torque_source, 'joints': list(result.joints),
         'samples': result.samples, 'dt': result.dt, 'window_samples': result.window,
         'max_condition': result.max_condition,
         'condition_number': _finite(result.condition),

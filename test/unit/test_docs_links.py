@@ -128,7 +128,7 @@ def test_readme_points_to_the_paper_summary_and_the_errata():
 
 
 CORE_MODULES = ('model.manipulator', 'model.uncertainty', 'control.cnf_law', 'control.fuzzy',
-                'control.controllers', 'sim.reference', 'sim.plant', 'sim.simulation',
+                'control.controllers', 'model.reference', 'sim.plant', 'sim.simulation',
                 'evaluation.claims', 'evaluation.metrics', 'params.schema')
 CODE_SPAN = re.compile(r'`([^`\n]+)`')
 
