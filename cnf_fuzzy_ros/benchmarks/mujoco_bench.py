@@ -10,7 +10,8 @@ Prints one JSON document (medians; both engines measured in the same run):
 * ``plant_step_us``: one plant step (1 ms, one substep) on the UR5e of
   config/robots/ur5e.urdf held near its initial position, with the any-arm F and
   without F, for plant.engine mujoco (sim/mujoco_plant.py) and rk4 (sim/plant.py);
-  the median over rounds of the mean step time of a round.
+  the median over rounds of the mean step time of a round; ``mj_step_alone``, MuJoCo's
+  own ``mj_step`` on the same model and data (no F), the floor of the mujoco step.
 * ``offline_ur5e``: simulate() of cnf_af2 on the UR5e for simulation.duration (20 s),
   wall time of the loop and its real-time factor (simulated / wall), each engine.
 * ``lockstep_ur5e`` (``--ros``): the UR5e lockstep run over DDS of
@@ -79,6 +80,39 @@ def bench_plant_step(engine, with_f, steps=2000, rounds=7):
             begin = time.perf_counter()
             for _ in range(steps):
                 step(hold, 1e-3)
+            means.append((time.perf_counter() - begin) / steps * 1e6)
+    finally:
+        if collecting:
+            gc.enable()
+    return {'us_median': round(statistics.median(means), 3),
+            'us_rounds': [round(m, 3) for m in means], 'steps_per_round': steps}
+
+
+def bench_mj_step(steps=2000, rounds=7):
+    """
+    Return the median step time [us] of MuJoCo's own ``mj_step`` on the plant's model.
+
+    The floor of the mujoco plant step: the same MjModel and MjData (RK4, one substep of
+    1 ms, no F), ctrl = G(q0), nothing of the plant's own (clamp, F, state read-back).
+    """
+    import mujoco
+    cfg = arm_config(**{'plant.engine': 'mujoco', **NO_F})
+    plant = plant_for(cfg, cfg.model, FrictionDisturbance.from_config(cfg, cfg.n_joints))
+    m, d = plant.mj_model, plant.mj_data
+    d.ctrl[:] = cfg.model.gravity(plant.state[:cfg.n_joints])
+    qpos, qvel = d.qpos.copy(), d.qvel.copy()
+    m.opt.timestep = 1e-3
+    mujoco.mj_step(m, d)
+    means = []
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            d.qpos[:], d.qvel[:], d.time = qpos, qvel, 0.0
+            step = mujoco.mj_step
+            begin = time.perf_counter()
+            for _ in range(steps):
+                step(m, d)
             means.append((time.perf_counter() - begin) / steps * 1e6)
     finally:
         if collecting:
@@ -211,6 +245,7 @@ def run(ros=False, quick=False):
         engine: {label: bench_plant_step(engine, with_f, steps, rounds)
                  for label, with_f in (('with_f', True), ('without_f', False))}
         for engine in ENGINES}
+    document['plant_step_us']['mujoco']['mj_step_alone'] = bench_mj_step(steps, rounds)
     document['offline_ur5e'] = {engine: bench_offline(engine, 1 if quick else 3)
                                 for engine in ENGINES}
     if ros:
@@ -222,6 +257,7 @@ def run(ros=False, quick=False):
     summary = {
         'mujoco_plant_step_us': step['mujoco']['with_f']['us_median'],
         'mujoco_plant_step_without_f_us': step['mujoco']['without_f']['us_median'],
+        'mujoco_mj_step_alone_us': step['mujoco']['mj_step_alone']['us_median'],
         'rk4_plant_step_us': step['rk4']['with_f']['us_median'],
         'rk4_plant_step_without_f_us': step['rk4']['without_f']['us_median'],
         'mujoco_offline_real_time_factor': offline['mujoco']['real_time_factor'],

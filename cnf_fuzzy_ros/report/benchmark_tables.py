@@ -2,8 +2,9 @@
 The benchmark tables of the docs pages, each rendered from a stored benchmark record.
 
 The performance table (docs/benchmarks/record.json, cnf_fuzzy_bench), its DDS rows, the
-batch simulator's throughput (docs/benchmarks/campaign_throughput.json) and the bag
-measurements of docs/bags.md; each is a renderer ``render(root) -> str`` of
+batch simulator's throughput (docs/benchmarks/campaign_throughput.json), the bag
+measurements of docs/bags.md and the MuJoCo plant's speed (docs/benchmarks/mujoco.json,
+benchmarks/mujoco_bench.py); each is a renderer ``render(root) -> str`` of
 report.generated_docs.
 """
 
@@ -203,4 +204,50 @@ def bag_measurement_table(root):
               f"{machine.get('date', 'undated')}, commit {machine.get('git_commit', '?')}, "
               f"{machine.get('cpus', '?')} CPUs, load average "
               f"{machine.get('load_average_start', '?')} at the start."]
+    return '\n'.join(lines) + '\n'
+
+
+def mujoco_speed_table(root):
+    """Render docs/mujoco.md's speed table from docs/benchmarks/mujoco.json (mujoco_bench)."""
+    record = load_json(root, 'docs/benchmarks/mujoco.json')
+    step, offline = record['plant_step_us'], record['offline_ur5e']
+    lockstep, targets = record.get('lockstep_ur5e', {}), record['targets']
+    met = record['summary']['met']
+
+    def us(engine, label):
+        entry = _get(step, engine, label)
+        return '-' if entry is None else (f"{entry['us_median']:.3f} "
+                                          f"({min(entry['us_rounds']):.3f}-"
+                                          f"{max(entry['us_rounds']):.3f})")
+
+    def verdict(name, goal):
+        return f"{goal} ({'met' if met.get(name) else 'not met'})" if name in met else goal
+    rows = [
+        ('plant step on the UR5e, with the any-arm F [µs]', us('mujoco', 'with_f'),
+         us('rk4', 'with_f'),
+         verdict('mujoco_plant_step_us', f"≤ {targets['mujoco_plant_step_us']:g}")),
+        ('plant step on the UR5e, without F [µs]', us('mujoco', 'without_f'),
+         us('rk4', 'without_f'), ''),
+        ("MuJoCo's own `mj_step` on the same model, no F [µs]", us('mujoco', 'mj_step_alone'),
+         '', 'the floor'),
+        ('offline UR5e 20 s, real-time factor', f"{offline['mujoco']['real_time_factor']:g}",
+         f"{offline['rk4']['real_time_factor']:g}",
+         verdict('mujoco_offline_real_time_factor',
+                 f"≥ {targets['mujoco_offline_real_time_factor']:g}")),
+    ]
+    if lockstep:
+        rows.append(('lockstep UR5e over DDS [steps/s]',
+                     f"{lockstep['mujoco']['steps_per_s']:g}",
+                     f"{lockstep['rk4']['steps_per_s']:g}",
+                     verdict('mujoco_lockstep_steps_per_s',
+                             f"≥ {targets['mujoco_lockstep_steps_per_s']:g}")))
+    machine = record['machine']
+    lines = ['| measurement (median, range of the rounds) | MuJoCo | rk4 plant | goal |',
+             '|---|---|---|---|']
+    lines += [f'| {name} | {a} | {b} | {goal} |' for name, a, b, goal in rows]
+    lines += ['', f"Record: `docs/benchmarks/mujoco.json` (`{record['command']}`), "
+              f"{machine.get('date', 'undated')}, commit {machine.get('git_commit', '?')}, "
+              f"{machine.get('processor', '?')}, {machine.get('cpus', '?')} CPUs, load "
+              f"average {machine.get('load_average_start', '?')} at the start and "
+              f"{machine.get('load_average_end', '?')} at the end."]
     return '\n'.join(lines) + '\n'

@@ -19,7 +19,7 @@ import re
 
 from cnf_fuzzy_ros.campaigns.torque_bound import BOUNDS as TUNER_TARGET
 from cnf_fuzzy_ros.report.benchmark_tables import bag_measurement_table, benchmark_table
-from cnf_fuzzy_ros.report.benchmark_tables import campaign_throughput_table
+from cnf_fuzzy_ros.report.benchmark_tables import campaign_throughput_table, mujoco_speed_table
 from cnf_fuzzy_ros.report.drive_study_report import drive_study_block
 from cnf_fuzzy_ros.report.result_tables import arm_structures_table, fault_table
 from cnf_fuzzy_ros.report.result_tables import montecarlo_table, offline_claims
@@ -83,6 +83,7 @@ DOC_BLOCKS = {
     },
     'docs/bags.md': {'bag_measurements': bag_measurement_table},
     'docs/drive_study.md': {'drive_study': drive_study_block},
+    'docs/mujoco.md': {'mujoco_speed': mujoco_speed_table},
 }
 
 #: Every block by name: name -> renderer(root), whichever document holds it.

@@ -20,6 +20,7 @@ import math
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
+from numba import njit
 import numpy as np
 
 
@@ -88,31 +89,31 @@ def friction_in_place(friction, n, out):
     """
     Return FrictionDisturbance.joint_torque (own-joint sgn) writing into ``out``.
 
-    The same F = sign (b qdot + f sgn(qdot)) + a sin(w t), each term in place and a zero
-    term left out (b is 0 here: the viscous term is MuJoCo's damping, split_viscous).
+    The same F = sign (b qdot + f sgn(qdot)) + a sin(w t) (model/uncertainty.py; b is 0
+    in the plant, whose viscous term is MuJoCo's damping, split_viscous): one call of the
+    compiled :func:`friction_disturbance`, as MujocoPlant.step runs once per substep.
     """
     viscous, coulomb = friction.signed_viscous.copy(), friction.signed_coulomb.copy()
-    amplitude, frequency = friction.amplitude.copy(), friction.w
-    term = np.empty(n)
-    multiply, sign, add, sin = np.multiply, np.sign, np.add, math.sin
-    with_viscous, with_coulomb = bool(np.any(viscous)), bool(np.any(coulomb))
+    amplitude, frequency, sin = friction.amplitude.copy(), friction.w, math.sin
 
     def joint_torque(t, q, qdot):
-        if with_viscous:
-            multiply(viscous, qdot, out=out)
-        else:
-            out[:] = 0.0
-        if with_coulomb:
-            multiply(coulomb, sign(qdot, out=term), out=term)
-            add(out, term, out=out)
-        multiply(amplitude, sin(frequency * t), out=term)
-        return add(out, term, out=out)
+        friction_disturbance(out, qdot, viscous, coulomb, amplitude, sin(frequency * t))
+        return out
+    return joint_torque
 
-    def coulomb_and_disturbance(t, q, qdot):       # the usual case, in four operations
-        multiply(coulomb, sign(qdot, out=term), out=out)
-        multiply(amplitude, sin(frequency * t), out=term)
-        return add(out, term, out=out)
-    return coulomb_and_disturbance if with_coulomb and not with_viscous else joint_torque
+
+@njit(cache=True, error_model='numpy')
+def friction_disturbance(out, qdot, viscous, coulomb, amplitude, disturbance):
+    """
+    Write Section 3.1's F_i = b_i qdot_i + f_i sgn(qdot_i) + a_i d (errata E2, E3) into ``out``.
+
+    ``viscous`` and ``coulomb`` carry errata E2's sign (sign * b, sign * f), ``disturbance``
+    is sin(w t); sgn 0 is 0 and sgn NaN is NaN, as numpy's sign.
+    """
+    for i in range(out.shape[0]):
+        v = qdot[i]
+        s = 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0 if v == 0.0 else v
+        out[i] = viscous[i] * v + coulomb[i] * s + amplitude[i] * disturbance
 
 
 def inverse_dynamics_of(model):

@@ -19,10 +19,12 @@ The paper's F (model/uncertainty.py) is a generalized force (sim/mujoco_forces.p
 viscous term is MuJoCo joint damping, the rest ``qfrc_applied``, held over each substep
 as the torque is held.
 
-One step (:meth:`MujocoPlant.step`): ArmPlant's clamp, ``ctrl`` = the clamped torque,
-then per substep ``qfrc_applied`` as above, ``mj_forward`` and the integrator
-(``mj_RungeKutta(m, d, 4)``, ``mj_Euler`` or ``mj_implicit``: what ``mj_step`` runs
-after its own ``mj_forward``), then ArmPlant's divergence check on the integer clock.
+One step (:meth:`MujocoPlant.step`): ArmPlant's clamp, ``ctrl`` = the clamped torque
+(a finite command is clamped by the motors' ctrlrange, which is the same min/max; a
+non-finite entry becomes 0 through ArmPlant.clamp first), then per substep
+``qfrc_applied`` as above, ``mj_forward`` and the integrator (``mj_RungeKutta(m, d,
+4)``, ``mj_Euler`` or ``mj_implicit``: what ``mj_step`` runs after its own
+``mj_forward``), then ArmPlant's divergence check on the integer clock.
 MuJoCo's auto-reset is off, so a diverging arm is reported, not restarted.
 
 What it reports.  ``applied`` is MuJoCo's ``actuator_force`` of the step, the force
@@ -65,6 +67,8 @@ from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged
 import numpy as np
 
 __all__ = ['Diverged', 'import_mujoco', 'MujocoPlant', 'plant_for', 'rk4_problems']
+
+INF = math.inf
 
 #: The drive, per joint: schema parameter -> MuJoCo joint attribute.
 DRIVE = {'plant.armature': 'armature', 'plant.damping': 'damping',
@@ -295,7 +299,6 @@ class MujocoPlant:
 
         Raises :class:`Diverged` if the state becomes non-finite or exceeds the bounds.
         """
-        tau = self.clamp(tau)
         m, d = self.mj_model, self.mj_data
         substeps = self.substeps
         if period != self.last_period:
@@ -303,7 +306,10 @@ class MujocoPlant:
             self._h = m.opt.timestep = period / substeps
         h = self._h
         qpos, qvel, qacc, qfrc, ctrl, motor = self._views
-        ctrl[:] = tau
+        if len(tau) == self.n_joints and -INF < sum(tau) < INF:
+            ctrl[:] = tau         # all finite: the motors' ctrlrange is ArmPlant's clamp
+        else:
+            ctrl[:] = self.clamp(tau)         # non-finite entries become 0, or ValueError
         start = self.time_ns / 1e9
         forward, integrate, force = self._forward, self._integrate, self._force
         arguments = self._integrate_arguments

@@ -275,6 +275,21 @@ def test_the_reported_effort_is_the_clamped_force_applied():
                                friction.joint_torque(0.001, state[:6], state[6:]), atol=1e-9)
 
 
+@pytest.mark.parametrize('command', [
+    (400.0, -400.0, 150.0, 28.000001, -30.0, 1e300),     # finite: the motors' ctrlrange
+    (1e308, 1e308, 0.0, 0.0, 0.0, 0.0),                  # sum overflows: ArmPlant.clamp
+    (-151.0, 149.999, -1e-300, -28.0, 5e-324, -1e10)])
+def test_a_finite_command_is_clamped_as_the_rk4_plant_clamps_it(command):
+    plant = mujoco_plant(config(UR5E))
+    plant.state = (0.1, -0.5, 0.3, 0.0, 0.2, 0.0) + (0.2,) * 6
+    plant.step(command, 0.001)
+    expected = tuple(min(limit, max(-limit, t)) for t, limit in zip(command, plant.torque_limit))
+    assert plant.applied == expected
+    np.testing.assert_array_equal(plant.mj_data.qfrc_actuator, expected)
+    with pytest.raises(ValueError, match='6 joints'):
+        plant.step(command[:5], 0.001)
+
+
 @pytest.mark.parametrize('integrator', ['rk4', 'euler', 'implicitfast'])
 def test_a_step_is_mujocos_mj_step_with_the_configured_integrator(integrator):
     cfg = config(UR5E, plant__mujoco_integrator=integrator, simulation__plant_substeps=2,
