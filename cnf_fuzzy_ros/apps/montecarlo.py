@@ -21,7 +21,7 @@ import time
 
 from cnf_fuzzy_ros.campaigns import montecarlo
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
-from cnf_fuzzy_ros.campaigns.scale_out import connect, format_progress
+from cnf_fuzzy_ros.campaigns.scale_out import connect, format_progress, Placement
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.report import montecarlo_report
@@ -147,8 +147,9 @@ def run(args, argv):
         print(f'{PROG}: {total} runs ({len(campaign.pairs)} controller/config pairs x '
               f'{campaign.runs}) on {where}', file=sys.stderr)
         start = time.perf_counter()
+        placement = Placement()
         by_pair = montecarlo.run_campaign(campaign, args.chunk_size, client,
-                                          _progress_printer())
+                                          _progress_printer(), placement)
         wall = time.perf_counter() - start
     finally:
         if client is not None:
@@ -156,6 +157,10 @@ def run(args, argv):
     document = {'campaign': campaign_header(args, argv, campaign, distribution_path),
                 'results': montecarlo.summarise(campaign, by_pair)}
     document['campaign']['wall_time_s'] = round(wall, 3)
+    document['campaign']['placement'] = placement.as_dict()
+    if placement.lost_workers:
+        print(f'{PROG}: lost worker(s) {", ".join(placement.lost_workers)} during the '
+              'campaign; Dask ran their chunks again elsewhere', file=sys.stderr)
     print(f'{PROG}: {total} runs in {wall:.1f} s ({1e3 * wall / total:.1f} ms per run)',
           file=sys.stderr)
     for result in document['results']:

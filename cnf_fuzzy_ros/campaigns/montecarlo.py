@@ -219,15 +219,15 @@ def run_chunk(campaign, chunk):
     return results
 
 
-def run_campaign(campaign, chunk_size=50, scheduler=None, progress=None):
+def run_campaign(campaign, chunk_size=50, scheduler=None, progress=None, placement=None):
     """
     Run every run of ``campaign``; returns {pair index: [run result, ...]} in run order.
 
-    ``scheduler`` / ``progress`` as campaigns.scale_out.map_runs.
+    ``scheduler`` / ``progress`` / ``placement`` as campaigns.scale_out.map_runs.
     """
     items = campaign.items()
     results = map_runs(functools.partial(run_chunk, campaign), items, chunk_size,
-                       scheduler=scheduler, progress=progress)
+                       scheduler=scheduler, progress=progress, placement=placement)
     by_pair = {p: [] for p in range(len(campaign.pairs))}
     for (pair, _), result in zip(items, results):
         by_pair[pair].append(result)

@@ -9,6 +9,11 @@ item.  It must be a pure function of its chunk (each run carries its own seed), 
 results are the same whatever the chunking, the number of workers or the order in which
 they finish; :func:`map_runs` returns them in item order.  On a cluster the function and
 its chunks are pickled (cloudpickle) to the workers, which must have this package.
+
+Where the chunks ran is recorded when a :class:`Placement` is given: the worker that
+returned each chunk, the workers the scheduler knew at the start and at the end, and
+those lost in between (a killed worker's chunks are run again by Dask on another one,
+with the same results, since a chunk is a pure function of its items).
 """
 
 import contextlib
@@ -112,7 +117,56 @@ def format_progress(done, total, eta):
     return f'runs {done}/{total} ({100.0 * done / max(total, 1):.0f} %), {when}'
 
 
-def map_runs(function, items, chunk_size, scheduler=None, progress=None, timeout=None):
+class Placement:
+    """
+    Where the chunks of one :func:`map_runs` call ran (its ``placement`` argument).
+
+    ``chunks``: one {'runs', 'worker'} per chunk in chunk order ('this process' without a
+    scheduler); ``workers_at_start`` / ``workers_at_end``: the scheduler's workers when
+    the call began and ended; ``lost_workers``: workers known at the start or that ran a
+    chunk, gone at the end.
+    """
+
+    IN_PROCESS = 'this process'
+
+    def __init__(self):
+        self.chunks, self.workers_at_start, self.workers_at_end = [], [], []
+
+    @property
+    def lost_workers(self):
+        """Return the workers that were there (or ran a chunk) and are gone at the end."""
+        seen = set(self.workers_at_start) | {c['worker'] for c in self.chunks}
+        seen.discard(self.IN_PROCESS)
+        return sorted(seen - set(self.workers_at_end))
+
+    def chunks_per_worker(self):
+        """Return {worker: number of chunks it returned}."""
+        counts = {}
+        for chunk in self.chunks:
+            counts[chunk['worker']] = counts.get(chunk['worker'], 0) + 1
+        return dict(sorted(counts.items()))
+
+    def as_dict(self):
+        """Return the record of the campaign JSON (``campaign.placement``)."""
+        return {'chunks_per_worker': self.chunks_per_worker(),
+                'workers_at_start': list(self.workers_at_start),
+                'workers_at_end': list(self.workers_at_end),
+                'lost_workers': self.lost_workers, 'chunks': list(self.chunks)}
+
+
+class _OnWorker:
+    """``function`` run as a task, returning (the worker's address, its results)."""
+
+    def __init__(self, function):
+        self.function = function
+
+    def __call__(self, chunk):
+        from distributed import get_worker
+        return get_worker().address, self.function(chunk)
+
+
+def map_runs(function, items, chunk_size, scheduler=None, progress=None, timeout=None,
+             placement=None):
     """
     Apply ``function(chunk) -> list`` to chunks of ``items``; return the results in item order.
 
@@ -120,32 +174,40 @@ def map_runs(function, items, chunk_size, scheduler=None, progress=None, timeout
     ('tcp://host:port') connects a client for this call (closed afterwards, raising
     :class:`SchedulerUnreachable` after ``timeout`` s, see :func:`connect`); a
     ``distributed.Client`` is used as it is.  ``progress(done, total, eta_s)`` is
-    called as chunks finish.
+    called as chunks finish.  ``placement``: a :class:`Placement` that gets where each
+    chunk ran.
     """
     chunks = chunks_of(items, chunk_size)
     clock = ProgressClock(sum(len(c) for c in chunks), progress)
+    placement = Placement() if placement is None else placement
     if scheduler is None:
         results = []
         for chunk in chunks:
             results.append(_checked(function(chunk), chunk))
+            placement.chunks.append({'runs': len(chunk), 'worker': Placement.IN_PROCESS})
             clock.advance(len(chunk))
         return [result for chunk_results in results for result in chunk_results]
     if isinstance(scheduler, str):
         client = connect(scheduler, timeout)
         try:
-            return _map_on_cluster(client, function, chunks, clock)
+            return _map_on_cluster(client, function, chunks, clock, placement)
         finally:
             client.close()
-    return _map_on_cluster(scheduler, function, chunks, clock)
+    return _map_on_cluster(scheduler, function, chunks, clock, placement)
 
 
-def _map_on_cluster(client, function, chunks, clock):
+def _workers(client):
+    return sorted(client.scheduler_info()['workers'])
+
+
+def _map_on_cluster(client, function, chunks, clock, placement):
     """Run every chunk as one task of ``client.map``; gather in chunk order."""
     from distributed import as_completed
+    placement.workers_at_start = _workers(client)
     # one key per chunk: two equal chunks stay two tasks (each counted by the progress)
     campaign = uuid.uuid4().hex
-    futures = client.map(function, chunks, key=[f'map_runs-{campaign}-{i}'
-                                                for i in range(len(chunks))])
+    futures = client.map(_OnWorker(function), chunks,
+                         key=[f'map_runs-{campaign}-{i}' for i in range(len(chunks))])
     size = {future.key: len(chunk) for future, chunk in zip(futures, chunks)}
     try:
         for future in as_completed(futures, loop=client.loop):
@@ -155,7 +217,10 @@ def _map_on_cluster(client, function, chunks, clock):
         results = client.gather(futures)
     finally:
         client.cancel(futures)
-    return [item for chunk, chunk_results in zip(chunks, results)
+    placement.workers_at_end = _workers(client)
+    placement.chunks.extend({'runs': len(chunk), 'worker': worker}
+                            for chunk, (worker, _) in zip(chunks, results))
+    return [item for chunk, (_, chunk_results) in zip(chunks, results)
             for item in _checked(chunk_results, chunk)]
 
 

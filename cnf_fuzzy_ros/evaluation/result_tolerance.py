@@ -94,8 +94,9 @@ CHATTERING_DEFAULT = Tolerance(
     rel=1e-6, abs=1e-9, why='one ulp moved no other quantity above 1e-12 relative; 1e-6 '
     'leaves room for another processor')
 
-#: Keys whose values measure the machine, not the code: never compared.
-MACHINE_KEYS = frozenset({'wall_time_s', 'provenance'})
+#: Keys whose values measure the machine, not the code (where a campaign's chunks ran
+#: included): never compared.
+MACHINE_KEYS = frozenset({'wall_time_s', 'provenance', 'placement'})
 
 _ACTIVITY_KEYS = ('accel_saturation_fraction', 'torque_limit_fraction')
 

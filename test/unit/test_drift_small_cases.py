@@ -171,7 +171,7 @@ def test_timing_small_case_reruns_to_its_counts_flags_and_table_rows(name, tmp_p
 #: The parts of a small case's record that say which case it is: they must be its full
 #: record's (the small case is of the same campaign or study, only smaller).
 SAME_CASE = {
-    'montecarlo': ('campaign', {'runs', 'chunk_size', 'command', 'wall_time_s'}),
+    'montecarlo': ('campaign', {'runs', 'chunk_size', 'command', 'wall_time_s', 'placement'}),
     'tuning': ('setup', {'startup_trials', 'batch_size'}),
 }
 
