@@ -24,6 +24,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- Numba: the compiled law and plant kernels, on every arm (control/, sim/) -->
   <exec_depend>python3-numba</exec_depend>
+  <!-- plotly: the interactive report pages (report/interactive_*.py); Debian and Ubuntu
+       package python3-plotly, the rosdep key of rosdistro rosdep/python.yaml -->
+  <exec_depend>python3-plotly</exec_depend>
   <!-- Pinocchio: an arm's model from its URDF (model/urdf_model.py) -->
   <exec_depend>pinocchio</exec_depend>
   <!-- Campaigns (tuning, Monte Carlo): Optuna, Dask distributed and cmaes (the tuner's

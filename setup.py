@@ -36,6 +36,8 @@ docs_requires = ['sphinx>=7.2', 'myst-parser>=3.0']
 
 test_requires = urdf_requires + campaign_requires + mujoco_requires + docs_requires + [
     'pytest>=8',
+    # the report pages driven in Debian's chromium (test/browser/; .ci/run installs it)
+    'playwright>=1.40',
     # ament linters (Jazzy versions) as used by the test_flake8/test_pep257 tests
     'ros-jazzy-ament-lint',
     'ros-jazzy-ament-flake8',
@@ -82,8 +84,9 @@ setup(
         'matplotlib>=3.7',
         'rosbags>=0.11',
         'PyYAML>=6.0',
-        # the compiled law and plant kernels (control/, sim/), with their on-disk cache
-        'numba>=0.59',
+        # the interactive report pages (report.html: report/interactive_*.py), plotly.js
+        # inlined so a page opens offline
+        'plotly>=5.20',
     ],
     extras_require={
         'ros': ros_requires,

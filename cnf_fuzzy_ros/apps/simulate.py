@@ -36,7 +36,10 @@ def parse_args(argv):
     parser.add_argument('--dt', type=float, help='control period [s] (default 0.001)')
     parser.add_argument('--json', metavar='PATH', help='write the metrics JSON here')
     parser.add_argument('--out', metavar='DIR',
-                        help='write time series (npz), figures (PNG) and report.md here')
+                        help='write time series (npz), figures (PNG), report.md and the '
+                        'interactive report.html here')
+    parser.add_argument('--no-html', action='store_true',
+                        help='with --out: leave report.html out (the committed docs/ reports)')
     parser.add_argument('--theta-horizon', type=float, default=200.0, metavar='SECONDS',
                         help='with --out: also run cnf_af1 and cnf_af2 this long to judge '
                         'whether theta stays bounded (0: skip; at least 100 to be judged; '
@@ -135,7 +138,7 @@ def run(args):
                          + (f'; arm: {args.urdf} ({", ".join(cfg.joints)})'
                             if args.urdf else '') + '; '
                          f'{entries[0]["metrics"]["duration"]:.3g} s at '
-                         f'{1.0 / (args.dt or cfg.dt):.0f} Hz.')
+                         f'{1.0 / (args.dt or cfg.dt):.0f} Hz.', html=not args.no_html)
     if path:
         print(f'report: {path}', file=sys.stderr)
     return 0, {'runs': entries}

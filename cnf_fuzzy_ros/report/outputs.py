@@ -1,10 +1,11 @@
-"""Run reports: the metrics JSON document, a Markdown report and time-series files."""
+"""Run reports: the metrics JSON document, a Markdown and an HTML report, time-series files."""
 
 import json
 import os
 
 from cnf_fuzzy_ros.evaluation.claims import claims_markdown, evaluate_claims
 from cnf_fuzzy_ros.report.figures import draw_figures, FIGURES
+from cnf_fuzzy_ros.report.interactive_run import REPORT_HTML, write_run_page
 from cnf_fuzzy_ros.report.markdown import cell
 import numpy as np
 
@@ -111,18 +112,20 @@ def write_json(document, path):
         stream.write('\n')
 
 
-def write_outputs(entries, runs, json_path, out_dir, torque_limit, title, preamble=''):
+def write_outputs(entries, runs, json_path, out_dir, torque_limit, title, preamble='',
+                  html=True):
     """
     Write what a CLI was asked for: the runs document, then the report.
 
     ``json_path`` gets ``{'runs': entries}`` and ``out_dir`` the report of
-    :func:`write_report`, each if given.  Returns the report's path, or None without ``out_dir``.
+    :func:`write_report` (``html``: with report.html), each if given.  Returns the
+    report's path, or None without ``out_dir``.
     """
     if json_path:
         write_json({'runs': entries}, json_path)
     if not out_dir:
         return None
-    return write_report(entries, runs, out_dir, torque_limit, title, preamble)
+    return write_report(entries, runs, out_dir, torque_limit, title, preamble, html)
 
 
 def write_series(label, series, out_dir):
@@ -132,9 +135,9 @@ def write_series(label, series, out_dir):
     return path
 
 
-def write_report(entries, runs, out_dir, torque_limit, title, preamble=''):
+def write_report(entries, runs, out_dir, torque_limit, title, preamble='', html=True):
     """
-    Figures, series, metrics.json and report.md in ``out_dir``.
+    Figures, series, metrics.json, report.md and (``html``) report.html in ``out_dir``.
 
     ``entries``: run entries of the JSON schema (with an optional 'label');
     ``runs``: matching (label, RunSeries, has_compensator).  Returns the report path.
@@ -158,6 +161,10 @@ def write_report(entries, runs, out_dir, torque_limit, title, preamble=''):
     else:
         lines += ['(The claims table needs runs of all four controllers.)', '']
     lines += ['## Figures', '']
+    if html:
+        write_run_page(entries, runs, out_dir, TABLE_METRICS, torque_limit, title, claims)
+        lines += [f'The same, to zoom and toggle in a browser: [{REPORT_HTML}]({REPORT_HTML}) '
+                  '(self-contained, opens offline).', '']
     for name in FIGURES:
         lines += [f'![{name}]({name}.png)', '']
     path = os.path.join(out_dir, 'report.md')

@@ -34,8 +34,13 @@ OFFLINE_REPORTS = (
 
 
 def offline_report_args(out_dir, arguments):
-    """Return the cnf_fuzzy_sim arguments that produce one committed offline report."""
-    return [*arguments, '--controller', 'all', '--out', out_dir]
+    """
+    Return the cnf_fuzzy_sim arguments that produce one committed offline report.
+
+    Without report.html: it holds plotly.js (megabytes per report); the series files are
+    left out too (regenerate_offline).
+    """
+    return [*arguments, '--controller', 'all', '--out', out_dir, '--no-html']
 
 
 def stamp(path, command):

@@ -20,7 +20,6 @@ import math
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
-from numba import njit
 import numpy as np
 
 
@@ -95,14 +94,25 @@ def friction_in_place(friction, n, out):
     """
     viscous, coulomb = friction.signed_viscous.copy(), friction.signed_coulomb.copy()
     amplitude, frequency, sin = friction.amplitude.copy(), friction.w, math.sin
+    kernel = compiled_friction_disturbance()
 
     def joint_torque(t, q, qdot):
-        friction_disturbance(out, qdot, viscous, coulomb, amplitude, sin(frequency * t))
+        kernel(out, qdot, viscous, coulomb, amplitude, sin(frequency * t))
         return out
     return joint_torque
 
 
-@njit(cache=True, error_model='numpy')
+_COMPILED = {}
+
+
+def compiled_friction_disturbance():
+    """Return :func:`friction_disturbance` compiled with Numba (imported on first use)."""
+    if not _COMPILED:
+        from numba import njit         # not at import: numba loads scipy, the CLIs start light
+        _COMPILED['kernel'] = njit(cache=True, error_model='numpy')(friction_disturbance)
+    return _COMPILED['kernel']
+
+
 def friction_disturbance(out, qdot, viscous, coulomb, amplitude, disturbance):
     """
     Write Section 3.1's F_i = b_i qdot_i + f_i sgn(qdot_i) + a_i d (errata E2, E3) into ``out``.
