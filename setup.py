@@ -64,7 +64,8 @@ setup(
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'),
-            sorted(glob(os.path.join('config', '*.yaml')))),
+            sorted(glob(os.path.join('config', '*.yaml'))
+                   + glob(os.path.join('config', '*.xml')))),
         (os.path.join('share', package_name, 'config', 'robots'),
             sorted(glob(os.path.join('config', 'robots', '*.urdf')))),
         (os.path.join('share', package_name, 'config', 'campaigns'),

@@ -24,6 +24,7 @@ import os
 import struct
 import sys
 
+from cnf_fuzzy_ros.params.parameter_files import shipped_file
 from cnf_fuzzy_ros.wire import topic_contract
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime
@@ -44,6 +45,33 @@ DEFAULT_TOPICS = (
     topic_contract.EFFORT_COMMANDS, topic_contract.CONTROLLER_INTERNALS,
     topic_contract.PLANT_UNCERTAINTY, topic_contract.CLOCK,
 )
+
+#: The Fast DDS XML profiles of the recorder's process (shipped under config/): 'udp',
+#: UDPv4 on the loopback only (the one the bringup uses), and 'shm_health', shared memory
+#: with a 30 s health-check timeout beside it (measured, not chosen: docs/bags.md).
+RECORDER_PROFILES = {'udp': 'fastdds_recorder_udp.xml',
+                     'shm_health': 'fastdds_recorder_shm_health.xml'}
+#: Fast DDS 2.x's variable for the XML profile file (Fast DDS 3 reads FASTDDS_...).
+PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+
+
+def recorder_environment(transport='udp'):
+    """
+    Return the variables the recorder's process gets over the run's environment.
+
+    A shared-memory port of Fast DDS is marked "not ok" by the watchdog of any process
+    that has it open once a listener waiting on it has not moved for
+    healthy_check_timeout_ms (1 s by default); later pushes to it are dropped and a
+    sender that opens it again replaces it, so a recorder stopped for over a second
+    would get nothing more.  With ``transport`` 'udp' (:data:`RECORDER_PROFILES`) its
+    participant has no shared-memory transport.  rmw_fastrtps sets shared memory and
+    UDP itself under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (and ignores the profile's
+    transports then), so the range is SYSTEM_DEFAULT and the profile keeps discovery
+    and data on 127.0.0.1 (interface allowlist, initial peer), as LOCALHOST would.
+    """
+    return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+            PROFILES_VARIABLE: shipped_file('config', RECORDER_PROFILES[transport])}
+
 
 #: custom_data keys naming the controller that ran and the joint order of the run.
 CONTROLLER_KEY = 'controller'

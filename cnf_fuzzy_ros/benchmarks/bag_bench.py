@@ -173,9 +173,12 @@ def main(argv=None):
     parser.add_argument('mode', nargs='?', default='bench', choices=('bench', 'publish'))
     parser.add_argument('--duration', type=float, default=10.0, help='seconds (default 10)')
     parser.add_argument('--rate', type=float, default=1000.0, help='Hz (default 1000)')
+    parser.add_argument('--payload', type=int, default=0,
+                        help='publish: doubles per /controller_internals message '
+                             "(default 0: the nodes' 25)")
     args = parser.parse_args(argv)
     if args.mode == 'publish':
-        print(json.dumps(publish_load(args.duration, args.rate)))
+        print(json.dumps(publish_load(args.duration, args.rate, payload=args.payload)))
     else:
         print(json.dumps(run(args.duration, args.rate), indent=2))
     return 0

@@ -8,7 +8,7 @@ by itself once the process that started it is gone (ros.environment.ParentWatch)
 bringup killed with SIGKILL leaves no node running.  ROS-free.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import os
 import signal
 import subprocess
@@ -29,10 +29,16 @@ KILL_GRACE_S = 5.0
 
 @dataclass
 class ProcessSpec:
-    """One process the bringup starts: a label and its command line."""
+    """
+    One process the bringup starts: a label, its command line, its own variables.
+
+    ``env``: variables set for this process only, over the run's environment (the
+    recorder's transport, bags.writer.recorder_environment).
+    """
 
     name: str
     argv: list
+    env: dict = field(default_factory=dict)
 
 
 def ros_value(value):
@@ -71,7 +77,8 @@ class NodeProcesses:
         for spec in self.specs:
             path = os.path.join(self.log_dir, f'{spec.name}.log')
             with open(path, 'wb') as log:
-                proc = subprocess.Popen(spec.argv, env=child_environment(self.env), stdout=log,
+                proc = subprocess.Popen(spec.argv, stdout=log,
+                                        env=child_environment({**self.env, **spec.env}),
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                         start_new_session=True)
             proc.spec, proc.log_path = spec, path

@@ -20,6 +20,7 @@ from cnf_fuzzy_ros.orchestration.node_processes import NodeProcesses
 from cnf_fuzzy_ros.orchestration.run_plan import extra_specs, node_specs
 from cnf_fuzzy_ros.orchestration.run_results import recorded_counts
 from cnf_fuzzy_ros.params.parameter_spec import CONTROLLER, PLANT, TRAJECTORY
+from cnf_fuzzy_ros.ros.loop_tuning import LoopTuning
 from cnf_fuzzy_ros.ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros.transport import executor_name, EXECUTOR_VARIABLE, make_executor
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, set_thread_priority, time_msg
@@ -160,6 +161,8 @@ def run_plant(controller, config, mode, duration, env, log_dir, peers='three', e
     context = rclpy.Context()
     rclpy.init(context=context)
     processes = NodeProcesses(specs, env, log_dir)
+    # the plant's loop takes the measures the environment names (ros.loop_tuning)
+    tuning = LoopTuning.from_environment(PLANT, env)
     try:
         probe = rclpy.create_node('ros_bench_probe', context=context)
         spinner = make_executor(context, executor)
@@ -192,8 +195,10 @@ def run_plant(controller, config, mode, duration, env, log_dir, peers='three', e
                                   QoSProfile(depth=1000,
                                              reliability=ReliabilityPolicy.RELIABLE))
         spinner.add_node(plant)
+        tuning.apply()
         while not plant.session.finished:
             spinner.spin_once(timeout_sec=0.1)
+            tuning.safe_point()
             if processes.exited() or time.monotonic() > deadline:
                 raise RuntimeError('a peer exited or the run did not finish; logs in '
                                    + log_dir)
@@ -203,6 +208,7 @@ def run_plant(controller, config, mode, duration, env, log_dir, peers='three', e
         while time.monotonic() < end:
             spinner.spin_once(timeout_sec=0.05)
     finally:
+        tuning.release()
         processes.stop()
         rclpy.try_shutdown(context=context)
         os.environ.pop(EXECUTOR_VARIABLE, None)
@@ -217,6 +223,8 @@ def run_plant(controller, config, mode, duration, env, log_dir, peers='three', e
     out = {
         'peers': peers, 'joints': list(plant.session.joints), 'executor': executor,
         'thread_priority': priority, 'sched_fifo': fifo, 'duration_s': duration,
+        'plant_gc': tuning.gc_mode, 'plant_gc_collections': tuning.collections,
+        'plant_cpus': None if tuning.cpus is None else sorted(tuning.cpus),
         'periods': periods_n, 'answered': stats['answered'], 'missed': stats['missed'],
         'rejected_commands': stats['rejected_commands'],
         'wall_s': round(finished_at - started_at, 3),

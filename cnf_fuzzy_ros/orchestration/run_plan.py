@@ -11,7 +11,7 @@ fails raises :class:`RunFailed`, one asked to stop :class:`RunInterrupted`.
 from dataclasses import dataclass
 import os
 
-from cnf_fuzzy_ros.bags.writer import recorder_command
+from cnf_fuzzy_ros.bags.writer import recorder_command, recorder_environment
 from cnf_fuzzy_ros.orchestration.node_processes import node_command, ProcessSpec, RECORDER
 from cnf_fuzzy_ros.orchestration.node_processes import ros_value
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError, CONTROLLER, PLANT, TRAJECTORY
@@ -87,13 +87,15 @@ def extra_specs(controller, bag_dir, joints=None):
     Return the specs of processes started alongside the three nodes of a run.
 
     The bag recorder, writing to ``bag_dir`` (None: --no-bag, nothing); ``joints`` (the
-    run's, in the controller's order) go into the bag's custom_data.
+    run's, in the controller's order) go into the bag's custom_data.  The recorder's
+    process runs on UDP only (bags.writer.recorder_environment; docs/bags.md says why).
     """
     if bag_dir is None:
         return []
     extra = ['-p', 'joints:=' + ros_value(list(joints))] if joints else []
     return [ProcessSpec(RECORDER, recorder_command(bag_dir, controller=controller,
-                                                   extra_ros_args=extra))]
+                                                   extra_ros_args=extra),
+                        recorder_environment('udp'))]
 
 
 class RunFailed(RuntimeError):

@@ -11,12 +11,13 @@ import time
 from cnf_fuzzy_ros.wire import topic_contract
 
 
-def publish_load(duration, rate, wait_for_subscribers=1, timeout=30.0):
+def publish_load(duration, rate, wait_for_subscribers=1, timeout=30.0, payload=0):
     """
     Publish every default topic at ``rate`` Hz for ``duration`` s; return the counts.
 
     The messages look like the nodes' (two joints, 25 internals entries with their
-    label).  Publishing starts once every topic has ``wait_for_subscribers``
+    label; ``payload`` > 0 doubles of internals instead, for larger messages).
+    Publishing starts once every topic has ``wait_for_subscribers``
     subscriptions and ends after every reliable publisher's messages are acknowledged.
     """
     import rclpy
@@ -49,10 +50,10 @@ def publish_load(duration, rate, wait_for_subscribers=1, timeout=30.0):
     reference = JointTrajectory(joint_names=['joint1', 'joint2'], points=[JointTrajectoryPoint(
         positions=[0.0, 0.0], velocities=[0.0, 0.0], accelerations=[0.0, 0.0])])
     command = Float64MultiArray(data=[0.0, 0.0])
-    internals = Float64MultiArray(data=[0.0] * len(topic_contract.INTERNALS_FIELDS))
+    size = payload if payload > 0 else len(topic_contract.INTERNALS_FIELDS)
+    internals = Float64MultiArray(data=[0.0] * size)
     internals.layout.dim = [MultiArrayDimension(
-        label=topic_contract.INTERNALS_LABEL, size=len(topic_contract.INTERNALS_FIELDS),
-        stride=len(topic_contract.INTERNALS_FIELDS))]
+        label=topic_contract.INTERNALS_LABEL, size=size, stride=size)]
     clock = Clock()
     ticks = int(round(duration * rate))
     period = 1.0 / rate

@@ -35,6 +35,7 @@ import sys
 from builtin_interfaces.msg import Time
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.ros.environment import ParentWatch
+from cnf_fuzzy_ros.ros.loop_tuning import LoopTuning
 from cnf_fuzzy_ros.ros.parameters import refuse_start
 from cnf_fuzzy_ros.safety.guarded_controller import THROTTLE_REJECTED
 from cnf_fuzzy_ros.wire.topic_contract import split_ns
@@ -227,7 +228,8 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
     process quietly.  An exception of ``failures`` raised by a callback (the recorder's
     OSError: disk full) ends the spin with one error line and status 1.
     A node started with environment.PARENT_PID_VARIABLE stops the same way once that
-    process is gone (environment.ParentWatch).
+    process is gone (environment.ParentWatch).  The loop takes the measures of
+    ros.loop_tuning (CNF_FUZZY_GC, CNF_FUZZY_CPU_AFFINITY) for ``node_name``.
     ``on_exit(node, executor)`` runs after the spin, before the node is destroyed; its
     result (None: 0) is the exit status.  After a second signal rclpy is already shut
     down (``node.context.ok()`` is False): on_exit may then only do local work, such as
@@ -237,6 +239,10 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
     exit status, for ``sys.exit(main())``.
     """
     stop = stop_requests()
+    try:
+        tuning = LoopTuning.from_environment(node_name)
+    except ValueError as error:
+        refuse_start(node_name, ConfigError([str(error)]))
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
@@ -254,12 +260,15 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
     runner.add_node(node)
     status = 0
     parent = ParentWatch.from_environment()
+    for line in tuning.apply():
+        node.get_logger().info(line)
     try:
         while node.context.ok() and not stop:
             if spin_once is None:
                 runner.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             else:
                 spin_once(node, runner)
+            tuning.safe_point()   # between callbacks (CNF_FUZZY_GC=freeze)
             if parent is not None and parent.gone():
                 # the bringup (or a test) that started this node died without stopping it
                 node.get_logger().warning(
@@ -277,6 +286,7 @@ def run_node(make_node, node_name, args=None, on_exit=None, executor=None, failu
         if node.context.ok():
             raise
     finally:
+        tuning.release()
         if on_exit is not None:
             status = on_exit(node, runner) or status
         runner.shutdown()

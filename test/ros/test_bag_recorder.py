@@ -9,8 +9,10 @@ import sys
 import textwrap
 import time
 
+from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
 from cnf_fuzzy_ros.bags.run_reading import open_bag, read_run
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command
+from cnf_fuzzy_ros.orchestration.run_plan import extra_specs
 import pytest
 from ros_isolation import in_process_node
 from rosbags.interfaces import QosReliability
@@ -100,51 +102,108 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
             assert offered.reliability == QosReliability.RELIABLE
 
 
-def test_a_stalled_recorder_reports_how_far_it_fell_behind(spawn, ros_env, tmp_path):
-    """
-    Stopped (SIGSTOP) for 1.5 s under 1 kHz load, it says so in its closing counts.
+SPIN = [sys.executable, '-c', 'while True: pass']
+STALL_S = 1.5
 
-    Not asserted: that the bag is complete.  Locally it was; in one fresh-clone CI run
-    on the loaded machine the recorder got nothing after the stop (245 of 8000 messages
-    per topic, its status no longer reached a new reader), a loss of the middleware's
-    delivery to a reader that stalled for over a second, not yet understood (the note
-    of the session that found it).  What is asserted holds either way: the counts it
-    reports are the bag's, and every topic shows the stall.
+
+def shared_memory_segments(pid):
+    """Return the Fast DDS shared-memory files that process ``pid`` has mapped."""
+    with open(f'/proc/{pid}/maps') as f:
+        return {line.split()[-1] for line in f if '/dev/shm/fastrtps_' in line}
+
+
+def stalled_recording(spawn, ros_env, bag, recorder_env):
     """
-    bag = tmp_path / 'stalled'
-    recorder = start_recorder(spawn, ros_env, bag)
-    load = subprocess.Popen([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bag_bench',
-                             'publish', '--duration', '8', '--rate', '1000'],
-                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    Record 8 s of 1 kHz load with a STALL_S SIGSTOP, both cores held by two spin loops.
+
+    Returns (the publisher's report, the recorder's exit code and log, the shared-memory
+    files it had mapped just before the stop).
+    """
+    spinners = [spawn(SPIN, env=ros_env) for _ in range(2)]
     try:
-        # stop it once the load is being recorded (not while the publisher waits for it);
-        # 8 s of load leave a slow machine time to report that before the load ends
-        recorder_status(lambda s: all(s.get(t, (0,))[0] > 0 for t in DEFAULT_TOPICS),
-                        timeout=60.0)
-        os.kill(recorder.pid, signal.SIGSTOP)
-        time.sleep(1.5)
-        os.kill(recorder.pid, signal.SIGCONT)
-        _, err = load.communicate(timeout=120)
+        proc = spawn(recorder_command(bag), env=recorder_env)
+        deadline = time.monotonic() + 60
+        while 'recording' not in spawn.read_log(proc):
+            assert proc.poll() is None, spawn.read_log(proc)
+            assert time.monotonic() < deadline, 'the recorder did not start'
+            time.sleep(0.05)
+        load = subprocess.Popen([sys.executable, '-m', 'cnf_fuzzy_ros.benchmarks.bag_bench',
+                                 'publish', '--duration', '8', '--rate', '1000'],
+                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        try:
+            # stop it once the load is being recorded (not while the publisher waits for
+            # it); 8 s of load leave a slow machine time to report that first
+            recorder_status(lambda s: all(s.get(t, (0,))[0] > 0 for t in DEFAULT_TOPICS),
+                            timeout=60.0)
+            segments = shared_memory_segments(proc.pid)
+            os.kill(proc.pid, signal.SIGSTOP)
+            time.sleep(STALL_S)
+            os.kill(proc.pid, signal.SIGCONT)
+            out, err = load.communicate(timeout=120)
+        finally:
+            os.kill(proc.pid, signal.SIGCONT)
+            if load.poll() is None:
+                load.kill()
+                load.wait()
     finally:
-        os.kill(recorder.pid, signal.SIGCONT)
-        if load.poll() is None:
-            load.kill()
-            load.wait()
+        for spinner in spinners:
+            spawn.stop(spinner, signal.SIGKILL)
+            spinner.wait(timeout=10)
     assert load.returncode == 0, err
     time.sleep(0.5)
-    code, log = stop(spawn, recorder)
+    code, log = stop(spawn, proc)
+    return json.loads(out.strip().splitlines()[-1]), code, log, segments
+
+
+@pytest.mark.parametrize('repeat', range(5))
+def test_a_stalled_recorder_loses_nothing_on_busy_cores(spawn, ros_env, tmp_path, repeat):
+    """
+    Stopped (SIGSTOP) 1.5 s under 1 kHz load, both cores busy: every message is in the bag.
+
+    The recorder runs as the bringup starts it (orchestration.run_plan.extra_specs:
+    bags.writer.recorder_environment, UDPv4 on the loopback only, docs/bags.md) and maps
+    no shared-memory segment, so no shared-memory health check can drop what is sent to
+    it.  It says in its closing counts how far it fell behind.  (In one fresh-clone CI
+    run a recorder on Fast DDS's default transports got 245 of 8000 messages per topic
+    after such a stop; the loss did not reproduce here, see
+    benchmarks/recorder_stall.py and docs/benchmarks/recorder_stall.json.)
+    """
+    (spec,) = extra_specs('cnf_af2', tmp_path / 'unused')
+    bag = tmp_path / 'stalled'
+    report, code, log, segments = stalled_recording(spawn, ros_env, bag,
+                                                    {**ros_env, **spec.env})
     assert code == 0, log
+    assert segments == set(), 'the recorder has a shared-memory transport: ' + str(segments)
+    assert report['all_acked'], report
+    assert report['published'] == dict.fromkeys(DEFAULT_TOPICS, 8000)
+    counts = bag_counts(report['published'], topic_tally(bag))
+    assert incomplete_lines(counts) == []
     counts = read_run(bag).counts
     for topic in DEFAULT_TOPICS:
         line = re.search(rf'^  {re.escape(topic)}: (\d+) \(peak lag ([\d.]+) ms, '
                          r'in the queue ([\d.]+) ms\)$', log, re.MULTILINE)
         assert line, log
         recorded, lag, queue = int(line[1]), float(line[2]), float(line[3])
-        assert recorded == counts[topic] > 0, log
+        assert recorded == counts[topic] == 8000, log
         # the messages published while it was stopped waited for it, the first ~1.5 s;
         # arrival comes after publish, so the wait in the reader is part of the lag
         assert lag >= 1000.0 and 0.0 <= queue <= lag, log
+
+
+def test_with_the_nodes_transports_the_recorder_maps_shared_memory(spawn, ros_env, tmp_path):
+    """
+    The case the setting removes: on the nodes' environment the recorder uses shared memory.
+
+    Shows that the segment check of the test above can fail.  Not asserted: a loss.  The
+    same stall with shared memory was complete here in every run measured
+    (docs/benchmarks/recorder_stall.json), so no test shows the loss without the fix.
+    """
+    report, code, log, segments = stalled_recording(spawn, ros_env, tmp_path / 'shm',
+                                                    ros_env)
+    assert code == 0, log
+    assert any('fastrtps_port' in s for s in segments), segments
+    assert report['all_acked'], report
 
 
 def test_stop_writes_what_was_queued_before_closing(spawn, ros_env, tmp_path):
