@@ -37,8 +37,8 @@ from cnf_fuzzy_ros.params.transport_rules import clock_decimation
 from cnf_fuzzy_ros.wire import topic_contract
 from rosbags.typesys import get_typestore
 
-__all__ = ['bag_counts', 'decimated_count', 'expected_counts', 'incomplete_lines', 'RunRates',
-           'topic_tally', 'topics_behind']
+__all__ = ['bag_counts', 'decimated_count', 'expected_counts', 'gap_text', 'incomplete_lines',
+           'RunRates', 'stamp_gaps', 'topic_tally', 'topics_behind']
 
 #: Published by the controller only when it stops: not there before the nodes stop.
 SHUTDOWN_MESSAGES = {topic_contract.EFFORT_COMMANDS: 1}
@@ -192,12 +192,13 @@ def topics_behind(progress, periods, steps, period_ns, rates=None, decimated_ste
     return behind
 
 
-def topic_tally(path):
+def topic_tally(path, stamps_of=None):
     """
     Return {topic: (messages, distinct stamps or None)} of the bag at ``path``.
 
     Reads every message's first bytes (no deserialization); stamps are counted on the
-    topics whose type starts with a stamp.  Raises BagError for an unreadable bag.
+    topics whose type starts with a stamp.  ``stamps_of`` (a dict), when given, gets
+    each stamped topic's set of stamps [ns].  Raises BagError for an unreadable bag.
     """
     typestore = get_typestore(TYPESTORE)
     tally = {}
@@ -218,8 +219,39 @@ def topic_tally(path):
                         entry[1].add(header_stamp_ns(raw))
             except Exception as error:  # ReaderError, struct.error, sqlite3 errors ...
                 raise BagError(f'{path} is corrupt: {error}') from None
+    if stamps_of is not None:
+        stamps_of.update({topic: stamps for topic, (_, stamps) in tally.items() if stamps})
     return {topic: (messages, len(stamps) if stamps else None)
             for topic, (messages, stamps) in tally.items()}
+
+
+def stamp_gaps(stamps, gap_factor=1.5):
+    """
+    Return (first, last, [(before, after), ...]) of a topic's stamps [ns], or None.
+
+    The step is the smallest difference between two stamps (the topic's period); a
+    difference over ``gap_factor`` steps is a gap: no message stamped strictly between
+    ``before`` and ``after``.  What is missing after ``last`` is the count's shortfall
+    less the gaps'.
+    """
+    ordered = sorted(stamps)
+    if not ordered:
+        return None
+    steps = [b - a for a, b in zip(ordered, ordered[1:]) if b > a]
+    step = min(steps) if steps else 0
+    gaps = [(a, b) for a, b in zip(ordered, ordered[1:]) if step and b - a > gap_factor * step]
+    return ordered[0], ordered[-1], gaps
+
+
+def gap_text(gaps, most=3):
+    """Return where a topic's recorded stamps stop and which spans they skip, in seconds."""
+    first, last, skipped = gaps
+    text = f'stamps t = {first / 1e9:.3f} .. {last / 1e9:.3f} s'
+    if skipped:
+        spans = ', '.join(f'{a / 1e9:.3f}-{b / 1e9:.3f} s' for a, b in skipped[:most])
+        more = f' and {len(skipped) - most} more' if len(skipped) > most else ''
+        text += f', none between {spans}{more}'
+    return text
 
 
 def bag_counts(expected, tally):
@@ -238,12 +270,14 @@ def bag_counts(expected, tally):
     return out
 
 
-def incomplete_lines(counts, recorder_peaks=None):
+def incomplete_lines(counts, recorder_peaks=None, stamps=None):
     """
     Return one line per topic with fewer recorded than expected messages.
 
     ``recorder_peaks`` ({topic: (peak lag, peak queue wait)}, the recorder's last
-    ~/status values in ms as text) adds where the recorder stood on that topic.
+    ~/status values in ms as text) adds where the recorder stood on that topic;
+    ``stamps`` ({topic: stamps [ns]}, topic_tally's ``stamps_of``) which stamps the bag
+    holds (:func:`gap_text`): where they stop and the spans they skip.
     """
     lines = []
     for topic, count in counts.items():
@@ -251,6 +285,9 @@ def incomplete_lines(counts, recorder_peaks=None):
         if missing > 0:
             line = f"{topic}: {count['recorded']} of {count['expected']} recorded " \
                    f'({missing} missing)'
+            gaps = stamp_gaps((stamps or {}).get(topic, ()))
+            if gaps is not None:
+                line += '; ' + gap_text(gaps)
             lag, queue = (recorder_peaks or {}).get(topic, ('', ''))
             if lag or queue:
                 line += (f"; the recorder's peak lag {lag or '-'} ms, "

@@ -36,11 +36,11 @@ import tempfile
 import time
 
 from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
-from cnf_fuzzy_ros.bags.recording import RECORDER_STATUS
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, PROFILES_VARIABLE, recorder_command
 from cnf_fuzzy_ros.bags.writer import recorder_environment
 from cnf_fuzzy_ros.orchestration.node_processes import signal_group
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
+import yaml
 
 SPIN = [sys.executable, '-c', 'while True: pass']
 VARIANTS = ('shm_default', 'udp', 'shm_health_30s', 'shm_health_100ms')
@@ -133,35 +133,27 @@ def replaced_ports(before):
     return sorted(out)
 
 
-def wait_recording(timeout):
-    """Wait until the recorder's ~/status shows a message of every default topic."""
-    import rclpy
-    from cnf_fuzzy_ros.ros.transport import STATUS_QOS
-    from diagnostic_msgs.msg import DiagnosticArray
-    seen = {}
+def wait_recording(bag, timeout):
+    """
+    Wait until the recorder's flushed bag holds a message of every default topic.
 
-    def on_status(msg):
-        for entry in msg.status:
-            fields = {kv.key: kv.value for kv in entry.values}
-            seen[entry.name] = int(fields.get('messages', '0'))
-
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
-        node = rclpy.create_node('stall_bench_status', context=context)
-        node.create_subscription(DiagnosticArray, RECORDER_STATUS, on_status, STATUS_QOS)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        deadline = time.monotonic() + timeout
-        while not all(seen.get(t, 0) > 0 for t in DEFAULT_TOPICS):
-            if time.monotonic() > deadline:
-                return False
-            executor.spin_once(timeout_sec=0.05)
-        executor.shutdown()
-        node.destroy_node()
-        return True
-    finally:
-        rclpy.try_shutdown(context=context)
+    Read from the bag's metadata.yaml, which each flush rewrites to describe exactly the
+    flushed data (bags.writer.BagWriter.flush).  Returns whether it did within ``timeout``.
+    """
+    path = os.path.join(bag, 'metadata.yaml')
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with open(path, encoding='utf-8') as stream:
+                info = yaml.safe_load(stream)['rosbag2_bagfile_information']
+            counts = {t['topic_metadata']['name']: t['message_count']
+                      for t in info['topics_with_message_count']}
+            if all(counts.get(topic, 0) > 0 for topic in DEFAULT_TOPICS):
+                return True
+        except (OSError, KeyError, TypeError, yaml.YAMLError):
+            pass
+        time.sleep(0.05)
+    return False
 
 
 def stop_process(proc, sig=signal.SIGINT, timeout=30):
@@ -197,7 +189,7 @@ def stalled_run(variant, stall, scratch, env, rate=1000.0, after=3.0, payload=0,
     record = {'variant': variant, 'stall_s': stall, 'rate_hz': rate, 'publish_s': duration,
               'payload_doubles': payload, 'busy_loops': busy}
     try:
-        if not wait_recording(60.0):
+        if not wait_recording(bag, 60.0):
             record['error'] = 'the recorder recorded nothing within 60 s'
             return record
         before = shared_memory_maps(recorder.pid)
@@ -222,13 +214,15 @@ def stalled_run(variant, stall, scratch, env, rate=1000.0, after=3.0, payload=0,
         record['error'] = err[-2000:]
         return record
     report = json.loads(out.strip().splitlines()[-1])
-    counts = bag_counts(report['published'], topic_tally(bag))
+    stamps = {}
+    counts = bag_counts(report['published'], topic_tally(bag, stamps))
+    missing = incomplete_lines(counts, stamps=stamps)
     record.update({
         'all_acked': report['all_acked'],
         'published': report['published'],
         'recorded': {topic: c['recorded'] for topic, c in counts.items()},
-        'missing': incomplete_lines(counts),
-        'complete': not incomplete_lines(counts),
+        'missing': missing,
+        'complete': not missing,
         'shm_segments_mapped': len(before),
         'shm_segments_before': sorted(os.path.basename(p) for p in before),
         'shm_ports_listening': sorted(os.path.basename(p) for p in listening),
@@ -261,7 +255,6 @@ def summarize(runs):
 def run(variants=VARIANTS, stalls=(1.5, 3.0, 5.0), repeats=3, payloads=(0,), rate=1000.0):
     """Run every (repeat, stall, payload, variant), interleaved; return the JSON record."""
     env = ros_environment(default_domain_id=180 + os.getpid() % 50)
-    os.environ.update(env)   # this process reads the recorder's ~/status on that domain
     runs = []
     with tempfile.TemporaryDirectory(prefix='recorder_stall_') as scratch:
         for repeat in range(repeats):

@@ -9,6 +9,7 @@ last messages; :func:`recorded_counts` counts a bag's messages against what the 
 sent, as the benchmarks do too.
 """
 
+import os
 import time
 
 from cnf_fuzzy_ros.bags.completeness import bag_counts, expected_counts, incomplete_lines
@@ -93,14 +94,28 @@ def recorded_counts(bag_dir, periods, steps, rates=None, decimated_steps=None,
 
     Counted from the closed bag against bags.completeness.expected_counts at the run's
     ``rates``; an unreadable bag gives no counts and one line saying why.  The lines
-    quote ``recorder_peaks`` (the recorder's last peak lag and queue wait per topic).
+    quote ``recorder_peaks`` (the recorder's last peak lag and queue wait per topic) and,
+    on stamped topics, where the recorded stamps stop and the spans they skip.
     """
+    stamps = {}
     try:
-        tally = topic_tally(bag_dir)
+        tally = topic_tally(bag_dir, stamps)
     except BagError as error:
         return None, [f'cannot count its messages: {error}']
     counts = bag_counts(expected_counts(periods, steps, rates, decimated_steps), tally)
-    return counts, incomplete_lines(counts, recorder_peaks)
+    return counts, incomplete_lines(counts, recorder_peaks, stamps)
+
+
+#: Written into an incomplete bag's directory (rosbag2 reads only the files its
+#: metadata lists): what the bag lacks, one line per topic, as the bringup prints it.
+INCOMPLETE_NOTE = 'incomplete.txt'
+
+
+def write_incomplete_note(bag_dir, lines):
+    """Write ``lines`` (recorded_counts') to the bag's INCOMPLETE_NOTE, if there are any."""
+    if lines and os.path.isdir(bag_dir):
+        with open(os.path.join(bag_dir, INCOMPLETE_NOTE), 'w', encoding='utf-8') as stream:
+            stream.write('This bag is incomplete:\n' + ''.join(f'{line}\n' for line in lines))
 
 
 def recorder_hears_all(monitor, rates, last_index):
@@ -154,6 +169,7 @@ def run_result(plan, controller, label, cfg, read, monitor, bag_dir, rates, dive
         for line in entry['bag_incomplete']:
             board.line(f'cnf_fuzzy_bringup: {label}: bag {bag_dir} is incomplete: '
                        + line)
+        write_incomplete_note(bag_dir, entry['bag_incomplete'])
     wall = (monitor.last_state_at or 0.0) - (monitor.first_state_at or 0.0)
     entry['transport'] = {'mode': plan.mode, 'domain_id': domain,
                           'states': len(monitor.states),
