@@ -12,6 +12,7 @@ import time
 from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
 from cnf_fuzzy_ros.bags.run_reading import open_bag, read_run
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command
+from cnf_fuzzy_ros.benchmarks.recorder_stall import own_ports, replaced_ports
 from cnf_fuzzy_ros.orchestration.run_plan import extra_specs
 import pytest
 from ros_isolation import in_process_node
@@ -112,12 +113,13 @@ def shared_memory_segments(pid):
         return {line.split()[-1] for line in f if '/dev/shm/fastrtps_' in line}
 
 
-def stalled_recording(spawn, ros_env, bag, recorder_env):
+def stalled_recording(spawn, ros_env, bag, recorder_env, stall=STALL_S):
     """
-    Record 8 s of 1 kHz load with a STALL_S SIGSTOP, both cores held by two spin loops.
+    Record 8 s of 1 kHz load with a ``stall`` s SIGSTOP, both cores held by two spin loops.
 
     Returns (the publisher's report, the recorder's exit code and log, the shared-memory
-    files it had mapped just before the stop).
+    files it had mapped just before the stop, the shared-memory ports it listened on
+    then that another file replaced by the end: benchmarks.recorder_stall).
     """
     spinners = [spawn(SPIN, env=ros_env) for _ in range(2)]
     try:
@@ -137,10 +139,13 @@ def stalled_recording(spawn, ros_env, bag, recorder_env):
             recorder_status(lambda s: all(s.get(t, (0,))[0] > 0 for t in DEFAULT_TOPICS),
                             timeout=60.0)
             segments = shared_memory_segments(proc.pid)
+            listening = own_ports(proc.pid)
             os.kill(proc.pid, signal.SIGSTOP)
-            time.sleep(STALL_S)
+            time.sleep(stall)
             os.kill(proc.pid, signal.SIGCONT)
             out, err = load.communicate(timeout=120)
+            time.sleep(1.0)
+            replaced = replaced_ports(listening)
         finally:
             os.kill(proc.pid, signal.SIGCONT)
             if load.poll() is None:
@@ -153,7 +158,7 @@ def stalled_recording(spawn, ros_env, bag, recorder_env):
     assert load.returncode == 0, err
     time.sleep(0.5)
     code, log = stop(spawn, proc)
-    return json.loads(out.strip().splitlines()[-1]), code, log, segments
+    return json.loads(out.strip().splitlines()[-1]), code, log, segments, replaced
 
 
 @pytest.mark.parametrize('repeat', range(5))
@@ -171,10 +176,11 @@ def test_a_stalled_recorder_loses_nothing_on_busy_cores(spawn, ros_env, tmp_path
     """
     (spec,) = extra_specs('cnf_af2', tmp_path / 'unused')
     bag = tmp_path / 'stalled'
-    report, code, log, segments = stalled_recording(spawn, ros_env, bag,
-                                                    {**ros_env, **spec.env})
+    report, code, log, segments, replaced = stalled_recording(spawn, ros_env, bag,
+                                                              {**ros_env, **spec.env})
     assert code == 0, log
     assert segments == set(), 'the recorder has a shared-memory transport: ' + str(segments)
+    assert replaced == []
     assert report['all_acked'], report
     assert report['published'] == dict.fromkeys(DEFAULT_TOPICS, 8000)
     counts = bag_counts(report['published'], topic_tally(bag))
@@ -191,18 +197,23 @@ def test_a_stalled_recorder_loses_nothing_on_busy_cores(spawn, ros_env, tmp_path
         assert lag >= 1000.0 and 0.0 <= queue <= lag, log
 
 
-def test_with_the_nodes_transports_the_recorder_maps_shared_memory(spawn, ros_env, tmp_path):
+def test_with_the_nodes_transports_a_stall_trips_the_shared_memory_health_check(
+        spawn, ros_env, tmp_path):
     """
-    The case the setting removes: on the nodes' environment the recorder uses shared memory.
+    The case the setting removes: the recorder on shared memory, stopped 5 s.
 
-    Shows that the segment check of the test above can fail.  Not asserted: a loss.  The
-    same stall with shared memory was complete here in every run measured
-    (docs/benchmarks/recorder_stall.json), so no test shows the loss without the fix.
+    Fast DDS's watchdog finds the port the stopped recorder listens on "not ok" and the
+    next process to open it replaces it (docs/bags.md, "Transport"): the precondition of
+    the CI loss, seen in every 5 s stall measured (docs/benchmarks/recorder_stall_5s.json).
+    It also shows that the segment and port checks of the test above can fail.  Not
+    asserted: a loss.  Fast DDS recovered in every such run with its default health check
+    (docs/benchmarks/recorder_stall*.json), so no test here shows the loss itself.
     """
-    report, code, log, segments = stalled_recording(spawn, ros_env, tmp_path / 'shm',
-                                                    ros_env)
+    report, code, log, segments, replaced = stalled_recording(
+        spawn, ros_env, tmp_path / 'shm', ros_env, stall=5.0)
     assert code == 0, log
     assert any('fastrtps_port' in s for s in segments), segments
+    assert replaced, 'no port the recorder listened on was replaced'
     assert report['all_acked'], report
 
 
