@@ -19,6 +19,7 @@ from cnf_fuzzy_ros.control import cnf_design
 from cnf_fuzzy_ros.model.robot_model import load_config
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.report.design_figures import draw_ellipsoids
+from cnf_fuzzy_ros.report.interactive_campaigns import design_page, write_page
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json
 
 
@@ -34,7 +35,8 @@ def parse_args(argv):
                         help='margin delta of c_delta, 0 < delta < 1 (default '
                         f'{cnf_design.DEFAULT_DELTA:g})')
     parser.add_argument('--json', metavar='PATH', help='write the design JSON here')
-    parser.add_argument('--out', metavar='DIR', help='draw the ellipsoid figures here')
+    parser.add_argument('--out', metavar='DIR',
+                        help='draw the ellipsoid figures here, and report.html')
     parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
                         help='override one parameter (YAML value)')
     return parser.parse_args(argv)
@@ -52,6 +54,7 @@ def run(args):
         write_json(document, args.json)
     if args.out:
         draw_ellipsoids(document, args.out)
+        write_page(design_page(document), args.out)
     return document
 
 

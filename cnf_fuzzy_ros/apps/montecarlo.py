@@ -25,6 +25,7 @@ from cnf_fuzzy_ros.campaigns.scale_out import connect, format_progress, Placemen
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.report import montecarlo_report
+from cnf_fuzzy_ros.report.interactive_campaigns import montecarlo_page, write_page
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json
 
 PROG = 'cnf_fuzzy_montecarlo'
@@ -178,7 +179,7 @@ def run(args, argv):
 
 
 def write_campaign_outputs(document, campaign, by_pair, out_dir):
-    """Write montecarlo.json, cases.json, the figures and report.md into ``out_dir``."""
+    """Write montecarlo.json, cases.json, the figures, report.md and report.html."""
     cases_path = os.path.join(out_dir, 'cases.json')
     prefix = f'{PROG} --replay {shlex.quote(cases_path)}'
     cases = montecarlo.worst_cases(campaign, by_pair, prefix)
@@ -187,6 +188,7 @@ def write_campaign_outputs(document, campaign, by_pair, out_dir):
     figures = montecarlo_report.draw_figures(document, by_pair, out_dir)
     with open(os.path.join(out_dir, 'report.md'), 'w', encoding='utf-8') as stream:
         stream.write(montecarlo_report.report_markdown(document, cases, figures))
+    write_page(montecarlo_page(document, by_pair, cases), out_dir)
 
 
 def replay(args):

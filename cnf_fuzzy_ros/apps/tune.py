@@ -33,6 +33,7 @@ from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.params.parameter_files import read_parameter_file, shipped_file
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.report import tuning_report
+from cnf_fuzzy_ros.report.interactive_campaigns import study_page, write_page
 from cnf_fuzzy_ros.report.outputs import output_problems
 
 PROG = 'cnf_fuzzy_tune'
@@ -253,6 +254,7 @@ def main(argv=None):
     with open(os.path.join(args.out, 'results.json'), 'w', encoding='utf-8') as stream:
         stream.write(tuning_results.dump_results(document))
     tuning_report.write_report(document, args.out)
+    write_page(study_page(document, study), args.out)
     best = tuning_selection.best_trial(setup, study)
     if best is None:
         print(f'{PROG}: no trial completed; no parameter file written', file=sys.stderr)
