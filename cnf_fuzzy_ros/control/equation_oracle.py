@@ -3,9 +3,10 @@ The numpy oracle of one control tick: the paper's equations composed, for tests 
 
 :func:`equation_step` evaluates Eq. (2), (4), (5), (9) and (10) (and the drive and the
 modifications of issue 20, item 4) from the array functions of cnf_law and fuzzy, as
-printed; TrackingController.step runs the compiled kernel of joint_space_kernels.py,
-and the tests hold one against the other.  The benchmark's naive reference simulation
-uses it too.
+printed, theta stepped by the exact solution over the tick (Eq. (D1),
+fuzzy.exact_adaptive_step); TrackingController.step runs the compiled kernel of
+joint_space_kernels.py, and the tests hold one against the other.  The benchmark's
+naive reference simulation uses it too.
 """
 
 from cnf_fuzzy_ros.control import cnf_law, fuzzy
@@ -58,20 +59,26 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt, memory=N
         else:
             xi = fuzzy.structure_basis(structure, x, ctrl.fuzzy_centers, ctrl.fuzzy_width)
         fhat = fuzzy.structure_output(structure, theta, xi)
-        rate = fuzzy.structure_rate(structure, ctrl.kind.adaptive_law, xi, v, theta,
-                                    np.linalg.norm(x), ctrl.gamma, ctrl.leakage_k1,
-                                    ctrl.leak_sign)
+        # Eq. (9)'s gamma xi v^T and Eq. (10)'s leakage rate, stepped exactly, Eq. (D1)
+        forcing = fuzzy.structure_rate(structure, 'gradient', xi, v, theta, 0.0, ctrl.gamma,
+                                       0.0)
+        leak_rate = np.zeros(n)
+        if ctrl.kind.adaptive_law == 'leakage':
+            leak_rate += ctrl.leak_sign * ctrl.leakage_k1 * ctrl.gamma * np.linalg.norm(x)
         if modified and memory.get('gamma_scale') is None:   # M_n,ii at the first tick
             memory['gamma_scale'] = (np.max(np.diag(m)) / np.diag(m) if ctrl.scaling_on
                                      else np.ones(n))
         if ctrl.scaling_on:     # gamma_i = gamma max_j M_jj / M_ii: Eq. (9) / (10) per joint
-            rate = rate * memory['gamma_scale'][None, :]
+            forcing = forcing * memory['gamma_scale'][None, :]
+            leak_rate = leak_rate * memory['gamma_scale']
+        stepped = fuzzy.exact_adaptive_step(theta, forcing, leak_rate, dt)
         if ctrl.dead_zone_on:
             error = _equation_model_error(ctrl, memory, qdot, m, h, dt)
             adapting = np.abs(error) > ctrl.dead_zone_vec
-            theta_next = fuzzy.dead_zone_step(theta, rate, adapting, ctrl.relaxation_rate, dt)
+            theta_next = fuzzy.dead_zone_step(theta, stepped, adapting, ctrl.relaxation_rate,
+                                              dt)
         else:
-            theta_next = theta + dt * rate
+            theta_next = stepped
         if ctrl.projection_on:
             if memory.get('bounds') is None:      # the box in rad/s^2: B_i / M_n,ii at the start
                 torque = ctrl.projection_vec

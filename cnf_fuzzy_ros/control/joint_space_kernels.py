@@ -17,8 +17,11 @@ control/equation_oracle.py's equation_step, built from the numpy functions of cn
 and fuzzy that follow the paper.
 
 * :func:`control_law`: Eq. (2) / (5) with the fuzzy term of Eq. (4) and the adaptive laws
-  Eq. (9) / (10) (sign per errata E4), for ``fuzzy.structure`` paper (E7) or per_joint
-  (E12), given M(q) and C qdot + G (the nominal model's, with its drive, model/drive.py).
+  Eq. (9) / (10) (sign per errata E4), theta stepped by their exact solution over the
+  tick (Eq. (D1), adaptation_kernels.exact_step_factors: a contraction for every
+  accepted gain, docs/errata.md "Digital implementation"), for ``fuzzy.structure``
+  paper (E7) or per_joint (E12), given M(q) and C qdot + G (the nominal model's, with
+  its drive, model/drive.py).
   Beyond the paper, off by default (issue 20, item 4, docs/drive_and_adaptation.md): the
   dead zone on the model error with relaxation inside it, and the projection of theta
   onto a box per joint (control/adaptation_kernels.py).
@@ -29,9 +32,10 @@ and fuzzy that follow the paper.
 import math
 
 from cnf_fuzzy_ros.control.adaptation_kernels import (  # noqa: F401 (the law's constants)
-    model_error_update, MODIFY_DEAD_ZONE, MODIFY_PROJECTION, MODIFY_SCALING, ROBUST_ADAPTING,
-    ROBUST_BIAS, ROBUST_BOUND, ROBUST_DEAD_ZONE, ROBUST_ERROR, ROBUST_GAMMA, ROBUST_INERTIA,
-    ROBUST_QDOT, ROBUST_ROWS, ROBUST_STATUS, ROBUST_TAU, ROBUST_TORQUE_BOUND, robust_update)
+    exact_step_factors, model_error_update, MODIFY_DEAD_ZONE, MODIFY_PROJECTION, MODIFY_SCALING,
+    ROBUST_ADAPTING, ROBUST_BIAS, ROBUST_BOUND, ROBUST_DEAD_ZONE, ROBUST_ERROR, ROBUST_GAMMA,
+    ROBUST_INERTIA, ROBUST_QDOT, ROBUST_ROWS, ROBUST_STATUS, ROBUST_TAU, ROBUST_TORQUE_BOUND,
+    robust_update)
 from cnf_fuzzy_ros.model.arm_kernels import paper_arm_terms_of, store_terms
 from numba import njit
 import numpy as np
@@ -73,8 +77,11 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
     ``out`` (:func:`out_size`) receives e, edot (2n), v, fhat, M fhat, rho, sat_h flags, tau,
     torque-limit flags (n each) and ||theta||_F, then holds the scratch.  ``robust`` is the
     modifications' state (the ROBUST_* rows), read and written only when flags[3] is not
-    0: with flags[3] = 0 the tick is the paper's law, operation for operation.  A
-    non-finite torque is left in ``out`` for the caller to refuse.
+    0: with flags[3] = 0 the tick is the paper's law, operation for operation.  theta
+    takes the exact step of Eq. (9) / (10) over the tick with x held, Eq. (D1):
+    theta <- e^c theta + (e^c - 1) / c gamma dt xi v^T, c = sign dt k1 gamma ||x||
+    (law 1: c = 0, the Euler step exactly), then the E14 bound.  A non-finite torque is
+    left in ``out`` for the caller to refuse.
     """
     n = bias.shape[0]
     dt, gamma, k1, leak_sign, theta_max, width = (scalars[0], scalars[1], scalars[2],
@@ -156,24 +163,25 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
                 for j in range(sets):
                     for k in range(sets):
                         out[xi0 + (j * sets + k) * n + i] = pe[j] * pr[k]
-        keep = 1.0
-        if law == LAW_LEAKAGE:                                   # Eq. (10), sign per E4
+        leak = 0.0         # Eq. (10), sign per E4: c = sign dt k1 gamma ||x|| (0: Eq. (9))
+        if law == LAW_LEAKAGE:
             norm_x = 0.0
             for j in range(2 * n):
                 norm_x += out[j] * out[j]
-            keep += leak_sign * dt * k1 * gamma * math.sqrt(norm_x)
+            leak = leak_sign * dt * k1 * gamma * math.sqrt(norm_x)
         for i in range(n):
             total = 0.0
             for r in range(rules):
                 total += theta[r, i] * out[xi0 + r * n + i]
             out[f0 + i] = total * scale                          # fhat = theta^T xi
         if modify:                                               # issue 20, item 4
-            squares = robust_update(theta, out[xi0:w0].reshape((rules, n)), out[v0:f0], keep,
+            squares = robust_update(theta, out[xi0:w0].reshape((rules, n)), out[v0:f0], leak,
                                     gain, robust, modify, math.exp(-scalars[7] * dt))
         else:
             squares = 0.0
-            gain *= scale
-            for r in range(rules):                               # Eq. (9) / (10), Euler
+            keep, share = exact_step_factors(leak)
+            gain *= scale * share
+            for r in range(rules):                       # Eq. (9) / (10), exact (Eq. (D1))
                 for i in range(n):
                     xi = out[xi0 + r * n + i]
                     a, b = (out[v0 + i], xi) if folded else (xi, out[v0 + i])

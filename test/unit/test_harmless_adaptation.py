@@ -49,14 +49,17 @@ RNG = np.random.default_rng(4)
 #: the code of commit 0279fb0, before issue 20 items 2 and 4: the defaults reproduce them.
 # 'n_joint' is the paper arm stepped by TrackingController.step and ArmPlant.step: since the
 # one kernel (issue 22) it is simulate's digest (it was the forced n-joint path's order).
+# cnf_af2's digests are those of law 2's exact step, Eq. (D1) (issue 21, item 5: the Euler
+# step's were b52b023476a8d6c7, 77b89fd30be3335e and e4cdb705197c1288); law 1's and cnf's
+# did not move (c = 0: the Euler step to the bit).
 BEFORE = {
     'paper/cnf/simulate': '162d418ae1c48c27', 'paper/cnf/n_joint': '162d418ae1c48c27',
     'paper/af/simulate': '2625660421fe0687', 'paper/af/n_joint': '2625660421fe0687',
     'paper/cnf_af1/simulate': '581572ed7eba10a3', 'paper/cnf_af1/n_joint': '581572ed7eba10a3',
-    'paper/cnf_af2/simulate': 'b52b023476a8d6c7', 'paper/cnf_af2/n_joint': 'b52b023476a8d6c7',
-    'ur5e/cnf/simulate': '5824b62d852b2aa8', 'ur5e/cnf_af2/simulate': '77b89fd30be3335e',
+    'paper/cnf_af2/simulate': 'e405bb6cb4421eef', 'paper/cnf_af2/n_joint': 'e405bb6cb4421eef',
+    'ur5e/cnf/simulate': '5824b62d852b2aa8', 'ur5e/cnf_af2/simulate': 'fa9ddac41841f138',
     'ur5e_mujoco/cnf/simulate': '4acaed7637a1b9d2',
-    'ur5e_mujoco/cnf_af2/simulate': 'e4cdb705197c1288',
+    'ur5e_mujoco/cnf_af2/simulate': 'd57ef9f148b76b60',
 }
 
 
@@ -239,13 +242,17 @@ def test_scaling_gives_each_joint_gamma_times_its_inertia_ratio():
     state = RNG.uniform(-0.5, 0.5, 30).reshape(5, 6)
     inertia = np.diag(pinocchio.crba(reference, reference.createData(), state[0]))
     scaled = TrackingController.from_config(cfg, 'cnf_af2')
-    one = TrackingController.from_config(plain, 'cnf_af2')
-    before = scaled.theta
     scaled.step(*state, 1e-3)
-    one.step(*state, 1e-3)
-    expected = inertia.max() / inertia      # d(theta_i) scales with gamma_i (Eq. (10))
-    assert np.allclose(scaled.theta - before, (one.theta - before) * expected[None, :],
-                       rtol=1e-9, atol=1e-15)
+    factors = inertia.max() / inertia
+    assert factors.max() > 100.0          # s_i c beyond 1 on the light joints: not linear
+    # column i is the step of Eq. (10) (exact, Eq. (D1)) with gamma_i = s_i gamma: that of
+    # an unscaled controller whose one gamma is gamma_i
+    for i, factor in enumerate(factors):
+        one = TrackingController.from_config(make_config({
+            'model.source': 'urdf', 'model.urdf': UR5E, 'fuzzy.leakage_k1': 0.05,
+            'fuzzy.gamma': plain['fuzzy.gamma'] * factor}), 'cnf_af2')
+        one.step(*state, 1e-3)
+        assert np.allclose(scaled.theta[:, i], one.theta[:, i], rtol=1e-9, atol=1e-15), i
 
 
 @pytest.mark.parametrize('name', ['af', 'cnf_af1', 'cnf_af2'])
