@@ -12,14 +12,16 @@ SciPy's matrix exponential of the augmented linear system [theta; 1]' =
 import math
 import os
 
+from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
 from cnf_fuzzy_ros.control import fuzzy
 from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.model.reference import Reference
-from cnf_fuzzy_ros.model.robot_model import load_config
+from cnf_fuzzy_ros.model.robot_model import load_config, make_config
 from cnf_fuzzy_ros.params.checks import check_value
 from cnf_fuzzy_ros.params.schema import SPECS
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
+import optuna
 import pytest
 from scipy.linalg import expm
 
@@ -92,7 +94,7 @@ def _oracle(ctrl, theta, state, dt):
     """theta-hat after the tick by expm of the augmented system, then the E14 bound."""
     q, qdot, q_ref, qdot_ref, _ = (np.asarray(s, dtype=float) for s in state)
     x = np.concatenate([q - q_ref, qdot - qdot_ref])
-    v = ctrl.p[2:] @ x
+    v = ctrl.p[q.size:] @ x
     if ctrl.fuzzy_structure == 'paper':
         forcing = fuzzy.adaptive_law_gradient(
             fuzzy.paper_basis(x, ctrl.fuzzy_centers, ctrl.fuzzy_width), v, ctrl.gamma)
@@ -100,6 +102,8 @@ def _oracle(ctrl, theta, state, dt):
         forcing = fuzzy.per_joint_law_gradient(
             fuzzy.per_joint_basis(x, ctrl.fuzzy_centers, ctrl.fuzzy_width), v, ctrl.gamma)
     lam = ctrl.leak_sign * ctrl.leakage_k1 * ctrl.gamma * np.linalg.norm(x)
+    if ctrl.kind.adaptive_law == 'gradient':           # law 1, Eq. (9): no leakage
+        lam = 0.0
     rules = theta.shape[0]
     out, parts = np.empty_like(theta), np.zeros_like(theta)
     for i in range(theta.shape[1]):
@@ -223,3 +227,28 @@ def test_config_tuned_torque_limit_runs_with_a_factor_in_0_1_where_euler_was_neg
         euler.append(1.0 - dt * ctrl.leakage_k1 * ctrl.gamma * norm_x)
     assert math.isclose(euler[0], -0.27, abs_tol=0.005)       # what the old kernel did
     assert sum(e < 0.0 for e in euler) > 1
+
+
+@pytest.mark.parametrize('space', ['paper_arm', 'paper_arm_start', 'paper_arm_torque_limit',
+                                   'ur5e'])
+def test_the_tuner_proposes_only_gains_the_schema_accepts_and_each_contracts(space):
+    """cnf_fuzzy_tune's points (random trials of each committed space): accepted, contracting."""
+    searched = SearchSpace.from_yaml(os.path.join(ROOT, 'config', 'search_spaces',
+                                                  f'{space}.yaml'))
+    arm = ({'model.source': 'urdf', 'model.urdf': os.path.join(ROOT, 'config', 'robots',
+                                                               'ur5e.urdf')}
+           if space == 'ur5e' else {})
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=27))
+    rng = np.random.default_rng(27)
+    for _ in range(8):
+        trial = study.ask()
+        cfg = make_config({**arm, **searched.suggest(trial, 6 if space == 'ur5e' else 2)})
+        study.tell(trial, 0.0)
+        ctrl = TrackingController.from_config(cfg, warm_up=False)
+        n = ctrl.n_joints
+        state = [tuple(rng.uniform(-1.0, 1.0, n)) for _ in range(5)]
+        theta_a, theta_b = _theta_pair(rng, ctrl)
+        after_a, after_b = (_tick(ctrl, t, state, cfg.dt) for t in (theta_a, theta_b))
+        _, parts, factor, _ = _oracle(ctrl, theta_a, state, cfg.dt)
+        ratio, slack = _ratio(after_a, after_b, theta_a, theta_b, parts)
+        assert ratio <= factor * (1.0 + 1e-12) + slack and factor <= 1.0, cfg['fuzzy.gamma']
