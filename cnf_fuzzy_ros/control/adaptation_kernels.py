@@ -7,8 +7,8 @@ the inertia.  control/joint_space_kernels.py's control_law calls them when its
 ``flags[3]`` (:data:`MODIFY_DEAD_ZONE`, ...) is not 0; their state is the law's
 ``robust`` array (the ROBUST_* rows).  The oracle is control/equation_oracle.py's
 equation_step with fuzzy.py's model_error_sample, filter_model_error, dead_zone_step and
-project_box.  :func:`exact_step_factors` is the exact step of Eq. (10) over one tick
-(Eq. (D1), docs/errata.md "Digital implementation"), shared with control_law.
+project_box.  theta's step is Eq. (D1) (docs/errata.md, "Digital implementation"):
+the leakage of Eq. (10) stepped exactly, e^c, as in control_law.
 """
 
 import math
@@ -105,36 +105,15 @@ def model_error_update(inputs, inertia, bias, robust, dt, time_constant):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def exact_step_factors(leak):
-    """
-    Return (keep, share) of the exact step of Eq. (10) over one tick, Eq. (D1).
-
-    With x, xi and v held over the tick (zero-order hold) Eq. (10) is the linear ODE
-    d(theta)/dt = gamma xi v^T + (c / dt) theta, whose exact solution after dt is
-
-        theta_{k+1} = keep theta_k + share dt gamma xi v^T,
-        keep = e^c,  share = (e^c - 1) / c  (1 at c = 0),                     (D1)
-
-    with ``leak`` c = sign dt k1 gamma ||x|| (sign -1 per errata E4; c = 0 is Eq. (9),
-    keep = share = 1: the Euler step, exactly).  For the E4 sign c <= 0, so
-    0 < keep <= 1 for every dt, k1, gamma and ||x|| (docs/errata.md, "Digital
-    implementation"); Euler's 1 + c is the first-order part of e^c.  ``expm1`` keeps
-    share accurate for small |c|.
-    """
-    if leak == 0.0:
-        return 1.0, 1.0
-    return math.exp(leak), math.expm1(leak) / leak
-
-
-@njit(cache=True, inline='always', error_model='numpy')
 def robust_update(theta, xi, v, leak, gain, robust, modify, decay):
     """
-    Take theta's exact step of Eq. (9) / (10) (Eq. (D1)) with ``modify``'s changes.
+    Take theta's step of Eq. (9) / (10) (Eq. (D1)) with ``modify``'s changes.
 
-    Returns ||theta||^2.  Column i's step is the law's with gamma_i = s_i gamma
-    (MODIFY_SCALING; s_i = 1 otherwise): the leakage exponent s_i c (``leak`` = c, see
-    :func:`exact_step_factors`) and the gain s_i gain, the leakage of Eq. (10) being
-    proportional to gamma.  MODIFY_DEAD_ZONE: column i takes that step
+    Returns ||theta||^2.  Eq. (D1): theta <- e^c theta + gain xi v^T, ``leak`` = c =
+    sign dt k1 gamma ||x|| (0 for Eq. (9)), ``gain`` = gamma dt.  Column i's step is the
+    law's with gamma_i = s_i gamma (MODIFY_SCALING; s_i = 1 otherwise): the factor
+    e^(s_i c) and the gain s_i gain, the leakage of Eq. (10) being proportional to
+    gamma.  MODIFY_DEAD_ZONE: column i takes that step
     only while |f_i| > delta_i (the model error outside the dead zone); inside, it relaxes
     to 0: theta_i <- decay theta_i, decay = exp(-sigma dt), the exact step of
     d(theta_i)/dt = -sigma theta_i (fuzzy.relaxation_rate).  MODIFY_PROJECTION: then
@@ -148,8 +127,8 @@ def robust_update(theta, xi, v, leak, gain, robust, modify, decay):
             adapting = 1.0 if abs(robust[ROBUST_ERROR, i]) > robust[ROBUST_DEAD_ZONE, i] else 0.0
         robust[ROBUST_ADAPTING, i] = adapting
         scale = robust[ROBUST_GAMMA, i]
-        keep_i, share_i = exact_step_factors(scale * leak)
-        gain_i = scale * gain * share_i
+        keep_i = math.exp(scale * leak)
+        gain_i = scale * gain
         for r in range(rules):
             if adapting > 0.0:
                 theta[r, i] = keep_i * theta[r, i] + gain_i * xi[r, i] * v[i]

@@ -3,8 +3,8 @@ The numpy oracle of one control tick: the paper's equations composed, for tests 
 
 :func:`equation_step` evaluates Eq. (2), (4), (5), (9) and (10) (and the drive and the
 modifications of issue 20, item 4) from the array functions of cnf_law and fuzzy, as
-printed, theta stepped by the exact solution over the tick (Eq. (D1),
-fuzzy.exact_adaptive_step); TrackingController.step runs the compiled kernel of
+printed, theta stepped by Eq. (D1) (fuzzy.leakage_step: the leakage of Eq. (10)
+exactly); TrackingController.step runs the compiled kernel of
 joint_space_kernels.py, and the tests hold one against the other.  The benchmark's
 naive reference simulation uses it too.
 """
@@ -59,7 +59,7 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt, memory=N
         else:
             xi = fuzzy.structure_basis(structure, x, ctrl.fuzzy_centers, ctrl.fuzzy_width)
         fhat = fuzzy.structure_output(structure, theta, xi)
-        # Eq. (9)'s gamma xi v^T and Eq. (10)'s leakage rate, stepped exactly, Eq. (D1)
+        # Eq. (9)'s gamma xi v^T and Eq. (10)'s leakage rate, stepped by Eq. (D1)
         forcing = fuzzy.structure_rate(structure, 'gradient', xi, v, theta, 0.0, ctrl.gamma,
                                        0.0)
         leak_rate = np.zeros(n)
@@ -71,7 +71,7 @@ def equation_step(ctrl, theta, q, qdot, q_ref, qdot_ref, qddot_ref, dt, memory=N
         if ctrl.scaling_on:     # gamma_i = gamma max_j M_jj / M_ii: Eq. (9) / (10) per joint
             forcing = forcing * memory['gamma_scale'][None, :]
             leak_rate = leak_rate * memory['gamma_scale']
-        stepped = fuzzy.exact_adaptive_step(theta, forcing, leak_rate, dt)
+        stepped = fuzzy.leakage_step(theta, forcing, leak_rate, dt)
         if ctrl.dead_zone_on:
             error = _equation_model_error(ctrl, memory, qdot, m, h, dt)
             adapting = np.abs(error) > ctrl.dead_zone_vec

@@ -96,30 +96,23 @@ def adaptive_law_leakage(xi, v, theta, x_norm, gamma, k1, sign=-1.0):
             + sign * k1 * gamma * x_norm * np.asarray(theta, dtype=float))
 
 
-def exact_adaptive_step(theta, forcing, leak_rate, dt):
+def leakage_step(theta, forcing, leak_rate, dt):
     """
-    Return theta after one tick of Eq. (9) / (10) solved exactly with x held, Eq. (D1).
+    Return theta after one tick of Eq. (9) / (10) by Eq. (D1): the leakage exactly.
 
-    Over a tick x, xi(x) and v = B^T P x are held (zero-order hold), so column i of
-    Eq. (10) is the linear ODE d(theta_i)/dt = forcing_i + lambda_i theta_i, with
-    ``forcing`` = gamma xi (B^T P x)^T (Eq. (9), shape of theta) and ``leak_rate``
+        theta_i <- e^(lambda_i dt) theta_i + dt forcing_i                       (D1)
+
+    ``forcing`` = gamma xi (B^T P x)^T (Eq. (9), shape of theta) is stepped by Euler as
+    before; the leakage d(theta_i)/dt = lambda_i theta_i of Eq. (10), ``leak_rate``
     lambda_i = sign k1 gamma_i ||x|| (one per column, sign -1 per errata E4; 0 for law
-    1).  Its solution after ``dt`` is
-
-        theta_i <- e^(lambda_i dt) theta_i + (e^(lambda_i dt) - 1) / lambda_i forcing_i,
-
-    (the second factor dt at lambda_i = 0: the Euler step of Eq. (9)).  With the E4 sign
-    the factor e^(lambda_i dt) is in (0, 1] for any dt, k1, gamma and ||x||, where
-    explicit Euler's 1 + lambda_i dt turns negative once dt k1 gamma ||x|| > 1
-    (docs/errata.md, "Digital implementation").
+    1), by its exact flow over the tick.  With the E4 sign the factor e^(lambda_i dt) is
+    in (0, 1] for any dt, k1, gamma and ||x||, where explicit Euler's 1 + lambda_i dt
+    turns negative once dt k1 gamma ||x|| > 1 (docs/errata.md, "Digital
+    implementation").
     """
     theta = np.asarray(theta, dtype=float)
-    c = np.asarray(leak_rate, dtype=float) * dt
-    c = np.broadcast_to(c, theta.shape[-1:]).astype(float)
-    share = np.ones_like(c)
-    moving = c != 0.0
-    share[moving] = np.expm1(c[moving]) / c[moving]
-    return np.exp(c)[None, :] * theta + (dt * share)[None, :] * np.asarray(forcing, dtype=float)
+    c = np.broadcast_to(np.asarray(leak_rate, dtype=float) * dt, theta.shape[-1:])
+    return np.exp(c)[None, :] * theta + dt * np.asarray(forcing, dtype=float)
 
 
 def lyapunov_function(p, x, theta_tilde, gamma):
@@ -336,7 +329,7 @@ def dead_zone_step(theta, stepped, adapting, relaxation_rate, dt):
 
     Column i (joint i) with ``adapting[i]`` (its model error outside the dead zone)
     takes the law's step, ``stepped`` (Eq. (9) / (10) over the tick, Eq. (D1):
-    :func:`exact_adaptive_step`); any other relaxes to 0 by the exact step of
+    :func:`leakage_step`); any other relaxes to 0 by the exact step of
     d(theta_i)/dt = -sigma theta_i, theta_i exp(-sigma dt).
     """
     theta = np.asarray(theta, dtype=float)

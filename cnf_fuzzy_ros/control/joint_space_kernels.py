@@ -17,11 +17,10 @@ control/equation_oracle.py's equation_step, built from the numpy functions of cn
 and fuzzy that follow the paper.
 
 * :func:`control_law`: Eq. (2) / (5) with the fuzzy term of Eq. (4) and the adaptive laws
-  Eq. (9) / (10) (sign per errata E4), theta stepped by their exact solution over the
-  tick (Eq. (D1), adaptation_kernels.exact_step_factors: a contraction for every
-  accepted gain, docs/errata.md "Digital implementation"), for ``fuzzy.structure``
-  paper (E7) or per_joint (E12), given M(q) and C qdot + G (the nominal model's, with
-  its drive, model/drive.py).
+  Eq. (9) / (10) (sign per errata E4), theta stepped by Eq. (D1), the leakage of
+  Eq. (10) exactly (e^c, a contraction for every accepted gain, docs/errata.md "Digital
+  implementation"), for ``fuzzy.structure`` paper (E7) or per_joint (E12), given M(q)
+  and C qdot + G (the nominal model's, with its drive, model/drive.py).
   Beyond the paper, off by default (issue 20, item 4, docs/drive_and_adaptation.md): the
   dead zone on the model error with relaxation inside it, and the projection of theta
   onto a box per joint (control/adaptation_kernels.py).
@@ -32,10 +31,9 @@ and fuzzy that follow the paper.
 import math
 
 from cnf_fuzzy_ros.control.adaptation_kernels import (  # noqa: F401 (the law's constants)
-    exact_step_factors, model_error_update, MODIFY_DEAD_ZONE, MODIFY_PROJECTION, MODIFY_SCALING,
-    ROBUST_ADAPTING, ROBUST_BIAS, ROBUST_BOUND, ROBUST_DEAD_ZONE, ROBUST_ERROR, ROBUST_GAMMA,
-    ROBUST_INERTIA, ROBUST_QDOT, ROBUST_ROWS, ROBUST_STATUS, ROBUST_TAU, ROBUST_TORQUE_BOUND,
-    robust_update)
+    model_error_update, MODIFY_DEAD_ZONE, MODIFY_PROJECTION, MODIFY_SCALING, ROBUST_ADAPTING,
+    ROBUST_BIAS, ROBUST_BOUND, ROBUST_DEAD_ZONE, ROBUST_ERROR, ROBUST_GAMMA, ROBUST_INERTIA,
+    ROBUST_QDOT, ROBUST_ROWS, ROBUST_STATUS, ROBUST_TAU, ROBUST_TORQUE_BOUND, robust_update)
 from cnf_fuzzy_ros.model.arm_kernels import paper_arm_terms_of, store_terms
 from numba import njit
 import numpy as np
@@ -78,10 +76,10 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
     torque-limit flags (n each) and ||theta||_F, then holds the scratch.  ``robust`` is the
     modifications' state (the ROBUST_* rows), read and written only when flags[3] is not
     0: with flags[3] = 0 the tick is the paper's law, operation for operation.  theta
-    takes the exact step of Eq. (9) / (10) over the tick with x held, Eq. (D1):
-    theta <- e^c theta + (e^c - 1) / c gamma dt xi v^T, c = sign dt k1 gamma ||x||
-    (law 1: c = 0, the Euler step exactly), then the E14 bound.  A non-finite torque is
-    left in ``out`` for the caller to refuse.
+    takes the step of Eq. (9) / (10) of Eq. (D1): theta <- e^c theta + gamma dt xi v^T,
+    c = sign dt k1 gamma ||x|| (the leakage stepped exactly, the gradient term by
+    Euler; law 1: c = 0, e^0 = 1, the Euler step to the bit), then the E14 bound.  A
+    non-finite torque is left in ``out`` for the caller to refuse.
     """
     n = bias.shape[0]
     dt, gamma, k1, leak_sign, theta_max, width = (scalars[0], scalars[1], scalars[2],
@@ -179,9 +177,9 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
                                     gain, robust, modify, math.exp(-scalars[7] * dt))
         else:
             squares = 0.0
-            keep, share = exact_step_factors(leak)
-            gain *= scale * share
-            for r in range(rules):                       # Eq. (9) / (10), exact (Eq. (D1))
+            keep = math.exp(leak)                                # Eq. (D1)
+            gain *= scale
+            for r in range(rules):                               # Eq. (9) / (10)
                 for i in range(n):
                     xi = out[xi0 + r * n + i]
                     a, b = (out[v0 + i], xi) if folded else (xi, out[v0 + i])

@@ -4,9 +4,11 @@ Law 2's discrete update contracts for every accepted gain: Eq. (D1), issue 21 it
 The update map theta -> T(theta) of one tick is measured on the compiled kernel itself
 (TrackingController.step from two theta-hats at the same state), over gains drawn at
 random (seeded) from the schema's accepted ranges, for both fuzzy structures and the
-modifications of the adaptive law.  The oracle is not the kernel's closed form: it is
-SciPy's matrix exponential of the augmented linear system [theta; 1]' =
-[[lambda I, gamma xi v_i], [0, 0]] [theta; 1] over the tick, per column, with x held.
+modifications of the adaptive law.  The oracle is not the kernel's closed form: the
+leakage's flow over the tick is SciPy's matrix exponential of the linear system
+theta' = lambda theta (lambda = sign k1 gamma ||x||, x held), the gradient term
+gamma xi v^T added by Euler, as Eq. (D1) has it; xi and v from the numpy functions of
+fuzzy and the controller's P.
 """
 
 import math
@@ -91,7 +93,7 @@ def _tick(ctrl, theta, state, dt, warm=None):
 
 
 def _oracle(ctrl, theta, state, dt):
-    """theta-hat after the tick by expm of the augmented system, then the E14 bound."""
+    """theta-hat after the tick: expm of the leakage's system, Euler's forcing, E14."""
     q, qdot, q_ref, qdot_ref, _ = (np.asarray(s, dtype=float) for s in state)
     x = np.concatenate([q - q_ref, qdot - qdot_ref])
     v = ctrl.p[q.size:] @ x
@@ -106,13 +108,10 @@ def _oracle(ctrl, theta, state, dt):
         lam = 0.0
     rules = theta.shape[0]
     out, parts = np.empty_like(theta), np.zeros_like(theta)
+    flow = expm(lam * dt * np.eye(rules))      # the leakage's flow over the tick
     for i in range(theta.shape[1]):
-        system = np.zeros((rules + 1, rules + 1))
-        system[:rules, :rules] = lam * dt * np.eye(rules)
-        system[:rules, rules] = dt * forcing[:, i]
-        flow = expm(system)
-        out[:, i] = flow[:rules, :rules] @ theta[:, i] + flow[:rules, rules]
-        parts[:, i] = np.abs(flow[:rules, :rules] @ theta[:, i]) + np.abs(flow[:rules, rules])
+        out[:, i] = flow @ theta[:, i] + dt * forcing[:, i]
+        parts[:, i] = np.abs(flow @ theta[:, i]) + np.abs(dt * forcing[:, i])
     if not np.linalg.norm(out) <= ctrl.theta_max:
         out = np.clip(out, -ctrl.theta_max, ctrl.theta_max)
     return out, parts, math.exp(lam * dt), np.linalg.norm(x)

@@ -63,12 +63,11 @@ def test_controller_step_uses_law_2_with_errata_e4_sign():
         xi = fuzzy_basis(x, CENTERS, WIDTH)
         v = ctrl.p[2:4] @ x
         rate = adaptive_law_leakage(xi, v, theta0, np.linalg.norm(x), 20.0, 0.001, sign)
-        # the exact step, Eq. (D1), is Euler's to O(c^2): |e^c - 1 - c| |theta| plus
-        # |(e^c - 1) / c - 1| dt |gamma xi v^T|, each below c^2 and |c| there (|c| < 1e-4);
-        # the other sign's step is 2 |c| |theta| away, far outside
+        # Eq. (D1) is Euler's step but for the factor e^c in place of 1 + c: they differ
+        # by |e^c - 1 - c| |theta| < c^2 |theta| (|c| < 1e-4), plus round-off; the other
+        # sign's step is 2 |c| |theta| away, far outside
         c = 1e-3 * 0.001 * 20.0 * np.linalg.norm(x)
-        forcing = 1e-3 * adaptive_law_gradient(xi, v, 20.0)
-        bound = c * c * np.abs(theta0) + c * np.abs(forcing)
+        bound = c * c * np.abs(theta0) + 1e-15
         assert np.all(np.abs(ctrl.theta - (theta0 + 1e-3 * rate)) <= bound)
         assert np.all(np.abs(ctrl.theta - (theta0 + 1e-3 * rate))[theta0 != 0.0]
                       < np.abs(2.0 * c * theta0)[theta0 != 0.0] / 10.0)

@@ -49,17 +49,17 @@ RNG = np.random.default_rng(4)
 #: the code of commit 0279fb0, before issue 20 items 2 and 4: the defaults reproduce them.
 # 'n_joint' is the paper arm stepped by TrackingController.step and ArmPlant.step: since the
 # one kernel (issue 22) it is simulate's digest (it was the forced n-joint path's order).
-# cnf_af2's digests are those of law 2's exact step, Eq. (D1) (issue 21, item 5: the Euler
+# cnf_af2's digests are those of law 2's step by Eq. (D1) (issue 21, item 5: the Euler
 # step's were b52b023476a8d6c7, 77b89fd30be3335e and e4cdb705197c1288); law 1's and cnf's
 # did not move (c = 0: the Euler step to the bit).
 BEFORE = {
     'paper/cnf/simulate': '162d418ae1c48c27', 'paper/cnf/n_joint': '162d418ae1c48c27',
     'paper/af/simulate': '2625660421fe0687', 'paper/af/n_joint': '2625660421fe0687',
     'paper/cnf_af1/simulate': '581572ed7eba10a3', 'paper/cnf_af1/n_joint': '581572ed7eba10a3',
-    'paper/cnf_af2/simulate': 'e405bb6cb4421eef', 'paper/cnf_af2/n_joint': 'e405bb6cb4421eef',
-    'ur5e/cnf/simulate': '5824b62d852b2aa8', 'ur5e/cnf_af2/simulate': 'fa9ddac41841f138',
+    'paper/cnf_af2/simulate': '4c151ac420ef25aa', 'paper/cnf_af2/n_joint': '4c151ac420ef25aa',
+    'ur5e/cnf/simulate': '5824b62d852b2aa8', 'ur5e/cnf_af2/simulate': 'c2217e7737fea3ff',
     'ur5e_mujoco/cnf/simulate': '4acaed7637a1b9d2',
-    'ur5e_mujoco/cnf_af2/simulate': 'd57ef9f148b76b60',
+    'ur5e_mujoco/cnf_af2/simulate': '02d170ac23909856',
 }
 
 
@@ -245,7 +245,7 @@ def test_scaling_gives_each_joint_gamma_times_its_inertia_ratio():
     scaled.step(*state, 1e-3)
     factors = inertia.max() / inertia
     assert factors.max() > 100.0          # s_i c beyond 1 on the light joints: not linear
-    # column i is the step of Eq. (10) (exact, Eq. (D1)) with gamma_i = s_i gamma: that of
+    # column i is the step of Eq. (10) (by Eq. (D1)) with gamma_i = s_i gamma: that of
     # an unscaled controller whose one gamma is gamma_i
     for i, factor in enumerate(factors):
         one = TrackingController.from_config(make_config({
