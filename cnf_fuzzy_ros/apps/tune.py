@@ -101,7 +101,7 @@ def _terms(text, where):
     return terms
 
 
-def _model_errors(args):
+def _model_errors(args, n_joints):
     if args.model_errors is None and args.distribution is None:
         return None
     if args.model_errors is None or args.distribution is None:
@@ -114,7 +114,7 @@ def _model_errors(args):
         raise ConfigError(['--model-errors: campaigns.distributions is not available in '
                            'this installation']) from None
     distribution = ModelErrorDistribution.from_yaml(args.distribution)
-    return distribution.sample(args.seed, args.model_errors)
+    return distribution.sample(args.seed, args.model_errors, n_joints=n_joints)
 
 
 def build_setup(args):
@@ -178,7 +178,7 @@ def build_setup(args):
     setup = tuning_problem.TuningSetup(
         base_values=base_values, space=space, controller=controller, duration=duration,
         objectives=objectives, weights=weights, constraints=constraints,
-        model_errors=_model_errors(args), aggregate=args.aggregate, seed=args.seed,
+        model_errors=_model_errors(args, cfg.n_joints), aggregate=args.aggregate, seed=args.seed,
         batch_size=args.batch, population_size=args.population,
         startup_trials=args.startup_trials, n_joints=cfg.n_joints, sampler=args.sampler)
     # every sampled value must make a valid config: check the range ends on this arm now

@@ -107,13 +107,19 @@ def run_witness(cfg, alpha, fraction, duration=None):
     # the rows log 'at the budget' where a controller logs sat_h: ticks the clamp held
     metrics['budget_fraction'] = metrics['accel_saturation_fraction']
     entry = {'alpha': alpha, 'fraction': fraction, 'status': status}
-    entry.update({name: [None if v is None else float(f'{v:.6g}') for v in metrics[name]]
+    # unrounded: meets_bounds judges these values (rounded to 6 digits, a value just
+    # above a bound would pass), and the record keeps what was judged
+    entry.update({name: [None if v is None else float(v) for v in metrics[name]]
                   for name in KEPT})
     return entry
 
 
 def meets_bounds(entry):
-    """Tell whether a witness entry meets every bound of :data:`BOUNDS` on every joint."""
+    """
+    Tell whether a witness entry meets every bound of :data:`BOUNDS` on every joint.
+
+    The entry's values are the metrics unrounded (:func:`run_witness`).
+    """
     return entry['status'] == 'ok' and all(
         v is not None and v <= bound for name, bound in BOUNDS.items() for v in entry[name])
 

@@ -8,8 +8,9 @@ alone); :func:`parameter_file` the ROS 2 parameter file of a trial.
 
 from cnf_fuzzy_ros.campaigns.tuning_problem import METRICS
 from cnf_fuzzy_ros.campaigns.tuning_selection import best_overrides, best_trial, completed
-from cnf_fuzzy_ros.campaigns.tuning_selection import feasible, leaders, objective_values
-from cnf_fuzzy_ros.campaigns.tuning_selection import pareto_front
+from cnf_fuzzy_ros.campaigns.tuning_selection import feasible, leaders, margins, NEAR_TIE
+from cnf_fuzzy_ros.campaigns.tuning_selection import objective_values, pareto_front
+from cnf_fuzzy_ros.campaigns.tuning_selection import runner_up, smallest_margin
 from cnf_fuzzy_ros.params.parameter_files import parameter_file_text
 from cnf_fuzzy_ros.params.schema import defaults
 
@@ -161,6 +162,23 @@ def results_document(setup, study, info):
             'feasible': feasible(best), 'overrides': best_overrides(setup, best),
             'metrics': best.user_attrs.get('metrics'),
             'diverged_runs': best.user_attrs.get('diverged_runs'),
-            'constraints': best.user_attrs.get('constraints')},
+            'constraints': best.user_attrs.get('constraints'),
+            'margins': margins(setup, best)},
+        'selection': _selection(setup, study, best),
     }
     return document
+
+
+def _selection(setup, study, best):
+    """Return the rule that chose the best trial, and the runner-up with its margins."""
+    second = None if best is None else runner_up(setup, study)
+    rule = ('Pareto front, closest to the ideal point' if setup.multi_objective else
+            f'smallest objective; near-ties within {NEAR_TIE:g} of it (relative) broken by '
+            'the largest smallest relative margin 1 - value / bound over all bounds')
+    return {'rule': rule, 'near_tie': NEAR_TIE,
+            'best_smallest_margin': None if best is None or not setup.constraints
+            else smallest_margin(best),
+            'runner_up': None if second is None else {
+                'trial': second.number, 'values': objective_values(second),
+                'feasible': feasible(second), 'margins': margins(setup, second),
+                'smallest_margin': smallest_margin(second) if setup.constraints else None}}

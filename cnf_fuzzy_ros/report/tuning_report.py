@@ -152,8 +152,33 @@ def report_markdown(document):
         lines += [f'| `{k}` | {cell(v)} |' for k, v in best['overrides'].items()]
         lines += ['', '| metric (per joint) | value |', '|---|---|']
         lines += [f'| {k} | {cell(v)} |' for k, v in (best['metrics'] or {}).items()]
+        lines += _margin_lines(document)
     lines += ['', '![optimisation history](history.png)', '', '![trade-off](pareto.png)', '']
     return '\n'.join(lines)
+
+
+def _margin_lines(document):
+    """Return the lines of the selection rule and every bound's margin (chosen, runner-up)."""
+    selection, best = document.get('selection'), document['best']
+    if not selection:           # a results JSON written before the selection with margin
+        return []
+    lines = ['', f"Selection: {selection['rule']}.", '']
+    runner = selection['runner_up']
+    if not best.get('margins'):
+        return lines
+    head = f"| bound | margin, chosen: trial {best['trial']} |"
+    rule = '|---|---|'
+    if runner is not None:
+        head += f" margin, runner-up: trial {runner['trial']} |"
+        rule += '---|'
+    lines += ['Relative margin 1 - value / bound of the worst joint (unrounded, shown to '
+              '4 digits; below 0: the bound is missed).', '', head, rule]
+    for label, margin in best['margins'].items():
+        row = f'| `{label}` | {margin:.4g} |'
+        if runner is not None:
+            row += f" {runner['margins'][label]:.4g} |"
+        lines.append(row)
+    return lines
 
 
 def write_report(document, out_dir):
