@@ -7,7 +7,8 @@ the inertia.  control/joint_space_kernels.py's control_law calls them when its
 ``flags[3]`` (:data:`MODIFY_DEAD_ZONE`, ...) is not 0; their state is the law's
 ``robust`` array (the ROBUST_* rows).  The oracle is control/equation_oracle.py's
 equation_step with fuzzy.py's model_error_sample, filter_model_error, dead_zone_step and
-project_box.
+project_box.  theta's step is Eq. (D1) (docs/errata.md, "Digital implementation"):
+the leakage of Eq. (10) stepped exactly, e^c, as in control_law.
 """
 
 import math
@@ -104,13 +105,15 @@ def model_error_update(inputs, inertia, bias, robust, dt, time_constant):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def robust_update(theta, xi, v, keep, gain, robust, modify, decay):
+def robust_update(theta, xi, v, leak, gain, robust, modify, decay):
     """
-    Take theta's Euler step of Eq. (9) / (10) with ``modify``'s changes; return ||theta||^2.
+    Take theta's step of Eq. (9) / (10) (Eq. (D1)) with ``modify``'s changes.
 
-    Column i's step is the law's with gamma_i = s_i gamma (MODIFY_SCALING; s_i = 1
-    otherwise): keep_i = 1 + s_i (keep - 1) and gain_i = s_i gain, the leakage of
-    Eq. (10) being proportional to gamma.  MODIFY_DEAD_ZONE: column i takes that step
+    Returns ||theta||^2.  Eq. (D1): theta <- e^c theta + gain xi v^T, ``leak`` = c =
+    sign dt k1 gamma ||x|| (0 for Eq. (9)), ``gain`` = gamma dt.  Column i's step is the
+    law's with gamma_i = s_i gamma (MODIFY_SCALING; s_i = 1 otherwise): the factor
+    e^(s_i c) and the gain s_i gain, the leakage of Eq. (10) being proportional to
+    gamma.  MODIFY_DEAD_ZONE: column i takes that step
     only while |f_i| > delta_i (the model error outside the dead zone); inside, it relaxes
     to 0: theta_i <- decay theta_i, decay = exp(-sigma dt), the exact step of
     d(theta_i)/dt = -sigma theta_i (fuzzy.relaxation_rate).  MODIFY_PROJECTION: then
@@ -124,7 +127,7 @@ def robust_update(theta, xi, v, keep, gain, robust, modify, decay):
             adapting = 1.0 if abs(robust[ROBUST_ERROR, i]) > robust[ROBUST_DEAD_ZONE, i] else 0.0
         robust[ROBUST_ADAPTING, i] = adapting
         scale = robust[ROBUST_GAMMA, i]
-        keep_i = 1.0 + scale * (keep - 1.0)
+        keep_i = math.exp(scale * leak)
         gain_i = scale * gain
         for r in range(rules):
             if adapting > 0.0:

@@ -17,8 +17,10 @@ control/equation_oracle.py's equation_step, built from the numpy functions of cn
 and fuzzy that follow the paper.
 
 * :func:`control_law`: Eq. (2) / (5) with the fuzzy term of Eq. (4) and the adaptive laws
-  Eq. (9) / (10) (sign per errata E4), for ``fuzzy.structure`` paper (E7) or per_joint
-  (E12), given M(q) and C qdot + G (the nominal model's, with its drive, model/drive.py).
+  Eq. (9) / (10) (sign per errata E4), theta stepped by Eq. (D1), the leakage of
+  Eq. (10) exactly (e^c, a contraction for every accepted gain, docs/errata.md "Digital
+  implementation"), for ``fuzzy.structure`` paper (E7) or per_joint (E12), given M(q)
+  and C qdot + G (the nominal model's, with its drive, model/drive.py).
   Beyond the paper, off by default (issue 20, item 4, docs/drive_and_adaptation.md): the
   dead zone on the model error with relaxation inside it, and the projection of theta
   onto a box per joint (control/adaptation_kernels.py).
@@ -73,7 +75,10 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
     ``out`` (:func:`out_size`) receives e, edot (2n), v, fhat, M fhat, rho, sat_h flags, tau,
     torque-limit flags (n each) and ||theta||_F, then holds the scratch.  ``robust`` is the
     modifications' state (the ROBUST_* rows), read and written only when flags[3] is not
-    0: with flags[3] = 0 the tick is the paper's law, operation for operation.  A
+    0: with flags[3] = 0 the tick is the paper's law, operation for operation.  theta
+    takes the step of Eq. (9) / (10) of Eq. (D1): theta <- e^c theta + gamma dt xi v^T,
+    c = sign dt k1 gamma ||x|| (the leakage stepped exactly, the gradient term by
+    Euler; law 1: c = 0, e^0 = 1, the Euler step to the bit), then the E14 bound.  A
     non-finite torque is left in ``out`` for the caller to refuse.
     """
     n = bias.shape[0]
@@ -156,24 +161,25 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
                 for j in range(sets):
                     for k in range(sets):
                         out[xi0 + (j * sets + k) * n + i] = pe[j] * pr[k]
-        keep = 1.0
-        if law == LAW_LEAKAGE:                                   # Eq. (10), sign per E4
+        leak = 0.0         # Eq. (10), sign per E4: c = sign dt k1 gamma ||x|| (0: Eq. (9))
+        if law == LAW_LEAKAGE:
             norm_x = 0.0
             for j in range(2 * n):
                 norm_x += out[j] * out[j]
-            keep += leak_sign * dt * k1 * gamma * math.sqrt(norm_x)
+            leak = leak_sign * dt * k1 * gamma * math.sqrt(norm_x)
         for i in range(n):
             total = 0.0
             for r in range(rules):
                 total += theta[r, i] * out[xi0 + r * n + i]
             out[f0 + i] = total * scale                          # fhat = theta^T xi
         if modify:                                               # issue 20, item 4
-            squares = robust_update(theta, out[xi0:w0].reshape((rules, n)), out[v0:f0], keep,
+            squares = robust_update(theta, out[xi0:w0].reshape((rules, n)), out[v0:f0], leak,
                                     gain, robust, modify, math.exp(-scalars[7] * dt))
         else:
             squares = 0.0
+            keep = math.exp(leak)                                # Eq. (D1)
             gain *= scale
-            for r in range(rules):                               # Eq. (9) / (10), Euler
+            for r in range(rules):                               # Eq. (9) / (10)
                 for i in range(n):
                     xi = out[xi0 + r * n + i]
                     a, b = (out[v0 + i], xi) if folded else (xi, out[v0 + i])

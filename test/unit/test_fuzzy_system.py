@@ -61,9 +61,16 @@ def test_controller_step_uses_law_2_with_errata_e4_sign():
         ctrl.step(q, qdot, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 1e-3)
         x = np.array([*q, *qdot])
         xi = fuzzy_basis(x, CENTERS, WIDTH)
-        rate = adaptive_law_leakage(xi, ctrl.p[2:4] @ x, theta0, np.linalg.norm(x), 20.0,
-                                    0.001, sign)
-        assert np.allclose(ctrl.theta, theta0 + 1e-3 * rate, atol=1e-12)
+        v = ctrl.p[2:4] @ x
+        rate = adaptive_law_leakage(xi, v, theta0, np.linalg.norm(x), 20.0, 0.001, sign)
+        # Eq. (D1) is Euler's step but for the factor e^c in place of 1 + c: they differ
+        # by |e^c - 1 - c| |theta| < c^2 |theta| (|c| < 1e-4), plus round-off; the other
+        # sign's step is 2 |c| |theta| away, far outside
+        c = 1e-3 * 0.001 * 20.0 * np.linalg.norm(x)
+        bound = c * c * np.abs(theta0) + 1e-15
+        assert np.all(np.abs(ctrl.theta - (theta0 + 1e-3 * rate)) <= bound)
+        assert np.all(np.abs(ctrl.theta - (theta0 + 1e-3 * rate))[theta0 != 0.0]
+                      < np.abs(2.0 * c * theta0)[theta0 != 0.0] / 10.0)
 
 
 def test_leakage_term_shrinks_theta_only_with_the_corrected_sign():
