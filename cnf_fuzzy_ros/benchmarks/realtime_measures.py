@@ -37,6 +37,7 @@ import time
 
 from cnf_fuzzy_ros.benchmarks.ros_bench import bench_ping_pong, environment, FIFO_PRIORITY
 from cnf_fuzzy_ros.benchmarks.ros_bench import late_bound, run_plant
+from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.params.parameter_files import default_config
 from cnf_fuzzy_ros.ros.loop_tuning import AFFINITY_VARIABLE, GC_VARIABLE
 from cnf_fuzzy_ros.ros.transport import multiarray, set_thread_priority
@@ -143,7 +144,7 @@ def run(repeats=3, duration=20.0, names=tuple(MEASURES)):
                       file=sys.stderr, flush=True)
             rounds.append(entry)
     return {'command': 'python -m cnf_fuzzy_ros.benchmarks.realtime_measures ' +
-                       ' '.join(sys.argv[1:]),
+                       ' '.join(sys.argv[1:]), 'machine': machine_block(),
             'duration_s': duration, 'repeats': repeats, 'measures': names,
             'affinity': AFFINITY, 'fifo_priority': FIFO_PRIORITY,
             'sched_fifo_permitted': refused is None, 'sched_fifo_refused': refused,

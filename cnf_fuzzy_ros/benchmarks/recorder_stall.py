@@ -28,7 +28,6 @@ Variants (the nodes' own processes keep the LOCALHOST range in every one):
 import argparse
 import json
 import os
-import platform
 import signal
 import subprocess
 import sys
@@ -38,6 +37,7 @@ import time
 from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, PROFILES_VARIABLE, recorder_command
 from cnf_fuzzy_ros.bags.writer import recorder_environment
+from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.orchestration.node_processes import signal_group
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
 import yaml
@@ -272,7 +272,7 @@ def run(variants=VARIANTS, stalls=(1.5, 3.0, 5.0), repeats=3, payloads=(0,), rat
     return {'command': 'python -m cnf_fuzzy_ros.benchmarks.recorder_stall ' +
                        ' '.join(sys.argv[1:]),
             'ros_domain_id': int(env['ROS_DOMAIN_ID']), 'cpus': os.cpu_count(),
-            'machine': platform.processor() or platform.machine(),
+            'machine': machine_block(),
             'load_average_at_end': [round(v, 2) for v in os.getloadavg()],
             'summary': summarize(runs), 'runs': runs}
 
