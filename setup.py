@@ -111,6 +111,7 @@ setup(
             'trajectory_generator = cnf_fuzzy_ros.ros.trajectory_node:main',
             'cnf_controller = cnf_fuzzy_ros.ros.controller_node:main',
             'bag_recorder = cnf_fuzzy_ros.ros.recorder_node:main',
+            'cnf_fuzzy_lifecycle = cnf_fuzzy_ros.ros.lifecycle_client:main',
             'cnf_fuzzy_montecarlo = cnf_fuzzy_ros.apps.montecarlo:main',
             'cnf_fuzzy_tune = cnf_fuzzy_ros.apps.tune:main',
             'cnf_fuzzy_identify = cnf_fuzzy_ros.apps.identify:main',

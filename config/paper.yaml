@@ -180,6 +180,8 @@
       joint_limits: false
       # plant.engine mujoco: contacts between the URDF's <collision> geometries of links that are not parent and child (a mesh with a package:// path is dropped); false: no contacts; rule: any
       self_collision: false
+    # Configure and activate at start by itself (true), or wait unconfigured for the lifecycle transitions, as a ros2_control controller waits for its spawner (false; cnf_fuzzy_lifecycle or ros2 lifecycle set); rule: any
+    autostart: false
     watchdog:
       # Joint states or reference older than this switch to the safe output [s]; rule: > 0, finite
       timeout: 0.05

@@ -202,6 +202,8 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
         for j in range(n):
             total += inertia[i, j] * out[scratch + j]
         total += bias[i]
+        if total - total != 0.0:   # inf or NaN: never clamped to +-limit (callers raise)
+            total = math.nan
         limit = gains[5, i]
         out[s0 + i] = 0.0
         if total > limit:

@@ -164,6 +164,11 @@ RUN = (
                   'links that are not parent and child (a mesh with a package:// path is '
                   'dropped); false: no contacts', (PLANT, SIM), read_only=True),
     # Real-robot safety of the controller node (not in the paper)
+    ParameterSpec('autostart', False, '',
+                  'Configure and activate at start by itself (true), or wait unconfigured '
+                  'for the lifecycle transitions, as a ros2_control controller waits for its '
+                  'spawner (false; cnf_fuzzy_lifecycle or ros2 lifecycle set)', (CONTROLLER,),
+                  read_only=True),
     ParameterSpec('watchdog.timeout', 0.05, 's',
                   'Joint states or reference older than this switch to the safe output',
                   (CONTROLLER,), minimum=0.0, exclusive_minimum=True),

@@ -1,12 +1,17 @@
 """
-cnf_controller: one step of a controllers.TrackingController per joint state.
+cnf_controller: a managed node, one step of a controllers.TrackingController per joint state.
 
-Takes /joint_states and /joint_reference serialized (ros.raw_messages); publishes the
-torque on /effort_controller/commands, the step's internals on ~/internals and
-/diagnostics.  Between the messages: safety.controller_session.  The specification
-(topics, QoS, the URDF, the watchdog, theta-hat, shutdown) is docs/nodes.md.
+Lifecycle (rclpy.lifecycle, ros2_control's controller states): configure builds the
+model and loads theta, activate starts commanding (blended in from the safe output),
+deactivate sends the safe output once, acknowledged, cleanup and shutdown save theta;
+``autostart`` does configure and activate at start.  Takes /joint_states and
+/joint_reference serialized (ros.raw_messages); publishes the torque on
+/effort_controller/commands, the step's internals on ~/internals and /diagnostics.
+Between the messages: safety.controller_session; what goes out in each state:
+safety.lifecycle_outputs.  The specification is docs/nodes.md.
 
     python -m cnf_fuzzy_ros.ros.controller_node --ros-args --params-file config/paper.yaml
+    cnf_fuzzy_lifecycle /cnf_controller configure activate
 """
 
 import functools
@@ -14,22 +19,22 @@ import sys
 import time
 
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError, CONTROLLER
+from cnf_fuzzy_ros.ros.controller_lifecycle import ControllerLifecycle
 from cnf_fuzzy_ros.ros.parameters import SchemaParameters
 from cnf_fuzzy_ros.ros.raw_messages import joint_state_fields, reference_message
 from cnf_fuzzy_ros.ros.transport import apply_thread_priority, diagnostic_array, joint_states_qos
-from cnf_fuzzy_ros.ros.transport import log_line, multiarray
+from cnf_fuzzy_ros.ros.transport import log_line
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, QUIET, ROBOT_DESCRIPTION
 from cnf_fuzzy_ros.ros.transport import ROBOT_DESCRIPTION_QOS, run_node, STATE_QOS
 from cnf_fuzzy_ros.safety.controller_session import ControllerSession
 from cnf_fuzzy_ros.wire.joint_state_cdr import JointStateReader
-from cnf_fuzzy_ros.wire.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS, internals_fields
-from cnf_fuzzy_ros.wire.topic_contract import internals_label, JOINT_REFERENCE, JOINT_STATES
+from cnf_fuzzy_ros.wire.topic_contract import DIAGNOSTICS, EFFORT_COMMANDS
+from cnf_fuzzy_ros.wire.topic_contract import JOINT_REFERENCE, JOINT_STATES
 from cnf_fuzzy_ros.wire.trajectory_cdr import CdrError, WindowReader
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode
 from rclpy.qos import qos_policy_name_from_kind
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -40,11 +45,10 @@ from trajectory_msgs.msg import JointTrajectory
 #: plant may send the first state before a command from here could reach it.
 MATCH_POLL_PERIOD = 0.005
 DIAGNOSTICS_PERIOD = 1.0      # [s] also sent on every watchdog or model change
-SHUTDOWN_ACK_TIMEOUT = 0.5    # [s] for the zero-effort command to be acknowledged
 
 
-class ControllerNode(Node):
-    """Thin adapter: JointState + reference point -> GuardedController.step -> command."""
+class ControllerNode(ControllerLifecycle, LifecycleNode):
+    """Thin adapter: lifecycle + JointState + reference point -> GuardedController.step."""
 
     def __init__(self, **node_options):
         super().__init__(CONTROLLER, **node_options)
@@ -53,13 +57,15 @@ class ControllerNode(Node):
             unconfigured=lambda error: self.session.no_model(error),
             refused=lambda names, reason: self.session.refuse_parameters(names, reason))
         try:
-            cfg = self.parameters.declare()
+            self.parameters.declare()
         except ConfigError as error:
             # a URDF arm may get a (better) URDF later; anything else refuses the start
             if not (self.parameters.declared
                     and self.parameters.values['model.source'] == 'urdf'):
                 raise
-            cfg, missing = None, error
+            missing = error   # no model yet (a URDF to come): configure says why
+        else:
+            missing = None
         values = self.parameters.values
         apply_thread_priority(self, values['thread_priority'])
         self.report = functools.partial(log_line, self.get_logger())   # the core's lines
@@ -67,9 +73,10 @@ class ControllerNode(Node):
                                          lambda: self.parameters.values.get('joints'))
         self.window_reader, self.state_reader = WindowReader(), JointStateReader()
         self.command_matched = False     # the command publisher has reached a subscriber
-        self.command_publisher = self.create_publisher(
+        # lifecycle publishers: they send only while active (and the deactivate command)
+        self.command_publisher = self.create_lifecycle_publisher(
             Float64MultiArray, EFFORT_COMMANDS.lstrip('/'), PUBLISHER_QOS, event_callbacks=QUIET)
-        self.internals_publisher = self.create_publisher(
+        self.internals_publisher = self.create_lifecycle_publisher(
             Float64MultiArray, '~/internals', PUBLISHER_QOS, event_callbacks=QUIET)
         # absolute, as diagnostic_updater publishes it (reliable, keep last 10)
         self.diagnostics_publisher = self.create_publisher(
@@ -93,10 +100,10 @@ class ControllerNode(Node):
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics, clock=self.steady)
         self.config_timers = []
         self._make_timers(values)
-        if cfg is not None:
-            self._start(cfg)
-        else:
+        if missing is not None:
             self.session.no_model(missing)
+        if values['autostart']:
+            self.autostart(refuse=missing is None)
 
     def _make_timers(self, values):
         """(Re)create the watchdog timer and the theta save timer for these parameters."""
@@ -106,24 +113,17 @@ class ControllerNode(Node):
         self.config_timers = [self.create_timer(period, callback, clock=self.steady)
                               for period, callback in periods if period]   # 0: no saves
 
-    def _start(self, cfg):
-        """Build the core for the first valid model (ConfigError: an unusable theta file)."""
-        n = self.session.start(cfg).n_joints
-        self.command_msg = multiarray('joints', n)
-        self.internals_msg = multiarray(internals_label(n), len(internals_fields(n)))
-        self._make_timers(cfg)
-        self.publish_diagnostics()
-
     def _rebuild(self, cfg):
         """Take a new valid Config (a runtime change, or a URDF from the topic)."""
-        if self.session.core is None:
-            return self._start(cfg)
-        self.session.reconfigure(cfg)   # ValueError: refused
-        self._make_timers(cfg)
+        if self.session.core is not None:   # unconfigured: configure takes the values
+            self.session.reconfigure(cfg)   # ValueError: refused
+            self._make_timers(cfg)
 
     def on_robot_description(self, msg):
         """Take a URDF from the topic (ControllerSession.take_description)."""
         self.session.take_description(msg.data, self.parameters, ROBOT_DESCRIPTION)
+        if self.parameters.values['autostart'] and self.parameters.config is not None:
+            self.autostart()   # the URDF that was missing at start
 
     def on_match_poll(self):
         """Hold the first step until the command (and internals) publishers have matched."""
@@ -165,7 +165,7 @@ class ControllerNode(Node):
 
     def step_if_ready(self):
         """Publish the command (and internals) of the pending state once it can be computed."""
-        if not self.command_matched or self.session.core is None:
+        if not self.command_matched or self.session.lifecycle != 'active':
             return
         result = self.session.step(time.monotonic())
         if result is None:
@@ -199,17 +199,6 @@ class ControllerNode(Node):
     def on_save_timer(self):
         """Save theta every adaptive.save_period (a killed node cannot save at shutdown)."""
         self.session.save_theta(periodic=True)
-
-    def shut_down(self, executor=None):
-        """Deactivate (run_node's on_exit): zero effort once, save theta, log the counts."""
-        if not self.context.ok():   # a second signal: rclpy is down, theta still saved
-            self.session.save_theta()
-            return
-        zero = self.session.shutdown_command()
-        if zero is not None and self.command_publisher.get_subscription_count() > 0:
-            self.publish_command(zero)
-            self.command_publisher.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT))
-        self.report('info', self.session.shutdown_line(bool(zero)))
 
 
 def main(args=None):

@@ -1,10 +1,14 @@
 """
 What cnf_controller holds between its messages besides the law: the arm model, or why not.
 
-ROS-free (docs/nodes.md, "cnf_controller", states the behaviour).  A
-:class:`ControllerSession` owns the node's :class:`GuardedController` once there is a
-valid model, and until then the reason there is none: the node publishes zero effort
-then (:meth:`ControllerSession.zero_command`).  A later model must keep the joints of a
+ROS-free (docs/nodes.md, "cnf_controller", states the behaviour).  The node is a
+managed (lifecycle) node with ros2_control's controller states; :attr:`ControllerSession.lifecycle`
+is its state.  :meth:`ControllerSession.configure` builds the node's
+:class:`GuardedController` from a valid model (the parameters, the URDF, the theta file)
+or returns why not; :meth:`activate` starts commanding, :meth:`deactivate` gives the
+safe output to send once, :meth:`cleanup` and :meth:`shutdown` save theta.  Until
+configured there is no model and nothing is published (lifecycle_outputs.OUTPUT_TABLE),
+and the session keeps the reason there is none.  A later model must keep the joints of a
 running URDF arm, and its torque limits may only go down or stay
 (:meth:`ControllerSession.reconfigure`, :func:`raised_torque_limits`); a refused one is
 counted and kept as a warning.  :meth:`ControllerSession.step` applies the internals decimation
@@ -89,10 +93,65 @@ class ControllerSession:
         self.model_warning = ''     # the last refused change of the running model (WARN)
         self.state_size = None      # joint count of the last /joint_states (no model yet)
         self.model_counts = dict.fromkeys(MODEL_COUNTS, 0)
+        self.lifecycle = 'unconfigured'   # lifecycle_msgs/State label
 
     # -- the model -----------------------------------------------------------------------
+    # -- the lifecycle transitions ------------------------------------------------------
+    def configure(self, parameters):
+        """
+        Build the core from the node's parameters (configure); return '' or why not.
+
+        ``parameters`` is the node's ros.parameters.SchemaParameters: its current values
+        and the URDF (parameter or topic) give the Config; the theta file is loaded.  A
+        refusal names the parameter and the rule; the session stays unconfigured.
+        """
+        if self.lifecycle != 'unconfigured':
+            return f'configure refused: the controller is {self.lifecycle}, not unconfigured'
+        try:
+            self.start(parameters.configure())
+        except ConfigError as error:
+            self.no_model(error)
+            return f'configure refused: {one_line(error)}'
+        self.lifecycle = 'inactive'
+        return ''
+
+    def activate(self):
+        """Start commanding (activate): the first commands blend in from the safe output."""
+        self.core.activate()
+        self.lifecycle = 'active'
+        self.on_change()
+
+    def deactivate(self):
+        """Stop commanding (deactivate); return the safe output to publish once."""
+        self.lifecycle = 'inactive'
+        command = self.core.deactivate()
+        self.on_change()
+        return command
+
+    def cleanup(self):
+        """Save theta and drop the model (cleanup): back to unconfigured."""
+        saved = self.theta_line()
+        self.core = self.cfg = None
+        self.lifecycle = 'unconfigured'
+        self.model_problem = 'cleaned up: configure builds the model again'
+        self.report('info', f'cleaned up{saved}')
+        self.on_change()
+
+    def shutdown(self):
+        """Save theta (shutdown) and return the shutdown line."""
+        self.lifecycle = 'finalized'
+        if self.core is None:
+            return 'shutdown without a model: nothing to save'
+        return f'shutdown{self.theta_line()}; {self.core.summary()}'
+
+    def theta_line(self):
+        """Save theta; return '; theta saved to PATH' or '' (no file, or it failed)."""
+        if self.core is not None and self.core.save_theta():
+            return f'; theta saved to {self.core.theta_file.path}'
+        return ''
+
     def start(self, cfg):
-        """Build the core for the first valid model (ConfigError: an unusable theta file)."""
+        """Build the core for a valid model (ConfigError: an unusable theta file)."""
         core = GuardedController(cfg, self.report, self.on_change)
         self.core, self.cfg = core, cfg
         self.model_problem = ''
@@ -149,7 +208,7 @@ class ControllerSession:
         """Keep why there is no valid model (a ConfigError); report it when it changes."""
         reason = one_line(error)
         if reason != self.model_problem:
-            self.report('error', f'no valid model: {reason}; publishing zero effort')
+            self.report('error', f'no valid model: {reason}; nothing is published')
         self.model_problem = reason
         self.on_change()
 
@@ -192,12 +251,6 @@ class ControllerSession:
             return True
         self.report('warn', f"change of {', '.join(names)} refused: {reason}")
         return False
-
-    def zero_command(self):
-        """Zero effort while there is no model: one per configured joint or state name."""
-        joints = self.configured_joints()
-        size = len(joints) if joints else self.state_size
-        return None if size is None else (0.0,) * size
 
     # -- inputs and steps ----------------------------------------------------------------
     def take_state(self, state, now):
@@ -254,10 +307,8 @@ class ControllerSession:
         return command, None
 
     def tick(self, now):
-        """Return the watchdog timer's command (safe output, zero effort) or None."""
-        if self.core is None:
-            return self.zero_command()
-        return self.core.tick(now)
+        """Return the watchdog timer's command (the safe output while active) or None."""
+        return None if self.core is None else self.core.tick(now)
 
     # -- diagnostics, theta, shutdown ----------------------------------------------------
     def statuses(self, now, node_name):
@@ -273,13 +324,15 @@ class ControllerSession:
             entries.append((level, f'{node_name}: input watchdog', message,
                             ','.join(self.core.joints), values))
         if self.core is None:
-            level, message = ERROR, f'no valid model, zero effort: {self.model_problem}'
+            level, message = ERROR, (f'{self.lifecycle}, no model, nothing published: '
+                                     f'{self.model_problem or "waiting for configure"}')
             joints = self.configured_joints() or []
         else:
             joints = self.core.joints
             level, message = ((WARN, self.model_warning) if self.model_warning else
                               (OK, f'{self.cfg.arm.source}: {len(joints)} joints'))
-        values = [('source', '' if self.cfg is None else self.cfg.arm.source),
+        values = [('lifecycle_state', self.lifecycle),
+                  ('source', '' if self.cfg is None else self.cfg.arm.source),
                   ('joints', ','.join(joints)),
                   ('joint_states_reliability', self.reliability)]
         values += [(name, str(count)) for name, count in self.model_counts.items()]
@@ -298,18 +351,3 @@ class ControllerSession:
         """Save theta (``periodic``: only if it has stepped since the last save)."""
         if self.core is not None:
             self.core.save_theta(only_if_stepped=periodic)
-
-    def shutdown_command(self):
-        """Return the zero effort to publish once at shutdown (None: no size known)."""
-        if self.core is not None:
-            return (0.0,) * self.core.n_joints
-        return self.zero_command()
-
-    def shutdown_line(self, zero_published):
-        """Save theta and return the shutdown line (``zero_published``: a command went)."""
-        if self.core is None:
-            return ('shutdown without a valid model: '
-                    + ('zero effort published' if zero_published else 'no command published'))
-        path = self.core.theta_file.path
-        saved = f'; theta saved to {path}' if self.core.save_theta() else ''
-        return f'shutdown: zero effort published{saved}; {self.core.summary()}'

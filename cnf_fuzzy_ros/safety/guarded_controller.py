@@ -6,12 +6,15 @@ ROS-free.  The node hands in message fields and publishes what comes back:
 - :meth:`GuardedController.take_state` and :meth:`take_reference` check the inputs
   (input_validation; a refused one is counted and reported) and feed the watchdog and
   the reference buffer;
+- :meth:`activate` and :meth:`deactivate` are the lifecycle's transitions: only an
+  active controller commands, and deactivate returns the safe output to send once;
 - :meth:`step` pairs the pending state with the reference point that applies at its
   stamp (reference_buffer), runs TrackingController.step with the dt rule
   (reference_buffer.step_dt) and returns the command (within control.torque_limit,
-  never NaN) and the internals row (topic_contract.internals_row);
-- :meth:`tick` is the watchdog timer: the safe output while an input is stale (realtime;
-  lockstep only reports, the plant waits for the controller there).
+  always finite) and the internals row (topic_contract.internals_row), or the output
+  that safety.lifecycle_outputs.OUTPUT_TABLE gives for the state;
+- :meth:`tick` is the watchdog timer: the safe output while the joint states are stale
+  (realtime; lockstep only reports, the plant waits for the controller there).
 
 Times ``now`` are seconds on a steady clock; stamps are integer nanoseconds.  Log lines
 go to ``report(level, text, throttle)`` (level 'info', 'warn' or 'error'; ``throttle``
@@ -24,9 +27,10 @@ from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.safety.adaptive_state import ThetaFile
 from cnf_fuzzy_ros.safety.input_validation import JointStateInput, ReferenceInput, RejectedInput
 from cnf_fuzzy_ros.safety.input_validation import RejectionCounter
+from cnf_fuzzy_ros.safety.lifecycle_outputs import output_rule, safe_torque, start_fraction
 from cnf_fuzzy_ros.safety.reference_buffer import ReferenceBuffer, step_dt
 from cnf_fuzzy_ros.safety.watchdog import change_message, diagnostic_status, limit_output
-from cnf_fuzzy_ros.safety.watchdog import safe_output, Watchdog
+from cnf_fuzzy_ros.safety.watchdog import Watchdog
 from cnf_fuzzy_ros.wire.topic_contract import internals_row, JOINT_REFERENCE, JOINT_STATES
 from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
 import numpy as np
@@ -35,8 +39,8 @@ __all__ = ['GuardedController', 'THROTTLE_REJECTED', 'THROTTLE_SAVE_FAILED']
 
 THROTTLE_REJECTED = 1.0      # [s] between two rejected-input lines
 THROTTLE_SAVE_FAILED = 10.0  # [s] between two failed theta saves
-COUNTERS = ('steps', 'safe_outputs', 'non_finite_torque', 'timeline_restarts',
-            'theta_saves', 'theta_resets')
+COUNTERS = ('steps', 'safe_outputs', 'non_finite_torque', 'non_finite_safe_output',
+            'timeline_restarts', 'theta_saves', 'theta_resets', 'activations')
 
 
 class GuardedController:
@@ -66,6 +70,30 @@ class GuardedController:
         self.pending = None              # (stamp_ns, (sec, nanosec), q, qdot) awaiting a step
         self.last_step_ns = None         # stamp of the state the last step answered
         self.last_state_ns = None        # stamp of the last accepted state
+        self.active = False              # the lifecycle state is active: commanding
+        self.start_ns = None             # stamp of the first state of the activation blend
+
+    # -- lifecycle (safety.lifecycle_outputs) --------------------------------------------
+    def activate(self):
+        """Start commanding; the next fresh inputs blend from the safe output to the law."""
+        self.active, self.start_ns = True, None
+        self.watchdog.restart(blend=self.watchdog_acts)
+        self.counters['activations'] += 1
+        ramp = (f'blending from the {self.safe_kind} safe output to the law over '
+                f'{self.watchdog.ramp_time:g} s' if self.watchdog_acts
+                else 'lockstep: the law from the first step')
+        self.report('info', f'activated: commanding from the next joint state, {ramp}')
+
+    def deactivate(self):
+        """Stop commanding; return the safe output to send once (the state's last command)."""
+        self.active, self.pending = False, None
+        return self.safe_command()
+
+    def state_rule(self):
+        """Return the OUTPUT_TABLE row that applies now (the node is configured)."""
+        mode = self.watchdog.mode if self.watchdog_acts else 'active'
+        return output_rule('active' if self.active else 'inactive', mode, True,
+                           self.last_q is not None, self.references.newest is not None)
 
     @property
     def n_joints(self):
@@ -167,13 +195,14 @@ class GuardedController:
     # -- outputs -----------------------------------------------------------------------
     def step(self, now):
         """
-        Return (command, internals row) for the pending state once its reference is known.
+        Return (command, internals row or None) for the pending state, or None.
 
-        None: nothing to publish (no state pending, its reference not known yet in
-        lockstep, none at all in realtime, or the watchdog engaged).  A torque that is
-        not finite gives (safe output, None).
+        None: nothing to publish (not active, no state pending, or in lockstep its
+        reference not known yet).  Otherwise the output of the state's OUTPUT_TABLE row:
+        the safe output (no reference yet, or an input is stale), the activation blend,
+        the law, or the resume blend.  A torque that is not finite gives the safe output.
         """
-        if self.pending is None:
+        if self.pending is None or not self.active:
             return None
         key, stamp, q, qdot = self.pending
         reference = self.references.at(key)
@@ -181,20 +210,22 @@ class GuardedController:
             return None
         self.pending = None
         if reference is None:
-            return self.reject(JOINT_REFERENCE, RejectedInput(
-                'no_reference', 'no reference received yet; no command computed'))
+            self.reject(JOINT_REFERENCE, RejectedInput(
+                'no_reference', 'no reference received yet; safe output'))
+            return self.safe_result()
         self.check_watchdog(now)
-        if self.watchdog_acts and self.watchdog.engaged:
-            return None   # an input is stale: tick() sends the safe output
+        rule = self.state_rule().output
+        if rule in ('safe', 'nothing'):
+            return self.safe_result()   # an input is stale: the safe output
         dt = step_dt(key, self.last_step_ns, self.nominal_dt)
         q_ref, qdot_ref, qddot_ref = reference
-        # While resuming, the plant gets a blend, not the law's torque: its error says
+        # While blending, the plant gets a blend, not the law's torque: its error says
         # nothing about theta, so theta is held (dt only enters the adaptive update).
-        resuming = self.watchdog_acts and self.watchdog.mode == 'resuming'
+        blending = rule in ('start_blend', 'resume_blend')
         started = time.perf_counter()
         try:
             tau = self.controller.step(q, qdot, q_ref, qdot_ref, qddot_ref,
-                                       0.0 if resuming else dt)
+                                       0.0 if blending else dt)
         except FloatingPointError as error:
             return self.on_non_finite_torque(error)
         compute_us = (time.perf_counter() - started) * 1e6
@@ -202,19 +233,44 @@ class GuardedController:
         self.counters['steps'] += 1
         if self.counters['steps'] == 1:
             self.report('info', f'first command, for the joint state at {key / 1e9:.3f} s')
-        command = limit_output(self.watchdog.shape(now, tau) if self.watchdog_acts else tau,
-                               self.torque_limit)
+        if rule == 'start_blend':
+            shaped = self.start_blend(key, tau)
+        elif rule == 'resume_blend':
+            shaped = self.watchdog.shape(now, tau)
+        else:
+            shaped = tau
+        command = limit_output(shaped, self.torque_limit)
         if command is None:
             return self.on_non_finite_torque(FloatingPointError(f'torque {tau} is not finite'))
         self.last_command = command
         return command, internals_row(stamp, self.controller, command, compute_us, dt,
                                       q_ref, qdot_ref)
 
+    def start_blend(self, key, tau):
+        """
+        Return the activation blend (1 - s) safe + s tau for the state stamped ``key``.
+
+        s = (t_k - t_0) / resume_ramp_time (lifecycle_outputs.start_fraction), t_0 the
+        first state's stamp; at s = 1 the watchdog goes to 'active'.
+        """
+        if self.start_ns is None:
+            self.start_ns = key
+        s = start_fraction(key, self.start_ns, self.watchdog.ramp_time)
+        if s >= 1.0:
+            self.watchdog.mode = 'active'
+            return tau
+        safe = self.safe_command(count=False)
+        return tuple((1.0 - s) * a + s * b for a, b in zip(safe, tau))
+
     def tick(self, now):
-        """Watchdog timer: return the safe output to publish while engaged, else None."""
+        """Watchdog timer: the safe output while active and the joint states are stale."""
+        if not self.active:
+            return None
         self.check_watchdog(now)
-        if self.watchdog.mode == 'engaged' and self.watchdog_acts:
-            return self.safe_command()
+        last = self.watchdog.last_state
+        if (self.watchdog_acts and self.state_rule().output == 'safe'
+                and (last is None or now - last > self.watchdog.timeout)):
+            return self.safe_result()[0]
         return None
 
     def check_watchdog(self, now):
@@ -232,24 +288,37 @@ class GuardedController:
                 change, self.watchdog, now, self.safe_kind, self.watchdog_acts))
             self.on_change()
 
-    def safe_command(self):
-        """Return the configured safe output (zero, or G(q) at the last good q), limited."""
-        self.counters['safe_outputs'] += 1
-        command = limit_output(safe_output(self.safe_kind, self.controller, self.last_q),
-                               self.torque_limit)
-        if command is not None:
-            self.last_command = command
+    def safe_command(self, count=True):
+        """
+        Return the safe output (zero, or G(q) at the last good q), limited and finite.
+
+        A non-finite G(q) gives zero effort, counted (non_finite_safe_output) and
+        logged (lifecycle_outputs.safe_torque).  ``count``: count it as a safe output.
+        """
+        command, problem = safe_torque(self.safe_kind, self.controller, self.last_q,
+                                       self.torque_limit)
+        if problem:
+            self.counters['non_finite_safe_output'] += 1
+            count_so_far = self.counters['non_finite_safe_output']
+            self.report('error', f'{problem} (non-finite safe outputs so far: '
+                        f'{count_so_far})', THROTTLE_REJECTED)
+        if count:
+            self.counters['safe_outputs'] += 1
         return command
 
+    def safe_result(self):
+        """Return (safe output, None): what step returns when the law does not command."""
+        command = self.last_command = self.safe_command()
+        return command, None
+
     def on_non_finite_torque(self, error):
-        """Count a NaN torque of the law, keep theta finite; return (safe output, None)."""
+        """Count a non-finite torque of the law, keep theta finite; return the safe output."""
         self.counters['non_finite_torque'] += 1
         self.reject(JOINT_STATES, RejectedInput('non_finite_torque', str(error)))
         if not np.all(np.isfinite(self.controller.theta)):
             self.controller.reset()
             self.report('error', 'theta became non-finite: reset to theta(0)')
-        command = self.safe_command()
-        return None if command is None else (command, None)
+        return self.safe_result()
 
     # -- theta, diagnostics ------------------------------------------------------------
     def reset_theta(self):

@@ -2,7 +2,9 @@
 Input watchdog of the controller: safe output when inputs go stale, bumpless resume.
 
 ROS-free.  Times are seconds on whatever clock the caller uses (the node's clock).
-States: 'waiting' (no input yet), 'active', 'engaged' (safe output), 'resuming'
+States: 'waiting' (no input yet), 'starting' (after :meth:`Watchdog.restart`, the
+lifecycle's activate: the controller blends from the safe output to the law over
+``ramp_time``, safety.lifecycle_outputs), 'active', 'engaged' (safe output), 'resuming'
 (blending from the last safe output to the controller's torque over ``ramp_time``).
 
 Stale means: no joint state for more than ``timeout`` (wall time), no reference yet,
@@ -40,6 +42,12 @@ class Watchdog:
         self._release_from = (0.0, 0.0)
         self.engagements = 0
         self.engaged_since = None   # when the last engagement began
+        self.start_pending = False  # restart(): the next fresh inputs go to 'starting'
+
+    def restart(self, blend=True):
+        """Go back to 'waiting' (activate); with ``blend`` fresh inputs then go to 'starting'."""
+        self.mode, self.reason = 'waiting', 'activated: no fresh joint state and reference yet'
+        self.start_pending = bool(blend)
 
     def observe_state(self, now):
         """Record that a valid joint state arrived at ``now``."""
@@ -84,7 +92,7 @@ class Watchdog:
         ``last_output`` is the torque last sent, from which a release blends.
         """
         stale = self._stale(now)
-        if stale and self.mode in ('active', 'resuming'):
+        if stale and self.mode in ('active', 'resuming', 'starting'):
             self.mode, self.reason = 'engaged', stale
             self.engagements += 1
             self.engaged_since = now
@@ -94,7 +102,9 @@ class Watchdog:
             return None
         if not stale and self.mode in ('waiting', 'engaged'):
             was_engaged = self.mode == 'engaged'
-            self.mode, self.reason = ('resuming', '') if was_engaged else ('active', '')
+            self.mode, self.reason = ('resuming', '') if was_engaged else (
+                'starting' if self.start_pending else 'active', '')
+            self.start_pending = False
             self._release_time, self._release_from = now, tuple(last_output)
             return 'released' if was_engaged else None
         return None
@@ -171,6 +181,8 @@ def diagnostic_status(watchdog, rejections, counters, now):
         level, message = ERROR, f'safe output: {watchdog.reason}'
     elif mode == 'waiting':
         level, message = WARN, f'waiting for inputs: {watchdog.reason}'
+    elif mode == 'starting':
+        level, message = WARN, 'activated: blending from the safe output to the control law'
     elif mode == 'resuming':
         level, message = WARN, 'inputs fresh again; blending back to the control law'
     else:
