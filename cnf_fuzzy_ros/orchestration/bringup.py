@@ -1,16 +1,19 @@
 """
 One run of the bringup: the three nodes as processes over DDS, watched to the end.
 
-No argparse here (apps/bringup.py is the command line).  :func:`run_nodes`: plant_sim,
-trajectory_generator and cnf_controller started as
-``python -m cnf_fuzzy_ros.<module> --ros-args --params-file <config> -p ...``, each in
-its own process group (orchestration.node_processes, with the command lines of
-orchestration.run_plan), the bag recorder beside them when recording, and an in-process
-monitor (orchestration.run_monitor) on the run's topics; the plant is released once
-everything listens; the run ends with its last state (or a stall, a node that exited,
-a divergence); the nodes get SIGINT, then SIGKILL after a grace period; and the
-returned ``finish()`` turns what the monitor or the bag holds into the run's entry
-(orchestration.run_results).  orchestration.run_slots runs several, ``jobs`` at a time.
+No argparse here (apps/bringup.py is the command line). :func:`run_nodes`: plant_sim,
+trajectory_generator and cnf_controller started as ``python -m cnf_fuzzy_ros.<module>
+--ros-args --params-file <config> -p ...``, each in its own process group
+(orchestration.node_processes, with the command lines of orchestration.run_plan), the bag
+recorder beside them when recording, and an in-process monitor
+(orchestration.run_monitor) on the run's topics; the controller is configured and
+activated through its lifecycle services as ros2_control's spawner does
+(ros.lifecycle_client; a refused configure is retried while a URDF may still come); the
+plant is released once everything listens and the controller is active; the run ends with
+its last state (or a stall, a node that exited, a divergence); the nodes get SIGINT, then
+SIGKILL after a grace period; and the returned ``finish()`` turns what the monitor or the
+bag holds into the run's entry (orchestration.run_results). orchestration.run_slots runs
+several, ``jobs`` at a time.
 """
 
 import threading
@@ -25,7 +28,7 @@ from cnf_fuzzy_ros.orchestration.run_plan import extra_specs, FROM_TOPIC, node_s
 from cnf_fuzzy_ros.orchestration.run_plan import RunFailed, RunInterrupted
 from cnf_fuzzy_ros.orchestration.run_results import recorder_hears_all, run_rates, run_result
 from cnf_fuzzy_ros.orchestration.run_results import SPIN_SLICE_S, wait_for_recorder
-from cnf_fuzzy_ros.params.parameter_spec import PLANT
+from cnf_fuzzy_ros.params.parameter_spec import CONTROLLER, PLANT
 from cnf_fuzzy_ros.wire.topic_contract import DIVERGED_EXIT
 
 #: After the recorder reports a publisher on every topic of the run, let the publishers'
@@ -36,6 +39,7 @@ STALL_TIMEOUT_S = 20.0   # no new joint state for this long: the run is stuck
 REALTIME_TAIL_S = 1.0    # realtime: wait this long for the last internals after the last state
 LOCKSTEP_TAIL_S = 10.0   # lockstep: the answer to the last state comes, maybe late when busy
 DRAIN_S = 0.5            # an incomplete run (diverged, realtime): last look at the queues
+CONFIGURE_RETRY_S = 0.5  # a refused configure (no URDF yet) is asked again after this
 
 
 def run_one(plan, controller, label, cfg, env, log_dir, context=None, stop=None, board=None):
@@ -59,6 +63,7 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
+    from cnf_fuzzy_ros.ros.lifecycle_client import LifecycleClient
     from cnf_fuzzy_ros.ros.transport import make_executor
     from cnf_fuzzy_ros.orchestration.run_monitor import MonitorError, RunMonitor
     period_ns = int(round(1e9 * cfg.dt))
@@ -88,6 +93,7 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
     diverged = None
     plant_parameters = AsyncParameterClient(monitor, f'/{PLANT}')
     release = None   # the request that unpauses the plant
+    spawner = Spawner(LifecycleClient(monitor, f'/{CONTROLLER}'))
     recorder_ready_at = None if extra else 0.0
     try:
         processes.start()
@@ -105,7 +111,9 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
             now = time.monotonic()
             if recorder_ready_at is None and recorder_hears_all(monitor, rates, last_index):
                 recorder_ready_at = now
+            spawner.poll(now)
             if (release is None and monitor.ready and plant_parameters.services_are_ready()
+                    and spawner.active
                     and recorder_ready_at is not None
                     and now - recorder_ready_at >= RECORDER_SETTLE_S):
                 release = plant_parameters.set_parameters(
@@ -130,7 +138,9 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
             if last_state_at is not None and now - last_state_at > tail:
                 break   # the answer to the last state never came
             if newest is None and now - started > START_TIMEOUT_S:
-                raise RunFailed(f'no joint state within {START_TIMEOUT_S:g} s of the start')
+                raise RunFailed(f'no joint state within {START_TIMEOUT_S:g} s of the start'
+                                + ('' if spawner.active else
+                                   f'; {CONTROLLER} not active: {spawner.problem}'))
             if newest is not None and now - last_seen > STALL_TIMEOUT_S:
                 raise RunFailed(f'no new joint state for {STALL_TIMEOUT_S:g} s')
             progress.show((newest or 0) / 1e9)
@@ -174,3 +184,42 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
                           int(domain), board)
 
     return finish
+
+
+class Spawner:
+    """
+    Configure, then activate, the controller through its lifecycle services (a spawner).
+
+    :meth:`poll` is called from the run's loop and never blocks; a refused configure
+    (a URDF arm before its URDF arrived) is asked again after CONFIGURE_RETRY_S, until
+    the run's START_TIMEOUT_S ends it; a refused activate is the run's failure.
+    """
+
+    def __init__(self, client):
+        self.client = client
+        self.future, self.label, self.retry_at = None, None, 0.0
+        self.active = False
+        self.problem = 'its lifecycle services are not up yet'
+
+    def poll(self, now):
+        """Advance: send the next transition, or take the answer of the last one."""
+        if self.active or not self.client.ready():
+            return
+        if self.future is None:
+            if now >= self.retry_at:
+                self.label = self.label or 'configure'
+                self.future = self.client.request(self.label)
+            return
+        if not self.future.done():
+            return
+        success = self.future.result().success
+        self.future = None
+        if success and self.label == 'activate':
+            self.active, self.problem = True, ''
+        elif success:
+            self.label = 'activate'
+        elif self.label == 'configure':
+            self.problem = 'configure refused (see its log)'
+            self.retry_at = now + CONFIGURE_RETRY_S
+        else:
+            raise RunFailed(f'{CONTROLLER} refused to activate (see its log)')

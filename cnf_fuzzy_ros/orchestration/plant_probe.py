@@ -20,6 +20,7 @@ from cnf_fuzzy_ros.orchestration.node_processes import NodeProcesses
 from cnf_fuzzy_ros.orchestration.run_plan import extra_specs, node_specs
 from cnf_fuzzy_ros.orchestration.run_results import recorded_counts
 from cnf_fuzzy_ros.params.parameter_spec import CONTROLLER, PLANT, TRAJECTORY
+from cnf_fuzzy_ros.ros.lifecycle_client import LifecycleClient
 from cnf_fuzzy_ros.ros.plant_node import PlantNode
 from cnf_fuzzy_ros.ros.transport import executor_name, EXECUTOR_VARIABLE, make_executor
 from cnf_fuzzy_ros.ros.transport import PUBLISHER_QOS, set_thread_priority, time_msg
@@ -35,6 +36,7 @@ import yaml
 
 RECORDER_TAIL_S = 1.5    # after the last state: the recorder flushes every 0.25 s
 REFERENCE_ACK_S = 10.0   # the pair's whole-run window must reach the controller first
+ACTIVATE_TIMEOUT_S = 120.0   # for the controller's configure (kernels compile) and activate
 
 
 def percentiles(values, points=(50, 90, 99, 99.9), over=0):
@@ -166,6 +168,13 @@ def run_plant(controller, config, mode, duration, env, log_dir, peers='three', e
         spinner.add_node(probe)
         processes.start()
         deadline = time.monotonic() + duration * 20 + 120
+        # as ros2_control's spawner does: configure, then activate
+        lifecycle = LifecycleClient(probe, f'/{CONTROLLER}')
+        if not (lifecycle.wait_ready(spinner, ACTIVATE_TIMEOUT_S) and all(
+                lifecycle.transition(spinner, label, ACTIVATE_TIMEOUT_S)[0]
+                for label in ('configure', 'activate'))):
+            raise RuntimeError('the controller was not activated (configure, activate); '
+                               'logs in ' + log_dir)
         if window is not None:
             reference = probe.create_publisher(JointTrajectory, JOINT_REFERENCE.lstrip('/'),
                                                PUBLISHER_QOS)

@@ -70,7 +70,7 @@ class LifecycleClient:
             executor.spin_once(timeout_sec=SPIN_STEP_S)
         return True
 
-    def set(self, executor, label, timeout=10.0):
+    def transition(self, executor, label, timeout=60.0):
         """Run transition ``label``; return (success, state label after it, or None)."""
         response = self.wait(executor, self.request(label), timeout)
         if response is None:
@@ -91,8 +91,9 @@ def main(argv=None):
     parser.add_argument('node', help='the node, e.g. /cnf_controller')
     parser.add_argument('transitions', nargs='*', choices=TRANSITIONS, metavar='TRANSITION',
                         help='one or more of ' + ', '.join(TRANSITIONS) + ', in order')
-    parser.add_argument('--timeout', type=float, default=10.0,
-                        help='[s] to wait for the services and for each answer (default 10)')
+    parser.add_argument('--timeout', type=float, default=60.0,
+                        help='[s] to wait for the services and for each answer (default 60: '
+                        "a first configure compiles the law's kernels)")
     args, ros_args = parser.parse_known_args(argv)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -109,7 +110,7 @@ def main(argv=None):
                   f'{args.timeout:g} s', file=sys.stderr)
             return 1
         for label in args.transitions:
-            success, state = client.set(executor, label, args.timeout)
+            success, state = client.transition(executor, label, args.timeout)
             print(f'{args.node}: {label} -> {"ok" if success else "refused"} '
                   f'(state: {state or "no answer"})')
             if not success:

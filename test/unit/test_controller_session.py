@@ -26,10 +26,25 @@ def session_for(values, joints=None):
     return session, lines, changes
 
 
+class Parameters:
+    """What ControllerSession.configure reads of ros.parameters.SchemaParameters."""
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+
+    def configure(self):
+        if isinstance(self.cfg, ConfigError):
+            raise self.cfg
+        return self.cfg
+
+
 def started(mode='realtime', **overrides):
-    cfg = make_config({'simulation.mode': mode, 'control.controller': 'cnf_af2', **overrides})
+    """Return a configured and activated session (no activation blend: ramp 0)."""
+    cfg = make_config({'simulation.mode': mode, 'control.controller': 'cnf_af2',
+                       'watchdog.resume_ramp_time': 0.0, **overrides})
     session, lines, changes = session_for(cfg)
-    session.start(cfg)
+    assert session.configure(Parameters(cfg)) == ''
+    session.activate()
     return session, lines, changes
 
 
@@ -44,26 +59,33 @@ def step_at(session, k):
     return session.step(k * 1e-3)
 
 
-def test_without_a_model_the_zero_command_has_the_configured_or_the_state_size():
+def test_unconfigured_publishes_nothing_and_configure_refuses_with_the_reason():
     values = make_config({})
     session, lines, changes = session_for(values)
-    assert session.zero_command() is None and session.tick(0.0) is None   # no size known
+    assert session.lifecycle == 'unconfigured' and session.tick(0.0) is None
     assert not session.take_state(state(0, names=['a', 'b', 'c'], q=(0, 0, 0)), 0.0)
-    assert session.tick(0.0) == (0.0, 0.0, 0.0)          # the driver's joint count
+    assert session.tick(0.0) is None                     # no model: nothing, whatever came
     assert session.model_counts['states_without_model'] == 1
-    configured, _, _ = session_for(values, joints=['x'] * 4)
-    assert configured.zero_command() == (0.0,) * 4      # the joints parameter wins
     session.no_model(ConfigError(['robot_description: no URDF yet']))
     session.no_model(ConfigError(['robot_description: no URDF yet']))
     assert [level for level, _ in lines] == ['error']     # reported once, when it changes
     assert len(changes) == 2                              # diagnostics each time
     (level, name, message, _, pairs), = session.statuses(0.0, 'cnf_controller')
     assert level == ERROR and name == 'cnf_controller: model'
-    assert message == 'no valid model, zero effort: robot_description: no URDF yet'
+    assert message == ('unconfigured, no model, nothing published: robot_description: no '
+                       'URDF yet')
     assert dict(pairs)['states_without_model'] == '1'
+    assert dict(pairs)['lifecycle_state'] == 'unconfigured'
     assert session.reset_adaptation() == (False, 'no valid model yet: robot_description: '
                                                  'no URDF yet')
-    assert session.shutdown_line(False) == 'shutdown without a valid model: no command published'
+    refusal = ConfigError(["parameter 'adaptive.theta_file' = x.json: not valid JSON"])
+    assert session.configure(Parameters(refusal)) == (
+        "configure refused: parameter 'adaptive.theta_file' = x.json: not valid JSON")
+    assert session.lifecycle == 'unconfigured'
+    assert session.configure(Parameters(values)) == '' and session.lifecycle == 'inactive'
+    assert session.configure(Parameters(values)).startswith('configure refused: the '
+                                                            'controller is inactive')
+    assert session.shutdown().startswith('shutdown; ') and session.lifecycle == 'finalized'
 
 
 def test_realtime_internals_go_out_for_the_states_with_k_mod_decimation_zero():

@@ -16,13 +16,17 @@ JOINTS = ['joint1', 'joint2']
 TIMEOUT = 0.05   # the schema's watchdog.timeout, set explicitly here
 
 
-def make(mode, **overrides):
-    """Return (core, the report lines) for ``mode`` and schema overrides."""
+def make(mode, active=True, **overrides):
+    """Return (core, the report lines) for ``mode`` and schema overrides, activated."""
     lines = []
+    # no activation blend unless a test asks for one (test_lifecycle_outputs tests it)
+    overrides.setdefault('watchdog.resume_ramp_time', 0.0)
     cfg = make_config({'simulation.mode': mode, 'watchdog.timeout': TIMEOUT,
                        'control.controller': 'cnf_af2', **overrides})
     core = GuardedController(cfg, lambda level, text, throttle=None:
                              lines.append((level, text, throttle)))
+    if active:
+        core.activate()   # the lifecycle's activate, as the node's spawner asks
     return core, lines
 
 
@@ -67,8 +71,10 @@ def test_lockstep_waits_for_the_reference_and_the_watchdog_only_reports():
 
 def test_realtime_without_any_reference_computes_no_command():
     core, _ = make('realtime')
-    assert feed(core, 0, now=0.0, reference=False) is None
+    # the law computes nothing; the state is answered with the safe output (zero here)
+    assert feed(core, 0, now=0.0, reference=False) == ((0.0, 0.0), None)
     assert core.rejections[('/joint_reference', 'no_reference')] == 1
+    assert core.counters['steps'] == 0 and core.counters['safe_outputs'] == 1
 
 
 def test_dt_of_the_internals_is_the_stamp_difference():
@@ -103,7 +109,7 @@ def test_a_restarted_driver_after_a_gap_starts_a_new_timeline():
     assert core.tick(1.0) == (0.0, 0.0)                 # the driver went quiet
     # older stamps: a restart; the points of the old timeline (and any that came just
     # before the first new state) are dropped, the next pair is stepped
-    assert feed(core, 1, now=1.1) is None
+    assert feed(core, 1, now=1.1) == ((0.0, 0.0), None)   # the safe output, no law
     assert core.counters['timeline_restarts'] == 1 and len(core.references) == 0
     assert feed(core, 2, now=1.101) is not None
     assert any(level == 'warn' and 'restarted' in text for level, text, _ in lines)
@@ -164,9 +170,11 @@ BROADCAST = ['wrist_3_joint', 'gripper_joint', 'elbow_joint', 'shoulder_pan_join
 def make_ur5e(**overrides):
     lines = []
     cfg = make_config({'model.source': 'urdf', 'model.urdf': UR5E, 'simulation.mode': 'realtime',
-                       'watchdog.timeout': TIMEOUT, **overrides})
+                       'watchdog.timeout': TIMEOUT, 'watchdog.resume_ramp_time': 0.0,
+                       **overrides})
     core = GuardedController(cfg, lambda level, text, throttle=None:
                              lines.append((level, text, throttle)))
+    core.activate()
     return core, lines
 
 
