@@ -217,6 +217,12 @@ class GuardedController:
         rule = self.state_rule().output
         if rule in ('safe', 'nothing'):
             return self.safe_result()   # an input is stale: the safe output
+        if rule == 'start_blend':
+            if self.start_ns is None:
+                self.start_ns = key
+            fraction = start_fraction(key, self.start_ns, self.watchdog.ramp_time)
+            if fraction >= 1.0:   # the ramp is over: the law, adapting again
+                self.watchdog.mode, rule = 'active', 'law'
         dt = step_dt(key, self.last_step_ns, self.nominal_dt)
         q_ref, qdot_ref, qddot_ref = reference
         # While blending, the plant gets a blend, not the law's torque: its error says
@@ -234,7 +240,7 @@ class GuardedController:
         if self.counters['steps'] == 1:
             self.report('info', f'first command, for the joint state at {key / 1e9:.3f} s')
         if rule == 'start_blend':
-            shaped = self.start_blend(key, tau)
+            shaped = self.start_blend(fraction, tau)
         elif rule == 'resume_blend':
             shaped = self.watchdog.shape(now, tau)
         else:
@@ -246,19 +252,13 @@ class GuardedController:
         return command, internals_row(stamp, self.controller, command, compute_us, dt,
                                       q_ref, qdot_ref)
 
-    def start_blend(self, key, tau):
+    def start_blend(self, s, tau):
         """
-        Return the activation blend (1 - s) safe + s tau for the state stamped ``key``.
+        Return the activation blend (1 - s) safe + s tau, s = (t_k - t_0) / resume_ramp_time.
 
-        s = (t_k - t_0) / resume_ramp_time (lifecycle_outputs.start_fraction), t_0 the
-        first state's stamp; at s = 1 the watchdog goes to 'active'.
+        lifecycle_outputs.start_fraction gives s from the stamps, t_0 the stamp of the
+        first state commanded after activate; the safe output is the one at this q.
         """
-        if self.start_ns is None:
-            self.start_ns = key
-        s = start_fraction(key, self.start_ns, self.watchdog.ramp_time)
-        if s >= 1.0:
-            self.watchdog.mode = 'active'
-            return tau
         safe = self.safe_command(count=False)
         return tuple((1.0 - s) * a + s * b for a, b in zip(safe, tau))
 
