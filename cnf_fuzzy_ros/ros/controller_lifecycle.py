@@ -13,6 +13,8 @@ when it arrives).  On SIGINT or SIGTERM (transport.run_node's on_exit) the node 
 the shutdown transition, deactivating first when active.
 """
 
+import time
+
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.ros.transport import multiarray
 from cnf_fuzzy_ros.wire.topic_contract import internals_fields, internals_label
@@ -21,7 +23,7 @@ from rclpy.lifecycle import TransitionCallbackReturn
 
 __all__ = ['ACK_TIMEOUT', 'ControllerLifecycle']
 
-ACK_TIMEOUT = 0.5             # [s] for the deactivate command to be acknowledged
+ACK_TIMEOUT = 4.0   # [s] for the deactivate command to be acknowledged (< STOP_GRACE_S)
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
@@ -65,10 +67,11 @@ class ControllerLifecycle:
     def send_safe_once(self, command):
         """Publish ``command`` and wait until every subscriber acknowledged it."""
         self.publish_command(command)
+        started = time.monotonic()
         acked = self.command_publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         self.report('info' if acked else 'warn', f'deactivated: safe output {command} sent '
-                    + ('once, acknowledged' if acked else f'once, not acknowledged within '
-                       f'{ACK_TIMEOUT:g} s'))
+                    + (f'once, acknowledged after {time.monotonic() - started:.3f} s' if acked
+                       else f'once, not acknowledged within {ACK_TIMEOUT:g} s'))
 
     def on_cleanup(self, state):
         """Save theta and drop the model."""

@@ -230,3 +230,20 @@ def rclpy_import_error():
     except Exception as exc:  # ImportError, or OSError for missing libraries
         return f'{type(exc).__name__}: {exc}'
     return None
+
+
+def activate_controller(node, executor, ns='', timeout=120.0, name='cnf_controller'):
+    """
+    Configure, then activate, ``<ns>/<name>`` through its lifecycle services, as a spawner.
+
+    ``node`` and ``executor``: this test's (in_process_node).  Fails the test when a
+    transition is refused or the services do not come within ``timeout`` (a first
+    configure compiles the law's kernels).  Returns the LifecycleClient.
+    """
+    from cnf_fuzzy_ros.ros.lifecycle_client import LifecycleClient
+    client = LifecycleClient(node, f'{ns.rstrip("/")}/{name}')
+    assert client.wait_ready(executor, timeout), f'no lifecycle services of {client.target}'
+    for label in ('configure', 'activate'):
+        success, state = client.transition(executor, label, timeout)
+        assert success, f'{client.target}: {label} refused (state {state})'
+    return client
