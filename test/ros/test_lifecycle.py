@@ -149,8 +149,8 @@ def test_lifecycle_as_a_spawner_drives_it(ros, ros_env, spawn, tmp_path):
     assert fractions[0] == 0.0 and fractions[-1] == 1.0
     assert any(0.2 < s < 0.8 for s in fractions)   # the ramp was seen in between
     for row, (s, command) in zip(rows, expected):
-        assert np.allclose(row[TAU:TAU + 2], command, rtol=1e-9, atol=1e-9), (s, row[TAU:],
-                                                                               command)
+        assert np.allclose(row[TAU:TAU + 2], command, rtol=1e-9, atol=1e-9), \
+            (s, row[TAU:], command)
     assert len(driver.commands) == len(rows) == 151   # one command per state answered
     assert [list(c) for c in driver.commands] == [row[TAU:TAU + 2] for row in rows]
     # deactivate: one zero, acknowledged, then silence while the states go on

@@ -14,7 +14,7 @@ from cnf_fuzzy_ros.control.controllers import TrackingController
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.safety import lifecycle_outputs
 from cnf_fuzzy_ros.safety.controller_session import ControllerSession
-from cnf_fuzzy_ros.safety.lifecycle_outputs import OUTPUT_TABLE, output_rule
+from cnf_fuzzy_ros.safety.lifecycle_outputs import output_rule, OUTPUT_TABLE
 from cnf_fuzzy_ros.wire.joint_state_cdr import JointStateFields
 import numpy as np
 import pytest
