@@ -19,6 +19,7 @@ from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
 from cnf_fuzzy_ros.wire.topic_contract import JOINT_REFERENCE, JOINT_STATES
 import pytest
 import rclpy
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -74,10 +75,15 @@ def test_serialized_states_give_the_commands_of_the_deserialized_path(context, a
     node = ControllerNode(context=context, parameter_overrides=[
         Parameter(name, value=value) for name, value in overrides.items()])
     try:
+        # no DDS here (the callbacks are called directly): the transitions a spawner's
+        # change_state requests run, in this process
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         commands = []
         node.publish_command = commands.append
         node.command_matched = True
         oracle = GuardedController(node.session.cfg, lambda level, text, throttle=None: None)
+        oracle.activate()
         expected = []
         joints = list(node.session.core.joints)
         rng = random.Random(len(joints))

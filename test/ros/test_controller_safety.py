@@ -1,9 +1,9 @@
 """
 The controller node's safety services over DDS, on this run's own ROS domain.
 
-The theta file at start (missing, corrupt, incompatible), the ~/reset_adaptation
+The theta file at configure (missing, corrupt, incompatible), the ~/reset_adaptation
 Trigger service, a runtime parameter change that keeps theta, the gravity-hold safe
-output when the inputs stop, and the zero-effort command at shutdown.
+output when the inputs stop, and the safe output once at shutdown (it deactivates).
 """
 
 import json
@@ -20,7 +20,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node, wait_for_log
+from ros_isolation import activate_controller, in_process_node, wait_for_log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -46,9 +46,11 @@ UNUSABLE_THETA_FILES = {
 }
 
 
-def test_an_unusable_theta_file_refuses_the_start_without_a_traceback(ros_env, spawn,
-                                                                      tmp_path):
+def test_an_unusable_theta_file_refuses_configure_with_the_reason(ros, ros_env, spawn,
+                                                                  tmp_path):
     """Each case in its own controller process; all start at once (start-up is most of it)."""
+    from cnf_fuzzy_ros.ros.lifecycle_client import LifecycleClient
+    node, executor = ros
     procs = {}
     for case, (content, _) in UNUSABLE_THETA_FILES.items():
         path = tmp_path / f'{case}.json'
@@ -59,12 +61,16 @@ def test_an_unusable_theta_file_refuses_the_start_without_a_traceback(ros_env, s
         procs[case] = spawn(controller_argv('-p', f'adaptive.theta_file:={path}',
                                             '-r', f'__ns:=/theta_{case}'), ros_env)
     for case, proc in procs.items():
-        assert proc.wait(timeout=60) == 2, (case, spawn.read_log(proc))
+        client = LifecycleClient(node, f'/theta_{case}/cnf_controller')
+        assert client.wait_ready(executor, 60), case
+        # configure loads the theta file: refused with the reason, still unconfigured
+        assert client.transition(executor, 'configure', 120) == (False, 'unconfigured'), case
+        wait_for_log(spawn, proc, "configure refused: parameter 'adaptive.theta_file'")
         log = spawn.read_log(proc)
         words = UNUSABLE_THETA_FILES[case][1]
-        assert 'Traceback' not in log, (case, log)
-        assert "refusing to start: parameter 'adaptive.theta_file'" in log and words in log, \
-            (case, log)
+        assert 'Traceback' not in log and words in log, (case, log)
+        spawn.stop(proc)
+        assert proc.wait(timeout=20) == 0, (case, spawn.read_log(proc))
 
 
 @pytest.fixture
@@ -87,7 +93,6 @@ def test_reset_service_runtime_change_gravity_hold_and_shutdown_zero(
     theta_file = tmp_path / 'theta.json'
     proc = spawn(controller_argv('-r', f'__ns:={ns}', '-p', 'watchdog.safe_output:=gravity',
                                  '-p', f'adaptive.theta_file:={theta_file}'), ros_env)
-    wait_for_log(spawn, proc, 'starting from theta(0)')
     commands, internals, diagnostics = [], [], []
     node.create_subscription(Float64MultiArray, f'{ns}/effort_controller/commands',
                              lambda m: commands.append(tuple(m.data)), QOS)
@@ -97,6 +102,8 @@ def test_reset_service_runtime_change_gravity_hold_and_shutdown_zero(
     states = node.create_publisher(JointState, f'{ns}/joint_states', QOS)
     references = node.create_publisher(JointTrajectory, f'{ns}/joint_reference', QOS)
     reset = node.create_client(Trigger, f'{ns}/cnf_controller/reset_adaptation')
+    activate_controller(node, executor, ns)   # as a spawner: configure, activate
+    wait_for_log(spawn, proc, 'starting from theta(0)')
     spin_until(executor, lambda: states.get_subscription_count() and
                references.get_subscription_count() and reset.service_is_ready(), 30)
     settle = time.monotonic() + 0.3
@@ -149,10 +156,13 @@ def test_reset_service_runtime_change_gravity_hold_and_shutdown_zero(
     spin_until(executor, lambda: np.allclose(commands[-1], gravity), 5)
     proc_log = spawn.read_log(proc)
     assert 'watchdog engaged' in proc_log and 'publishing gravity effort' in proc_log
-    # shutdown: zero effort once, theta saved
+    # shutdown: deactivate first (the safe output, G(q) here, once), theta saved
+    before = len(commands)
     spawn.stop(proc)
     assert proc.wait(timeout=20) == 0
-    spin_until(executor, lambda: commands[-1] == (0.0, 0.0), 5)
+    spin_until(executor, lambda: len(commands) > before, 5)
+    assert np.allclose(commands[-1], gravity)
+    assert 'deactivated: safe output' in spawn.read_log(proc)
     saved = json.loads(theta_file.read_text())
     assert np.isfinite(np.array(saved['theta'])).all()
     assert 'Traceback' not in spawn.read_log(proc)

@@ -13,7 +13,7 @@ import time
 
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node, wait_for_log
+from ros_isolation import activate_controller, in_process_node, wait_for_log
 from std_msgs.msg import Float64MultiArray
 import yaml
 
@@ -52,6 +52,7 @@ def test_controller_with_only_the_shipped_file_zeroes_the_effort_when_states_sto
            '--params-file', PAPER_YAML], ros_env, cwd=REPO_ROOT)
     controller = spawn([sys.executable, '-m', 'cnf_fuzzy_ros.ros.controller_node',
                         '--ros-args', '--params-file', PAPER_YAML], ros_env, cwd=REPO_ROOT)
+    activate_controller(node, executor)   # as ros2_control's spawner: configure, activate
     wait_for_log(spawn, controller, 'watchdog')
     log = spawn.read_log(controller)
     assert '(realtime)' in log and 'report only' not in log, log

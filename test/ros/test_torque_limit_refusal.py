@@ -20,7 +20,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node
+from ros_isolation import activate_controller, in_process_node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -99,6 +99,7 @@ def controller_here(ns, parameters):
             context=node.context, namespace=ns,
             parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()])
         executor.add_node(controller)
+        activate_controller(node, executor, ns)   # as a spawner: configure, activate
         probe = Probe(node, executor, ns)
         client = AsyncParameterClient(node, f'{ns}/cnf_controller')
         try:
