@@ -24,7 +24,7 @@ from cnf_fuzzy_ros.wire import topic_contract as tc
 from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX, stamp_ns
 import numpy as np
 import pytest
-from ros_isolation import in_process_node
+from ros_isolation import activate_controller, in_process_node
 
 pytestmark = pytest.mark.ros
 
@@ -64,6 +64,7 @@ def _run(spawn, ros_env, mode, window_duration, clock=None):
     got = {tc.CLOCK: [], tc.JOINT_REFERENCE: [], tc.JOINT_STATES: [],
            tc.CONTROLLER_INTERNALS: []}
     for node, executor in in_process_node('clock_rate_run'):
+        activate_controller(node, executor)   # as a spawner: configure, activate
         keep_all = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         node.create_subscription(Clock, tc.CLOCK, lambda m: got[tc.CLOCK].append(
             stamp_ns(m.clock.sec, m.clock.nanosec)), keep_all)

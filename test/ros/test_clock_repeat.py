@@ -20,7 +20,7 @@ from cnf_fuzzy_ros.orchestration.plant_probe import whole_run_window
 from cnf_fuzzy_ros.wire import topic_contract as tc
 from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
 import pytest
-from ros_isolation import in_process_node, spin_until
+from ros_isolation import activate_controller, in_process_node, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -42,6 +42,7 @@ def test_a_generator_that_missed_the_ticks_gets_the_newest_one_again(spawn, ros_
     states = []
     keep_all = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
     for node, executor in in_process_node('clock_repeat_run'):
+        activate_controller(node, executor)   # as a spawner: configure, activate
         node.create_subscription(JointState, tc.JOINT_STATES, lambda m: states.append(
             stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)), keep_all)
         reference = node.create_publisher(JointTrajectory, tc.JOINT_REFERENCE.lstrip('/'),

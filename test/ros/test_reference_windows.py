@@ -17,7 +17,7 @@ from cnf_fuzzy_ros.wire.topic_contract import INTERNALS_INDEX, stamp_ns
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node, spin_until, wait_for_log
+from ros_isolation import activate_controller, in_process_node, spin_until, wait_for_log
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -57,6 +57,7 @@ def test_windows_are_followed_between_points_and_a_stopped_generator_engages_the
     controller = spawn(node_argv('controller_node', '-p', 'simulation.mode:=realtime',
                                  '-p', 'simulation.realtime_diagnostics_decimation:=1'),
                        ros_env)
+    activate_controller(node, executor, NS)   # as a spawner: configure, activate
     generator = spawn(node_argv('trajectory_node'), ros_env)
     wait_for_log(spawn, generator, 'windows of 101 points at 20 Hz')
     spin_until(executor, lambda: len(windows) >= 8 and states.get_subscription_count(), 30,
