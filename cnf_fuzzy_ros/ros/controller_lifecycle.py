@@ -4,7 +4,8 @@ The lifecycle of cnf_controller: its transitions, as a ros2_control controller h
 A mixin of ros/controller_node.ControllerNode (an rclpy.lifecycle.LifecycleNode); what
 each transition does to the core is safety.controller_session, what is published in
 each state safety.lifecycle_outputs.  configure builds the model and loads theta (a
-refusal is logged with its reason, the node stays unconfigured); activate enables the
+refusal is logged with its reason, the node stays unconfigured) and subscribes to the
+reference; activate enables the
 lifecycle publishers and starts commanding; deactivate sends the safe output once and
 waits until every subscriber acknowledged it (a reliable publisher's
 wait_for_all_acked), then the publishers are disabled; cleanup and shutdown save theta.
@@ -16,10 +17,12 @@ the shutdown transition, deactivating first when active.
 import time
 
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
-from cnf_fuzzy_ros.ros.transport import multiarray
+from cnf_fuzzy_ros.ros.transport import multiarray, STATE_QOS
 from cnf_fuzzy_ros.wire.topic_contract import internals_fields, internals_label
+from cnf_fuzzy_ros.wire.topic_contract import JOINT_REFERENCE
 from rclpy.duration import Duration
 from rclpy.lifecycle import TransitionCallbackReturn
+from trajectory_msgs.msg import JointTrajectory
 
 __all__ = ['ACK_TIMEOUT', 'ControllerLifecycle']
 
@@ -50,6 +53,7 @@ class ControllerLifecycle:
         self.command_msg = multiarray('joints', n)
         self.internals_msg = multiarray(internals_label(n), len(internals_fields(n)))
         self._make_timers(self.session.cfg)
+        self.subscribe_reference(True)
         return SUCCESS
 
     def on_activate(self, state):
@@ -73,9 +77,25 @@ class ControllerLifecycle:
                     + (f'once, acknowledged after {time.monotonic() - started:.3f} s' if acked
                        else f'once, not acknowledged within {ACK_TIMEOUT:g} s'))
 
+    def subscribe_reference(self, on):
+        """
+        Subscribe to the reference at configure, stop at cleanup.
+
+        The generator sends its current window again to a new subscriber: the one it
+        sent while there was no model to check it against reaches the controller.
+        """
+        if on and self.reference_subscription is None:
+            self.reference_subscription = self.create_subscription(
+                JointTrajectory, JOINT_REFERENCE.lstrip('/'), self.on_reference, STATE_QOS,
+                raw=True)
+        elif not on and self.reference_subscription is not None:
+            self.destroy_subscription(self.reference_subscription)
+            self.reference_subscription = None
+
     def on_cleanup(self, state):
         """Save theta and drop the model."""
         self.session.cleanup()
+        self.subscribe_reference(False)
         return SUCCESS
 
     def on_shutdown(self, state):

@@ -39,7 +39,6 @@ from rclpy.qos import qos_policy_name_from_kind
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory
 
 #: [s] wall time.  A subscription sees a publisher before the publisher sees it, so the
 #: plant may send the first state before a command from here could reach it.
@@ -86,8 +85,7 @@ class ControllerNode(ControllerLifecycle, LifecycleNode):
             joint_states_qos(self.session.reliability),
             event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self.on_incompatible_joint_states), raw=True)
-        self.create_subscription(JointTrajectory, JOINT_REFERENCE.lstrip('/'),
-                                 self.on_reference, STATE_QOS, raw=True)
+        self.reference_subscription = None   # made at configure (subscribe_reference)
         if values['model.source'] == 'urdf' and not values['model.urdf']:
             self.create_subscription(String, ROBOT_DESCRIPTION, self.on_robot_description,
                                      ROBOT_DESCRIPTION_QOS)
@@ -104,6 +102,9 @@ class ControllerNode(ControllerLifecycle, LifecycleNode):
             self.session.no_model(missing)
         if values['autostart']:
             self.autostart(refuse=missing is None)
+        else:
+            self.report('info', 'unconfigured, nothing published: waiting for configure and '
+                        'activate (autostart false: ros2 lifecycle set, cnf_fuzzy_lifecycle)')
 
     def _make_timers(self, values):
         """(Re)create the watchdog timer and the theta save timer for these parameters."""

@@ -21,7 +21,8 @@ import pytest
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node, ProcessSpawner, spin_until, wait_for_log
+from ros_isolation import activate_controller, in_process_node, lifecycle_cli, ProcessSpawner
+from ros_isolation import spin_until, wait_for_log
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -131,6 +132,7 @@ def controller_from_file(tmp_path_factory, ros_env):
     proc = spawner(node_argv('controller_node', '--params-file', str(path),
                              '-p', 'control.rho_decay:=[50.0, 40.0]'), ros_env)
     try:
+        lifecycle_cli(ros_env, '/cnf_controller', 'configure', 'activate')   # a spawner
         # the file names no simulation.mode: the safe default, realtime
         wait_for_log(spawner, proc, '[cnf_controller]: cnf (realtime)')
         yield proc
@@ -249,9 +251,13 @@ def test_remapped_closed_loop_tracks_and_leaves_the_default_topics_alone(ros, ro
                       # the first step waits until this test's internals subscription is
                       # matched on the publisher's side (seeing the publisher is not enough)
                       ('controller_node', ('-p', 'simulation.mode:=lockstep', '-p',
-                                           'simulation.wait_for_internals_subscribers:=1')))]
+                                           'simulation.wait_for_internals_subscribers:=1',
+                                           # not the module's /cnf_controller (still up)
+                                           '-r', '__node:=arm_controller')))]
+        activate_controller(node, executor, name='arm_controller')   # as a spawner
         spin_until(executor, lambda: 'stop time 3 s reached' in spawn.read_log(procs[0])
-                   or any(p.poll() is not None for p in procs), 90)
+                   or any(p.poll() is not None for p in procs), 90,
+                   lambda: spawn.read_log(procs[0])[-1500:] + spawn.read_log(procs[2])[-1500:])
         assert all(p.poll() is None for p in procs)
         # the plant saw every state answered; this process may drop some while it catches up
         assert '3000 periods, 3000 answered, 0 missed' in spawn.read_log(procs[0]), \
@@ -284,7 +290,11 @@ def test_controller_rejects_bad_inputs_and_picks_joints_by_name(ros, ros_env, sp
     # hand-made messages seconds apart: a watchdog timeout longer than the test
     proc = spawn(node_argv('controller_node', '-p', 'simulation.mode:=realtime',
                            '-p', 'control.controller:=cnf', '-p', 'watchdog.timeout:=60.0',
+                           # the law's torque from the first command (the activation
+                           # blend is test_lifecycle's subject)
+                           '-p', 'watchdog.resume_ramp_time:=0.0',
                            '-r', f'__ns:={ns}'), ros_env)
+    activate_controller(node, executor, ns)   # as a spawner: configure, activate
     wait_for_log(spawn, proc, '(realtime)')
     commands = []
     sub = node.create_subscription(Float64MultiArray, f'{ns}/effort_controller/commands',
@@ -450,7 +460,7 @@ def test_trajectory_publishes_every_point_once_for_each_clock_step(ros, ros_env,
 #: handler shuts it down before the node's last words), and the rcl location after it.
 ROSOUT_NOISE = ('Failed to publish log message to rosout', 'publisher.c')
 #: What each node logs on a clean stop (run_node's on_exit ran in a valid context).
-LAST_WORDS = {PLANT: 'periods, 0 answered', CONTROLLER: 'shutdown: zero effort published',
+LAST_WORDS = {PLANT: 'periods, 0 answered', CONTROLLER: 'shutdown without a model',
               TRAJECTORY: None, RECORDER: 'closed '}
 
 
@@ -480,7 +490,8 @@ def test_thread_priority_gives_the_node_sched_fifo_or_a_warning(ros_env, spawn, 
     proc = spawn(node_argv(module, '-p', 'thread_priority:=5',
                            '-r', f'__ns:=/priority_{module}'), ros_env, cwd=REPO_ROOT)
     # the last line of each node's start: the priority was set (or refused) before it
-    wait_for_log(spawn, proc, {'plant_node': 'waiting for', 'controller_node': 'watchdog'}[module])
+    wait_for_log(spawn, proc, {'plant_node': 'waiting for',
+                               'controller_node': 'waiting for configure'}[module])
     log = spawn.read_log(proc)
     if 'threads run with SCHED_FIFO priority 5' in log:
         threads = os.listdir(f'/proc/{proc.pid}/task')

@@ -247,3 +247,18 @@ def activate_controller(node, executor, ns='', timeout=120.0, name='cnf_controll
         success, state = client.transition(executor, label, timeout)
         assert success, f'{client.target}: {label} refused (state {state})'
     return client
+
+
+def lifecycle_cli(env, target, *transitions, timeout=120):
+    """
+    Run the cnf_fuzzy_lifecycle console script (python -m) on ``target``; return its output.
+
+    As an operator or a spawner without rclpy in the test process would; fails the test
+    unless every transition succeeded (exit status 0).
+    """
+    import sys
+    proc = subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.ros.lifecycle_client', target,
+                           *transitions], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc.stdout
