@@ -2,8 +2,9 @@
 cnf_controller on an arm from its URDF (config/robots/ur5e.urdf), the ros2_control way.
 
 The URDF from the robot_description parameter and from the robot_description topic
-(transient local, as robot_state_publisher publishes it), as real processes; zero effort
-and a diagnostics ERROR naming the problem for every bad URDF input, a URDF that changes
+(transient local, as robot_state_publisher publishes it), as real processes; a refused
+configure, nothing published and a diagnostics ERROR naming the problem for every bad
+URDF input, a URDF that changes
 while the controller runs (taken only with the same joints), joint-state names that do
 not match the model, and the /joint_states reliability parameter, with the node built in
 this process (no start-up cost; a callback that raised would fail the test).
@@ -14,13 +15,14 @@ import os
 import sys
 import time
 
+from cnf_fuzzy_ros.ros.lifecycle_client import LifecycleClient
 from cnf_fuzzy_ros.wire.topic_contract import internals_fields, internals_index, internals_label
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_isolation import in_process_node, wait_for_log
+from ros_isolation import activate_controller, in_process_node, wait_for_log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -135,15 +137,17 @@ class Probe:
             self.send(**send)
             self.spin_for(0.002)
 
-    def wait_matched(self, timeout=30):
+    def wait_matched(self, timeout=30, reference=True):
+        # (the reference is subscribed to at configure)
         self.spin_until(lambda: self.states.get_subscription_count() > 0
-                        and self.references.get_subscription_count() > 0
+                        and (self.references.get_subscription_count() > 0 or not reference)
                         and self.entities[0].get_publisher_count() > 0, timeout)
 
 
 @contextlib.contextmanager
-def controller_here(ns, parameters, state_reliability=ReliabilityPolicy.RELIABLE):
-    """Yield a Probe of a ControllerNode built in this process with ``parameters``."""
+def controller_here(ns, parameters, state_reliability=ReliabilityPolicy.RELIABLE,
+                    activate=True):
+    """Yield a Probe of a ControllerNode built here, activated as a spawner does."""
     from cnf_fuzzy_ros.ros.controller_node import ControllerNode
     for node, executor in in_process_node(f'probe_{ns.strip("/")}'):
         controller = ControllerNode(
@@ -152,8 +156,11 @@ def controller_here(ns, parameters, state_reliability=ReliabilityPolicy.RELIABLE
                 # realtime: every step's internals, which the checks count
                 'simulation.realtime_diagnostics_decimation': 1, **parameters}.items()])
         executor.add_node(controller)
+        if activate:
+            activate_controller(node, executor, ns)
         probe = Probe(node, executor, ns, state_reliability)
         probe.controller = controller
+        probe.lifecycle = LifecycleClient(node, f'{ns}/cnf_controller')
         try:
             yield probe
         finally:
@@ -162,7 +169,7 @@ def controller_here(ns, parameters, state_reliability=ReliabilityPolicy.RELIABLE
             controller.destroy_node()
 
 
-# -- no valid model: zero effort, diagnostics ERROR, the problem named ----------------------
+# -- no valid model: configure refused, nothing published, the problem named ---------------
 @pytest.mark.parametrize('case, parameters, words', [
     ('missing_file', {'model.urdf': '/nonexistent/arm.urdf'},
      ["'model.urdf'", '/nonexistent/arm.urdf', 'no such file']),
@@ -176,32 +183,29 @@ def controller_here(ns, parameters, state_reliability=ReliabilityPolicy.RELIABLE
      ["'robot_description'", 'no actuated joint']),
     ('no_urdf_yet', {}, ["'robot_description'", 'topic']),
 ])
-def test_without_a_valid_model_the_controller_sends_zero_effort_and_names_the_problem(
+def test_without_a_valid_model_configure_is_refused_nothing_is_sent_and_the_problem_named(
         case, parameters, words):
     parameters = {'model.source': 'urdf', **parameters}
     if case == 'unknown_joint':
         parameters['robot_description'] = read(UR5E)
-    with controller_here(f'/no_model_{case}', parameters) as probe:
-        probe.wait_matched()
-        configured = parameters.get('joints')
-        if not configured:   # the size comes from the states: nothing before the first
-            probe.spin_for(0.2)
-            assert probe.commands == []
+    with controller_here(f'/no_model_{case}', parameters, activate=False) as probe:
+        probe.wait_matched(reference=False)
+        assert probe.lifecycle.wait_ready(probe.executor, 30)
+        assert probe.lifecycle.transition(probe.executor, 'configure') == \
+            (False, 'unconfigured')
         probe.feed(0.4, names=UR5E_JOINTS)
-        probe.spin_until(lambda: len(probe.commands) >= 5 and probe.models, 5)
-        size = len(configured or UR5E_JOINTS)
-        assert all(c == (0.0,) * size for c in probe.commands), probe.commands[-1]
-        assert probe.internals == []    # the law never ran
+        # /diagnostics at 1 Hz: the states came, counted without a model
+        probe.spin_until(lambda: probe.models and int(
+            probe.models[-1][2]['states_without_model']) > 0, 5)
+        assert probe.commands == [] and probe.internals == []   # unconfigured: nothing
         level, message, values = probe.models[-1]
-        assert level == ERROR and message.startswith('no valid model, zero effort: ')
+        assert level == ERROR and message.startswith('unconfigured, no model, nothing '
+                                                     'published: ')
         for word in words:
             assert word in message, message
         assert '\n' not in message
         assert int(values['states_without_model']) > 0
-        # the zero command comes at the watchdog rate (control_rate / 10 = 100 Hz)
-        count = len(probe.commands)
-        probe.spin_for(0.5)
-        assert 25 <= len(probe.commands) - count <= 75
+        assert values['lifecycle_state'] == 'unconfigured'
 
 
 # -- the robot_description topic --------------------------------------------------------
@@ -234,16 +238,23 @@ def test_urdf_from_the_topic_and_a_urdf_that_changes_on_it(ros, ros_env, spawn):
     probe = Probe(node, executor, ns)
     try:
         wait_for_log(spawn, proc, 'no valid model')
-        probe.wait_matched()
-        # before the URDF: zero effort, sized by the states; ERROR naming the topic
+        probe.wait_matched(reference=False)
+        # before the URDF: configure refused, nothing sent; ERROR naming the topic
+        lifecycle = LifecycleClient(node, f'{ns}/cnf_controller')
+        assert lifecycle.wait_ready(executor, 30)
+        assert lifecycle.transition(executor, 'configure') == (False, 'unconfigured')
         probe.feed(0.3, names=UR5E_JOINTS)
-        probe.spin_until(lambda: probe.commands and probe.models, 5)
-        assert set(probe.commands) == {(0.0,) * 6}
+        probe.spin_until(lambda: probe.models, 5)
+        assert probe.commands == []
         assert probe.models[-1][0] == ERROR and 'robot_description' in probe.models[-1][1]
         # robot_state_publisher's way: published once, transient local
         description = node.create_publisher(String, f'{ns}/robot_description', LATCHED)
         probe.entities.append(description)
         description.publish(String(data=read(UR5E)))
+        # the spawner asks again once the URDF is there
+        probe.spin_until(lambda: lifecycle.transition(executor, 'configure')[0], 20)
+        assert lifecycle.transition(executor, 'activate') == (True, 'active')
+        probe.wait_matched()
         wait_for_log(spawn, proc, f'joints {UR5E_JOINTS}')
         since = len(probe.commands)
         probe.feed(0.6)    # broadcaster order, an extra joint, NaN efforts
@@ -285,7 +296,7 @@ def test_urdf_from_the_topic_and_a_urdf_that_changes_on_it(ros, ros_env, spawn):
     assert proc.wait(timeout=20) == 0
     log = spawn.read_log(proc)
     assert 'Traceback' not in log, log
-    assert 'shutdown: zero effort published' in log
+    assert 'deactivated: safe output (0.0, 0.0, 0.0, 0.0, 0.0, 0.0) sent once' in log
 
 
 # -- the robot_description parameter ----------------------------------------------------
@@ -301,6 +312,7 @@ def test_urdf_from_the_parameter_name_mismatch_and_runtime_changes(ros, ros_env,
                  ros_env, cwd=REPO_ROOT)
     probe = Probe(node, executor, ns)
     try:
+        activate_controller(node, executor, ns)   # as a spawner: configure, activate
         wait_for_log(spawn, proc, f'joints {UR5E_JOINTS}')
         probe.wait_matched()
         probe.feed(0.5)
