@@ -11,6 +11,7 @@ the console script runs the transitions in order and stops at the first refusal:
     cnf_fuzzy_lifecycle /cnf_controller configure activate    # as a spawner does
     cnf_fuzzy_lifecycle /cnf_controller deactivate
     cnf_fuzzy_lifecycle /cnf_controller                       # print the state only
+    cnf_fuzzy_lifecycle /cnf_controller configure activate --retry-configure 30
 
 Exit status: 0 every transition succeeded, 1 one was refused (the node logs why) or
 the node did not answer within ``--timeout``, 2 bad arguments.  Transition labels:
@@ -29,6 +30,7 @@ __all__ = ['LifecycleClient', 'TRANSITIONS', 'main']
 
 TRANSITIONS = ('configure', 'activate', 'deactivate', 'cleanup', 'shutdown')
 SPIN_STEP_S = 0.01
+CONFIGURE_RETRY_S = 0.5
 
 
 class LifecycleClient:
@@ -94,6 +96,10 @@ def main(argv=None):
     parser.add_argument('--timeout', type=float, default=60.0,
                         help='[s] to wait for the services and for each answer (default 60: '
                         "a first configure compiles the law's kernels)")
+    parser.add_argument('--retry-configure', type=float, default=0.0, metavar='SECONDS',
+                        help='ask configure again every 0.5 s while it is refused, for up to '
+                        'this long (a URDF that is still to come on /robot_description; '
+                        'default 0: once, as ros2 lifecycle set)')
     args, ros_args = parser.parse_known_args(argv)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -111,6 +117,11 @@ def main(argv=None):
             return 1
         for label in args.transitions:
             success, state = client.transition(executor, label, args.timeout)
+            retry_until = time.monotonic() + (args.retry_configure if label == 'configure'
+                                              else 0.0)
+            while not success and state == 'unconfigured' and time.monotonic() < retry_until:
+                time.sleep(CONFIGURE_RETRY_S)
+                success, state = client.transition(executor, label, args.timeout)
             print(f'{args.node}: {label} -> {"ok" if success else "refused"} '
                   f'(state: {state or "no answer"})')
             if not success:

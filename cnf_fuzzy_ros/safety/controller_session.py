@@ -142,7 +142,8 @@ class ControllerSession:
         self.lifecycle = 'finalized'
         if self.core is None:
             return 'shutdown without a model: nothing to save'
-        return f'shutdown{self.theta_line()}; {self.core.summary()}'
+        saved = self.theta_line()[2:] or 'theta not saved (no adaptive.theta_file)'
+        return f'shutdown: {saved}; {self.core.summary()}'
 
     def theta_line(self):
         """Save theta; return '; theta saved to PATH' or '' (no file, or it failed)."""

@@ -258,8 +258,13 @@ def test_garbage_inputs_never_give_a_bad_command(ros_env, spawn, workdir, result
         spawn, ros_env, workdir, arm=fs.ARMS[arm])
     assert_commands_safe(g)
     assert g['exit_code'] == 0 and not g['traceback']
-    # zero effort once at shutdown
-    assert g['last_command'] == [0.0] * fs.ARMS[arm].n_joints
+    # the shutdown deactivates: the safe output once (zero on the paper arm, G(q) on the
+    # UR5e, which holds gravity), the last command, as its log line gives it
+    found = re.search(r'deactivated: safe output \(([^)]*)\) sent once', g['deactivated_line'])
+    assert found, g['deactivated_line']
+    assert np.allclose(g['last_command'], [float(v) for v in found.group(1).split(',') if v])
+    if arm == 'paper':
+        assert g['last_command'] == [0.0] * fs.ARMS[arm].n_joints
     for key, sent in g['sent_garbage'].items():
         got = g['rejected'].get(f'rejected {key}', 0)
         assert 0 < got <= sent, (key, got, sent, g['rejected'])

@@ -229,6 +229,11 @@ class Loop:
     def start_controller(self, sim_time, extra=(), wait_for='watchdog', wait=True):
         self.controller = self.spawn(self.controller_argv(sim_time, extra), self.env,
                                      cwd=str(REPO))
+        # as ros2_control's spawner: configure (again while a URDF is still to come on
+        # /robot_description), then activate; the console script, beside the controller
+        self.spawn([PYTHON, '-m', 'cnf_fuzzy_ros.ros.lifecycle_client', '/cnf_controller',
+                    'configure', 'activate', '--retry-configure', str(START_TIMEOUT_S)],
+                   self.env, cwd=str(REPO))
         return self.started(self.controller, wait_for, wait)
 
     def start_plant(self, wait=True):
@@ -305,12 +310,11 @@ def check_commands(data, limit=TORQUE_LIMIT):
     """
     Return the command checks: count, non-finite, over the limit, max |tau| per joint.
 
-    A controller that has no model yet (the URDF arrives on /robot_description after the
-    first joint states) sends zero effort sized to the states' names, which may include
-    joints that are not the arm's (controller_node: ros2_control's effort controller
-    refuses a command of another size).  Such leading all-zero commands are counted in
-    'zero_before_model'; any other command whose size is not one per joint is a failure
-    ('sizes' lists the sizes of the rest).
+    A controller without a model is not configured and sends nothing (a managed node);
+    leading all-zero commands of another size, as an older controller sent before its
+    model, would be counted in 'zero_before_model' (none are expected); any other
+    command whose size is not one per joint is a failure ('sizes' lists the sizes of the
+    rest).
     """
     n = len(limit)
     lead = 0
@@ -702,6 +706,8 @@ def run_garbage(spawn, env, workdir, seconds=4.0, rate=250.0, arm=PAPER):
         'rejected': {k: int(v) for k, v in final.items() if k.startswith('rejected')},
         'last_command': list(commands[-1]) if commands else None,
         'shutdown_line': next((line for line in log.splitlines() if 'shutdown:' in line), ''),
+        'deactivated_line': next((line for line in log.splitlines()
+                                  if 'deactivated: safe output' in line), ''),
         'traceback': 'Traceback' in log, 'statuses': len(statuses),
         'logs': {'controller': log}})
     return result

@@ -85,7 +85,7 @@ def test_unconfigured_publishes_nothing_and_configure_refuses_with_the_reason():
     assert session.configure(Parameters(values)) == '' and session.lifecycle == 'inactive'
     assert session.configure(Parameters(values)).startswith('configure refused: the '
                                                             'controller is inactive')
-    assert session.shutdown().startswith('shutdown; ') and session.lifecycle == 'finalized'
+    assert session.shutdown().startswith('shutdown: ') and session.lifecycle == 'finalized'
 
 
 def test_realtime_internals_go_out_for_the_states_with_k_mod_decimation_zero():
