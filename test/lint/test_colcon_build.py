@@ -33,6 +33,7 @@ CONSOLE_SCRIPTS = {
     'trajectory_generator': 'cnf_fuzzy_ros.ros.trajectory_node',
     'cnf_controller': 'cnf_fuzzy_ros.ros.controller_node',
     'bag_recorder': 'cnf_fuzzy_ros.ros.recorder_node',
+    'cnf_fuzzy_lifecycle': 'cnf_fuzzy_ros.ros.lifecycle_client',
 }
 COLCON_MAIN = 'import sys; from colcon_core.command import main; sys.exit(main())'
 BUILD_TIMEOUT_S = 600
