@@ -209,3 +209,26 @@ def test_injected_non_finite_torques_and_safe_outputs_give_finite_counted_comman
     finally:
         executor.remove_node(controller)
         controller.destroy_node()
+
+
+def test_autostart_configures_and_activates_and_a_refused_configure_ends_the_start(
+        ros, ros_env, spawn, tmp_path):
+    node, executor = ros
+    bad = tmp_path / 'bad.json'
+    bad.write_text('{')
+    started = spawn([sys.executable, '-m', 'cnf_fuzzy_ros.ros.controller_node', '--ros-args',
+                     '-r', '__ns:=/auto', '-p', 'autostart:=true'], ros_env)
+    refused = spawn([sys.executable, '-m', 'cnf_fuzzy_ros.ros.controller_node', '--ros-args',
+                     '-r', '__ns:=/auto_bad', '-p', 'autostart:=true',
+                     '-p', f'adaptive.theta_file:={bad}'], ros_env)
+    client = LifecycleClient(node, '/auto/cnf_controller')
+    assert client.wait_ready(executor, 60)
+    wait_for_log(spawn, started, 'activated: commanding from the next joint state', 120)
+    assert client.get_label(executor) == 'active'
+    # nobody would be there to ask again: the start is refused with the reason, exit 2
+    assert refused.wait(timeout=120) == 2
+    log = spawn.read_log(refused)
+    assert "refusing to start: parameter 'adaptive.theta_file'" in log, log
+    assert 'Traceback' not in log
+    spawn.stop(started)
+    assert started.wait(timeout=20) == 0
