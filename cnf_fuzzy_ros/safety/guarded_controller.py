@@ -144,7 +144,7 @@ class GuardedController:
             self.pending = self.last_step_ns = None
             self.report('warn', f'joint state stamps restarted at {key / 1e9:.3f} s after a '
                         'gap: reference points dropped, stamps checked from here')
-        if self.pending is not None:
+        if self.pending is not None and self.active:   # inactive: only q is kept
             self.reject(JOINT_STATES, RejectedInput(
                 'superseded', f'state at {self.pending[0]} ns never got its reference'))
         self.pending = (key, tuple(stamp), q, qdot)

@@ -58,6 +58,8 @@ OUTPUT_TABLE = (
               'the control law'),
     OutputRow('active', 'engaged', 'yes', 'yes', ANY, 'safe',
               'an input went stale: every state and watchdog period'),
+    OutputRow('active', ANY, 'yes', 'yes', 'no', 'safe',
+              'no reference stored (dropped when the state timeline restarted): every state'),
     OutputRow('active', 'resuming', 'yes', 'yes', 'yes', 'resume_blend',
               'inputs fresh again: from the last safe output to the law over '
               'resume_ramp_time'),

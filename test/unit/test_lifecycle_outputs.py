@@ -154,6 +154,16 @@ def check_resuming():
     return s.core.state_rule()
 
 
+def check_reference_dropped():
+    s, _ = session()
+    run_start(s, TrackingController('cnf_af2'), 14)
+    s.core.references.clear()     # as at a restarted state timeline
+    command, internals = feed(s, 14, 0.014, reference=False)
+    assert np.allclose(command, gravity(14)) and internals is None
+    assert s.tick(0.014) is None  # the states are fresh: each one is answered
+    return s.core.state_rule()
+
+
 def check_finalized():
     s, _ = session()
     s.deactivate()
@@ -164,7 +174,7 @@ def check_finalized():
 
 CHECKS = (check_unconfigured, check_inactive, check_waiting_without_state,
           check_waiting_with_state, check_starting, check_active, check_engaged,
-          check_resuming, check_finalized)
+          check_resuming, check_reference_dropped, check_finalized)
 
 
 @pytest.mark.parametrize('check', CHECKS, ids=lambda c: c.__name__)
