@@ -48,7 +48,7 @@ OUTPUT_TABLE = (
               'no model (configure builds it, cleanup drops it); states are counted'),
     OutputRow('inactive', '-', 'yes', ANY, ANY, 'nothing',
               'configured; on entry (deactivate) the safe output once, acknowledged'),
-    OutputRow('active', 'waiting', 'yes', 'no', ANY, 'nothing',
+    OutputRow('active', ANY, 'yes', 'no', ANY, 'nothing',
               'no joint state since configure: no q to hold and no period to answer'),
     OutputRow('active', 'waiting', 'yes', 'yes', 'no', 'safe',
               'a joint state but no reference yet: every state and watchdog period'),
