@@ -229,3 +229,12 @@ def test_non_finite_torques_and_safe_outputs_give_finite_counted_commands_every_
     core.controller.step = law                               # the law again: law torque
     command = s.tick(0.017 + 2 * TIMEOUT)                     # stale: the (zero) safe output
     assert command == (0.0, 0.0) and all(map(math.isfinite, command))
+
+
+def test_every_situation_of_a_managed_controller_has_a_row():
+    """A configured controller has a model, an unconfigured one none; the rest is free."""
+    import itertools
+    for state, mode, has_state, has_reference in itertools.product(
+            lifecycle_outputs.STATES, lifecycle_outputs.MODES, (True, False), (True, False)):
+        has_model = state in ('inactive', 'active')
+        assert output_rule(state, mode, has_model, has_state, has_reference) in OUTPUT_TABLE
