@@ -230,3 +230,35 @@ def rclpy_import_error():
     except Exception as exc:  # ImportError, or OSError for missing libraries
         return f'{type(exc).__name__}: {exc}'
     return None
+
+
+def activate_controller(node, executor, ns='', timeout=120.0, name='cnf_controller'):
+    """
+    Configure, then activate, ``<ns>/<name>`` through its lifecycle services, as a spawner.
+
+    ``node`` and ``executor``: this test's (in_process_node).  Fails the test when a
+    transition is refused or the services do not come within ``timeout`` (a first
+    configure compiles the law's kernels).  Returns the LifecycleClient.
+    """
+    from cnf_fuzzy_ros.ros.lifecycle_client import LifecycleClient
+    client = LifecycleClient(node, f'{ns.rstrip("/")}/{name}')
+    assert client.wait_ready(executor, timeout), f'no lifecycle services of {client.target}'
+    for label in ('configure', 'activate'):
+        success, state = client.transition(executor, label, timeout)
+        assert success, f'{client.target}: {label} refused (state {state})'
+    return client
+
+
+def lifecycle_cli(env, target, *transitions, timeout=120):
+    """
+    Run the cnf_fuzzy_lifecycle console script (python -m) on ``target``; return its output.
+
+    As an operator or a spawner without rclpy in the test process would; fails the test
+    unless every transition succeeded (exit status 0).
+    """
+    import sys
+    proc = subprocess.run([sys.executable, '-m', 'cnf_fuzzy_ros.ros.lifecycle_client', target,
+                           *transitions], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc.stdout
