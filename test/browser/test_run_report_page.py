@@ -42,3 +42,30 @@ def test_the_run_page_opens_offline_with_every_trace_and_no_error(run_report):
         assert report.x_range(0) == pytest.approx([0.5, 1.25])
         assert report.x_range(2) == pytest.approx([0.5, 1.25])
         assert report.screenshot_variance() > 100.0
+
+
+def test_the_bag_page_of_cnf_fuzzy_analyze_opens_offline_with_its_runs(tmp_path):
+    from cnf_fuzzy_ros.apps import analyze
+    from cnf_fuzzy_ros.bags.run_writing import write_run_series
+    from cnf_fuzzy_ros.model.robot_model import load_config
+    from cnf_fuzzy_ros.sim.simulation import simulate
+    cfg = load_config(None, node='sim')
+    bags = []
+    for controller in ('cnf', 'cnf_af2'):
+        result = simulate(cfg, controller, 2.0)
+        bags.append(str(tmp_path / controller))
+        write_run_series(bags[-1], result.series, cfg.dt, cfg.joints, controller=controller)
+    assert analyze.main([*bags, '--out', str(tmp_path / 'out'), '--quiet']) == 0
+    entries = json.loads((tmp_path / 'out' / 'metrics.json').read_text())['runs']
+    labels = [e.get('label', e['controller']) for e in entries]
+    with open_report(os.path.abspath(tmp_path / 'out' / 'report.html')) as report:
+        assert report.errors == [] and report.blocked == []
+        traces = report.traces()
+        assert len(traces[1]) == 2 * len(labels)                 # e per joint and run
+        assert {group for _, group, _ in traces[1]} == set(labels)
+        report.click_legend(1, labels[0])
+        assert [v for _, g, v in report.traces()[1] if g == labels[0]] == ['legendonly'] * 2
+        report.click_legend(1, labels[0])
+        report.zoom(1, 0.25, 1.5)
+        assert report.x_range(0) == pytest.approx([0.25, 1.5])
+        assert report.screenshot_variance() > 100.0
