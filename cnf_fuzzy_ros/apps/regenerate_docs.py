@@ -153,6 +153,9 @@ def parse_args(argv):
                         help='also rerun the Monte Carlo campaigns (minutes)')
     parser.add_argument('--torque-bound', action='store_true',
                         help='also rerun the exact-model torque witness (seconds)')
+    parser.add_argument('--screenshots', action='store_true',
+                        help='also retake the screenshots of the report pages in chromium '
+                        '(docs/screenshots, apps.report_screenshots; a minute)')
     parser.add_argument('--readme-only', action='store_true',
                         help='only re-render the generated tables of the README and docs '
                         'from the committed files')
@@ -190,6 +193,10 @@ def main(argv=None):
             regenerate_small_cases(root, ['campaign_throughput'])
         if args.torque_bound:
             regenerate_torque_bound(root)
+        if args.screenshots:
+            from cnf_fuzzy_ros.apps import report_screenshots
+            if report_screenshots.main(['--out', os.path.join(root, 'docs', 'screenshots')]):
+                raise SystemExit('regenerate_docs: the screenshots failed')
     changed = regenerate_blocks(root)
     print(f"regenerate_docs: generated tables {'updated' if changed else 'unchanged'}",
           file=sys.stderr)

@@ -18,6 +18,7 @@ import os
 import re
 
 from cnf_fuzzy_ros.campaigns.torque_bound import BOUNDS as TUNER_TARGET
+from cnf_fuzzy_ros.report.adaptation_tables import sag_table, wrong_model_table
 from cnf_fuzzy_ros.report.benchmark_tables import bag_measurement_table, benchmark_table
 from cnf_fuzzy_ros.report.benchmark_tables import campaign_throughput_table, mujoco_speed_table
 from cnf_fuzzy_ros.report.drive_study_report import drive_study_block
@@ -84,6 +85,8 @@ DOC_BLOCKS = {
     'docs/bags.md': {'bag_measurements': bag_measurement_table},
     'docs/drive_study.md': {'drive_study': drive_study_block},
     'docs/mujoco.md': {'mujoco_speed': mujoco_speed_table},
+    'docs/drive_and_adaptation.md': {'adaptation_sag': sag_table,
+                                     'adaptation_wrong_model': wrong_model_table},
 }
 
 #: Every block by name: name -> renderer(root), whichever document holds it.

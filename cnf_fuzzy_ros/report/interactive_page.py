@@ -52,7 +52,8 @@ STYLE = """
 <style>
 body { font-family: sans-serif; margin: 1em 2em; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
-th, td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: right; }
+th, td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; }
+td.number { text-align: right; }
 th { background: #f0f0f0; }
 td:first-child, th:first-child { text-align: left; }
 .note { color: #555; font-size: 0.9em; }
@@ -67,9 +68,19 @@ def table_html(header, rows, caption=''):
         lines.append(f'<caption>{html.escape(caption)}</caption>')
     lines.append('<tr>' + ''.join(f'<th>{html.escape(str(h))}</th>' for h in header) + '</tr>')
     for row in rows:
-        lines.append('<tr>' + ''.join(f'<td>{html.escape(str(c))}</td>' for c in row) + '</tr>')
+        lines.append('<tr>' + ''.join(_cell(c) for c in row) + '</tr>')
     lines.append('</table>')
     return '\n'.join(lines)
+
+
+def _cell(value):
+    """One <td>; numbers (and 'a / b' lists of them) right-aligned."""
+    text = str(value)
+    number = all(part.strip().lstrip('-').replace('.', '', 1).replace('e', '', 1)
+                 .replace('+', '').replace('-', '').isdigit()
+                 for part in text.split('/')) if text.strip() else False
+    kind = ' class="number"' if number else ''
+    return f'<td{kind}>{html.escape(text)}</td>'
 
 
 def figure_div(figure, first, time_axis=False):

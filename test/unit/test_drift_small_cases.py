@@ -81,7 +81,14 @@ NOT_RERUN = {'faults': 'realtime DDS runs; every number depends on the timing of
              'machine (test/ros/test_faults.py checks the verdicts)',
              'drive_study': 'a study of minutes over DDS (an excitation bag, its identification, '
              'twelve lockstep runs and a realtime one); test_drive_study_record renders the '
-             'block from its record and recomputes every verdict from the numbers'}
+             'block from its record and recomputes every verdict from the numbers',
+             'mujoco_speed': 'timings of the machine (benchmarks/mujoco_bench.py); '
+             'test_mujoco_bench checks what it measures, test_mujoco_plant the oracle',
+             'adaptation_sag': 'the adaptation study, minutes of UR5e runs on MuJoCo '
+             '(apps/adaptation_study.py); test_harmless_adaptation reruns the must-show runs '
+             '(cnf, the chosen cnf_af2, the paper law) and asserts the bound',
+             'adaptation_wrong_model': 'the same study (friction, light_wrist); '
+             'not rerun by a test (minutes); its command is in the record'}
 #: Small cases that need rclpy and DDS.
 ROS_CASES = {'bag_measurements'}
 NON_TIMING = [name for name, case in SMALL_CASES.items() if not case.timing]
