@@ -63,7 +63,7 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    from cnf_fuzzy_ros.ros.lifecycle_client import LifecycleClient
+    from cnf_fuzzy_ros.ros.lifecycle_client import ANSWER_S, LifecycleClient
     from cnf_fuzzy_ros.ros.transport import make_executor
     from cnf_fuzzy_ros.orchestration.run_monitor import MonitorError, RunMonitor
     period_ns = int(round(1e9 * cfg.dt))
@@ -93,7 +93,7 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
     diverged = None
     plant_parameters = AsyncParameterClient(monitor, f'/{PLANT}')
     release = None   # the request that unpauses the plant
-    spawner = Spawner(LifecycleClient(monitor, f'/{CONTROLLER}'))
+    spawner = Spawner(LifecycleClient(monitor, f'/{CONTROLLER}'), ANSWER_S)
     recorder_ready_at = None if extra else 0.0
     try:
         processes.start()
@@ -192,12 +192,16 @@ class Spawner:
 
     :meth:`poll` is called from the run's loop and never blocks; a refused configure
     (a URDF arm before its URDF arrived) is asked again after CONFIGURE_RETRY_S, until
-    the run's START_TIMEOUT_S ends it; a refused activate is the run's failure.
+    the run's START_TIMEOUT_S ends it; a refused activate is the run's failure.  An
+    answer not there after ``answer_s`` (a service that got the request before it matched
+    the reply reader drops the answer, on a loaded machine) is asked for through
+    get_state, whose label decides the next transition.
     """
 
-    def __init__(self, client):
-        self.client = client
+    def __init__(self, client, answer_s):
+        self.client, self.answer_s = client, answer_s
         self.future, self.label, self.retry_at = None, None, 0.0
+        self.asking_state, self.sent_at = False, 0.0
         self.active = False
         self.problem = 'its lifecycle services are not up yet'
 
@@ -208,9 +212,19 @@ class Spawner:
         if self.future is None:
             if now >= self.retry_at:
                 self.label = self.label or 'configure'
-                self.future = self.client.request(self.label)
+                self.future, self.asking_state = self.client.request(self.label), False
+                self.sent_at = now
             return
         if not self.future.done():
+            if now - self.sent_at > self.answer_s:    # a lost request or answer: ask the state
+                service = self.client.get if self.asking_state else self.client.change
+                service.remove_pending_request(self.future)
+                self.problem = f'no answer to {self.label} within {self.answer_s:g} s'
+                self.future, self.asking_state = self.client.state(), True
+                self.sent_at = now
+            return
+        if self.asking_state:
+            self._take_state(self.future.result().current_state.label)
             return
         success = self.future.result().success
         self.future = None
@@ -223,3 +237,13 @@ class Spawner:
             self.retry_at = now + CONFIGURE_RETRY_S
         else:
             raise RunFailed(f'{CONTROLLER} refused to activate (see its log)')
+
+    def _take_state(self, state):
+        """Take the state read after a lost answer: it decides the next transition."""
+        self.future = None
+        if state == 'active':
+            self.active, self.problem = True, ''
+        elif state in ('inactive', 'unconfigured'):
+            self.label = 'activate' if state == 'inactive' else 'configure'
+        else:
+            raise RunFailed(f'{CONTROLLER} is {state} (see its log)')

@@ -29,8 +29,15 @@ from lifecycle_msgs.srv import ChangeState, GetState
 __all__ = ['LifecycleClient', 'TRANSITIONS', 'main']
 
 TRANSITIONS = ('configure', 'activate', 'deactivate', 'cleanup', 'shutdown')
+#: The state each transition ends in when it succeeds (lifecycle_msgs/msg/State labels).
+TARGET_STATE = {'configure': 'inactive', 'activate': 'active', 'deactivate': 'inactive',
+                'cleanup': 'unconfigured', 'shutdown': 'finalized'}
 SPIN_STEP_S = 0.01
 CONFIGURE_RETRY_S = 0.5
+#: [s] without an answer after which the state is asked: on a loaded machine a service
+#: may get a request before it has matched the client's reply reader, and then drops
+#: the answer ('failed to send response (timeout)').
+ANSWER_S = 5.0
 
 
 class LifecycleClient:
@@ -73,17 +80,42 @@ class LifecycleClient:
         return True
 
     def transition(self, executor, label, timeout=60.0):
-        """Run transition ``label``; return (success, state label after it, or None)."""
-        response = self.wait(executor, self.request(label), timeout)
-        if response is None:
-            return False, None
-        state = self.wait(executor, self.state(), timeout)
-        return response.success, None if state is None else state.current_state.label
+        """
+        Run transition ``label``; return (success, state label after it, or None).
+
+        An answer that does not come within ANSWER_S is asked for through the state: the
+        target state (TARGET_STATE) means the transition ran and its answer was lost; any
+        other state sends the request again, until ``timeout``.  A node busy in a long
+        transition (a first configure compiles the law's kernels) answers get_state after
+        it, so the state then read is the transition's outcome.
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            future = self.request(label)
+            response = self.wait(executor, future, min(ANSWER_S, self._left(deadline)))
+            if response is not None:
+                return response.success, self.get_label(executor, self._left(deadline))
+            self.change.remove_pending_request(future)
+            state = self.get_label(executor, self._left(deadline))
+            if state == TARGET_STATE[label]:
+                return True, state
+            if state is None or self._left(deadline) <= 0.0:
+                return False, state
 
     def get_label(self, executor, timeout=10.0):
-        """Return the current state's label, or None if the node did not answer."""
-        state = self.wait(executor, self.state(), timeout)
-        return None if state is None else state.current_state.label
+        """Return the current state (asked again every ANSWER_S), None after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        while self._left(deadline) > 0.0:
+            future = self.state()
+            state = self.wait(executor, future, min(ANSWER_S, self._left(deadline)))
+            if state is not None:
+                return state.current_state.label
+            self.get.remove_pending_request(future)
+        return None
+
+    @staticmethod
+    def _left(deadline):
+        return max(0.0, deadline - time.monotonic())
 
 
 def main(argv=None):

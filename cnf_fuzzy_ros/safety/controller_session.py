@@ -92,6 +92,7 @@ class ControllerSession:
         self.model_problem = ''     # why there is no valid model yet (ERROR)
         self.model_warning = ''     # the last refused change of the running model (WARN)
         self.state_size = None      # joint count of the last /joint_states (no model yet)
+        self.held_state = None      # (fields, receive time) of the last one before configure
         self.model_counts = dict.fromkeys(MODEL_COUNTS, 0)
         self.lifecycle = 'unconfigured'   # lifecycle_msgs/State label
 
@@ -113,6 +114,9 @@ class ControllerSession:
             self.no_model(error)
             return f'configure refused: {one_line(error)}'
         self.lifecycle = 'inactive'
+        if self.held_state is not None:   # a lockstep plant waits for this state's command
+            self.take_state(*self.held_state)
+            self.held_state = None
         return ''
 
     def activate(self):
@@ -259,6 +263,7 @@ class ControllerSession:
         if self.core is None:
             self.state_size = len(state.names)
             self.model_counts['states_without_model'] += 1
+            self.held_state = (state, now)    # taken at configure, at its receive time
             return False
         self.core.take_state((state.sec, state.nanosec), state.names, state.position,
                              state.velocity, now)

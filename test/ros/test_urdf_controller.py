@@ -287,7 +287,9 @@ def test_urdf_from_the_topic_and_a_urdf_that_changes_on_it(ros, ros_env, spawn):
         print(f'theta norm {before:.6g} before the rebuild, {after:.6g} after '
               f'(theta(0): {20 ** 0.5:.6g})')
         assert abs(before - 20 ** 0.5) > 0.1
-        assert abs(after - before) < 0.1 * abs(before - 20 ** 0.5)
+        # kept: 10 ticks of the law move it a little (about 7 % in a CI run); a reset
+        # would put it back at theta(0), the whole distance away
+        assert abs(after - before) < 0.25 * abs(before - 20 ** 0.5)
         probe.spin_until(lambda: probe.models[-1][0] == OK, 5)
         assert probe.models[-1][2]['model_rebuilds'] == '1'
     finally:

@@ -102,7 +102,7 @@ def test_cli_writes_the_json_schema_and_the_figures(tmp_path, capsys):
         assert {'joint', 'P', 'c_delta', 'max_step'} <= set(joint)
         assert np.shape(joint['P']) == (2, 2)
     assert sorted(p.name for p in (tmp_path / 'fig').iterdir()) == \
-        ['ellipsoid_joint1.png', 'ellipsoid_joint2.png']
+        ['ellipsoid_joint1.png', 'ellipsoid_joint2.png', 'report.html']
     assert '| joint1 |' in capsys.readouterr().out
 
 

@@ -241,9 +241,12 @@ def test_the_n_joint_functions_compose_the_four_controllers_of_the_paper_arm(nam
         if kind.adaptive_law is not None:
             xi = fuzzy.structure_basis('paper', x, d['fuzzy.centers'], d['fuzzy.width'])
             fhat = fuzzy.structure_output('paper', theta, xi)
-            theta = theta + dt * fuzzy.structure_rate(
-                'paper', kind.adaptive_law, xi, v, theta, np.linalg.norm(x), d['fuzzy.gamma'],
-                d['fuzzy.leakage_k1'])
+            # Eq. (D1): Eq. (9)'s gradient term by Euler, Eq. (10)'s leakage by its flow
+            forcing = fuzzy.structure_rate('paper', 'gradient', xi, v, theta, 0.0,
+                                           d['fuzzy.gamma'], d['fuzzy.leakage_k1'])
+            leak = (-d['fuzzy.leakage_k1'] * d['fuzzy.gamma'] * np.linalg.norm(x)
+                    if kind.adaptive_law == 'leakage' else 0.0)
+            theta = fuzzy.leakage_step(theta, forcing, leak, dt)
         m = ctrl.model.inertia(q)
         bias = ctrl.model.coriolis(q, qdot) @ qdot + ctrl.model.gravity(q)
         tau, _ = cnf_law.joint_torque(m, bias, u, fhat, d['control.torque_limit'])

@@ -12,7 +12,9 @@ JOINTS = ['joint1', 'joint2']
 
 def make(mode='lockstep'):
     cfg = make_config({'simulation.mode': mode, 'control.controller': 'cnf_af2'})
-    return GuardedController(cfg, lambda level, text, throttle=None: None)
+    core = GuardedController(cfg, lambda level, text, throttle=None: None)
+    core.activate()   # the lifecycle's activate, as the node's spawner asks
+    return core
 
 
 def window(first_ms, count, value):

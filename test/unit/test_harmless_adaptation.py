@@ -313,6 +313,7 @@ def test_after_a_watchdog_engagement_the_model_error_starts_from_no_evidence():
     cfg = make_config({'simulation.mode': 'realtime', 'watchdog.timeout': 0.05,
                        'control.controller': 'cnf_af2', **CHOSEN})
     core = GuardedController(cfg, lambda level, text, throttle=None: None)
+    core.activate()   # the lifecycle's activate, as the node's spawner asks
     restarts = []
     restart = core.controller.restart_model_error
     core.controller.restart_model_error = lambda: restarts.append(1) or restart()

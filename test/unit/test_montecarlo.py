@@ -142,7 +142,7 @@ def test_a_case_whose_model_error_was_changed_does_not_replay_the_same(campaign,
 
 def test_report_figures_and_tables_are_written(campaign):
     names = sorted(os.listdir(campaign['out']))
-    assert names == sorted(['cases.json', 'montecarlo.json', 'report.md']
+    assert names == sorted(['cases.json', 'montecarlo.json', 'report.md', 'report.html']
                            + [f'{key}.png' for key in montecarlo.METRICS])
     report = (campaign['out'] / 'report.md').read_text()
     first = campaign['document']['results'][0]

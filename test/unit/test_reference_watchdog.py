@@ -13,7 +13,9 @@ SPAN_MS, EVERY_MS = 100, 50   # the default windows: 0.1 s of points at 20 Hz
 def make():
     cfg = make_config({'simulation.mode': 'realtime', 'watchdog.timeout': TIMEOUT,
                        'control.controller': 'cnf_af2'})
-    return GuardedController(cfg, lambda level, text, throttle=None: None)
+    core = GuardedController(cfg, lambda level, text, throttle=None: None)
+    core.activate()   # the lifecycle's activate, as the node's spawner asks
+    return core
 
 
 def window(first_ms, span_ms, reference=Reference()):
