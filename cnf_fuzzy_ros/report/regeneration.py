@@ -102,6 +102,7 @@ def regenerate_set_point_design(root, run):
         raise SystemExit(f'regenerate_docs: cnf_fuzzy_design failed ({code})')
     stamp(os.path.join(root, 'docs/cnf_design/paper.json'), 'cnf_fuzzy_design '
           + shlex.join(argv))
+    drop_page(root, 'docs/cnf_design')
     for out_dir, arguments in STEP_STUDIES:
         argv = ['--scenario', 'steps', *arguments, '--out', out_dir, '--json',
                 os.path.join(out_dir, 'steps.json')]
@@ -144,6 +145,14 @@ def regenerate_montecarlo(root, run):
         for name in ('montecarlo.json', 'cases.json'):
             stamp(os.path.join(root, out_dir, name), 'cnf_fuzzy_montecarlo '
                   + shlex.join(argv))
+        drop_page(root, out_dir)
+
+
+def drop_page(root, out_dir):
+    """Remove the report.html a tool wrote into a committed folder (plotly.js: megabytes)."""
+    path = os.path.join(root, out_dir, 'report.html')
+    if os.path.exists(path):
+        os.remove(path)
 
 
 def regenerate_bench(root):
