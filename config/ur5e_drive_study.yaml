@@ -8,8 +8,18 @@
 # fuzzy.modification and fuzzy.scaling stay at none, as the tuner found the gains: the
 # inertia scaling would multiply the tuned gamma per joint by max_j M_jj / M_ii.
 # No F: the drive of config/ur5e_drive_plant.yaml is all the nominal model misses.
+# watchdog: the safe output holds G(q), as a gravity-loaded arm needs.  No activation
+# blend (resume_ramp_time 0): the tuned law adapts with gamma ~4000 and no modification,
+# and during a 0.2 s blend from the safe output the arm lags the moving sine; the law
+# then learns that lag as a bias and unlearns it over seconds (issue 20's "adaptation that
+# does no harm").  Measured at the lifecycle merge in the realtime run: RMS e 0.022-0.024
+# rad on the wrists with the blend, 0.0004 rad without.  The arm starts on the
+# reference, so the law's first torque is near G(q): there is no jolt to blend away.
 /**:
   ros__parameters:
+    watchdog:
+      safe_output: gravity
+      resume_ramp_time: 0.0
     control:
       accel_limit: 121.60823917379508
       alpha: 21.847032828198657

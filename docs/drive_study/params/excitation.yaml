@@ -27,3 +27,6 @@
       coulomb: 0.0
       disturbance_amplitude: 0.0
       viscous: 0.0
+    watchdog:
+      resume_ramp_time: 0.0
+      safe_output: gravity
