@@ -212,17 +212,22 @@ def main(argv=None):
         from cnf_fuzzy_ros.benchmarks import bag_bench
         report['bags'] = bag_bench.run()
     report['machine']['load_average_end'] = load_average()
-    return _emit(report, args.out)
+    return emit_record(report, args.out)
 
 
-def _emit(report, out):
-    """Print the JSON record and, with ``--out``, store it; returns the exit status 0."""
+def emit_record(report, out, program='cnf_fuzzy_bench'):
+    """
+    Print the JSON record and, with ``--out``, store it; returns the exit status 0.
+
+    The benchmarks' one way out: ``out`` was checked by :func:`out_problem` before the
+    measurement, so a long run is not lost to a bad path.
+    """
     text = json.dumps(report, indent=2) + '\n'
     sys.stdout.write(text)
     if out:
         with open(out, 'w', encoding='utf-8') as stream:
             stream.write(text)
-        print(f'cnf_fuzzy_bench: record written to {out}', file=sys.stderr)
+        print(f'{program}: record written to {out}', file=sys.stderr)
     return 0
 
 
@@ -235,7 +240,7 @@ def _sim_speed(args, argv):
                              'machine': machine_block()}}
     report['sim_speed'] = sim_speed.run(bench_controller_step, met, quick=args.quick)
     report['provenance']['machine']['load_average_end'] = load_average()
-    return _emit(report, args.out)
+    return emit_record(report, args.out)
 
 
 if __name__ == '__main__':

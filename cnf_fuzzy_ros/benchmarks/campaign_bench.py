@@ -23,7 +23,7 @@ import math
 import sys
 import time
 
-from cnf_fuzzy_ros.benchmarks.bench import out_problem
+from cnf_fuzzy_ros.benchmarks.bench import emit_record, out_problem
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.evaluation.provenance import load_average, machine_block
@@ -171,12 +171,8 @@ def main(argv=None):
     if problems:
         print(f'campaign_bench: {problems[0]}', file=sys.stderr)
         return 2
-    text = json.dumps(run(args.runs, args.duration, args.single_sample), indent=2) + '\n'
-    sys.stdout.write(text)
-    if args.out:
-        with open(args.out, 'w', encoding='utf-8') as stream:
-            stream.write(text)
-    return 0
+    return emit_record(run(args.runs, args.duration, args.single_sample), args.out,
+                       'campaign_bench')
 
 
 if __name__ == '__main__':

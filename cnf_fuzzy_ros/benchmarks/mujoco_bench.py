@@ -30,14 +30,13 @@ Prints one JSON document (medians; both engines measured in the same run):
 
 import argparse
 import gc
-import json
 import math
 import os
 import statistics
 import sys
 import time
 
-from cnf_fuzzy_ros.benchmarks.bench import out_problem
+from cnf_fuzzy_ros.benchmarks.bench import emit_record, out_problem
 from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
@@ -63,6 +62,30 @@ def arm_config(arm='ur5e', **values):
     return make_config({'model.source': 'urdf', 'model.urdf': robot_file(ARMS[arm]), **values})
 
 
+def timed_rounds(reset, step, arguments, steps, rounds):
+    """
+    Return {us_median, us_rounds, steps_per_round}: ``steps`` calls ``step(*arguments)``.
+
+    ``reset()`` puts the state back before each round; the collector is off while timing,
+    and the loop calls ``step`` directly (no wrapper in the timed call).
+    """
+    means = []
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            reset()
+            begin = time.perf_counter()
+            for _ in range(steps):
+                step(*arguments)
+            means.append((time.perf_counter() - begin) / steps * 1e6)
+    finally:
+        if collecting:
+            gc.enable()
+    return {'us_median': round(statistics.median(means), 3),
+            'us_rounds': [round(m, 3) for m in means], 'steps_per_round': steps}
+
+
 def bench_plant_step(engine, with_f, steps=2000, rounds=7):
     """Return the median over ``rounds`` of the mean step time [us] of one plant."""
     cfg = arm_config(**{'plant.engine': engine, **({} if with_f else NO_F)})
@@ -70,22 +93,10 @@ def bench_plant_step(engine, with_f, steps=2000, rounds=7):
     start = plant.state
     hold = tuple(cfg.model.gravity(start[:cfg.n_joints]).tolist())   # G(q0): it stays near q0
     plant.step(hold, 1e-3)         # warm up (the rk4 plant's compiled kernels)
-    means = []
-    collecting = gc.isenabled()
-    gc.disable()
-    try:
-        for _ in range(rounds):
-            plant.state, plant.time = start, 0.0
-            step = plant.step
-            begin = time.perf_counter()
-            for _ in range(steps):
-                step(hold, 1e-3)
-            means.append((time.perf_counter() - begin) / steps * 1e6)
-    finally:
-        if collecting:
-            gc.enable()
-    return {'us_median': round(statistics.median(means), 3),
-            'us_rounds': [round(m, 3) for m in means], 'steps_per_round': steps}
+
+    def reset():
+        plant.state, plant.time = start, 0.0
+    return timed_rounds(reset, plant.step, (hold, 1e-3), steps, rounds)
 
 
 def bench_mj_step(steps=2000, rounds=7):
@@ -103,22 +114,10 @@ def bench_mj_step(steps=2000, rounds=7):
     qpos, qvel = d.qpos.copy(), d.qvel.copy()
     m.opt.timestep = 1e-3
     mujoco.mj_step(m, d)
-    means = []
-    collecting = gc.isenabled()
-    gc.disable()
-    try:
-        for _ in range(rounds):
-            d.qpos[:], d.qvel[:], d.time = qpos, qvel, 0.0
-            step = mujoco.mj_step
-            begin = time.perf_counter()
-            for _ in range(steps):
-                step(m, d)
-            means.append((time.perf_counter() - begin) / steps * 1e6)
-    finally:
-        if collecting:
-            gc.enable()
-    return {'us_median': round(statistics.median(means), 3),
-            'us_rounds': [round(m, 3) for m in means], 'steps_per_round': steps}
+
+    def reset():
+        d.qpos[:], d.qvel[:], d.time = qpos, qvel, 0.0
+    return timed_rounds(reset, mujoco.mj_step, (m, d), steps, rounds)
 
 
 def bench_offline(engine, repeats=3, controller='cnf_af2'):
@@ -288,12 +287,7 @@ def main(argv=None):
         print(f'mujoco_bench: {problem}', file=sys.stderr)
         return 2
     document = run(args.ros, args.quick)
-    text = json.dumps(document, indent=2) + '\n'
-    sys.stdout.write(text)
-    if args.out:
-        with open(args.out, 'w', encoding='utf-8') as stream:
-            stream.write(text)
-    return 0
+    return emit_record(document, args.out, 'mujoco_bench')
 
 
 if __name__ == '__main__':

@@ -35,6 +35,7 @@ import sys
 import tempfile
 import time
 
+from cnf_fuzzy_ros.benchmarks.bench import emit_record, out_problem
 from cnf_fuzzy_ros.benchmarks.ros_bench import bench_ping_pong, environment, FIFO_PRIORITY
 from cnf_fuzzy_ros.benchmarks.ros_bench import late_bound, run_plant
 from cnf_fuzzy_ros.evaluation.provenance import machine_block
@@ -163,17 +164,16 @@ def main(argv=None):
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--duration', type=float, default=20.0, help='s per realtime run')
     parser.add_argument('--measures', nargs='+', default=list(MEASURES), choices=MEASURES)
-    parser.add_argument('--out', help='write the JSON record here (default: stdout)')
+    parser.add_argument('--out', help='also write the JSON record here')
     args = parser.parse_args(argv)
     if 'baseline' not in args.measures:
         parser.error('--measures must include baseline (the paired comparison)')
-    text = json.dumps(run(args.repeats, args.duration, args.measures), indent=2) + '\n'
-    if args.out:
-        with open(args.out, 'w', encoding='utf-8') as stream:
-            stream.write(text)
-    else:
-        sys.stdout.write(text)
-    return 0
+    problem = out_problem(args.out) if args.out else None
+    if problem:                         # before the runs: minutes are not lost to a bad path
+        print(f'realtime_measures: {problem}', file=sys.stderr)
+        return 2
+    return emit_record(run(args.repeats, args.duration, args.measures), args.out,
+                       'realtime_measures')
 
 
 if __name__ == '__main__':

@@ -37,6 +37,7 @@ import time
 from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, PROFILES_VARIABLE, recorder_command
 from cnf_fuzzy_ros.bags.writer import recorder_environment
+from cnf_fuzzy_ros.benchmarks.bench import emit_record, out_problem
 from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.orchestration.node_processes import signal_group
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
@@ -285,16 +286,14 @@ def main(argv=None):
     parser.add_argument('--payloads', nargs='+', type=int, default=[0])
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--rate', type=float, default=1000.0)
-    parser.add_argument('--out', help='write the JSON record here (default: stdout)')
+    parser.add_argument('--out', help='also write the JSON record here')
     args = parser.parse_args(argv)
+    problem = out_problem(args.out) if args.out else None
+    if problem:                         # before the runs: minutes are not lost to a bad path
+        print(f'recorder_stall: {problem}', file=sys.stderr)
+        return 2
     record = run(args.variants, args.stalls, args.repeats, args.payloads, args.rate)
-    text = json.dumps(record, indent=2) + '\n'
-    if args.out:
-        with open(args.out, 'w', encoding='utf-8') as stream:
-            stream.write(text)
-    else:
-        sys.stdout.write(text)
-    return 0
+    return emit_record(record, args.out, 'recorder_stall')
 
 
 if __name__ == '__main__':

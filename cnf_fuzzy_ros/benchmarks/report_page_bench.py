@@ -15,7 +15,6 @@ the run, the targets (issue 24: <= 10 MB, <= 2 s) and which were met, and the ma
 """
 
 import argparse
-import json
 import os
 import shutil
 import statistics
@@ -23,7 +22,7 @@ import sys
 import tempfile
 import time
 
-from cnf_fuzzy_ros.benchmarks.bench import out_problem
+from cnf_fuzzy_ros.benchmarks.bench import emit_record, out_problem
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.evaluation.provenance import machine_block
 from cnf_fuzzy_ros.model.robot_model import make_config
@@ -118,12 +117,7 @@ def main(argv=None):
         print(f'report_page_bench: {problem}', file=sys.stderr)
         return 2
     document = run(args.duration, args.opens)
-    text = json.dumps(document, indent=2) + '\n'
-    sys.stdout.write(text)
-    if args.out:
-        with open(args.out, 'w', encoding='utf-8') as stream:
-            stream.write(text)
-    return 0
+    return emit_record(document, args.out, 'report_page_bench')
 
 
 if __name__ == '__main__':

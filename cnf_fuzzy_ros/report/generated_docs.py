@@ -29,6 +29,7 @@ from cnf_fuzzy_ros.report.result_tables import step_study_guarantee, step_study_
 from cnf_fuzzy_ros.report.result_tables import STEP_STUDY_JSON, step_study_verdicts
 from cnf_fuzzy_ros.report.result_tables import summary_table, torque_bound_table
 from cnf_fuzzy_ros.report.result_tables import TORQUE_BOUND_JSON, tuning_table
+from cnf_fuzzy_ros.safety.lifecycle_outputs import table_markdown
 
 COMMAND = 'python -m cnf_fuzzy_ros.apps.regenerate_docs'
 _BLOCK = re.compile(r'(<!-- generated: (?P<name>[a-z0-9_]+) \([^)]*\) -->\n)(?P<body>.*?)'
@@ -57,7 +58,7 @@ DOC_BLOCKS = {
             'paper': 'docs/offline_ur5e/metrics.json',
             'per_joint': 'docs/offline_ur5e_per_joint/metrics.json'}),
     },
-    'docs/real_robot.md': {'faults': fault_table},
+    'docs/real_robot.md': {'faults': fault_table, 'lifecycle_outputs': table_markdown},
     'docs/results_set_point.md': {
         'cnf_design_paper': set_point_design_table('docs/cnf_design/paper.json'),
         'step_study_guarantee': step_study_guarantee(STEP_STUDY_JSON),

@@ -75,6 +75,7 @@ RERUN_ELSEWHERE = {
     'test_step_response': {'cnf_design_paper', 'step_study_guarantee', 'step_study_verdicts',
                            'step_study_runs'},
     'test_the_torque_witness_reruns_whole_to_its_record (here)': {'torque_bound'},
+    'test_generated_docs (rendered from the code, no record)': {'lifecycle_outputs'},
 }
 #: Blocks not rerun: block -> why.
 NOT_RERUN = {'faults': 'realtime DDS runs; every number depends on the timing of the '

@@ -197,6 +197,7 @@ def test_deactivate_gives_the_safe_output_once_then_nothing():
 
 
 def test_the_doc_holds_the_generated_table():
+    # report.generated_docs renders it there (test_generated_docs compares every block)
     with open(os.path.join(REPO, 'docs', 'real_robot.md'), encoding='utf-8') as stream:
         assert lifecycle_outputs.table_markdown() in stream.read()
 
