@@ -12,7 +12,12 @@ Issue 22's speed measurements of the one kernel, in one run, medians of several 
   node's step), median per call, every controller;
 * ``start``: ``cnf_fuzzy_sim --json`` for a 0.01 s run, process start to exit, warm, and
   the cold first run in a fresh Numba cache directory (NUMBA_CACHE_DIR), which compiles
-  every kernel.
+  every kernel;
+* ``start_floor``: what any process with the same tools pays before the package runs,
+  timed beside ``start`` (process start to exit, warm, medians): the interpreter alone,
+  ``import numpy``, ``import numba``, and a one-line ``@njit(cache=True)`` function
+  called once from its warm cache (numba's first dispatch loads its typing and target
+  registries, scipy among them).  ``start`` minus the last is the package's own share.
 
 The targets are issue 22's; ``met`` says which were met on this machine.
 """
@@ -50,6 +55,45 @@ def process_wall(argv, env):
     start = time.perf_counter()
     subprocess.run(argv, env=env, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
+
+
+#: the floor's steps: name -> Python source run with ``python -c`` (cwd: the scratch dir)
+FLOOR_STEPS = {
+    'interpreter': 'pass',
+    'import_numpy': 'import numpy',
+    'import_numba': 'import numba',
+    'cached_njit_call': 'import floor_kernel; floor_kernel.plus_one(1.0)',
+}
+FLOOR_KERNEL = '''from numba import njit
+
+
+@njit(cache=True)
+def plus_one(x):
+    return x + 1.0
+'''
+
+
+def start_floor(directory, env, rounds):
+    """
+    Time each of :data:`FLOOR_STEPS` as a process, warm; returns {step: JSON block}.
+
+    The cached kernel is written to ``directory`` and called once first, so its Numba
+    cache (``env``'s NUMBA_CACHE_DIR) is warm when it is timed.
+    """
+    with open(os.path.join(directory, 'floor_kernel.py'), 'w') as f:
+        f.write(FLOOR_KERNEL)
+    env = dict(env, PYTHONPATH=directory)
+    argv = {name: [sys.executable, '-c', source] for name, source in FLOOR_STEPS.items()}
+    for command in argv.values():
+        process_wall(command, env)                                  # warm caches
+    walls = {name: [] for name in argv}
+    for _ in range(rounds):                                         # interleaved rounds
+        for name, command in argv.items():
+            walls[name].append(process_wall(command, env))
+    return {name: {'source': FLOOR_STEPS[name],
+                   'wall_s_runs': [round(v, 3) for v in runs],
+                   'wall_s_median': round(statistics.median(runs), 3)}
+            for name, runs in walls.items()}
 
 
 def naive_run(cfg, name, duration):
@@ -98,6 +142,7 @@ def run(bench_controller_step, met, rounds=3, quick=False):
         out = os.path.join(directory, 'run.json')
         cold = process_wall(sim_command(out, 0.01), env)            # compiles every kernel
         starts = [process_wall(sim_command(out, 0.01), env) for _ in range(rounds)]
+        floor = start_floor(directory, env, rounds)
         walls = [process_wall(sim_command(out, duration), env) for _ in range(rounds)]
     sim = statistics.median(walls)
     naive = [naive_run(make_config(), 'cnf_af2', duration) for _ in range(rounds)]
@@ -117,11 +162,16 @@ def run(bench_controller_step, met, rounds=3, quick=False):
                       'cold_first_run_s': round(cold, 3),
                       'what': 'cnf_fuzzy_sim --duration 0.01 --json, process start to exit; '
                               'cold: a fresh NUMBA_CACHE_DIR'}
+    block['start_floor'] = floor
+    floor_s = floor['cached_njit_call']['wall_s_median']
     summary = {'sim_real_time_factor': round(duration / sim, 1),
                'sim_over_naive': round(naive_wall / sim, 1),
                'controller_step_us_median': max(v['fast_us_median'] for v in step.values()),
                'start_warm_s_median': block['start']['warm_s_median'],
-               'start_cold_s': block['start']['cold_first_run_s']}
+               'start_cold_s': block['start']['cold_first_run_s'],
+               'start_floor_s': floor_s,
+               'start_above_floor_s': round(block['start']['warm_s_median'] - floor_s, 3),
+               'start_target_below_floor': TARGETS['start_warm_s_median'] < floor_s}
     summary['met'] = met(summary, TARGETS, AT_LEAST) if not quick else {}
     block['targets'] = TARGETS
     block['summary'] = summary
