@@ -64,13 +64,8 @@ FLOOR_STEPS = {
     'import_numba': 'import numba',
     'cached_njit_call': 'import floor_kernel; floor_kernel.plus_one(1.0)',
 }
-FLOOR_KERNEL = '''from numba import njit
-
-
-@njit(cache=True)
-def plus_one(x):
-    return x + 1.0
-'''
+FLOOR_KERNEL = ('from numba import njit\n\n\n@njit(cache=True)\n'
+                'def plus_one(x):\n    return x + 1.0\n')
 
 
 def start_floor(directory, env, rounds):
