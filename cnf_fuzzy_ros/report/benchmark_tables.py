@@ -251,3 +251,41 @@ def mujoco_speed_table(root):
               f"average {machine.get('load_average_start', '?')} at the start and "
               f"{machine.get('load_average_end', '?')} at the end."]
     return '\n'.join(lines) + '\n'
+
+
+def sim_speed_table(root):
+    """Render issue 22's speed table from docs/benchmarks/sim_speed.json (benchmarks/sim_speed)."""
+    record = load_json(root, 'docs/benchmarks/sim_speed.json')
+    block, machine = record['sim_speed'], record['provenance']['machine']
+    summary, targets, met = block['summary'], block['targets'], block['summary']['met']
+
+    def verdict(name, sign):
+        return f"{sign} {targets[name]:g} ({'met' if met.get(name) else 'not met'})"
+    floor = block['start_floor']
+    rows = [
+        (f"`cnf_fuzzy_sim` cnf_af2 {block['duration_s']:g} s run, whole process: real-time "
+         'factor', f"{summary['sim_real_time_factor']:g}",
+         verdict('sim_real_time_factor', '≥')),
+        ('the same, over the naive numpy loop of the same run', f"{summary['sim_over_naive']:g}",
+         verdict('sim_over_naive', '≥')),
+        ("the ROS controller's step (slowest of the four controllers) [µs]",
+         f"{summary['controller_step_us_median']:g}",
+         verdict('controller_step_us_median', '≤')),
+        ('`cnf_fuzzy_sim --json` start, warm [s]', f"{summary['start_warm_s_median']:g}",
+         verdict('start_warm_s_median', '≤')),
+        ('the same, cold (a fresh Numba cache) [s]', f"{summary['start_cold_s']:g}", ''),
+        ('floor: the interpreter alone [s]', f"{floor['interpreter']['wall_s_median']:g}", ''),
+        ('floor: `import numpy` [s]', f"{floor['import_numpy']['wall_s_median']:g}", ''),
+        ('floor: `import numba` [s]', f"{floor['import_numba']['wall_s_median']:g}", ''),
+        ('floor: a one-line cached `@njit` called once [s]',
+         f"{floor['cached_njit_call']['wall_s_median']:g}", 'the floor of a Numba start'),
+    ]
+    lines = ['| measurement | median | target |', '|---|---|---|']
+    lines += [f'| {name} | {value} | {target} |' for name, value, target in rows]
+    lines += ['', f"Medians of {block['rounds']} rounds. "
+              'Record: `docs/benchmarks/sim_speed.json`, '
+              f"{machine.get('date', '?')}, commit {machine.get('git_commit', '?')}, "
+              f"{machine.get('processor', '?')}, {machine.get('cpus', '?')} CPUs, load average "
+              f"{machine.get('load_average_start', '?')} at the start and "
+              f"{machine.get('load_average_end', '?')} at the end."]
+    return '\n'.join(lines) + '\n'

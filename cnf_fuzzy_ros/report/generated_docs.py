@@ -21,6 +21,7 @@ from cnf_fuzzy_ros.campaigns.torque_bound import BOUNDS as TUNER_TARGET
 from cnf_fuzzy_ros.report.adaptation_tables import sag_table, wrong_model_table
 from cnf_fuzzy_ros.report.benchmark_tables import bag_measurement_table, benchmark_table
 from cnf_fuzzy_ros.report.benchmark_tables import campaign_throughput_table, mujoco_speed_table
+from cnf_fuzzy_ros.report.benchmark_tables import sim_speed_table
 from cnf_fuzzy_ros.report.drive_study_report import drive_study_block
 from cnf_fuzzy_ros.report.result_tables import arm_structures_table, fault_table
 from cnf_fuzzy_ros.report.result_tables import montecarlo_table, offline_claims
@@ -82,6 +83,7 @@ DOC_BLOCKS = {
     'docs/results_benchmarks.md': {
         'benchmarks': benchmark_table,
         'campaign_throughput': campaign_throughput_table,
+        'sim_speed': sim_speed_table,
     },
     'docs/bags.md': {'bag_measurements': bag_measurement_table},
     'docs/drive_study.md': {'drive_study': drive_study_block},

@@ -83,6 +83,8 @@ NOT_RERUN = {'faults': 'realtime DDS runs; every number depends on the timing of
              'drive_study': 'a study of minutes over DDS (an excitation bag, its identification, '
              'twelve lockstep runs and a realtime one); test_drive_study_record renders the '
              'block from its record and recomputes every verdict from the numbers',
+             'sim_speed': 'timings of the machine (benchmarks/sim_speed.py: whole processes, '
+             'the naive loop, the start floor); test_one_kernel checks the equalities',
              'mujoco_speed': 'timings of the machine (benchmarks/mujoco_bench.py); '
              'test_mujoco_bench checks what it measures, test_mujoco_plant the oracle',
              'adaptation_sag': 'the adaptation study, minutes of UR5e runs on MuJoCo '
