@@ -35,6 +35,7 @@ import numpy as np
 
 #: Metrics of every run kept by a campaign (evaluation.metrics names, one value per joint).
 METRICS = ('rms_error', 'max_abs_error_after_5s', 'torque_total_variation',
+           'torque_limit_fraction_after_start', 'torque_limit_ticks_in_start',
            'torque_limit_fraction')
 #: Statistic name -> percentile over the non-diverged runs.
 PERCENTILES = (('p50', 50.0), ('p95', 95.0), ('p99', 99.0), ('max', 100.0))
@@ -319,7 +320,7 @@ def metric_differences(recorded, replayed):
     """
     chattering = chatters({'metrics': recorded})
     differences = []
-    for key in METRICS:
+    for key in (key for key in METRICS if key in recorded):   # (older records: fewer)
         tolerance = tolerance_for(key, chattering)
         for j, (a, b) in enumerate(zip(recorded[key], replayed[key])):
             same = (a is None and b is None) or (

@@ -42,11 +42,15 @@ PROG = 'cnf_fuzzy_torque_bound'
 #: Torque budgets (fractions of the torque limit) and loop gains the sweep runs.
 FRACTIONS = (0.5, 0.6, 0.7, 0.8, 0.9, 0.99)
 ALPHAS = (10.0, 30.0, 100.0)
-#: The issue's bounds (rms_error, max_abs_error_after_5s, torque_total_variation, fraction).
+#: The issue's bounds (rms_error, max_abs_error_after_5s, torque_total_variation, and the
+#: fraction of ticks at the limit after the start window, evaluation.metrics
+#: .torque_limit_split: a bound that does not move with the run length).
 BOUNDS = {'rms_error': 0.02, 'max_abs_error_after_5s': 0.02,
-          'torque_total_variation': 1000.0, 'torque_limit_fraction': 0.005}
-#: Metrics of a witness run kept in the JSON (one value per joint each).
+          'torque_total_variation': 1000.0, 'torque_limit_fraction_after_start': 0.005}
+#: Metrics of a witness run kept in the JSON (one value per joint each);
+#: torque_limit_fraction is the old whole-run measure, kept for comparison.
 KEPT = ('rms_error', 'max_abs_error_after_5s', 'torque_total_variation',
+        'torque_limit_fraction_after_start', 'torque_limit_ticks_in_start',
         'torque_limit_fraction', 'max_abs_torque', 'budget_fraction')
 
 
@@ -118,10 +122,12 @@ def meets_bounds(entry):
     """
     Tell whether a witness entry meets every bound of :data:`BOUNDS` on every joint.
 
-    The entry's values are the metrics unrounded (:func:`run_witness`).
+    The entry's values are the metrics unrounded (:func:`run_witness`); an entry without
+    a bounded metric (a record made before it existed) does not meet it.
     """
     return entry['status'] == 'ok' and all(
-        v is not None and v <= bound for name, bound in BOUNDS.items() for v in entry[name])
+        v is not None and v <= bound for name, bound in BOUNDS.items()
+        for v in entry.get(name, [None]))
 
 
 def sweep(cfg, fractions=FRACTIONS, alphas=ALPHAS, duration=None, resolution=0.01):
@@ -165,17 +171,20 @@ def report_markdown(document):
         'torque at *fraction* x the limit (docs/tuning.md explains why it is asked).',
         '',
         '| fraction of limit | alpha | RMS e [rad] | max abs e after 5 s [rad] | TV(tau) '
-        '[N*m] | at the limit | at the budget | max abs tau [N*m] | all four bounds |',
-        '|---|---|---|---|---|---|---|---|---|',
+        '[N*m] | at the limit after the start | at the limit in the start [ticks] | '
+        'at the limit, whole run (old) | at the budget | max abs tau [N*m] | all four bounds |',
+        '|---|---|---|---|---|---|---|---|---|---|---|',
     ]
 
     def pair(values, fmt):
-        return ' / '.join('-' if v is None else format(v, fmt) for v in values)
+        return ' / '.join('-' if v is None else format(v, fmt) for v in values or [None])
     for e in document['entries'] + document['bisection']:
         lines.append(
             f"| {e['fraction']:g} | {e['alpha']:g} | {pair(e['rms_error'], '.4f')} | "
             f"{pair(e['max_abs_error_after_5s'], '.4f')} | "
             f"{pair(e['torque_total_variation'], '.0f')} | "
+            f"{pair(e.get('torque_limit_fraction_after_start'), '.4f')} | "
+            f"{pair(e.get('torque_limit_ticks_in_start'), 'g')} | "
             f"{pair(e['torque_limit_fraction'], '.4f')} | {pair(e['budget_fraction'], '.4f')} | "
             f"{pair(e['max_abs_torque'], '.1f')} | "
             f"{'yes' if meets_bounds(e) else 'no'} |")

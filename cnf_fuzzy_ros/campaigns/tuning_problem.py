@@ -17,8 +17,12 @@ from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 import numpy as np
 
 #: The metrics a term can use (one value per joint in every run entry).
+#: torque_limit_fraction_after_start and torque_limit_ticks_in_start are the two parts of
+#: evaluation.metrics.torque_limit_split; torque_limit_fraction is the old whole-run
+#: measure (kept: a bound on it moves with the run length).
 METRICS = ('rms_error', 'torque_total_variation', 'torque_limit_fraction',
-           'max_abs_error_after_5s')
+           'max_abs_error_after_5s', 'torque_limit_fraction_after_start',
+           'torque_limit_ticks_in_start')
 #: How the runs of one trial (one per model error) are reduced to one value.
 AGGREGATES = ('worst', 'p95')
 #: Single-objective samplers: multivariate TPE, or CMA-ES (continuous dimensions).

@@ -115,7 +115,9 @@ def parameter_file(setup, trial, command, study_name, storage_label):
         f'#   RMS e {joined("rms_error")} rad; max|e| after {window:g} s '
         f'{joined("max_abs_error_after_5s")} rad;',
         f'#   TV(tau) {joined("torque_total_variation")} N*m; at the torque limit '
-        f'{joined("torque_limit_fraction")} of ticks.',
+        f'{joined("torque_limit_fraction_after_start")} of the ticks after the start window, '
+        f'{joined("torque_limit_ticks_in_start")} ticks in it',
+        f'#   ({joined("torque_limit_fraction")} of the whole run, the old measure).',
     ]
     return parameter_file_text(changed, [line[2:] for line in lines])
 

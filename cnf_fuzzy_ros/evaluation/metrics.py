@@ -4,12 +4,25 @@ Tracking metrics of one closed-loop run, computed from its time series alone.
 The same function serves the offline simulator, the bringup (from what crossed the
 topics) and the bag analysis.  Units: rad for errors, rad*s for IAE, s for times,
 N*m for torques.  Nothing here returns NaN: a quantity that does not exist is None.
+
+Ticks at the torque limit are counted in two parts (:func:`torque_limit_split`): the
+ticks of the start window, the first :data:`TORQUE_START_WINDOW` seconds after the
+series' first sample (the start, or the activation for a series that begins there), and
+the fraction of the ticks after it.  A bound on the second part does not move with the
+run length.  ``torque_limit_fraction``, the old measure over the whole run, is kept for
+comparison.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
+#: Start window of the torque-limit count [s]: the paper arm's start transient (the arm
+#: at rest while q_d = sin t moves at 1 rad/s) holds the torque at its limit for ~0.1 s;
+#: 0.5 s covers five times that, for a slower loop or a perturbed plant, and leaves 97.5 %
+#: of a 20 s run to the fraction.  (The 5 s of max_abs_error_after_5s is the adaptive
+#: law's learning time; torque at the limit at 1-5 s is no start transient.)
+TORQUE_START_WINDOW = 0.5
 #: Arrays of a :class:`RunSeries`, each (N,) or (N, n) for n joints.
 SERIES_FIELDS = ('t', 'q', 'qdot', 'q_ref', 'qdot_ref', 'tau', 'uncertainty',
                  'compensation', 'theta_norm', 'rho', 'accel_saturated', 'torque_saturated')
@@ -89,14 +102,39 @@ def settling_time(t, e, band):
     return float(t[last + 1])
 
 
+def at_torque_limit(tau, limit):
+    """Return |tau| >= limit (1 - 1e-12), per tick: the ticks the torque sits at its limit."""
+    return np.abs(np.asarray(tau, dtype=float)) >= float(limit) * (1.0 - 1e-12)
+
+
+def torque_limit_split(t, at_limit, window=TORQUE_START_WINDOW):
+    """
+    Split one joint's ticks at the torque limit at ``t[0] + window``.
+
+    Returns ``(ticks_in_start, fraction_after_start, fraction_whole_run)``: the number of
+    ticks at the limit with t - t[0] < window, the fraction of the ticks with
+    t - t[0] >= window that are at the limit (None when the run ends inside the window),
+    and the old measure, the fraction of all ticks.
+    """
+    t = np.asarray(t, dtype=float)
+    at_limit = np.asarray(at_limit, dtype=bool)
+    start = (t - t[0]) < window
+    after = ~start
+    return (int(np.count_nonzero(at_limit[start])),
+            float(np.mean(at_limit[after])) if after.any() else None,
+            float(np.mean(at_limit)))
+
+
 def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=0.02,
-                    has_compensator=True):
+                    has_compensator=True, torque_start_window=TORQUE_START_WINDOW):
     """
     Per-joint metrics of a :class:`RunSeries` as a JSON-ready dict (lists of n per joint).
 
     rms_error, iae, max_abs_error_after_5s (after ``error_window_start``), overshoot,
     settling_time, torque_total_variation = sum |tau(k+1) - tau(k)|,
-    torque_limit_fraction, rms_compensation_error = RMS(F - M(q) fhat),
+    torque_limit_ticks_in_start and torque_limit_fraction_after_start
+    (:func:`torque_limit_split` at ``torque_start_window``), torque_limit_fraction (the
+    old whole-run fraction, for comparison), rms_compensation_error = RMS(F - M(q) fhat),
     accel_saturation_fraction, theta_norm_final / _max / _mid (at half the run; None
     without a compensator).  ``torque_limit`` has one entry per joint.
     """
@@ -118,6 +156,8 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
 
     def per_joint(fn):
         return [fn(j) for j in range(e.shape[1])]
+    split = per_joint(lambda j: torque_limit_split(t, at_torque_limit(tau[:, j], limit[j]),
+                                                   torque_start_window))
 
     metrics = {
         'samples': n,
@@ -132,8 +172,9 @@ def compute_metrics(series, torque_limit, error_window_start=5.0, settling_band=
         'settling_time': per_joint(lambda j: settling_time(t, e[:, j], settling_band)),
         'torque_total_variation': per_joint(
             lambda j: float(np.sum(np.abs(np.diff(tau[:, j]))))),
-        'torque_limit_fraction': per_joint(
-            lambda j: float(np.mean(np.abs(tau[:, j]) >= limit[j] * (1.0 - 1e-12)))),
+        'torque_limit_ticks_in_start': [part[0] for part in split],
+        'torque_limit_fraction_after_start': [part[1] for part in split],
+        'torque_limit_fraction': [part[2] for part in split],
         'accel_saturation_fraction': per_joint(
             lambda j: float(np.mean(np.asarray(series.accel_saturated)[:, j]))),
         'rms_compensation_error': per_joint(

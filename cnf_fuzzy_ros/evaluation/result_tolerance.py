@@ -73,6 +73,10 @@ def _measured(rel=0.0, abs=0.0):   # noqa: A002 (the Tolerance field's name)
 CHATTERING = {
     'accel_saturation_fraction': _measured(abs=0.02),
     'torque_limit_fraction': _measured(abs=0.0015),
+    # not measured, derived from the whole-run fraction's 0.0005 (10 ticks of a 20 s run):
+    # the ticks after the start window are >= 97.5 % of a 20 s run, the start's a part
+    'torque_limit_fraction_after_start': _measured(abs=0.0006),
+    'torque_limit_ticks_in_start': _measured(abs=10.0),
     'final_error': _measured(abs=4e-4),
     'rise_time': _measured(abs=0.009),
     'settling_time': _measured(abs=0.022),
@@ -98,7 +102,8 @@ CHATTERING_DEFAULT = Tolerance(
 #: included): never compared.
 MACHINE_KEYS = frozenset({'wall_time_s', 'provenance', 'placement'})
 
-_ACTIVITY_KEYS = ('accel_saturation_fraction', 'torque_limit_fraction')
+_ACTIVITY_KEYS = ('accel_saturation_fraction', 'torque_limit_fraction',
+                  'torque_limit_fraction_after_start', 'torque_limit_ticks_in_start')
 
 
 def chatters(record):

@@ -28,7 +28,10 @@ REPORT_HTML = 'report.html'
 COLORS = ('#1f77b4', '#ff7f0e', '#2ca02c', '#d62728', '#9467bd', '#8c564b', '#e377c2')
 METRIC_LABELS = {'rms_error': 'RMS e [rad]', 'max_abs_error_after_5s': 'max |e| after 5 s [rad]',
                  'torque_total_variation': 'TV(tau) [N*m]',
-                 'torque_limit_fraction': 'torque-limit fraction'}
+                 'torque_limit_fraction_after_start': 'at the torque limit after the start '
+                                                      'window',
+                 'torque_limit_ticks_in_start': 'ticks at the torque limit in the start window',
+                 'torque_limit_fraction': 'at the torque limit, whole run (old measure)'}
 
 
 def write_page(text, out_dir):
@@ -52,6 +55,8 @@ def montecarlo_figures(document, by_pair, metrics=tuple(METRIC_LABELS)):
     several = len({r['config'] for r in results}) > 1
     figures = []
     for key in metrics:
+        if not all(key in r['metrics'] for r in results):
+            continue            # a record made before the metric existed
         figure = make_subplots(rows=len(joints), cols=2, horizontal_spacing=0.08,
                                subplot_titles=[f'{joint}: {kind}' for joint in joints
                                                for kind in ('ECDF', 'histogram')])
@@ -89,8 +94,8 @@ def _percentile_table(document):
     several = len({r['config'] for r in document['results']}) > 1
     rows = []
     for result in document['results']:
-        for key in METRIC_LABELS:
-            stats = result['metrics'].get(key) or {}
+        for key in (key for key in METRIC_LABELS if key in result['metrics']):
+            stats = result['metrics'][key]
             rows.append([_result_name(result, several), METRIC_LABELS[key],
                          *(cell(stats.get(s)) for s in ('p50', 'p95', 'p99', 'max'))])
     return table_html(['run', 'metric', 'p50', 'p95', 'p99', 'max'], rows,

@@ -18,7 +18,18 @@ import numpy as np
 METRIC_LABELS = {'rms_error': ('RMS e', 'rad'),
                  'max_abs_error_after_5s': ('max |e| after 5 s', 'rad'),
                  'torque_total_variation': ('TV(tau)', 'N*m'),
-                 'torque_limit_fraction': ('torque-limit fraction', '')}
+                 'torque_limit_fraction_after_start': ('at the torque limit after the start '
+                                                       'window (fraction)', ''),
+                 'torque_limit_ticks_in_start': ('ticks at the torque limit in the start '
+                                                 'window', ''),
+                 'torque_limit_fraction': ('at the torque limit, whole run (old measure)',
+                                           '')}
+
+
+def shown_metrics(document):
+    """Return the METRICS the campaign's record holds (an older record has fewer)."""
+    results = document['results']
+    return [key for key in METRICS if all(key in r['metrics'] for r in results)]
 
 
 def result_label(result, several_configs):
@@ -87,7 +98,7 @@ def report_markdown(document, cases, figures):
              "error (paired). Percentiles use numpy's linear interpolation; the diverged "
              'runs are counted in "diverged".', '',
              '## Summary', '', robustness_markdown(document)]
-    for key in METRICS:
+    for key in shown_metrics(document):
         lines += [f'## {METRIC_LABELS[key][0]}', '', percentile_markdown(document, key)]
     lines += ['## Reproducible cases (cases.json)', '',
               f'Per controller and configuration the {WORST_CASES} runs of highest '
@@ -118,7 +129,7 @@ def draw_figures(document, by_pair, out_dir):
                      key=[r['config'] for r in document['results']].index)
     styles = ('-', '--', ':', '-.')
     names = []
-    for key in METRICS:
+    for key in shown_metrics(document):
         label, unit = METRIC_LABELS[key]
         fig, axes = pyplot.subplots(len(joints), 2, figsize=(10, 0.8 + 2.1 * len(joints)),
                                     squeeze=False)

@@ -12,7 +12,10 @@ import numpy as np
 TABLE_METRICS = (
     ('rms_error', 'RMS e [rad]'), ('max_abs_error_after_5s', 'max|e| t>5s [rad]'),
     ('overshoot', 'overshoot [rad]'), ('settling_time', 'settling [s]'),
-    ('torque_total_variation', 'TV(tau) [N*m]'), ('torque_limit_fraction', 'at limit'),
+    ('torque_total_variation', 'TV(tau) [N*m]'),
+    ('torque_limit_fraction_after_start', 'at limit after start'),
+    ('torque_limit_ticks_in_start', 'at limit in start [ticks]'),
+    ('torque_limit_fraction', 'at limit, whole run'),
     ('rms_compensation_error', 'RMS(F - M fhat) [N*m]'),
 )
 

@@ -89,7 +89,9 @@ def arm_structures_table(paths):
 TUNING_COLUMNS = (('rms_error', 'RMS e [rad]', '.4g'),
                   ('max_abs_error_after_5s', 'max|e| t>5s [rad]', '.4g'),
                   ('torque_total_variation', 'TV(tau) [N*m]', '.4g'),
-                  ('torque_limit_fraction', 'at limit', '.3g'))
+                  ('torque_limit_fraction_after_start', 'at limit after start', '.3g'),
+                  ('torque_limit_ticks_in_start', 'at limit in start [ticks]', 'g'),
+                  ('torque_limit_fraction', 'at limit, whole run (old)', '.3g'))
 
 
 def _space_text(space):
@@ -124,18 +126,21 @@ def tuning_table(results_path, reference_path, reference_label, targets=None):
         document = load_json(root, results_path)
         setup, study, best = document['setup'], document['study'], document['best']
         bounds = {b['term']: b['bound'] for b in setup['constraint_bounds']}
+        # a record made before a metric existed shows the columns it has
+        columns = [c for c in TUNING_COLUMNS if best is None or c[0] in best['metrics']]
 
         def row(label, metrics):
-            cells = [' / '.join('-' if v is None else f'{v:{spec}}' for v in metrics[key])
-                     for key, _, spec in TUNING_COLUMNS]
+            cells = [' / '.join('-' if v is None else f'{v:{spec}}'
+                                for v in metrics.get(key, [None]))
+                     for key, _, spec in columns]
             cells.append(mark(within(metrics, bounds)))
             if targets:
                 cells.append(mark(within(metrics, targets)))
             return f'| {label} | ' + ' | '.join(cells) + ' |'
-        lines = ['| run | ' + ' | '.join(h for _, h, _ in TUNING_COLUMNS)
+        lines = ['| run | ' + ' | '.join(h for _, h, _ in columns)
                  + ' | within every bound' + (' | within the target' if targets else '')
                  + ' |',
-                 '|---' * (len(TUNING_COLUMNS) + 2 + bool(targets)) + '|']
+                 '|---' * (len(columns) + 2 + bool(targets)) + '|']
         for run in load_json(root, reference_path)['runs']:
             if run['controller'] in ('cnf_af1', 'cnf_af2'):
                 lines.append(row(f"{reference_label} {run['controller']} "
@@ -146,12 +151,12 @@ def tuning_table(results_path, reference_path, reference_label, targets=None):
             lines.append(row(f"**tuned** {controller} ({setup['duration']:g} s, trial "
                              f"{best['trial']})", best['metrics']))
         lines.append('| bound given to the tuner | ' + ' | '.join(
-            f'<= {bounds[key]:g}' if key in bounds else '' for key, _, _ in TUNING_COLUMNS)
+            f'<= {bounds[key]:g}' if key in bounds else '' for key, _, _ in columns)
             + ' | |' + (' |' if targets else ''))
         if targets:
             lines.append('| the target | ' + ' | '.join(
                 f'<= {targets[key]:g}' if key in targets else ''
-                for key, _, _ in TUNING_COLUMNS) + ' | | |')
+                for key, _, _ in columns) + ' | | |')
         runs = (f"{setup['duration']:g} s runs" + (
             '' if not setup['model_errors'] else
             f", each trial the {setup['aggregate']} of {setup['model_errors']} sampled model "

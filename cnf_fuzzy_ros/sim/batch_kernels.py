@@ -24,13 +24,15 @@ __all__ = ['OK', 'DIVERGED_POSITION', 'DIVERGED_VELOCITY', 'NOT_FINITE_TORQUE',
            'ACC_FIELDS', 'A', 'M_FIELDS', 'run_paper_arm']
 
 #: Per-run metric parameters (columns of ``metric``).
-M_FIELDS = ('metric_lim1', 'metric_lim2', 'error_window_start', 'settling_band')
+M_FIELDS = ('metric_lim1', 'metric_lim2', 'error_window_start', 'settling_band',
+            'torque_start_window')
 #: Per-joint accumulators (``acc[run, joint, k]``).
 ACC_FIELDS = ('sum_e2', 'iae', 'max_late', 'sum_e2_late', 'overshoot', 'crossed',
-              'last_outside', 'tv', 'limit_count', 'accel_count', 'sum_comp2')
+              'last_outside', 'tv', 'limit_count', 'accel_count', 'sum_comp2',
+              'limit_count_start')
 A = {name: i for i, name in enumerate(ACC_FIELDS)}
 (SUM_E2, IAE, MAX_LATE, SUM_E2_LATE, OVERSHOOT, CROSSED, LAST_OUTSIDE, TV, LIMIT_COUNT,
- ACCEL_COUNT, SUM_COMP2) = range(len(ACC_FIELDS))
+ ACCEL_COUNT, SUM_COMP2, LIMIT_COUNT_START) = range(len(ACC_FIELDS))
 #: Rows of _accumulate's ``tails`` (indexed, not viewed: a view costs a reference count).
 SIDE, NEG_TAIL, POS_TAIL, NEG_SEEN, POS_SEEN = range(5)
 
@@ -84,6 +86,8 @@ def _accumulate(k, times, work, reference, out, metric, acc, tails, previous):
             acc[j, LAST_OUTSIDE] = k
         if abs(tau) >= metric[j] * (1.0 - 1e-12):
             acc[j, LIMIT_COUNT] += 1.0
+            if tk - times[0] < metric[4]:
+                acc[j, LIMIT_COUNT_START] += 1.0
         if out[12 + j] > 0.5:
             acc[j, ACCEL_COUNT] += 1.0
         comp_error = applied_torque(work, VISCOUS, j, wave, work[X, 2 + j], work[X, 2], 0.0) \

@@ -20,6 +20,7 @@ import math
 import threading
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, TrackingController
+from cnf_fuzzy_ros.evaluation.metrics import TORQUE_START_WINDOW
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
@@ -160,7 +161,7 @@ def _run_chunk(chunk, ticks, dt):
         scalars = scalars.copy()
         scalars[0] = dt
         metric = [*cfg['control.torque_limit'][:2], cfg['metrics.error_window_start'],
-                  cfg['metrics.settling_band']]
+                  cfg['metrics.settling_band'], TORQUE_START_WINDOW]
         for part, value in zip(parts, (work, ctrl.paper_arm_row, rk4.arm, gains, btp, theta,
                                        centers, flags, scalars, robust, metric)):
             part.append(value)
@@ -202,6 +203,7 @@ def _entry(run, kernels, times, acc, theta, status, rows, time_ns):
     t = times[:n]
     last_dt = (t[-1] + (t[-1] - t[-2])) - t[-1] if n > 1 else 0.0
     late = int(np.count_nonzero(t >= cfg['metrics.error_window_start']))
+    after_start = int(np.count_nonzero((t - t[0]) >= TORQUE_START_WINDOW))
 
     def joints(fn):
         return [fn(acc[j]) for j in range(2)]
@@ -225,6 +227,10 @@ def _entry(run, kernels, times, acc, theta, status, rows, time_ns):
                             if row[a['crossed']] > 0.0 else 0.0),
         'settling_time': joints(settling),
         'torque_total_variation': joints(lambda row: float(row[a['tv']])),
+        'torque_limit_ticks_in_start': joints(lambda row: int(row[a['limit_count_start']])),
+        'torque_limit_fraction_after_start': joints(
+            lambda row: float((row[a['limit_count']] - row[a['limit_count_start']])
+                              / after_start) if after_start else None),
         'torque_limit_fraction': joints(lambda row: float(row[a['limit_count']] / n)),
         'accel_saturation_fraction': joints(lambda row: float(row[a['accel_count']] / n)),
         'rms_compensation_error': joints(lambda row: math.sqrt(row[a['sum_comp2']] / n)),
