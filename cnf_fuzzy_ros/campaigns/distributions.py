@@ -11,20 +11,24 @@ A YAML mapping of ModelError field -> one distribution, e.g.::
 Kinds: ``constant: value``, ``uniform: [low, high]``, ``loguniform: [low, high]``
 (low > 0) and ``normal: [mean, std]`` (only for the offsets: every other field has a
 lower bound that a normal law would cross).  An offset's distribution is drawn once
-per joint, independently.  A field left out keeps its 'no error' value.
+per joint, independently; so is a per-joint scale's (model_error.PER_JOINT_SCALES) given
+``per_joint: true`` beside its kind, e.g. ``inertia_scale: {uniform: [0.8, 1.2],
+per_joint: true}``; without it one value serves every joint, as before.
+``measurement_delay`` takes ``constant: d`` with an integer d >= 0 [ticks].  A field left
+out keeps its 'no error' value.
 
 Sampling: run i (0-based, counted over the whole campaign) draws from
 ``numpy.random.default_rng([seed, i])``, field by field in ModelError's field order,
-one value per field (n for an offset; none for a constant), then its noise seed
-``integers(0, 2**63)``; so any chunk of runs gets the same samples whatever the
-chunking or the number of workers.
+one value per field (n for an offset or a per-joint field; none for a constant), then
+its noise seed ``integers(0, 2**63)``; so any chunk of runs gets the same samples
+whatever the chunking or the number of workers.
 """
 
 from dataclasses import fields
 import math
 
 from cnf_fuzzy_ros.model.model_error import ModelError, NOISES, NON_NEGATIVE_SCALES, OFFSETS
-from cnf_fuzzy_ros.model.model_error import POSITIVE_SCALES
+from cnf_fuzzy_ros.model.model_error import PER_JOINT_SCALES, POSITIVE_SCALES
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 import numpy as np
 import yaml
@@ -51,7 +55,17 @@ def _check(name, spec):
     where = f'model error distribution {name!r}'
     if name not in FIELDS:
         return f'{where}: unknown field (rule: one of {", ".join(FIELDS)})'
-    if not isinstance(spec, dict) or len(spec) != 1:
+    if not isinstance(spec, dict):
+        return (f'{where} = {spec!r}: must be a mapping of one kind to its parameters, '
+                f'e.g. {{uniform: [0.8, 1.2]}} (kinds: {", ".join(KINDS)})')
+    spec = dict(spec)
+    per_joint = spec.pop('per_joint', False)
+    if not isinstance(per_joint, bool):
+        return f'{where}: per_joint = {per_joint!r} (rule: true or false)'
+    if per_joint and name not in PER_JOINT_SCALES:
+        return (f'{where}: per_joint (rule: only for {", ".join(PER_JOINT_SCALES)}; the '
+                'offsets are always per joint)')
+    if len(spec) != 1:
         return (f'{where} = {spec!r}: must be a mapping of one kind to its parameters, '
                 f'e.g. {{uniform: [0.8, 1.2]}} (kinds: {", ".join(KINDS)})')
     (kind, params), = spec.items()
@@ -65,6 +79,10 @@ def _check(name, spec):
                 f'{len(values)}')
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         return f'{where}: {kind} parameters {params!r} must be numbers'
+    if name == 'measurement_delay' and (kind != 'constant' or not isinstance(values[0], int)
+                                        or values[0] < 0):
+        return (f'{where}: {kind} {params!r} (rule: constant: an integer >= 0, the delay in '
+                'ticks)')
     values = [float(v) for v in values]
     if not all(math.isfinite(v) for v in values):
         return f'{where}: {kind} parameters {values} must be finite'
@@ -86,14 +104,14 @@ def _check(name, spec):
         if low < bound or (strict and low == bound):
             return (f'{where}: {kind} reaches {low:g}, the field must be '
                     f'{">" if strict else ">="} {bound:g}')
-    return kind, values
+    return kind, values, per_joint
 
 
 class ModelErrorDistribution:
     """Independent distributions of ModelError fields; see the module docstring."""
 
     def __init__(self, spec):
-        self.spec = dict(spec)   # field -> (kind, parameters), checked
+        self.spec = dict(spec)   # field -> (kind, parameters, per_joint), checked
 
     @classmethod
     def from_dict(cls, mapping):
@@ -131,8 +149,9 @@ class ModelErrorDistribution:
 
     def as_dict(self):
         """Return the distributions as the JSON-ready mapping :meth:`from_dict` reads."""
-        return {name: {kind: values[0] if kind == 'constant' else list(values)}
-                for name, (kind, values) in self.spec.items()}
+        return {name: {kind: values[0] if kind == 'constant' else list(values),
+                       **({'per_joint': True} if per_joint else {})}
+                for name, (kind, values, per_joint) in self.spec.items()}
 
     def sample(self, seed, runs, start=0, n_joints=2):
         """
@@ -149,8 +168,11 @@ class ModelErrorDistribution:
         for name in FIELDS:
             if name not in self.spec:
                 continue
-            kind, params = self.spec[name]
-            size = n_joints if name in OFFSETS else None
+            kind, params, per_joint = self.spec[name]
+            size = n_joints if name in OFFSETS or per_joint else None
+            if name == 'measurement_delay':
+                values[name] = int(params[0])
+                continue
             if kind == 'constant':
                 drawn = np.full(n_joints, params[0]) if size else params[0]
             elif kind == 'uniform':

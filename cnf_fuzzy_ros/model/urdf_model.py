@@ -22,7 +22,7 @@ import xml.etree.ElementTree as ElementTree
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 import numpy as np
 
-__all__ = ['UrdfArm']
+__all__ = ['JointGravityArm', 'UrdfArm']
 
 #: [rad] a position limit at least this large is Pinocchio's "none" (+-DBL_MAX).
 _NO_LIMIT = 1e300
@@ -280,3 +280,41 @@ def above_urdf_effort(joints, limits, urdf_efforts, source):
             'simulation or bench only)'
             for name, limit, effort in zip(joints, limits, (float(e) for e in urdf_efforts))
             if 0.0 < effort < math.inf and limit > effort]
+
+
+class JointGravityArm:
+    """
+    A URDF plant with G_i = s_m,i G_nominal,i(q): per-joint mass scales (module docstring).
+
+    ``scaled`` is the UrdfArm copy with the scaled bodies and no gravity; ``nominal`` the
+    unperturbed arm, whose computeGeneralizedGravity gives G_nominal.  The forward dynamics
+    is the ABA of ``scaled`` on tau - s_m G_nominal(q).  Every other attribute is the
+    scaled arm's; there are no Pinocchio handles for a compiled loop (it would miss G).
+    """
+
+    def __init__(self, scaled, nominal, mass_scale):
+        self._scaled, self._nominal = scaled, nominal
+        self._mass_scale = np.asarray(mass_scale, dtype=float)
+
+    def gravity(self, q):
+        """Return G(q) = s_m * G_nominal(q) (elementwise, one factor per joint)."""
+        return self._mass_scale * self._nominal.gravity(q)
+
+    def bias(self, q, qdot):
+        """Return h = C(q, qdot) qdot + G(q) of the scaled arm."""
+        return self._scaled.bias(q, qdot) + self.gravity(q)
+
+    def forward_dynamics(self, q, qdot, tau):
+        """Solve M qddot = tau - C qdot - G with the ABA of the gravity-free scaled arm."""
+        return self._scaled.forward_dynamics(q, qdot, np.asarray(tau, float) - self.gravity(q))
+
+    def forward_dynamics_of_arrays(self, copy=True):
+        """Return :meth:`forward_dynamics` (a fresh array every call)."""
+        return self.forward_dynamics
+
+    def pinocchio_arguments(self):
+        """Return None: a loop calling Pinocchio itself would miss the joint gravity."""
+        return None
+
+    def __getattr__(self, name):
+        return getattr(self._scaled, name)

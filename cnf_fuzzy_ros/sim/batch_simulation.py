@@ -12,7 +12,8 @@ is the same compiled law and plant step as simulate's (sim/loop_kernels.py), for
 either fuzzy structure and with the modifications of the adaptive law.  The controller
 and the plant are built as simulate builds them and the kernel takes their arrays, so
 no setting is resolved twice.  Every other run (a URDF arm, the set-point rho, a drive
-in the controller's model, a plant on ``plant.engine: mujoco``, a command delay) goes
+in the controller's model, a plant on ``plant.engine: mujoco``, a command delay, a
+measurement delay) goes
 through simulate itself.  A caller never depends on which path ran.
 """
 
@@ -116,6 +117,8 @@ def _kernel_run(cfg, name, duration, error):
         return None
     if cfg.get('simulation.command_delay', 0.0) > 0.0:
         return None       # the arm let fall before the first command: simulate runs it
+    if error is not None and error.measurement_delay:
+        return None       # a delayed measurement: simulate's step loop keeps its history
     model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
     if type(model) is not TwoLinkArm:
         return None

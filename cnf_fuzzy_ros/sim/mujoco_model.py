@@ -127,13 +127,25 @@ def keep_joints(spec, joints, source):
     return kept
 
 
-def add_drive(mujoco, spec, kept, drive, torque_limit, joint_limits, viscous):
-    """Set each kept joint's drive, F's viscous damping and limits; put a clamped motor on it."""
+def add_drive(mujoco, spec, kept, drive, torque_limit, joint_limits, viscous, scales=None):
+    """
+    Set each kept joint's drive, F's viscous damping and limits; put a clamped motor on it.
+
+    ``scales`` (model error: armature, damping, friction loss, n values each, or None)
+    multiply the joint's URDF value plus the drive's; F's viscous b_i is added after.
+    """
     on, off = mujoco.mjtLimited.mjLIMITED_TRUE, mujoco.mjtLimited.mjLIMITED_FALSE
+    ones = (1.0,) * len(kept)
+    s_a, s_d, s_f = scales if scales is not None else (ones, ones, ones)
     for i, joint in enumerate(kept):
-        joint.armature += drive['armature'][i]
-        joint.damping[0] += drive['damping'][i] + viscous[i]
-        joint.frictionloss += drive['friction_loss'][i]
+        if scales is None:       # (unscaled: the sums as they always were)
+            joint.armature += drive['armature'][i]
+            joint.damping[0] += drive['damping'][i] + viscous[i]
+            joint.frictionloss += drive['friction_loss'][i]
+        else:
+            joint.armature = (joint.armature + drive['armature'][i]) * s_a[i]
+            joint.damping[0] = (joint.damping[0] + drive['damping'][i]) * s_d[i] + viscous[i]
+            joint.frictionloss = (joint.frictionloss + drive['friction_loss'][i]) * s_f[i]
         has_range = joint.range[0] < joint.range[1]
         joint.limited = on if joint_limits and has_range else off
         joint.actfrclimited = off

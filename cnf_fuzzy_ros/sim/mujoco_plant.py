@@ -97,6 +97,10 @@ def plant_for(cfg, model, uncertainty, model_error=None, log=None, record=False)
         return MujocoPlant.from_config(cfg, nominal_model_of(cfg, model), uncertainty,
                                        model_error if perturbed else None, log, record)
     problems = rk4_problems(cfg)
+    if perturbed:
+        problems += [f'model error {name!r} = {getattr(model_error, name)!r}: a MuJoCo joint '
+                     'scale (rule: only with plant.engine: mujoco, else 1)'
+                     for name in model_error.mujoco_scales()]
     if problems:
         raise ConfigError(problems)
     if not perturbed:
@@ -132,7 +136,7 @@ class MujocoPlant:
 
     def __init__(self, urdf_path=None, urdf_text=None, *, nominal, uncertainty, joints=None,
                  source=None, bias_correction=None, inertia_scale=1.0, mass_scale=1.0,
-                 log=None, record=False, **given):
+                 joint_scales=None, log=None, record=False, **given):
         mujoco = self._mujoco = import_mujoco()
         value = settings.resolve(self.SETTINGS, given, 'MujocoPlant')
         self.source = source or (f"'model.urdf' ({urdf_path})" if urdf_path is not None
@@ -171,7 +175,11 @@ class MujocoPlant:
         # F's viscous term -b qdot is joint damping, evaluated at every stage as the rk4
         # plant evaluates F; the rest of F is qfrc_applied, sampled per substep
         viscous, applied_f = split_viscous(uncertainty, n)
-        add_drive(mujoco, spec, kept, drive, self.torque_limit, self.joint_limits, viscous)
+        add_drive(mujoco, spec, kept, drive, self.torque_limit, self.joint_limits, viscous,
+                  joint_scales)
+        #: the armature the drive adds to M's diagonal (times the model error's scale)
+        self.drive_armature = (drive['armature'] if joint_scales is None else
+                               [a * s for a, s in zip(drive['armature'], joint_scales[0])])
         spec.option.integrator = getattr(mujoco.mjtIntegrator, INTEGRATORS[self.integrator])
         try:
             m = spec.compile()
@@ -226,8 +234,7 @@ class MujocoPlant:
         scales = {}
         if model_error is not None:
             uncertainty = model_error.plant_uncertainty(uncertainty)
-            scales = {'inertia_scale': model_error.inertia_scale,
-                      'mass_scale': model_error.mass_scale}
+            scales = model_error.mujoco_arguments(int(getattr(model, 'n_joints', 2)))
         correction = None
         if cfg.arm is not None and cfg.arm.is_paper:
             path = shipped_file(*PAPER_ARM_URDF)
@@ -236,7 +243,7 @@ class MujocoPlant:
             plant = cls(path, nominal=model, uncertainty=uncertainty, source=source,
                         bias_correction=correction, log=log, record=record, **scales,
                         **given)
-            problems = paper_arm_problems(plant.mj_model, plant.drive['armature'],
+            problems = paper_arm_problems(plant.mj_model, plant.drive_armature,
                                           plant.inertia_scale, plant.mass_scale, cfg)
             if problems:
                 raise ConfigError(problems)

@@ -127,9 +127,11 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
     reference = Reference.from_config(cfg)
     ticks = int(round(duration / dt))
     noise = model_error.measurement_noise(ticks, n) if perturbed else None
-    compiled = paper_arm_parts(ctrl, plant)
-    if noise is not None and compiled is None:
-        ctrl = NoisyMeasurement(ctrl, noise)
+    late = model_error.measurement_delay if perturbed else 0
+    # a delayed measurement is read through NoisyMeasurement's history (the step loop)
+    compiled = paper_arm_parts(ctrl, plant) if not late else None
+    if (noise is not None or late) and compiled is None:
+        ctrl = NoisyMeasurement(ctrl, noise, late)
     times = np.arange(ticks) * dt
     table = reference_table(reference, times, n)
     if compiled is None:       # the step loop reads Python floats
