@@ -73,10 +73,6 @@ def _measured(rel=0.0, abs=0.0):   # noqa: A002 (the Tolerance field's name)
 CHATTERING = {
     'accel_saturation_fraction': _measured(abs=0.02),
     'torque_limit_fraction': _measured(abs=0.0015),
-    # not measured, derived from the whole-run fraction's 0.0005 (10 ticks of a 20 s run):
-    # the ticks after the start window are >= 97.5 % of a 20 s run, the start's a part
-    'torque_limit_fraction_after_start': _measured(abs=0.0006),
-    'torque_limit_ticks_in_start': _measured(abs=10.0),
     'final_error': _measured(abs=4e-4),
     'rise_time': _measured(abs=0.009),
     'settling_time': _measured(abs=0.022),
@@ -91,6 +87,18 @@ CHATTERING = {
     'theta_norm_max': _measured(rel=0.0018),
     'theta_norm_mid': _measured(rel=0.0042),
     'torque_total_variation': _measured(rel=0.28),
+}
+
+#: Numbers of a chattering run not in the sensitivity record, derived from one that is:
+#: the two parts of the torque-limit count (evaluation.metrics.torque_limit_split) from the
+#: whole-run fraction's one-ulp change, 0.0005 (10 ticks of a 20 s run): the start's
+#: count changes by no more ticks, and the ticks after the start window are >= 97.5 %
+#: of a 20 s run, so their fraction changes by <= 0.0005 / 0.975.
+DERIVED = {
+    'torque_limit_fraction_after_start': Tolerance(
+        abs=FACTOR * 0.0005 / 0.975, why='derived from torque_limit_fraction (a 20 s run)'),
+    'torque_limit_ticks_in_start': Tolerance(
+        abs=FACTOR * 10.0, why='derived from torque_limit_fraction: 10 ticks of a 20 s run'),
 }
 
 #: Any other number of a chattering run (levels of the invariant ellipsoid, the step).
@@ -156,7 +164,7 @@ def tolerance_for(key, chattering):
     """Return the :class:`Tolerance` of quantity ``key`` in a smooth or chattering run."""
     if not chattering:
         return SMOOTH
-    return CHATTERING.get(key, CHATTERING_DEFAULT)
+    return CHATTERING.get(key) or DERIVED.get(key, CHATTERING_DEFAULT)
 
 
 #: Keys under which one run's record sits: the regime is decided there, per run.

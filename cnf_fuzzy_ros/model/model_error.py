@@ -72,6 +72,11 @@ FRICTION_SCALES = ('viscous_scale', 'coulomb_scale', 'disturbance_amplitude_scal
                    'disturbance_frequency_scale')
 
 
+#: Fields added after records were committed (issue 23), and their 'no error' values.
+LATER_FIELDS = ('measurement_delay',) + MUJOCO_SCALES
+DEFAULTS = {'measurement_delay': 0, **dict.fromkeys(MUJOCO_SCALES, 1.0)}
+
+
 @dataclass(frozen=True)
 class ModelError:
     """
@@ -167,9 +172,12 @@ class ModelError:
         return cls(**mapping)
 
     def as_dict(self):
-        """Return the fields as a JSON-ready dict (offsets as lists or None)."""
+        """Return the fields as a JSON-ready dict (lists; LATER_FIELDS at 'no error' left out)."""
         values = asdict(self)
-        for name in OFFSETS + PER_JOINT_SCALES:
+        for name in LATER_FIELDS:      # left out at 'no error': older records stay equal
+            if values[name] == DEFAULTS[name]:
+                del values[name]
+        for name in (name for name in OFFSETS + PER_JOINT_SCALES if name in values):
             if isinstance(values[name], tuple):
                 values[name] = list(values[name])
         return values

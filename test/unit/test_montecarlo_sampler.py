@@ -2,11 +2,12 @@
 The Monte Carlo sampler by its distribution, and the committed campaigns' runs replayed.
 
 The sampler (campaigns.distributions) on the default distribution, over many draws:
-bounds, moments and the shape of the uniform law the README claims (+-20 % inertia,
-+-50 % friction), independence of fields, runs and seeds, the documented seeding rule,
-reproducibility.  The statistical checks share one false-alarm probability
-(:data:`FALSE_ALARM`, split over them by the union bound), so they hold for any seed
-on any machine but a wrong range or law fails them.
+bounds, moments and the shape of the uniform law docs/campaigns.md claims (per joint:
++-20 % inertia, +-10 % mass, +-50 % friction; encoder noise), independence of fields,
+joints, runs and seeds, the documented seeding rule, reproducibility.  The statistical
+checks share one false-alarm probability (:data:`FALSE_ALARM`, split over them by the
+union bound), so they hold for any seed on any machine but a wrong range or law fails
+them.
 
 The committed campaigns (regenerate_docs.MONTECARLO_CAMPAIGNS): every stored case's
 model error is the sampler's draw for its run, every stored case (the worst runs of
@@ -31,16 +32,21 @@ import pytest
 from scipy import stats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-#: The default's ranges as README "Model error" states them: +-20 % inertia, +-50 %
-#: friction (viscous and Coulomb), uniform and independent, nothing else perturbed.
-CLAIMED = {'inertia_scale': (0.8, 1.2), 'viscous_scale': (0.5, 1.5),
-           'coulomb_scale': (0.5, 1.5)}
+#: The default's ranges as docs/campaigns.md states them: per joint, +-20 % inertia,
+#: +-10 % mass, +-50 % friction (viscous and Coulomb), uniform and independent.
+CLAIMED = {'inertia_scale': (0.8, 1.2), 'mass_scale': (0.9, 1.1),
+           'viscous_scale': (0.5, 1.5), 'coulomb_scale': (0.5, 1.5)}
+#: Its constant encoder noise [rad], [rad/s].
+NOISE = {'position_noise': 1.0e-4, 'velocity_noise': 0.01}
+JOINTS = 2
+#: The sampled columns: (field, joint).
+COLUMNS = [(name, j) for name in CLAIMED for j in range(JOINTS)]
 DRAWS, SEED = 20000, 2027
 #: Probability that the statistical checks of the sampler fail on a correct sampler.
 FALSE_ALARM = 1e-6
-#: Those checks: per field mean, variance, KS, min, max (5 x 3), and the correlations
-#: between fields (3), between consecutive runs (3) and between two seeds (3).
-CHECKS = 24
+#: Those checks: per column mean, variance, KS, min, max (5 x 8), and the correlations
+#: between columns (28), between consecutive runs (8) and between two seeds (8).
+CHECKS = 84
 ALPHA = FALSE_ALARM / CHECKS
 #: Two-sided normal quantile of ALPHA: sample means and correlations are normal to
 #: well within this at 20000 draws of a bounded law (Berry-Esseen).
@@ -62,12 +68,15 @@ def default_distribution():
 @pytest.fixture(scope='module')
 def draws():
     """Return {field: array of DRAWS values} of seed SEED, and the errors themselves."""
-    errors = default_distribution().sample(SEED, DRAWS)
-    return {name: np.array([getattr(e, name) for e in errors]) for name in CLAIMED}, errors
+    errors = default_distribution().sample(SEED, DRAWS, n_joints=JOINTS)
+    return {(name, j): np.array([getattr(e, name)[j] for e in errors])
+            for name, j in COLUMNS}, errors
 
 
 def test_the_default_distribution_is_the_documented_one():
-    claimed = {name: {'uniform': list(bounds)} for name, bounds in CLAIMED.items()}
+    claimed = {name: {'uniform': list(bounds), 'per_joint': True}
+               for name, bounds in CLAIMED.items()}
+    claimed.update({name: {'constant': value} for name, value in NOISE.items()})
     assert default_distribution().as_dict() == claimed
     for out_dir in CAMPAIGNS:     # the committed campaigns ran on it
         with open(os.path.join(ROOT, out_dir, 'montecarlo.json'), encoding='utf-8') as stream:
@@ -76,22 +85,26 @@ def test_the_default_distribution_is_the_documented_one():
 
 def test_every_draw_is_within_its_range_reaches_its_ends_and_nothing_else_varies(draws):
     values, errors = draws
-    for name, (low, high) in CLAIMED.items():
-        x = values[name]
+    for (name, j), x in values.items():
+        low, high = CLAIMED[name]
         assert low <= x.min() and x.max() <= high, name
         assert x.min() < low + EDGE * (high - low) and x.max() > high - EDGE * (high - low)
     nominal = ModelError()
     for error in errors[:2000]:
-        for name in ('mass_scale', 'disturbance_amplitude_scale', 'disturbance_frequency_scale',
-                     'initial_position_offset', 'initial_velocity_offset', 'position_noise',
-                     'velocity_noise'):
+        for name in ('disturbance_amplitude_scale', 'disturbance_frequency_scale',
+                     'initial_position_offset', 'initial_velocity_offset',
+                     'measurement_delay', 'armature_scale', 'damping_scale',
+                     'frictionloss_scale'):
             assert getattr(error, name) == getattr(nominal, name), name
+        for name, value in NOISE.items():
+            assert getattr(error, name) == value, name
 
 
 def test_each_field_has_the_mean_and_variance_of_its_uniform_law(draws):
     values, _ = draws
-    for name, (low, high) in CLAIMED.items():
-        x, width = values[name], high - low
+    for (name, j), x in values.items():
+        low, high = CLAIMED[name]
+        width = high - low
         # U(low, high): mean (low + high) / 2, variance w^2 / 12, fourth central
         # moment w^4 / 80, so the sample variance has variance (w^4/80 - w^4/144) / N
         assert abs(x.mean() - (low + high) / 2) <= Z * width / math.sqrt(12 * DRAWS), name
@@ -101,21 +114,21 @@ def test_each_field_has_the_mean_and_variance_of_its_uniform_law(draws):
 
 def test_each_field_passes_kolmogorov_smirnov_against_its_uniform_law(draws):
     values, _ = draws
-    for name, (low, high) in CLAIMED.items():
-        assert stats.kstest(values[name], 'uniform', args=(low, high - low)).pvalue > ALPHA
+    for (name, j), x in values.items():
+        low, high = CLAIMED[name]
+        assert stats.kstest(x, 'uniform', args=(low, high - low)).pvalue > ALPHA, (name, j)
 
 
 def test_fields_consecutive_runs_and_two_seeds_are_uncorrelated(draws):
     values, _ = draws
-    other = default_distribution().sample(SEED + 1, DRAWS)
+    other = default_distribution().sample(SEED + 1, DRAWS, n_joints=JOINTS)
     bound = Z / math.sqrt(DRAWS - 1)      # sqrt(N) r is standard normal when independent
-    names = list(CLAIMED)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
+    for i, a in enumerate(COLUMNS):      # fields and joints
+        for b in COLUMNS[i + 1:]:
             assert abs(np.corrcoef(values[a], values[b])[0, 1]) <= bound, (a, b)
         x = values[a]
         assert abs(np.corrcoef(x[:-1], x[1:])[0, 1]) <= bound, a
-        y = np.array([getattr(e, a) for e in other])
+        y = np.array([getattr(e, a[0])[a[1]] for e in other])
         assert abs(np.corrcoef(x, y)[0, 1]) <= bound, a
 
 
@@ -125,9 +138,11 @@ def test_run_i_draws_from_default_rng_of_seed_and_i_field_by_field(draws):
     # order, then the noise seed
     for i in list(range(200)) + [DRAWS - 1]:
         rng = np.random.default_rng([SEED, i])
-        expected = ModelError(inertia_scale=rng.uniform(0.8, 1.2),
-                              viscous_scale=rng.uniform(0.5, 1.5),
-                              coulomb_scale=rng.uniform(0.5, 1.5),
+        expected = ModelError(inertia_scale=tuple(rng.uniform(0.8, 1.2, JOINTS)),
+                              mass_scale=tuple(rng.uniform(0.9, 1.1, JOINTS)),
+                              viscous_scale=tuple(rng.uniform(0.5, 1.5, JOINTS)),
+                              coulomb_scale=tuple(rng.uniform(0.5, 1.5, JOINTS)),
+                              position_noise=1.0e-4, velocity_noise=0.01,
                               seed=int(rng.integers(0, 2 ** 63)))
         assert errors[i] == expected, i
     seeds = [e.seed for e in errors]
@@ -143,6 +158,8 @@ def test_the_same_seed_gives_the_same_draws_and_another_seed_others(draws):
     for mine, theirs in zip(errors[:50], distribution.sample(SEED + 1, 50)):
         for name in (*CLAIMED, 'seed'):
             assert getattr(mine, name) != getattr(theirs, name), name
+        for name in CLAIMED:      # every joint its own value
+            assert getattr(mine, name)[0] != getattr(mine, name)[1], name
 
 
 def committed(out_dir):
