@@ -6,7 +6,8 @@ Monte Carlo over model error (``cnf_fuzzy_montecarlo``): what error do the gains
     cnf_fuzzy_montecarlo --replay mc/cases.json --case 3     # re-run one stored case
 
 The model error is drawn from ``--distribution`` (default
-config/campaigns/robustness.yaml: +-20 % inertia, +-50 % friction); run i of every
+config/campaigns/robustness.yaml: per joint +-20 % inertia, +-10 % mass, +-50 % friction,
+encoder noise); run i of every
 controller and configuration meets sample i of ``--seed``.  The JSON goes to ``--json``
 (else stdout); ``--out`` gets report.md, one ECDF + histogram PNG per metric, the
 campaign JSON and cases.json (the worst runs, each with its replay command).

@@ -13,3 +13,7 @@ initial_velocity_offset: {normal: [0.0, 0.05]}
 # standard deviations of white noise on the measured q [rad] and qdot [rad/s]
 position_noise: {constant: 0.0005}
 velocity_noise: {constant: 0.005}
+# the controller reads the measurement of the tick before (an integer number of ticks)
+measurement_delay: {constant: 1}
+# (armature_scale, damping_scale, frictionloss_scale: plant.engine mujoco only; per_joint:
+# true beside a kind draws a scale once per joint, as config/campaigns/robustness.yaml does)
