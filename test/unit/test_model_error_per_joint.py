@@ -6,6 +6,7 @@ the code uses), an independent closed loop that delays by hand, and the scalar r
 """
 
 import dataclasses
+import os
 
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.control.controllers import TrackingController
@@ -176,3 +177,43 @@ def test_a_wrong_joint_count_and_a_mujoco_scale_on_rk4_are_refused():
         simulate(cfg, 'cnf_af2', 0.01, model_error=ModelError(inertia_scale=(1.1, 1, 1)))
     with pytest.raises(ConfigError, match="'armature_scale'.*only with plant.engine: mujoco"):
         simulate(cfg, 'cnf_af2', 0.01, model_error=ModelError(armature_scale=2.0))
+
+
+@pytest.fixture(scope='module')
+def ur5e():
+    from cnf_fuzzy_ros.model.urdf_model import UrdfArm
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    return UrdfArm(urdf_path=os.path.join(root, 'config', 'robots', 'ur5e.urdf'))
+
+
+def test_a_urdf_arm_scales_each_body_by_its_joint(ur5e):
+    # M is linear in the bodies' inertias: M(s) - M(1) = sum_j (s_j - 1) (M(1 + e_j) - M(1))
+    q = np.array([0.3, -1.1, 0.7, 0.2, -0.4, 0.9])
+    n = ur5e.n_joints
+    s = np.array([0.8, 1.2, 0.9, 1.1, 1.05, 0.85])
+    base = ur5e.inertia(q)
+    want = base.copy()
+    for j in range(n):
+        bump = np.ones(n)
+        bump[j] = 2.0
+        want += (s[j] - 1.0) * (ModelError(inertia_scale=tuple(bump)).plant_model(ur5e)
+                                .inertia(q) - base)
+    got = ModelError(inertia_scale=tuple(s)).plant_model(ur5e).inertia(q)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+    assert not np.allclose(got, 1.0 * base, rtol=1e-3)
+
+
+def test_a_urdf_arm_with_per_joint_masses_has_g_i_times_its_own_scale(ur5e):
+    q = np.array([0.3, -1.1, 0.7, 0.2, -0.4, 0.9])
+    qdot = np.array([0.5, -0.2, 0.1, 0.3, -0.6, 0.2])
+    tau = np.array([10.0, -20.0, 5.0, 1.0, -0.5, 0.2])
+    s_m = (0.9, 1.1, 0.95, 1.05, 1.0, 0.92)
+    plant = ModelError(mass_scale=s_m).plant_model(ur5e)
+    # another way: M and the velocity terms of the nominal arm (no inertia scale), the
+    # nominal gravity from the bias at rest, each joint's G times its scale
+    gravity = ur5e.bias(q, np.zeros(6))
+    velocity_terms = ur5e.bias(q, qdot) - gravity
+    want = np.linalg.solve(ur5e.inertia(q), tau - velocity_terms - np.array(s_m) * gravity)
+    np.testing.assert_allclose(plant.forward_dynamics(q, qdot, tau), want, rtol=1e-9,
+                               atol=1e-9)
+    np.testing.assert_allclose(plant.gravity(q), np.array(s_m) * ur5e.gravity(q), rtol=1e-12)
