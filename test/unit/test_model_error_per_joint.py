@@ -217,3 +217,38 @@ def test_a_urdf_arm_with_per_joint_masses_has_g_i_times_its_own_scale(ur5e):
     np.testing.assert_allclose(plant.forward_dynamics(q, qdot, tau), want, rtol=1e-9,
                                atol=1e-9)
     np.testing.assert_allclose(plant.gravity(q), np.array(s_m) * ur5e.gravity(q), rtol=1e-12)
+
+
+def test_the_mujoco_joint_scales_multiply_armature_damping_and_friction_loss():
+    from cnf_fuzzy_ros.model.robot_model import make_config
+    from cnf_fuzzy_ros.sim.mujoco_plant import MujocoPlant
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    paper = open(os.path.join(root, 'config', 'robots', 'paper_arm.urdf'),
+                 encoding='utf-8').read()
+    text = paper.replace('<limit effort="50" velocity="1000"/>',
+                         '<limit effort="50" velocity="1000"/><dynamics damping="0.7"/>')
+    assert text != paper
+    viscous = [0.4, 0.6]
+    cfg = make_config({'model.source': 'urdf', 'robot_description': text,
+                       'plant.engine': 'mujoco', 'plant.damping': [1.5, 0.25],
+                       'plant.armature': [0.02, 0.3], 'plant.friction_loss': [0.1, 0.2],
+                       'uncertainty.viscous': viscous, 'uncertainty.coulomb': 0.0,
+                       'uncertainty.disturbance_amplitude': 0.0})
+
+    def joints(error):
+        f = FrictionDisturbance.from_config(cfg, 2)
+        m = MujocoPlant.from_config(cfg, cfg.model, f, error).mj_model
+        return (np.array(m.dof_armature), np.array(m.dof_damping),
+                np.array(m.dof_frictionloss))
+    armature, damping, loss = joints(None)
+    # the sums as the URDF and the drive give them (F's viscous b_i in the damping)
+    np.testing.assert_allclose(armature, [0.02, 0.3], atol=1e-15)
+    np.testing.assert_allclose(damping, [1.5 + 0.0 + 0.4, 0.25 + 0.7 + 0.6], atol=1e-12)
+    scaled = joints(ModelError(armature_scale=(2.0, 0.5), damping_scale=(0.5, 3.0),
+                               frictionloss_scale=1.5))
+    np.testing.assert_allclose(scaled[0], [0.04, 0.15], atol=1e-15)
+    np.testing.assert_allclose(scaled[1], [1.5 * 0.5 + 0.4, (0.25 + 0.7) * 3.0 + 0.6],
+                               atol=1e-12)
+    np.testing.assert_allclose(scaled[2], [0.15, 0.3], atol=1e-12)
+    with pytest.raises(ConfigError, match='one value for every body'):
+        joints(ModelError(inertia_scale=(0.9, 1.1)))
