@@ -233,9 +233,13 @@ def test_single_runs_of_the_committed_file_give_the_tuners_metrics(out_dir, para
             'control.controller', setup['controller'])
     reduce = (lambda v: max(v)) if setup['aggregate'] == 'worst' else \
         (lambda v: float(np.percentile(v, 95.0)))
+    # the metrics the study recorded (a study made before the torque-limit split has
+    # only the whole-run fraction of the three torque-limit measures)
+    names = [n for n in tuning_problem.METRICS if n in document['best']['metrics']]
+    assert {'rms_error', 'torque_limit_fraction'} <= set(names)
     replayed = {name: [reduce([e['metrics'][name][j] for e in entries])
-                       for j in range(cfg.n_joints)] for name in tuning_problem.METRICS}
+                       for j in range(cfg.n_joints)] for name in names}
     # committed on another processor: evaluation/result_tolerance's rule for the regime
     assert_matches({'runs': [{'metrics': {n: document['best']['metrics'][n]
-                                          for n in tuning_problem.METRICS}}]},
+                                          for n in names}}]},
                    {'runs': [{'metrics': replayed}]}, out_dir)
