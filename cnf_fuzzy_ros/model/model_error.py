@@ -29,7 +29,7 @@ meaning on both arms (docs/campaigns.md):
   s2 a2^2 < s1 (a1 a2 - a3^2) (:func:`paper_arm_positive_definite`; a draw that breaks it
   is refused); the mass scales give g1, g2 each its own factor.  On a URDF arm body j's
   Inertia is multiplied by its joint's s_I,j (M and C), and G_i = s_m,i G_nominal,i(q)
-  (:class:`JointGravityArm`); equal values are the scalar case exactly;
+  (model.urdf_model.JointGravityArm); equal values are the scalar case exactly;
 * ``measurement_delay`` d [ticks]: the controller at tick k reads the measurement of tick
   max(0, k - d) (its noise row included): before the d-th tick it reads the first one;
 * ``armature_scale``, ``damping_scale``, ``frictionloss_scale`` multiply the MuJoCo

@@ -228,7 +228,9 @@ class MujocoPlant:
         The URDF is ``model.urdf``, else ``robot_description``, else (model.source paper)
         config/robots/paper_arm.urdf with the reading correction of the module docstring.
         ``model_error`` scales the bodies and F and offsets the initial state as
-        model/model_error.py does for the rk4 plant.
+        model/model_error.py does for the rk4 plant (one inertia and mass scale for every
+        body), and multiplies each joint's armature, damping and friction loss by its
+        armature_scale, damping_scale and frictionloss_scale (ModelError.mujoco_arguments).
         """
         given = settings.from_config(cls.SETTINGS, cfg)
         scales = {}
