@@ -89,6 +89,18 @@ CHATTERING = {
     'torque_total_variation': _measured(rel=0.28),
 }
 
+#: Numbers of a chattering run not in the sensitivity record, derived from one that is:
+#: the two parts of the torque-limit count (evaluation.metrics.torque_limit_split) from the
+#: whole-run fraction's one-ulp change, 0.0005 (10 ticks of a 20 s run): the start's
+#: count changes by no more ticks, and the ticks after the start window are >= 97.5 %
+#: of a 20 s run, so their fraction changes by <= 0.0005 / 0.975.
+DERIVED = {
+    'torque_limit_fraction_after_start': Tolerance(
+        abs=FACTOR * 0.0005 / 0.975, why='derived from torque_limit_fraction (a 20 s run)'),
+    'torque_limit_ticks_in_start': Tolerance(
+        abs=FACTOR * 10.0, why='derived from torque_limit_fraction: 10 ticks of a 20 s run'),
+}
+
 #: Any other number of a chattering run (levels of the invariant ellipsoid, the step).
 CHATTERING_DEFAULT = Tolerance(
     rel=1e-6, abs=1e-9, why='one ulp moved no other quantity above 1e-12 relative; 1e-6 '
@@ -98,7 +110,8 @@ CHATTERING_DEFAULT = Tolerance(
 #: included): never compared.
 MACHINE_KEYS = frozenset({'wall_time_s', 'provenance', 'placement'})
 
-_ACTIVITY_KEYS = ('accel_saturation_fraction', 'torque_limit_fraction')
+_ACTIVITY_KEYS = ('accel_saturation_fraction', 'torque_limit_fraction',
+                  'torque_limit_fraction_after_start', 'torque_limit_ticks_in_start')
 
 
 def chatters(record):
@@ -151,7 +164,7 @@ def tolerance_for(key, chattering):
     """Return the :class:`Tolerance` of quantity ``key`` in a smooth or chattering run."""
     if not chattering:
         return SMOOTH
-    return CHATTERING.get(key, CHATTERING_DEFAULT)
+    return CHATTERING.get(key) or DERIVED.get(key, CHATTERING_DEFAULT)
 
 
 #: Keys under which one run's record sits: the regime is decided there, per run.

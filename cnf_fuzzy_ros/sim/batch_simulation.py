@@ -12,7 +12,8 @@ is the same compiled law and plant step as simulate's (sim/loop_kernels.py), for
 either fuzzy structure and with the modifications of the adaptive law.  The controller
 and the plant are built as simulate builds them and the kernel takes their arrays, so
 no setting is resolved twice.  Every other run (a URDF arm, the set-point rho, a drive
-in the controller's model, a plant on ``plant.engine: mujoco``, a command delay) goes
+in the controller's model, a plant on ``plant.engine: mujoco``, a command delay, a
+measurement delay) goes
 through simulate itself.  A caller never depends on which path ran.
 """
 
@@ -20,6 +21,7 @@ import math
 import threading
 
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS, TrackingController
+from cnf_fuzzy_ros.evaluation.metrics import TORQUE_START_WINDOW
 from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
@@ -115,6 +117,8 @@ def _kernel_run(cfg, name, duration, error):
         return None
     if cfg.get('simulation.command_delay', 0.0) > 0.0:
         return None       # the arm let fall before the first command: simulate runs it
+    if error is not None and error.measurement_delay:
+        return None       # a delayed measurement: simulate's step loop keeps its history
     model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
     if type(model) is not TwoLinkArm:
         return None
@@ -160,7 +164,7 @@ def _run_chunk(chunk, ticks, dt):
         scalars = scalars.copy()
         scalars[0] = dt
         metric = [*cfg['control.torque_limit'][:2], cfg['metrics.error_window_start'],
-                  cfg['metrics.settling_band']]
+                  cfg['metrics.settling_band'], TORQUE_START_WINDOW]
         for part, value in zip(parts, (work, ctrl.paper_arm_row, rk4.arm, gains, btp, theta,
                                        centers, flags, scalars, robust, metric)):
             part.append(value)
@@ -202,6 +206,7 @@ def _entry(run, kernels, times, acc, theta, status, rows, time_ns):
     t = times[:n]
     last_dt = (t[-1] + (t[-1] - t[-2])) - t[-1] if n > 1 else 0.0
     late = int(np.count_nonzero(t >= cfg['metrics.error_window_start']))
+    after_start = int(np.count_nonzero((t - t[0]) >= TORQUE_START_WINDOW))
 
     def joints(fn):
         return [fn(acc[j]) for j in range(2)]
@@ -225,6 +230,10 @@ def _entry(run, kernels, times, acc, theta, status, rows, time_ns):
                             if row[a['crossed']] > 0.0 else 0.0),
         'settling_time': joints(settling),
         'torque_total_variation': joints(lambda row: float(row[a['tv']])),
+        'torque_limit_ticks_in_start': joints(lambda row: int(row[a['limit_count_start']])),
+        'torque_limit_fraction_after_start': joints(
+            lambda row: float((row[a['limit_count']] - row[a['limit_count_start']])
+                              / after_start) if after_start else None),
         'torque_limit_fraction': joints(lambda row: float(row[a['limit_count']] / n)),
         'accel_saturation_fraction': joints(lambda row: float(row[a['accel_count']] / n)),
         'rms_compensation_error': joints(lambda row: math.sqrt(row[a['sum_comp2']] / n)),
