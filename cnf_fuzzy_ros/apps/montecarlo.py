@@ -9,7 +9,11 @@ The model error is drawn from ``--distribution`` (default
 config/campaigns/robustness.yaml: +-20 % inertia, +-50 % friction); run i of every
 controller and configuration meets sample i of ``--seed``.  The JSON goes to ``--json``
 (else stdout); ``--out`` gets report.md, one ECDF + histogram PNG per metric, the
-campaign JSON and cases.json (the worst runs, each with its replay command).
+campaign JSON, cases.json (the worst runs, each with its replay command) and runs.npy
+(every run's row, campaigns.run_store: the results stream there as chunks finish, so
+the memory stays flat however many runs).  ``--processes N`` runs the chunks in N
+local processes (a URDF arm's runs step Pinocchio one by one); the progress on stderr
+gives runs/s and the ETA.
 """
 
 import argparse
@@ -29,6 +33,8 @@ from cnf_fuzzy_ros.report.interactive_campaigns import montecarlo_page, write_pa
 from cnf_fuzzy_ros.report.outputs import output_problems, write_json
 
 PROG = 'cnf_fuzzy_montecarlo'
+#: Every run's status and metrics in ``--out`` (campaigns.run_store; numpy.load reads it).
+RUNS_FILE = 'runs.npy'
 
 
 def parse_args(argv):
@@ -59,21 +65,35 @@ def parse_args(argv):
                         '(tcp://host:port; default: in this process)')
     parser.add_argument('--chunk-size', type=int, default=50, metavar='N',
                         help='runs per batch / per Dask task (default 50)')
+    parser.add_argument('--processes', type=int, default=1, metavar='N',
+                        help='without --scheduler: run the chunks in N local processes '
+                        '(default 1: this process; the compiled batch of the paper arm '
+                        'already uses every core, the runs of a URDF arm step Pinocchio '
+                        'one run at a time and gain from N = the number of cores)')
     parser.add_argument('--replay', metavar='CASES',
                         help='re-run one case of a cases.json singly (with --case)')
     parser.add_argument('--case', type=int, metavar='K', help='the case number to replay')
     return parser.parse_args(argv)
 
 
-def _progress_printer(stream=sys.stderr, every_s=2.0):
-    """Return a map_runs progress callback printing at most one line every ``every_s``."""
-    last = [None]
+def _progress_printer(stream=sys.stderr, every_s=None):
+    """
+    Return a map_runs progress callback: counts, runs/s and ETA, throttled.
+
+    At most one line every ``every_s`` seconds (None: 2 s on a terminal, 30 s in a log,
+    so a long campaign does not flood a log), and the last one.
+    """
+    tty = hasattr(stream, 'isatty') and stream.isatty()
+    every_s = (2.0 if tty else 30.0) if every_s is None else every_s
+    start, last = time.monotonic(), [None]
 
     def report(done, total, eta):
         now = time.monotonic()
         if done == total or last[0] is None or now - last[0] >= every_s:
             last[0] = now
-            print(f'{PROG}: {format_progress(done, total, eta)}', file=stream, flush=True)
+            rate = done / (now - start) if now > start else None
+            print(f'{PROG}: {format_progress(done, total, eta, rate)}', file=stream,
+                  flush=True)
     return report
 
 
@@ -81,6 +101,10 @@ def _checked_options(args):
     problems = []
     if args.chunk_size < 1:
         problems.append(f'--chunk-size {args.chunk_size}: must be an integer >= 1')
+    if args.processes < 1:
+        problems.append(f'--processes {args.processes}: must be an integer >= 1')
+    if args.processes > 1 and args.scheduler:
+        problems.append('--processes: not with --scheduler (the cluster has its workers)')
     if args.case is not None and not args.replay:
         problems.append('--case: needs --replay CASES')
     problems += output_problems(args.json, args.out)
@@ -99,15 +123,19 @@ def build_campaign(args):
     return campaign, distribution_path
 
 
+#: The options that say where the chunks run, not what they compute.
+WHERE = ('--scheduler', '--processes')
+
+
 def _without_scheduler(argv):
-    """Return ``argv`` without ``--scheduler ADDRESS`` (or ``--scheduler=ADDRESS``)."""
+    """Return ``argv`` without :data:`WHERE`'s options (``--scheduler ADDRESS`` or ``=``)."""
     kept, skip = [], False
     for word in argv:
         if skip:
             skip = False
-        elif word == '--scheduler':
+        elif word in WHERE:
             skip = True
-        elif not word.startswith('--scheduler='):
+        elif not any(word.startswith(option + '=') for option in WHERE):
             kept.append(word)
     return kept
 
@@ -118,7 +146,9 @@ def campaign_header(args, argv, campaign, distribution_path):
     return {
         # where it ran does not change the results: the command leaves --scheduler out
         'command': ' '.join([PROG, *map(shlex.quote, _without_scheduler(argv))]),
-        'ran_on': f'Dask scheduler {args.scheduler}' if args.scheduler else 'in-process',
+        'ran_on': (f'Dask scheduler {args.scheduler}' if args.scheduler else
+                   f'{args.processes} local processes' if args.processes > 1 else
+                   'in-process'),
         'seed': campaign.seed, 'runs': campaign.runs, 'duration': campaign.duration,
         'distribution_file': _shown_path(distribution_path),
         'distribution': campaign.distribution.as_dict(),
@@ -144,13 +174,17 @@ def run(args, argv):
     client = connect(args.scheduler) if args.scheduler else None   # refused before any run
     try:
         total = len(campaign.items())
-        where = f'the Dask cluster at {args.scheduler}' if client else 'this process'
+        where = (f'the Dask cluster at {args.scheduler}' if client else
+                 f'{args.processes} local processes' if args.processes > 1 else
+                 'this process')
         print(f'{PROG}: {total} runs ({len(campaign.pairs)} controller/config pairs x '
               f'{campaign.runs}) on {where}', file=sys.stderr)
         start = time.perf_counter()
         placement = Placement()
+        runs_file = os.path.join(args.out, RUNS_FILE) if args.out else None
         by_pair = montecarlo.run_campaign(campaign, args.chunk_size, client,
-                                          _progress_printer(), placement)
+                                          _progress_printer(), placement,
+                                          processes=args.processes, path=runs_file)
         wall = time.perf_counter() - start
     finally:
         if client is not None:

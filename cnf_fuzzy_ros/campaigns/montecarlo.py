@@ -5,8 +5,11 @@ Run i of a campaign (0-based) plays against the plant of ModelError sample i of 
 seed (campaigns.distributions: ``default_rng([seed, i])``), the same for every
 controller and configuration, so the comparison is paired: each controller meets the
 same N perturbed arms.  The runs go through sim.batch_simulation.run_batch in
-chunks, in-process or on a Dask cluster (campaigns.scale_out), and the results do not
-depend on the chunking or the number of workers.
+chunks, in-process, in a pool of local processes or on a Dask cluster
+(campaigns.scale_out), and the results do not depend on the chunking or the number of
+workers.  Each chunk's results are written to disk as it finishes (campaigns.run_store,
+one ``.npy`` row per run), so a campaign's memory does not grow with its run count; the
+percentiles and the cases are read back from that file.
 
 Percentiles (p50, p95, p99, max; numpy's linear interpolation) are taken per joint over
 the runs that did not diverge; the diverged runs are counted apart.  The worst runs
@@ -23,6 +26,7 @@ import math
 import os
 
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+from cnf_fuzzy_ros.campaigns.run_store import Items, METRICS, RunStore, StoredRuns
 from cnf_fuzzy_ros.campaigns.scale_out import map_runs
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.evaluation.result_tolerance import chatters, tolerance_for
@@ -33,9 +37,7 @@ from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.sim.simulation import simulate
 import numpy as np
 
-#: Metrics of every run kept by a campaign (evaluation.metrics names, one value per joint).
-METRICS = ('rms_error', 'max_abs_error_after_5s', 'torque_total_variation',
-           'torque_limit_fraction')
+#: METRICS (campaigns.run_store): what is kept of every run, one value per joint.
 #: Statistic name -> percentile over the non-diverged runs.
 PERCENTILES = (('p50', 50.0), ('p95', 95.0), ('p99', 99.0), ('max', 100.0))
 #: Worst non-diverged runs kept as cases per controller and configuration.
@@ -150,8 +152,8 @@ class Campaign:
         return self.distribution.sample_one(self.seed, run, self.n_joints)
 
     def items(self):
-        """Return every (pair index, run index), pair by pair."""
-        return [(p, i) for p in range(len(self.pairs)) for i in range(self.runs)]
+        """Return every (pair index, run index), pair by pair (a lazy :class:`Items`)."""
+        return Items(len(self.pairs), self.runs)
 
 
 def make_campaign(sources, controller, runs, duration, seed, distribution):
@@ -219,19 +221,26 @@ def run_chunk(campaign, chunk):
     return results
 
 
-def run_campaign(campaign, chunk_size=50, scheduler=None, progress=None, placement=None):
+def run_campaign(campaign, chunk_size=50, scheduler=None, progress=None, placement=None,
+                 processes=1, path=None):
     """
-    Run every run of ``campaign``; returns {pair index: [run result, ...]} in run order.
+    Run every run of ``campaign``; returns {pair index: its runs, in run order}.
 
-    ``scheduler`` / ``progress`` / ``placement`` as campaigns.scale_out.map_runs.
+    Each chunk's results go to a campaigns.run_store.RunStore as the chunk finishes, in
+    the ``.npy`` file ``path`` (None: a temporary file, removed with the store); a pair's
+    runs are the store's read-only sequence of run dicts.  ``scheduler`` / ``progress`` /
+    ``placement`` / ``processes`` as campaigns.scale_out.map_runs.
     """
-    items = campaign.items()
-    results = map_runs(functools.partial(run_chunk, campaign), items, chunk_size,
-                       scheduler=scheduler, progress=progress, placement=placement)
-    by_pair = {p: [] for p in range(len(campaign.pairs))}
-    for (pair, _), result in zip(items, results):
-        by_pair[pair].append(result)
-    return by_pair
+    store = RunStore(path, len(campaign.pairs), campaign.runs, campaign.n_joints)
+    map_runs(functools.partial(run_chunk, campaign), campaign.items(), chunk_size,
+             scheduler=scheduler, progress=progress, placement=placement,
+             sink=lambda first, chunk, results: store.write(first, results),
+             processes=processes)
+    store.flush()
+    missing = store.missing()
+    if missing:
+        raise RuntimeError(f'run_campaign: {missing} runs have no result')
+    return store.by_pair()
 
 
 def percentiles(values):
@@ -253,16 +262,47 @@ def percentiles(values):
     return stats
 
 
+def pair_statistics(runs):
+    """Return (runs, diverged, {metric: percentiles}) of one pair's runs."""
+    if isinstance(runs, StoredRuns):
+        store, pair = runs.store, runs.pair
+        ok = store.ok(pair)
+        stats = {}
+        for key in METRICS:
+            columns = [store.column(pair, key, j, ok) for j in range(store.n_joints)]
+            stats[key] = column_percentiles(columns, int(ok.sum()))
+        return len(runs), len(runs) - int(ok.sum()), stats
+    ok = [run['metrics'] for run in runs if run['status'] == 'ok']
+    return len(runs), len(runs) - len(ok), {key: percentiles([m[key] for m in ok])
+                                            for key in METRICS}
+
+
+def column_percentiles(columns, count):
+    """
+    Return :func:`percentiles` from per-joint columns: [(values, all present), ...].
+
+    ``count`` is the number of runs (0: every statistic None); a joint with a missing
+    value gives None, as in :func:`percentiles`.
+    """
+    if not count:
+        return {name: None for name, _ in PERCENTILES}
+    return {name: [float(np.percentile(values, q)) if present else None
+                   for values, present in columns] for name, q in PERCENTILES}
+
+
 def summarise(campaign, by_pair):
-    """Return the ``results`` list of the campaign JSON, one entry per pair."""
+    """
+    Return the ``results`` list of the campaign JSON, one entry per pair.
+
+    ``by_pair``: run_campaign's mapping (read column by column from its file), or lists
+    of run dicts.
+    """
     results = []
     for p, (source, name) in enumerate(campaign.pairs):
-        runs = by_pair[p]
-        ok = [run['metrics'] for run in runs if run['status'] == 'ok']
+        runs, diverged, stats = pair_statistics(by_pair[p])
         results.append({
             'controller': name, 'config': campaign.sources[source].label,
-            'runs': len(runs), 'diverged': len(runs) - len(ok),
-            'metrics': {key: percentiles([m[key] for m in ok]) for key in METRICS}})
+            'runs': runs, 'diverged': diverged, 'metrics': stats})
     return results
 
 

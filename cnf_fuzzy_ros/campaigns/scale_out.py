@@ -17,6 +17,7 @@ with the same results, since a chunk is a pure function of its items).
 """
 
 import contextlib
+import os
 import time
 import uuid
 
@@ -83,18 +84,39 @@ def local_cluster(n_workers=2):
 
 def chunks_of(items, chunk_size):
     """Split ``items`` into consecutive lists of at most ``chunk_size`` items."""
+    return list(iter_chunks(items, chunk_size))
+
+
+def _checked_size(chunk_size):
     if int(chunk_size) != chunk_size or chunk_size < 1:
         raise ConfigError([f'--chunk-size {chunk_size}: must be an integer >= 1'])
-    items = list(items)
-    return [items[i:i + chunk_size] for i in range(0, len(items), int(chunk_size))]
+    return int(chunk_size)
+
+
+def iter_chunks(items, chunk_size):
+    """
+    Yield (first item index, list of at most ``chunk_size`` consecutive items).
+
+    ``items`` is a sequence (a list, a range, campaigns.montecarlo's lazy items): only
+    the chunk being yielded is built, so a long campaign is never one list of items.
+    """
+    size = _checked_size(chunk_size)
+    for first in range(0, len(items), size):
+        yield first, list(items[first:first + size])
 
 
 class ProgressClock:
-    """Done/total counts with the elapsed time and a linear ETA, for a progress callback."""
+    """Done/total counts with the elapsed time, the rate and a linear ETA, for progress."""
 
     def __init__(self, total, callback):
         self.total, self.done, self.callback = total, 0, callback
         self.start = time.perf_counter()
+
+    @property
+    def rate(self):
+        """Return the items done per second so far (None before the first)."""
+        elapsed = time.perf_counter() - self.start
+        return self.done / elapsed if self.done and elapsed > 0.0 else None
 
     def advance(self, count):
         """Count ``count`` more items done and tell the callback (done, total, eta [s])."""
@@ -106,15 +128,20 @@ class ProgressClock:
         self.callback(self.done, self.total, eta)
 
 
-def format_progress(done, total, eta):
-    """Return one progress line: 'runs 120/1000 (12 %), ETA 1 min 5 s'."""
+def format_progress(done, total, eta, rate=None):
+    """
+    Return one progress line: 'runs 120/1000 (12 %), 85.3 runs/s, ETA 1 min 5 s'.
+
+    ``rate`` [runs/s]: None leaves it out.
+    """
     if eta is None:
         when = 'ETA unknown'
     elif eta >= 60.0:
         when = f'ETA {int(eta // 60)} min {int(eta % 60)} s'
     else:
         when = f'ETA {eta:.0f} s'
-    return f'runs {done}/{total} ({100.0 * done / max(total, 1):.0f} %), {when}'
+    speed = '' if rate is None else f'{rate:.{1 if rate < 100 else 0}f} runs/s, '
+    return f'runs {done}/{total} ({100.0 * done / max(total, 1):.0f} %), {speed}{when}'
 
 
 class Placement:
@@ -166,62 +193,118 @@ class _OnWorker:
 
 
 def map_runs(function, items, chunk_size, scheduler=None, progress=None, timeout=None,
-             placement=None):
+             placement=None, sink=None, processes=1):
     """
     Apply ``function(chunk) -> list`` to chunks of ``items``; return the results in item order.
 
-    ``scheduler``: None runs the chunks here, one after the other; an address
+    ``scheduler``: None runs the chunks on this machine; an address
     ('tcp://host:port') connects a client for this call (closed afterwards, raising
     :class:`SchedulerUnreachable` after ``timeout`` s, see :func:`connect`); a
-    ``distributed.Client`` is used as it is.  ``progress(done, total, eta_s)`` is
-    called as chunks finish.  ``placement``: a :class:`Placement` that gets where each
-    chunk ran.
+    ``distributed.Client`` is used as it is.  ``processes`` (without a scheduler): 1 runs
+    the chunks here, one after the other; N > 1 in a pool of N worker processes (spawned,
+    so nothing of this process's threads is inherited; ``function`` and its chunks are
+    pickled), at most 2 N chunks under way.  ``progress(done, total, eta_s)`` is called
+    as chunks finish.  ``placement``: a :class:`Placement` that gets where each chunk ran.
+
+    ``sink(first, chunk, results)``: called with each chunk's results as the chunk
+    finishes (``first`` is the index of its first item; chunks finish in any order on a
+    cluster or a pool); then nothing is kept here and None is returned, so the memory
+    does not grow with the number of items (campaigns.run_store writes them to disk).
     """
-    chunks = chunks_of(items, chunk_size)
-    clock = ProgressClock(sum(len(c) for c in chunks), progress)
+    if not isinstance(processes, int) or isinstance(processes, bool) or processes < 1:
+        raise ConfigError([f'--processes {processes}: must be an integer >= 1'])
+    size = _checked_size(chunk_size)
+    if not hasattr(items, '__getitem__'):
+        items = list(items)
+    clock = ProgressClock(len(items), progress)
     placement = Placement() if placement is None else placement
-    if scheduler is None:
-        results = []
-        for chunk in chunks:
-            results.append(_checked(function(chunk), chunk))
-            placement.chunks.append({'runs': len(chunk), 'worker': Placement.IN_PROCESS})
-            clock.advance(len(chunk))
-        return [result for chunk_results in results for result in chunk_results]
-    if isinstance(scheduler, str):
-        client = connect(scheduler, timeout)
+    kept = {}
+    worker_of = {}
+
+    def take(first, chunk, results, worker):
+        results = _checked(results, chunk)
+        worker_of[first] = {'runs': len(chunk), 'worker': worker}
+        if sink is None:
+            kept[first] = results
+        else:
+            sink(first, chunk, results)
+        clock.advance(len(chunk))
+    chunks = iter_chunks(items, size)
+    if scheduler is not None:
+        client = connect(scheduler, timeout) if isinstance(scheduler, str) else scheduler
         try:
-            return _map_on_cluster(client, function, chunks, clock, placement)
+            _map_on_cluster(client, function, list(chunks), take, placement)
         finally:
-            client.close()
-    return _map_on_cluster(scheduler, function, chunks, clock, placement)
+            if client is not scheduler:
+                client.close()
+    elif processes > 1:
+        _map_on_pool(function, chunks, processes, take)
+    else:
+        for first, chunk in chunks:
+            take(first, chunk, function(chunk), Placement.IN_PROCESS)
+    placement.chunks.extend(worker_of[first] for first in sorted(worker_of))
+    if sink is not None:
+        return None
+    return [result for first in sorted(kept) for result in kept[first]]
 
 
 def _workers(client):
     return sorted(client.scheduler_info()['workers'])
 
 
-def _map_on_cluster(client, function, chunks, clock, placement):
-    """Run every chunk as one task of ``client.map``; gather in chunk order."""
+def _map_on_cluster(client, function, chunks, take, placement):
+    """Run every chunk as one task of ``client.map``; hand each to ``take`` as it finishes."""
     from distributed import as_completed
     placement.workers_at_start = _workers(client)
     # one key per chunk: two equal chunks stay two tasks (each counted by the progress)
     campaign = uuid.uuid4().hex
-    futures = client.map(_OnWorker(function), chunks,
+    futures = client.map(_OnWorker(function), [chunk for _, chunk in chunks],
                          key=[f'map_runs-{campaign}-{i}' for i in range(len(chunks))])
-    size = {future.key: len(chunk) for future, chunk in zip(futures, chunks)}
+    by_key = {future.key: chunk for future, chunk in zip(futures, chunks)}
     try:
         for future in as_completed(futures, loop=client.loop):
             if future.status == 'error':
                 future.result()       # raises the task's exception here
-            clock.advance(size[future.key])
-        results = client.gather(futures)
+            worker, results = future.result()
+            first, chunk = by_key.pop(future.key)
+            take(first, chunk, results, worker)
+            future.release()          # its results leave the cluster's memory now
     finally:
         client.cancel(futures)
     placement.workers_at_end = _workers(client)
-    placement.chunks.extend({'runs': len(chunk), 'worker': worker}
-                            for chunk, (worker, _) in zip(chunks, results))
-    return [item for chunk, (_, chunk_results) in zip(chunks, results)
-            for item in _checked(chunk_results, chunk)]
+
+
+def _run_in_pool(function, chunk):
+    """Run one chunk in a pool process; return (its label, the results)."""
+    return f'local process {os.getpid()}', function(chunk)
+
+
+def _map_on_pool(function, chunks, processes, take):
+    """Run the chunks in ``processes`` spawned processes, at most 2 per process queued."""
+    import concurrent.futures as cf
+    import multiprocessing
+    pending = {}
+    with cf.ProcessPoolExecutor(processes,
+                                mp_context=multiprocessing.get_context('spawn')) as pool:
+        try:
+            for first, chunk in chunks:
+                while len(pending) >= 2 * processes:
+                    _take_done(pending, take, cf.FIRST_COMPLETED)
+                pending[pool.submit(_run_in_pool, function, chunk)] = (first, chunk)
+            while pending:
+                _take_done(pending, take, cf.ALL_COMPLETED)
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def _take_done(pending, take, when):
+    import concurrent.futures as cf
+    done, _ = cf.wait(list(pending), return_when=when)
+    for future in sorted(done, key=lambda f: pending[f][0]):
+        first, chunk = pending.pop(future)
+        worker, results = future.result()
+        take(first, chunk, results, worker)
 
 
 def _checked(results, chunk):

@@ -142,8 +142,13 @@ def test_a_case_whose_model_error_was_changed_does_not_replay_the_same(campaign,
 
 def test_report_figures_and_tables_are_written(campaign):
     names = sorted(os.listdir(campaign['out']))
-    assert names == sorted(['cases.json', 'montecarlo.json', 'report.md', 'report.html']
-                           + [f'{key}.png' for key in montecarlo.METRICS])
+    assert names == sorted(['cases.json', 'montecarlo.json', 'report.md', 'report.html',
+                            'runs.npy'] + [f'{key}.png' for key in montecarlo.METRICS])
+    rows = np.load(campaign['out'] / 'runs.npy')    # every run's row (campaigns.run_store)
+    assert rows.shape == (4 * RUNS,) and rows['done'].all()
+    diverged = [r['diverged'] for r in campaign['document']['results']]
+    assert [int(np.count_nonzero(rows['status'][p * RUNS:(p + 1) * RUNS]))
+            for p in range(4)] == diverged
     report = (campaign['out'] / 'report.md').read_text()
     first = campaign['document']['results'][0]
     row = next(line for line in report.splitlines()
