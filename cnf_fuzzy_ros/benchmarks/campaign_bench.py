@@ -13,26 +13,44 @@ weigh them by their share of the sample.  Both are timed by wall clock (perf_cou
 and by process CPU time (process_time, every thread of the process): on a shared
 machine the wall time of either inflates with the other users' load, so the record
 keeps both and the load average at the start and at the end.  Every sampled single
-run is also compared with its batch entry (to 1e-9), per controller.  Not a test: it
-asserts nothing.
+run is also compared with its batch entry (to 1e-9), per controller.
+
+The record's ``campaign_scale`` block (:func:`scale_runs`) times whole Monte Carlo
+campaigns in this same process, through campaigns.montecarlo.run_campaign as
+``cnf_fuzzy_montecarlo`` runs them (results streamed to a campaigns.run_store file,
+percentiles read back): ``--scale-runs`` paper-arm runs of ``--scale-duration`` s (the
+compiled batch, every core), with the resident memory (VmRSS) sampled as the runs
+pass 10 %, 50 % and 100 % and the peak (VmHWM), so a flat memory shows; and
+``--ur5e-runs`` runs of the UR5e URDF of ``--ur5e-duration`` s (Pinocchio, per run) in
+``--processes`` local processes.  Not a test: it asserts nothing.
 """
 
 import argparse
 import json
 import math
+import os
+import resource
 import sys
 import time
 
 from cnf_fuzzy_ros.benchmarks.bench import emit_record, out_problem
+from cnf_fuzzy_ros.campaigns import montecarlo
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.evaluation.provenance import load_average, machine_block
 from cnf_fuzzy_ros.model.robot_model import make_config
+from cnf_fuzzy_ros.params.parameter_files import robot_file, UR5E_URDF
 from cnf_fuzzy_ros.sim.batch_simulation import run_batch
 from cnf_fuzzy_ros.sim.simulation import simulate
 
 #: The issue's targets for 1000 runs of 20 s at 1 kHz.
 TARGETS = {'batch_wall_s': 30.0, 'speedup': 10.0}
+#: Issue 23's targets for whole campaigns [s of wall time, on 2 cores]: 100 000 paper-arm
+#: runs of 20 s, 1000 UR5e runs of 10 s.
+SCALE_TARGETS = {'paper': {'runs': 100000, 'duration_s': 20.0, 'wall_s': 300.0},
+                 'ur5e': {'runs': 1000, 'duration_s': 10.0, 'wall_s': 200.0}}
+#: The fractions of a campaign's runs at which its resident memory is sampled.
+RSS_POINTS = (0.1, 0.5, 1.0)
 #: The model error of every run (the Monte Carlo campaign's ranges).
 MODEL_ERROR = {'inertia_scale': {'uniform': [0.8, 1.2]},
                'viscous_scale': {'uniform': [0.5, 1.5]},
@@ -93,8 +111,94 @@ def scaled_to_batch(blocks, key):
     return sum(_scaled(block, key) for block in blocks.values())
 
 
-def run(runs=1000, duration=20.0, single_sample=20):
-    """Measure and return the record (a JSON-ready dict)."""
+def memory_mb():
+    """Return (VmRSS, VmHWM) of this process [MB] from /proc/self/status (None, None elsewhere)."""
+    values = {}
+    try:
+        with open('/proc/self/status', encoding='ascii') as stream:
+            for line in stream:
+                key, _, rest = line.partition(':')
+                if key in ('VmRSS', 'VmHWM'):
+                    values[key] = int(rest.split()[0]) / 1024.0     # kB
+    except OSError:
+        pass
+    return values.get('VmRSS'), values.get('VmHWM')
+
+
+def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50):
+    """
+    Time one campaign through montecarlo.run_campaign and summarise, in this process.
+
+    Returns the block: runs, wall and CPU time (``cpu_s`` this process's,
+    """Return (VmRSS, VmHWM) of this process [MB], from /proc/self/status (else None)."""
+    :data:`RSS_POINTS` of the runs and its peak, and the size of the run file.
+    """
+    distribution = ModelErrorDistribution.from_yaml(
+        montecarlo.default_distribution_path())
+    campaign = montecarlo.make_campaign([source], controller, runs, duration, SEED,
+                                        distribution)
+    marks = sorted({max(1, int(round(f * runs))) for f in RSS_POINTS})
+    rss = {}
+
+    def progress(done, total, eta):
+        while marks and done >= marks[0]:
+            rss[str(marks.pop(0))] = round(memory_mb()[0] or 0.0, 1)
+    rss_start = memory_mb()[0]
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start, cpu = time.perf_counter(), time.process_time()
+    by_pair = montecarlo.run_campaign(campaign, chunk_size, progress=progress,
+                                      processes=processes)
+    results = montecarlo.summarise(campaign, by_pair)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    done = resource.getrusage(resource.RUSAGE_CHILDREN)
+    children = (done.ru_utime + done.ru_stime) - (children.ru_utime + children.ru_stime)
+    store = by_pair[0].store
+    block = {'runs': runs, 'duration_s': duration, 'controller': controller,
+             'processes': processes, 'chunk_size': chunk_size, 'wall_s': wall,
+             'cpu_s': cpu, 'children_cpu_s': children, 'runs_per_s': runs / wall,
+             'diverged': sum(r['diverged'] for r in results),
+             'rss_mb_at_start': round(rss_start or 0.0, 1), 'rss_mb_at_runs': rss,
+             'peak_rss_mb': round(memory_mb()[1] or 0.0, 1),
+             'run_file_bytes': store.size_bytes(),
+             'rms_error_p95': results[0]['metrics']['rms_error']['p95']}
+    store.close()
+    return block
+
+
+def scale_runs(paper_runs, paper_duration, ur5e_runs, ur5e_duration, processes):
+    """Return the ``campaign_scale`` block: the paper-arm and the UR5e campaigns, timed."""
+    block = {'load_average_start': load_average()}
+    if paper_runs:
+        block['paper'] = campaign_run(montecarlo.config_source(None), 'cnf_af2', paper_runs,
+                                      paper_duration)
+    if ur5e_runs:
+        block['ur5e'] = campaign_run(montecarlo.config_source(None, robot_file(UR5E_URDF)),
+                                     'cnf_af2', ur5e_runs, ur5e_duration, processes)
+        block['ur5e']['urdf'] = os.path.relpath(robot_file(UR5E_URDF))
+    block['targets'] = SCALE_TARGETS
+    block['met'] = {
+        arm: (block[arm]['wall_s'] <= target['wall_s']
+              if arm in block and block[arm]['runs'] >= target['runs']
+              and block[arm]['duration_s'] >= target['duration_s'] else None)
+        for arm, target in SCALE_TARGETS.items()}
+    block['load_average_end'] = load_average()
+    block['note'] = ('the in-process campaigns of cnf_fuzzy_montecarlo (run_campaign + '
+                     'summarise, results streamed to a temporary runs file), controller '
+                     'cnf_af2, the default distribution (config/campaigns/robustness.yaml), '
+                     f'seed {SEED}; memory: VmRSS of this process as the runs pass '
+                     f'{", ".join(f"{100 * f:g} %" for f in RSS_POINTS)} and its peak '
+                     '(VmHWM, which includes the batch/single comparison run before); '
+                     'met is None for a campaign smaller than its target')
+    return block
+
+
+def run(runs=1000, duration=20.0, single_sample=20, scale=None):
+    """
+    Measure and return the record (a JSON-ready dict).
+
+    ``scale``: None, or the arguments of :func:`scale_runs` (the ``campaign_scale``
+    block, measured after the rest).
+    """
     machine = machine_block()        # the load average before the measurements
     cfg = make_config()
     names = [list(CONTROLLERS)[i % len(CONTROLLERS)] for i in range(runs)]
@@ -148,6 +252,8 @@ def run(runs=1000, duration=20.0, single_sample=20):
     }
     record['met'] = {'batch_wall_s': wall <= TARGETS['batch_wall_s'] if runs >= 1000 else None,
                      'speedup': record['speedup_wall'] >= TARGETS['speedup']}
+    if scale is not None:
+        record['campaign_scale'] = scale_runs(*scale)
     record['machine']['load_average_end'] = load_average()
     return record
 
@@ -159,19 +265,38 @@ def main(argv=None):
     parser.add_argument('--single-sample', type=int, default=20,
                         help='single runs timed and scaled to --runs, split evenly over the '
                              'controllers, at least one each (default 20)')
+    defaults = SCALE_TARGETS
+    parser.add_argument('--scale-runs', type=int, default=defaults['paper']['runs'],
+                        help='paper-arm runs of the whole-campaign measurement (default '
+                        f"{defaults['paper']['runs']}; 0 leaves it out)")
+    parser.add_argument('--scale-duration', type=float,
+                        default=defaults['paper']['duration_s'], help='[s] per run (20)')
+    parser.add_argument('--ur5e-runs', type=int, default=defaults['ur5e']['runs'],
+                        help=f"UR5e runs (default {defaults['ur5e']['runs']}; 0 leaves it out)")
+    parser.add_argument('--ur5e-duration', type=float,
+                        default=defaults['ur5e']['duration_s'], help='[s] per run (10)')
+    parser.add_argument('--processes', type=int, default=os.cpu_count() or 1,
+                        help='local processes of the UR5e campaign (default: the CPUs)')
     parser.add_argument('--out', metavar='PATH', help='also write the JSON record to PATH')
     args = parser.parse_args(argv)
     problems = [f'--{name.replace("_", "-")} {value}: must be >= 1'
                 for name, value in (('runs', args.runs), ('single_sample', args.single_sample))
                 if value < 1]
-    if not args.duration > 0.0:
-        problems.append(f'--duration {args.duration}: must be > 0')
+    problems += [f'--{name.replace("_", "-")} {value}: must be >= {low}'
+                 for name, value, low in (('scale_runs', args.scale_runs, 0),
+                                          ('ur5e_runs', args.ur5e_runs, 0),
+                                          ('processes', args.processes, 1)) if value < low]
+    for name in ('duration', 'scale_duration', 'ur5e_duration'):
+        if not getattr(args, name) > 0.0:
+            problems.append(f'--{name.replace("_", "-")} {getattr(args, name)}: must be > 0')
     if args.out and out_problem(args.out):
         problems.append(out_problem(args.out))
     if problems:
         print(f'campaign_bench: {problems[0]}', file=sys.stderr)
         return 2
-    return emit_record(run(args.runs, args.duration, args.single_sample), args.out,
+    scale = (args.scale_runs, args.scale_duration, args.ur5e_runs, args.ur5e_duration,
+             args.processes)
+    return emit_record(run(args.runs, args.duration, args.single_sample, scale), args.out,
                        'campaign_bench')
 
 

@@ -153,6 +153,7 @@ def campaign_throughput_table(root):
         ('throughput, batch / single', f">= {targets['speedup']:g} x",
          f"{record['speedup_wall']:.0f} x", f"{record['speedup_cpu']:.0f} x"),
     ]
+    rows += _campaign_scale_rows(record.get('campaign_scale'))
     lines = ['| measurement | target | wall time | CPU time |', '|---|---|---|---|']
     lines += [f'| {name} | {target} | {wall} | {cpu} |' for name, target, wall, cpu in rows]
     lines += ['', f"{record['what']}; {batch['diverged']} diverged; sampled single runs equal "
@@ -162,6 +163,29 @@ def campaign_throughput_table(root):
               f"load average {machine.get('load_average_start', '?')} at the start and "
               f"{machine.get('load_average_end', '?')} at the end."]
     return '\n'.join(lines) + '\n'
+
+
+def _campaign_scale_rows(scale):
+    """Return the rows of the record's whole campaigns (campaign_bench.scale_runs)."""
+    if not scale:
+        return []
+    rows = []
+    for arm, label in (('paper', 'paper-arm'), ('ur5e', 'UR5e')):
+        block, target = scale.get(arm), scale['targets'][arm]
+        if not block:
+            continue
+        where = ('in this process' if block['processes'] == 1 else
+                 f"in {block['processes']} local processes")
+        cpu = block['cpu_s'] + block.get('children_cpu_s', 0.0)
+        rows.append((f"campaign of {block['runs']} {label} runs of {block['duration_s']:g} s "
+                     f"({where}, {block['diverged']} diverged)",
+                     f"<= {target['wall_s']:g} s for {target['runs']} runs",
+                     f"{block['wall_s']:.1f} s", f'{cpu:.1f} s'))
+        points = ' / '.join(f'{mb:.0f} MB at {runs}' for runs, mb in
+                            block['rss_mb_at_runs'].items())
+        rows.append((f'{label} campaign: resident memory as the runs pass (peak)', 'flat',
+                     f"{points} (peak {block['peak_rss_mb']:.0f} MB)", ''))
+    return rows
 
 
 def _recorder_rows(run, label):

@@ -89,8 +89,9 @@ def run_batch(configs, controller=None, duration=None, model_errors=None, compil
         errors = _per_run(model_errors, runs, 'model errors')
     entries = [None] * runs
     groups = {}
+    shared = {}       # (config, controller) -> its controller and reference, built once
     for i, (cfg, name, error) in enumerate(zip(configs, names, errors)):
-        run = _kernel_run(cfg, name, duration, error) if compiled else None
+        run = _kernel_run(cfg, name, duration, error, shared) if compiled else None
         if run is None:
             entries[i] = simulate(cfg, name, duration, model_error=error).summary(cfg)
         else:
@@ -107,8 +108,15 @@ def run_batch(configs, controller=None, duration=None, model_errors=None, compil
     return entries
 
 
-def _kernel_run(cfg, name, duration, error):
-    """Build run's controller and plant as simulate does; None if the kernel can't run it."""
+def _kernel_run(cfg, name, duration, error, shared=None):
+    """
+    Build run's controller and plant as simulate does; None if the kernel can't run it.
+
+    ``shared`` (a dict, filled here) keeps the controller and the reference of each
+    (config, controller) pair of one run_batch call: the model error changes only the
+    plant, and the kernel copies the controller's arrays (so no run changes them), so the
+    runs of a pair share them; building a controller took most of a run's set-up time.
+    """
     if cfg.get('plant.engine', 'rk4') != 'rk4':
         # the kernel is the rk4 plant (the paper arm's closed form, RK4 in Numba): a run
         # on another engine (MuJoCo, sim/mujoco_plant.py) steps that engine in simulate
@@ -118,7 +126,12 @@ def _kernel_run(cfg, name, duration, error):
     model = cfg.model if getattr(cfg, 'arm', None) is not None else TwoLinkArm.from_config(cfg)
     if type(model) is not TwoLinkArm:
         return None
-    ctrl = TrackingController.from_config(cfg, name, model, warm_up=False)
+    shared = {} if shared is None else shared
+    key = (id(cfg), name)       # the configs outlive the run_batch call: ids are stable
+    if key not in shared:
+        shared[key] = (TrackingController.from_config(cfg, name, model, warm_up=False),
+                       Reference.from_config(cfg))
+    ctrl, reference = shared[key]
     uncertainty = FrictionDisturbance.from_config(cfg, 2)
     perturbed = error is not None and not error.is_nominal()
     plant_model = model
@@ -137,7 +150,7 @@ def _kernel_run(cfg, name, duration, error):
         return None
     return {'cfg': cfg, 'name': name, 'ctrl': ctrl, 'plant': plant, 'ticks': ticks, 'dt': dt,
             'error': error if perturbed else None, 'rules': ctrl.theta_initial.shape[0],
-            'reference': Reference.from_config(cfg)}
+            'reference': reference}
 
 
 def _run_chunk(chunk, ticks, dt):

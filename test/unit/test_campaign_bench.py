@@ -63,3 +63,26 @@ def test_a_tiny_record_compares_every_controller_with_its_batch_runs():
         assert [in_turn(8)[i] for i in block['runs_timed_indices']] == [name]
     assert single['scaled_wall_s'] == pytest.approx(
         sum(block['scaled_wall_s'] for block in single['per_controller'].values()))
+
+
+def test_the_whole_campaign_block_times_the_campaign_it_says():
+    """Oracle: the same runs through run_batch with the sampled errors, numpy's p95."""
+    import numpy as np
+    from cnf_fuzzy_ros.campaigns import montecarlo
+    from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+    from cnf_fuzzy_ros.model.robot_model import make_config
+    from cnf_fuzzy_ros.sim.batch_simulation import run_batch
+    block = campaign_bench.scale_runs(20, 0.5, 0, 10.0, 1)
+    paper = block['paper']
+    assert (paper['runs'], paper['duration_s'], paper['processes']) == (20, 0.5, 1)
+    assert list(paper['rss_mb_at_runs']) == ['2', '10', '20']
+    assert all(mb > 0 for mb in paper['rss_mb_at_runs'].values())
+    assert paper['peak_rss_mb'] >= max(paper['rss_mb_at_runs'].values())
+    assert block['met'] == {'paper': None, 'ur5e': None} and 'ur5e' not in block
+    distribution = ModelErrorDistribution.from_yaml(montecarlo.default_distribution_path())
+    errors = distribution.sample(campaign_bench.SEED, 20)
+    cfg = make_config()
+    entries = run_batch([cfg] * 20, 'cnf_af2', 0.5, errors)
+    ok = np.array([e['metrics']['rms_error'] for e in entries if e['status'] == 'ok'])
+    assert paper['diverged'] == 20 - len(ok)
+    assert paper['rms_error_p95'] == pytest.approx(np.percentile(ok, 95, axis=0), rel=1e-12)
