@@ -112,7 +112,7 @@ def scaled_to_batch(blocks, key):
 
 
 def memory_mb():
-    """Return (VmRSS, VmHWM) of this process [MB] from /proc/self/status (None, None elsewhere)."""
+    """Return (VmRSS, VmHWM) of this process [MB], from /proc/self/status (else None)."""
     values = {}
     try:
         with open('/proc/self/status', encoding='ascii') as stream:
@@ -130,8 +130,9 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
     Time one campaign through montecarlo.run_campaign and summarise, in this process.
 
     Returns the block: runs, wall and CPU time (``cpu_s`` this process's,
-    """Return (VmRSS, VmHWM) of this process [MB], from /proc/self/status (else None)."""
-    :data:`RSS_POINTS` of the runs and its peak, and the size of the run file.
+    ``children_cpu_s`` the pool processes' with ``processes`` > 1), runs/s, diverged
+    runs, the resident memory at :data:`RSS_POINTS` of the runs and its peak, and the
+    size of the run file.
     """
     distribution = ModelErrorDistribution.from_yaml(
         montecarlo.default_distribution_path())
