@@ -13,7 +13,10 @@ front); with ``--weights`` a weighted sum.  A single objective is
 searched by multivariate TPE, or with ``--sampler cmaes`` by Optuna's CMA-ES (one
 generation per batch; under Deb's rules the constraints rank the value it is told).
 With ``--model-errors K --distribution FILE`` every trial runs under the same K sampled
-model errors and counts the worst run (``--aggregate p95``: the 95th percentile).
+model errors and counts the worst run (``--aggregate p95``: the 95th percentile); the
+chosen trial is then re-scored on ``--rescore N`` (1000) fresh model errors drawn with
+``--rescore-seed`` (default seed + 1), and the results, the report and the parameter
+file's header give the fresh figures beside the searched ones.
 Writes OUT/results.json, OUT/report.md, OUT/history.png, OUT/pareto.png and the
 parameter file (``--write``, default OUT/tuned.yaml).  Bad input: one line, exit 2,
 before any trial runs.
@@ -26,7 +29,7 @@ import sys
 import time
 
 from cnf_fuzzy_ros.campaigns import study_storage, tuning, tuning_problem, tuning_results
-from cnf_fuzzy_ros.campaigns import tuning_selection
+from cnf_fuzzy_ros.campaigns import tuning_rescore, tuning_selection
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.model.robot_model import make_config
@@ -67,6 +70,13 @@ def parse_args(argv):
                         help='model-error distribution YAML (with --model-errors)')
     parser.add_argument('--aggregate', choices=tuning_problem.AGGREGATES, default='worst',
                         help='over the K model errors: the worst run or the p95 (default worst)')
+    parser.add_argument('--rescore', type=int, default=tuning_rescore.DEFAULT_RUNS,
+                        metavar='N', help='with --model-errors: re-score the chosen trial '
+                        f'on N fresh model errors (default {tuning_rescore.DEFAULT_RUNS}; '
+                        '0: not)')
+    parser.add_argument('--rescore-seed', type=int, metavar='S',
+                        help='seed of the fresh model errors (default --seed + 1; never '
+                        '--seed)')
     parser.add_argument('--trials', type=int, help='trials to run in this session')
     parser.add_argument('--timeout', type=float, metavar='S',
                         help='start no batch that would end after S seconds')
@@ -176,6 +186,10 @@ def build_setup(args):
             raise ConfigError([f'{where} {term.label}: needs runs longer than '
                                f'metrics.error_window_start ({window:g} s; the duration is '
                                f'{duration:g} s)'])
+    if args.rescore < 0:
+        raise ConfigError([f'--rescore {args.rescore}: must be an integer >= 0'])
+    if args.model_errors is not None:
+        tuning_rescore.fresh_seed(args.seed, args.rescore_seed)     # refused before trials
     setup = tuning_problem.TuningSetup(
         base_values=base_values, space=space, controller=controller, duration=duration,
         objectives=objectives, weights=weights, constraints=constraints,
@@ -232,6 +246,18 @@ def progress_line(done, planned, best, elapsed, eta):
           f'{elapsed:.0f} s elapsed, ETA {eta_text}', file=sys.stderr, flush=True)
 
 
+def _rescored(args, setup, best):
+    """Re-score ``best`` on ``--rescore`` fresh model errors (campaigns.tuning_rescore)."""
+    if best is None or setup.model_errors is None or not args.rescore:
+        return None
+    from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+    seed = tuning_rescore.fresh_seed(args.seed, args.rescore_seed)
+    print(f'{PROG}: re-scoring trial {best.number} on {args.rescore} fresh model errors '
+          f'(seed {seed})', file=sys.stderr, flush=True)
+    return tuning_rescore.rescore(setup, best, ModelErrorDistribution.from_yaml(
+        args.distribution), args.rescore, seed)
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
@@ -246,21 +272,25 @@ def main(argv=None):
     done = tuning.run_study(setup, study, trials, args.timeout, progress_line)
     wall = time.perf_counter() - start
     label = _storage_label(url)
+    best = tuning_selection.best_trial(setup, study)
+    rescored = _rescored(args, setup, best)
     document = tuning_results.results_document(setup, study, {
         'command': command, 'storage': label,
         'base': (args.config or 'paper defaults') + (f'; arm {args.urdf}' if args.urdf else ''),
         'parameter_file': write,
         'session': {'trials': done, 'wall_time_s': round(wall, 1), 'evaluator': _evaluator()}})
+    if rescored is not None:
+        document['rescore'] = rescored
     with open(os.path.join(args.out, 'results.json'), 'w', encoding='utf-8') as stream:
         stream.write(tuning_results.dump_results(document))
     tuning_report.write_report(document, args.out)
     write_page(study_page(document, study), args.out)
-    best = tuning_selection.best_trial(setup, study)
     if best is None:
         print(f'{PROG}: no trial completed; no parameter file written', file=sys.stderr)
         return 1
     with open(write, 'w', encoding='utf-8') as stream:
-        stream.write(tuning_results.parameter_file(setup, best, command, study.study_name, label))
+        stream.write(tuning_results.parameter_file(setup, best, command, study.study_name, label,
+                                                   rescored))
     state = 'feasible' if tuning_selection.feasible(best) else 'infeasible'
     print(f'{PROG}: trial {best.number} ({state})'
           f' -> {write}; report {os.path.join(args.out, "report.md")}', file=sys.stderr)

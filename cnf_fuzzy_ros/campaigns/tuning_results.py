@@ -7,6 +7,7 @@ alone); :func:`parameter_file` the ROS 2 parameter file of a trial.
 """
 
 from cnf_fuzzy_ros.campaigns.tuning_problem import METRICS
+from cnf_fuzzy_ros.campaigns.tuning_rescore import header_lines
 from cnf_fuzzy_ros.campaigns.tuning_selection import best_overrides, best_trial, completed
 from cnf_fuzzy_ros.campaigns.tuning_selection import feasible, leaders, margins, NEAR_TIE
 from cnf_fuzzy_ros.campaigns.tuning_selection import objective_values, pareto_front
@@ -80,12 +81,14 @@ def _changed(name, value, paper):
     return value != default
 
 
-def parameter_file(setup, trial, command, study_name, storage_label):
+def parameter_file(setup, trial, command, study_name, storage_label, rescored=None):
     """
     Return the ROS 2 parameter file of a trial: what differs from the paper, and a header.
 
     The header records the command that made it, the study and the trial, and the
-    trial's scores.  The file loads like config/tuned.yaml (model.robot_model.load_config).
+    trial's scores; with ``rescored`` (campaigns.tuning_rescore.rescore) also the p95 of
+    the fresh sample.  The file loads like config/tuned.yaml
+    (model.robot_model.load_config).
     """
     paper = defaults()
     values = dict(setup.base_values)
@@ -117,6 +120,8 @@ def parameter_file(setup, trial, command, study_name, storage_label):
         f'#   TV(tau) {joined("torque_total_variation")} N*m; at the torque limit '
         f'{joined("torque_limit_fraction")} of ticks.',
     ]
+    if rescored is not None:
+        lines += header_lines(rescored, window)
     return parameter_file_text(changed, [line[2:] for line in lines])
 
 

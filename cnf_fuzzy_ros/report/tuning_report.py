@@ -153,8 +153,34 @@ def report_markdown(document):
         lines += ['', '| metric (per joint) | value |', '|---|---|']
         lines += [f'| {k} | {cell(v)} |' for k, v in (best['metrics'] or {}).items()]
         lines += _margin_lines(document)
+        lines += _rescore_lines(document.get('rescore'))
     lines += ['', '![optimisation history](history.png)', '', '![trade-off](pareto.png)', '']
     return '\n'.join(lines)
+
+
+def _rescore_lines(rescored):
+    """Return the chosen trial on the searched and on the fresh model errors, side by side."""
+    if not rescored:
+        return []
+    search, fresh = rescored['search_sample'], rescored['fresh_sample']
+    lines = ['', '### Re-scored on fresh model errors', '',
+             f"The search scored every trial on {search['runs']} model errors (seed "
+             f"{search['seed']}); the chosen one was run again on {fresh['runs']} fresh ones "
+             f"(seed {fresh['seed']}, none of them searched), {fresh['aggregate']} run "
+             f"counting as in the search. Diverged: {search['diverged_runs']} of "
+             f"{search['runs']} searched, {fresh['diverged_runs']} of {fresh['runs']} fresh.",
+             '', f"| metric (per joint) | searched ({search['aggregate']} of {search['runs']}) "
+             f"| fresh ({fresh['aggregate']} of {fresh['runs']}) | fresh p95 (non-diverged) |",
+             '|---|---|---|---|']
+    for key, value in (fresh['metrics'] or {}).items():
+        p95 = (fresh['montecarlo'].get(key) or {}).get('p95')
+        lines.append(f"| {key} | {cell((search['metrics'] or {}).get(key))} | {cell(value)} "
+                     f'| {cell(p95)} |')
+    if fresh['margins']:
+        lines += ['', '| bound | margin, searched | margin, fresh |', '|---|---|---|']
+        lines += [f"| `{label}` | {cell(search['margins'].get(label))} | {cell(margin)} |"
+                  for label, margin in fresh['margins'].items()]
+    return lines
 
 
 def _margin_lines(document):
