@@ -2,13 +2,18 @@
 Scale a campaign out: apply a function to chunks of runs, in-process or on a Dask cluster.
 
     results = map_runs(run_chunk, items, chunk_size=50)                        # this process
+    results = map_runs(run_chunk, items, 50, processes=2)                      # 2 processes
     results = map_runs(run_chunk, items, 50, scheduler='tcp://10.0.0.5:8786')  # a cluster
+    map_runs(run_chunk, items, 50, sink=store_chunk)    # each chunk handed on, none kept
 
 ``run_chunk(chunk) -> list`` gets a list of consecutive items and returns one result per
 item.  It must be a pure function of its chunk (each run carries its own seed), so the
 results are the same whatever the chunking, the number of workers or the order in which
-they finish; :func:`map_runs` returns them in item order.  On a cluster the function and
-its chunks are pickled (cloudpickle) to the workers, which must have this package.
+they finish; :func:`map_runs` returns them in item order, or hands each chunk's results
+to a ``sink`` as the chunk finishes (campaigns.run_store writes them to disk, so a long
+campaign keeps nothing per run).  On a cluster the function and its chunks are pickled
+(cloudpickle) to the workers, which must have this package; in a local process pool
+(pickle, spawned processes) likewise.
 
 Where the chunks ran is recorded when a :class:`Placement` is given: the worker that
 returned each chunk, the workers the scheduler knew at the start and at the end, and
