@@ -12,7 +12,7 @@ to its write).  It gives the rows of the ``~/status`` report and the closing sum
 from datetime import datetime
 
 from cnf_fuzzy_ros.bags.writer import BagWriteError, BagWriter, CONTROLLER_KEY
-from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, JOINTS_KEY, STORAGES
+from cnf_fuzzy_ros.bags.writer import JOINTS_KEY, RECORDER_TOPICS, STORAGES
 
 __all__ = ['milliseconds_text', 'PARAMETERS', 'RECORDER_STATUS', 'Recording', 'subscription_plan',
            'topic_status']
@@ -24,7 +24,7 @@ RECORDER_STATUS = '/bag_recorder/status'
 #: until given (rclpy has no empty-list default); rule: a (from, to) range, a sentence,
 #: or None.
 PARAMETERS = (
-    ('topics', list(DEFAULT_TOPICS), 'str[]',
+    ('topics', list(RECORDER_TOPICS), 'str[]',
      'Topics to record (types: the topic contract, else discovered)', None),
     ('output', '', 'str', 'Bag directory to create (default: rosbag2_<date>-<time>)', None),
     ('storage', 'mcap', 'str', 'Storage plugin', 'mcap or sqlite3'),

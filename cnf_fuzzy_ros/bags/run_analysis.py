@@ -84,7 +84,8 @@ def analyse_bag(path, given_controller, cfg, joints=None, topics=None, progress=
     ``cfg``: the runs' Config; ``joints`` / ``topics`` / ``progress`` as
     bags.run_reading.read_run takes them.  The entry is sim.simulation.run_entry's, cut
     at the first state past the plant's bounds (status 'diverged'), with what the bag
-    says of itself under ``'bag'``.
+    says of itself under ``'bag'`` and the watchdog's engagements under ``'watchdog'``
+    (RecordedRun.watchdog).
     """
     run = read_run(path, joints, topics, progress)
     controller, source = controller_of(run, given_controller)
@@ -116,6 +117,8 @@ def analyse_bag(path, given_controller, cfg, joints=None, topics=None, progress=
                     'has_uncertainty': bool(series.extra.get('has_uncertainty'))}
     if run.recovered:
         entry['bag']['recovered'] = run.recovered
+    # the engagement spans up to the last state analysed (bags.watchdog_marks)
+    entry['watchdog'] = run.watchdog(series)
     return entry, series, run
 
 

@@ -15,6 +15,8 @@ import time
 
 from cnf_fuzzy_ros.bags.cdr import TopicDecoder
 from cnf_fuzzy_ros.bags.storage import BagError, open_bag
+from cnf_fuzzy_ros.bags.watchdog_marks import engagement_spans, not_recorded
+from cnf_fuzzy_ros.bags.watchdog_marks import watchdog_statuses, watchdog_summary
 from cnf_fuzzy_ros.bags.writer import CONTROLLER_KEY, header_stamp_ns, JOINTS_KEY
 from cnf_fuzzy_ros.params.parameter_spec import CONTROLLER_NAMES
 from cnf_fuzzy_ros.params.schema import defaults
@@ -54,6 +56,9 @@ ROLES = (
          topic_contract.TOPIC_TYPES[topic_contract.JOINT_REFERENCE], 'the reference', False),
     Role('clock', topic_contract.CLOCK, topic_contract.TOPIC_TYPES[topic_contract.CLOCK],
          'the simulated clock', False),
+    Role('diagnostics', topic_contract.DIAGNOSTICS,
+         topic_contract.TOPIC_TYPES[topic_contract.DIAGNOSTICS],
+         "the controller's status (its watchdog's engagements)", False),
 )
 ROLE_BY_KEY = {role.key: role for role in ROLES}
 
@@ -90,6 +95,8 @@ class RecordedRun:
     types: dict = field(default_factory=dict)
     custom_data: dict = field(default_factory=dict)
     recovered: str = ''
+    watchdog_statuses: list = None
+    watchdog_seen: int = 0
 
     @property
     def name(self):
@@ -105,6 +112,27 @@ class RecordedRun:
         """Return (RunSeries, unmatched internals count) via topic_contract.series_from_records."""
         return topic_contract.series_from_records(self.states, self.internals, self.uncertainty,
                                                   n_joints=len(self.joints))
+
+    def watchdog(self, series):
+        """
+        Return the run entry's ``watchdog`` block for ``series`` (a RunSeries of this run).
+
+        bags.watchdog_marks.watchdog_summary of the engagement spans up to the series'
+        last state, or ``{'recorded': False, 'why': ...}`` when the bag does not give
+        them (no diagnostics recorded: a bag of an older recorder; statuses without the
+        joint-state stamp: an older controller).
+        """
+        topic = self.topics.get('diagnostics', topic_contract.DIAGNOSTICS)
+        if self.watchdog_statuses is None:
+            return not_recorded(f'the bag has no {topic} messages')
+        if not self.watchdog_statuses:
+            return not_recorded(
+                f'{self.watchdog_seen} input watchdog statuses on {topic}, none with the '
+                'joint-state stamp (a controller older than that key)' if self.watchdog_seen
+                else f'no input watchdog status on {topic}')
+        end_ns = int(round(float(series.t[-1]) * 1e9)) if len(series) else 0
+        return watchdog_summary(engagement_spans(self.watchdog_statuses, end_ns), end_ns,
+                                topic)
 
 
 def _custom_joints(custom):
@@ -146,7 +174,8 @@ def read_run(path, joints=None, topics=None, progress=None):
     """
     names = default_topics()
     names.update({k: v for k, v in (topics or {}).items() if v})
-    decoded = {names[key] for key in ('joint_states', 'internals', 'uncertainty')}
+    decoded = {names[key] for key in ('joint_states', 'internals', 'uncertainty',
+                                      'diagnostics')}
     raws = {topic: [] for topic in decoded}
     with open_bag(path) as (readers, storage, custom, note):
         joints_from = 'argument' if joints is not None else ''
@@ -184,6 +213,12 @@ def read_run(path, joints=None, topics=None, progress=None):
         uncertainty = TopicDecoder(run.path, names['uncertainty'],
                                    ROLE_BY_KEY['uncertainty'].msgtype, run.joints)
         run.uncertainty = uncertainty.joint_states(raws[names['uncertainty']], 'effort')
+    diagnostics = raws[names['diagnostics']]
+    if diagnostics:
+        decoder = TopicDecoder(run.path, names['diagnostics'],
+                               ROLE_BY_KEY['diagnostics'].msgtype)
+        run.watchdog_statuses, run.watchdog_seen = watchdog_statuses(
+            decoder.message(diagnostics, i) for i in range(len(diagnostics)))
     return run
 
 

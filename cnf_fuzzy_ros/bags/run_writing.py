@@ -4,21 +4,28 @@ A run's series written into a bag as the messages the nodes exchange (ROS-free).
 :func:`write_run_series` writes a sim.simulation RunSeries with bags.writer.BagWriter:
 the benchmarks and the tests build their bags with it, so a bag read back
 (bags.run_reading) can be compared with the run that made it.  :func:`internals_rows`
-lays out the controller's ~/internals rows of a series.
+lays out the controller's ~/internals rows of a series; :func:`watchdog_messages` gives
+the controller's /diagnostics of a watchdog that went through given modes.
 """
 
 from cnf_fuzzy_ros.bags.writer import BagWriter, CONTROLLER_KEY, DEFAULT_TOPICS, JOINTS_KEY
 from cnf_fuzzy_ros.bags.writer import TYPESTORE
+from cnf_fuzzy_ros.safety.watchdog import ERROR, OK, RAMP_KEY, STATE_STAMP_KEY, STATUS_NAME
+from cnf_fuzzy_ros.safety.watchdog import WARN
 from cnf_fuzzy_ros.wire import topic_contract
 from cnf_fuzzy_ros.wire.joint_order import JointOrder
 import numpy as np
 from rosbags.typesys import get_typestore
 
-__all__ = ['internals_rows', 'write_run_series']
+__all__ = ['internals_rows', 'watchdog_messages', 'write_run_series']
+
+#: [s] between two periodic statuses of the controller (ros.controller_node).
+STATUS_PERIOD = 1.0
 
 
 def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
-                     state_names=None, start_ns=1_700_000_000_000_000_000):
+                     state_names=None, start_ns=1_700_000_000_000_000_000, watchdog=None,
+                     resume_ramp=0.2):
     """
     Write a RunSeries into a bag as the messages the nodes exchange; return the counts.
 
@@ -29,7 +36,10 @@ def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
     and the compute time from ``series.extra`` when present, else zeros) and the command.
     ``joints`` names the n joints of the series' (N, n) columns.  The joint states name
     ``state_names`` (default: ``joints``; other joints and any order are allowed, their
-    entries are the joint's index).
+    entries are the joint's index).  ``watchdog``: optional, the watchdog's mode at each
+    sample (N of 'active', 'engaged', 'resuming', ...): the bag then also holds the
+    controller's /diagnostics (:func:`watchdog_messages`, ramp ``resume_ramp`` [s]), and
+    no internals row for the samples in mode 'engaged' (the safe output has none).
     """
     ts = get_typestore(TYPESTORE)
     types = ts.types
@@ -66,8 +76,10 @@ def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
         full[where] = values
         return full
 
+    statuses = {} if watchdog is None else dict(watchdog_messages(
+        [k * dt_ns for k in range(n)], watchdog, resume_ramp))
     bag = BagWriter(path, storage)
-    for topic in DEFAULT_TOPICS:
+    for topic in DEFAULT_TOPICS + (() if watchdog is None else (topic_contract.DIAGNOSTICS,)):
         bag.add_topic(topic, topic_contract.TOPIC_TYPES[topic])
     if controller:
         bag.set_custom_data(CONTROLLER_KEY, controller)
@@ -96,6 +108,11 @@ def write_run_series(path, series, dt, joints, storage='mcap', controller=None,
                 (topic_contract.EFFORT_COMMANDS, multi(layout=command_layout,
                                                        data=series.tau[k].copy())),
             )
+            if watchdog is not None and watchdog[k] == 'engaged':
+                messages = tuple(m for m in messages
+                                 if m[0] != topic_contract.CONTROLLER_INTERNALS)
+            if k in statuses:
+                messages += ((topic_contract.DIAGNOSTICS, statuses[k]),)
             for topic, message in messages:
                 bag.write(topic, received, ts.serialize_cdr(message, message.__msgtype__))
     finally:
@@ -138,3 +155,40 @@ def internals_rows(series, stamps_ns, dt):
     put(('compute_time_us',), series.extra.get('compute_time_us', np.zeros(n)))
     put(('dt',), np.full(n, float(dt)))
     return rows
+
+
+def watchdog_messages(stamps_ns, modes, resume_ramp=0.2, node='cnf_controller'):
+    """
+    Return [(k, DiagnosticArray)]: the input watchdog statuses of a run, as the node sends them.
+
+    ``modes[k]``: the watchdog's mode when it took the joint state stamped
+    ``stamps_ns[k]``.  A status goes out at each switch into or out of 'engaged'
+    (the node's on_change) and at every STATUS_PERIOD of the stamps, with the mode, the
+    engagement count, the state's stamp (STATE_STAMP_KEY) and the ramp (RAMP_KEY).
+    """
+    types = get_typestore(TYPESTORE).types
+    key_value = types['diagnostic_msgs/msg/KeyValue']
+    status_type = types['diagnostic_msgs/msg/DiagnosticStatus']
+    array = types['diagnostic_msgs/msg/DiagnosticArray']
+    header, time_type = types['std_msgs/msg/Header'], types['builtin_interfaces/msg/Time']
+    levels = {'engaged': ERROR, 'active': OK}
+    out, engagements, next_periodic, before = [], 0, 0, None
+    for k, (stamp, mode) in enumerate(zip(stamps_ns, modes)):
+        switched = before is not None and (mode == 'engaged') != (before == 'engaged')
+        if mode == 'engaged' and before != 'engaged' and before is not None:
+            engagements += 1
+        before = mode
+        if not switched and stamp < next_periodic:
+            continue
+        if not switched:
+            next_periodic = stamp + int(STATUS_PERIOD * 1e9)
+        values = [key_value(key=name, value=value) for name, value in (
+            ('mode', mode), ('engagements', str(engagements)),
+            (STATE_STAMP_KEY, str(int(stamp))), (RAMP_KEY, f'{resume_ramp:g}'))]
+        sec, nanosec = topic_contract.split_ns(stamp)
+        out.append((k, array(header=header(stamp=time_type(sec=sec, nanosec=nanosec),
+                                           frame_id=''),
+                             status=[status_type(level=levels.get(mode, WARN),
+                                                 name=f'{node}: {STATUS_NAME}', message=mode,
+                                                 hardware_id='', values=values)])))
+    return out

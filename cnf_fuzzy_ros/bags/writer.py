@@ -39,12 +39,17 @@ TYPESTORE = Stores.ROS2_JAZZY
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 STORAGE_SUFFIX = {'mcap': '.mcap', 'sqlite3': '.db3'}
 
-#: Topics the recorder records by default (the topic contract of the package).
+#: The data topics of a run (the topic contract of the package), one message per period
+#: at their rates (bags.completeness).
 DEFAULT_TOPICS = (
     topic_contract.JOINT_STATES, topic_contract.JOINT_REFERENCE,
     topic_contract.EFFORT_COMMANDS, topic_contract.CONTROLLER_INTERNALS,
     topic_contract.PLANT_UNCERTAINTY, topic_contract.CLOCK,
 )
+#: Topics the recorder records by default: the data topics and /diagnostics, whose
+#: input watchdog statuses (1 Hz and at every switch) give the watchdog's engagements
+#: (bags.watchdog_marks).
+RECORDER_TOPICS = DEFAULT_TOPICS + (topic_contract.DIAGNOSTICS,)
 
 #: The Fast DDS XML profiles of the recorder's process (shipped under config/): 'udp',
 #: UDPv4 on the loopback only (the one the bringup uses), and 'shm_health', shared memory
@@ -113,13 +118,13 @@ def recorder_command(bag_dir, topics=None, storage='mcap', extra_ros_args=(), co
     """
     Return the argv that starts the ``bag_recorder`` node recording into ``bag_dir``.
 
-    ``topics`` defaults to :data:`DEFAULT_TOPICS`; ``controller`` (optional) is written
+    ``topics`` defaults to :data:`RECORDER_TOPICS`; ``controller`` (optional) is written
     to the bag's custom_data (otherwise the recorder asks the controller node);
     ``extra_ros_args`` are appended after ``--ros-args`` (e.g. remappings).
     """
     if storage not in STORAGES:
         raise ValueError(f'storage {storage!r}: must be one of ' + ', '.join(STORAGES))
-    topics = list(DEFAULT_TOPICS if topics is None else topics)
+    topics = list(RECORDER_TOPICS if topics is None else topics)
     argv = [sys.executable, '-m', 'cnf_fuzzy_ros.ros.recorder_node', '--ros-args',
             '-p', f'output:={os.fspath(bag_dir)}',
             '-p', f'storage:={storage}',

@@ -21,6 +21,7 @@ import time
 
 from cnf_fuzzy_ros.bags.run_reading import read_run
 from cnf_fuzzy_ros.bags.storage import BagError
+from cnf_fuzzy_ros.bags.watchdog_marks import not_recorded
 from cnf_fuzzy_ros.bags.writer import run_bag_dir
 from cnf_fuzzy_ros.orchestration.node_processes import log_tail, NodeProcesses, STOP_GRACE_S
 from cnf_fuzzy_ros.orchestration.progress_board import Progress, ProgressBoard
@@ -179,9 +180,13 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
                 with_f = recorded.uncertainty or {}
         except (MonitorError, BagError) as error:
             raise RunFailed(str(error)) from None
-        return run_result(plan, controller, label, cfg, (series, unmatched, with_f), monitor,
-                          bag_dir, rates, None if diverged is None else diverged.log_path,
-                          int(domain), board)
+        entry, series = run_result(plan, controller, label, cfg, (series, unmatched, with_f),
+                                   monitor, bag_dir, rates,
+                                   None if diverged is None else diverged.log_path,
+                                   int(domain), board)
+        entry['watchdog'] = recorded.watchdog(series) if bag_dir is not None else \
+            not_recorded('a run without a bag (--no-bag): the engagements are in the bag')
+        return entry, series
 
     return finish
 

@@ -9,6 +9,10 @@ figures (report.interactive_page):
 * q_d and q; the tracking error e; the torque tau with the limits drawn and the ticks
   at the limit shaded; F and its estimate M(q) fhat (runs with the compensator and a
   known F); ||theta-hat||.
+* The watchdog's engagements of a recorded run (the entry's ``watchdog`` block,
+  bags.watchdog_marks) shaded on every time axis: red while engaged (the safe output),
+  yellow during the blend back to the law; the page says how many, or that the bag does
+  not record them.
 * Each controller is one legend group: a click on its legend entry hides or shows all
   its curves in that figure.
 * The metrics table and the claims table above the figures.
@@ -17,6 +21,7 @@ Curves are thinned for display (report.decimation: each pixel bucket's minimum a
 maximum); the page says so, and the full-rate series are the .npz files beside it.
 """
 
+import html
 import os
 
 from cnf_fuzzy_ros.report.decimation import DISPLAY_BUCKETS, thinned
@@ -32,6 +37,11 @@ COLORS = ('#1f77b4', '#ff7f0e', '#2ca02c', '#d62728', '#9467bd', '#8c564b', '#e3
           '#7f7f7f', '#bcbd22', '#17becf')
 #: At most this many shaded at-limit intervals per joint and run (the first ones).
 LIMIT_SPANS = 50
+#: At most this many watchdog spans shaded per run (the first ones; the page says so).
+WATCHDOG_SPANS = 50
+#: Fill of a watchdog span by its mode, and the shape names the page gives them.
+WATCHDOG_FILL = {'engaged': ('red', 0.2), 'resuming': ('gold', 0.25)}
+WATCHDOG_SHAPE = 'watchdog {mode}: {label}'
 
 
 def _figure(title, n_joints, ylabel):
@@ -63,11 +73,40 @@ def _limit_spans(saturated):
     return list(zip(edges[::2], edges[1::2] - 1))[:LIMIT_SPANS]
 
 
-def run_figures(runs, torque_limit=None):
+def drawn_spans(watchdog):
+    """Return the spans of a run's ``watchdog`` block that are shaded: of positive length."""
+    if not (watchdog or {}).get('recorded'):
+        return []
+    return [s for s in watchdog['spans'] if s['end'] > s['start']][:WATCHDOG_SPANS]
+
+
+def _mark_watchdog(figures, subplots, runs, watchdogs):
+    """Shade every run's watchdog spans on every time axis of ``figures``."""
+    marked = False
+    for (label, _, _), watchdog in zip(runs, watchdogs):
+        for span in drawn_spans(watchdog):
+            color, opacity = WATCHDOG_FILL.get(span['mode'], ('grey', 0.2))
+            for figure in figures:
+                rows = {'row': 'all', 'col': 1} if any(figure is f for f in subplots) else {}
+                figure.add_vrect(x0=span['start'], x1=span['end'], fillcolor=color,
+                                 opacity=opacity, line_width=0, layer='below',
+                                 name=WATCHDOG_SHAPE.format(mode=span['mode'], label=label),
+                                 **rows)
+                marked = True
+    if marked:
+        for figure in figures:
+            figure.add_annotation(text='shaded red: watchdog engaged; yellow: resuming',
+                                  xref='paper', yref='paper', x=1.0, y=1.0, xanchor='right',
+                                  yanchor='bottom', showarrow=False,
+                                  font={'size': 11, 'color': '#a00'})
+
+
+def run_figures(runs, torque_limit=None, watchdogs=None):
     """
     Return [(plotly Figure, time_axis)] for ``runs``: (label, RunSeries, has_compensator).
 
-    The figures of the module docstring, each trace named by its run's label.
+    The figures of the module docstring, each trace named by its run's label;
+    ``watchdogs``: each run's ``watchdog`` block (or None), shaded on every figure.
     """
     import plotly.graph_objects as go
     n = runs[0][1].n_joints
@@ -109,7 +148,35 @@ def run_figures(runs, torque_limit=None):
         figures.append((estimate, True))
     if theta.data:
         figures.append((theta, True))
+    _mark_watchdog([figure for figure, _ in figures], (tracking, error, torque, estimate),
+                   runs, watchdogs or [None] * len(runs))
     return figures
+
+
+def watchdog_note(entries):
+    """Return the page's paragraph on the watchdog's engagements, '' for runs without."""
+    parts = []
+    for entry in entries:
+        watchdog = entry.get('watchdog')
+        if watchdog is None:
+            continue
+        label = html.escape(entry.get('label', entry['controller']))
+        if not watchdog.get('recorded'):
+            parts.append(f"{label}: not recorded ({html.escape(watchdog.get('why', ''))})")
+            continue
+        text = (f"{label}: {watchdog['engagements']} engagements, "
+                f"{watchdog['engaged_s']:.3f} s engaged")
+        if watchdog.get('after_last_state'):
+            text += (f" (and {watchdog['after_last_state']} after the last joint state: the "
+                     'plant stopped)')
+        shown, spans = len(drawn_spans(watchdog)), len(watchdog['spans'])
+        if spans > shown:
+            text += f', {shown} of {spans} spans shaded'
+        parts.append(text)
+    if not parts:
+        return ''
+    return ('<p class="note">Watchdog (the controller\'s /diagnostics; shaded red while '
+            'engaged, yellow while resuming): ' + '; '.join(parts) + '.</p>')
 
 
 def _metrics_table(entries, table_metrics):
@@ -144,10 +211,11 @@ def run_page(entries, runs, table_metrics, torque_limit=None, title='Run report'
             f'of {DISPLAY_BUCKETS} buckets (of {samples} samples); the full-rate series are '
             'the .npz files beside this page. Click a legend entry to hide or show a run; '
             'drag to zoom (every time axis follows), double-click to reset.</p>')
-    sections = [note, _metrics_table(entries, table_metrics)]
+    sections = [note, watchdog_note(entries), _metrics_table(entries, table_metrics)]
     if claims:
         sections.append(_claims_table(claims))
-    return page(title, sections, run_figures(runs, torque_limit))
+    return page(title, [section for section in sections if section],
+                run_figures(runs, torque_limit, [e.get('watchdog') for e in entries]))
 
 
 def write_run_page(entries, runs, out_dir, table_metrics, torque_limit=None,

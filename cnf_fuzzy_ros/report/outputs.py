@@ -156,6 +156,9 @@ def write_report(entries, runs, out_dir, torque_limit, title, preamble='', html=
     write_json(document, os.path.join(out_dir, 'metrics.json'))
     lines = [f'# {title}', '', preamble, '', f'## {metrics_heading(entries)}', '',
              metrics_markdown(entries)]
+    engagements = watchdog_markdown(entries)
+    if engagements:
+        lines += ['## Watchdog engagements', '', engagements, '']
     if claims:
         lines += ['## Claims of Section 3', '', claims_markdown(claims)]
     else:
@@ -191,4 +194,36 @@ def bag_counts_markdown(entries):
                 for e in entries for line in e.get('bag_incomplete', [])]
     lines += (['', 'Incomplete bags:', ''] + problems) if problems else \
         ['', 'Every bag is complete.']
+    return '\n'.join(lines)
+
+
+def watchdog_markdown(entries):
+    """
+    Return the report's table of the watchdog's engagements per recorded run, or ''.
+
+    From each entry's ``watchdog`` block (bags.watchdog_marks.watchdog_summary; runs
+    without one, as the offline simulator's, are left out): how many engagements and
+    their total time, the resume blends' time, and the spans.
+    """
+    rows = [(entry.get('label', entry['controller']), entry['watchdog'])
+            for entry in entries if entry.get('watchdog') is not None]
+    if not rows:
+        return ''
+    lines = ['From the controller\'s input watchdog statuses on /diagnostics, placed on the '
+             'joint states\' stamps.', '',
+             '| run | engagements | engaged [s] | resuming [s] | spans (start-end s) |',
+             '|---|---|---|---|---|']
+    for label, watchdog in rows:
+        if not watchdog.get('recorded'):
+            lines.append(f"| {label} | not recorded | - | - | {watchdog.get('why', '')} |")
+            continue
+        spans = [f"{s['start']:.3f}-{s['end']:.3f}" for s in watchdog['spans']
+                 if s['mode'] == 'engaged' and s['end'] > s['start']]
+        text = ', '.join(spans[:10]) + (f' and {len(spans) - 10} more' if len(spans) > 10
+                                        else '')
+        if watchdog.get('after_last_state'):
+            text += (f"{'; ' if text else ''}{watchdog['after_last_state']} after the last "
+                     'joint state (the plant stopped)')
+        lines.append(f"| {label} | {watchdog['engagements']} | {watchdog['engaged_s']:.3f} | "
+                     f"{watchdog['resuming_s']:.3f} | {text or '-'} |")
     return '\n'.join(lines)

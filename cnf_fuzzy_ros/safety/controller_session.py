@@ -20,7 +20,7 @@ counted and kept as a warning.  :meth:`ControllerSession.step` applies the inter
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.safety.guarded_controller import GuardedController
 from cnf_fuzzy_ros.safety.input_validation import checked_points, RejectedInput
-from cnf_fuzzy_ros.safety.watchdog import ERROR, OK, WARN
+from cnf_fuzzy_ros.safety.watchdog import ERROR, OK, STATUS_NAME, WARN
 from cnf_fuzzy_ros.wire.topic_contract import JOINT_STATES
 
 __all__ = ['ControllerSession', 'MODEL_PARAMETERS', 'one_line', 'raised_torque_limits']
@@ -327,7 +327,7 @@ class ControllerSession:
         entries = []
         if self.core is not None:
             level, message, values = self.core.diagnostics(now)
-            entries.append((level, f'{node_name}: input watchdog', message,
+            entries.append((level, f'{node_name}: {STATUS_NAME}', message,
                             ','.join(self.core.joints), values))
         if self.core is None:
             level, message = ERROR, (f'{self.lifecycle}, no model, nothing published: '

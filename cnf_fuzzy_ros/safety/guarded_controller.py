@@ -30,7 +30,7 @@ from cnf_fuzzy_ros.safety.input_validation import RejectionCounter
 from cnf_fuzzy_ros.safety.lifecycle_outputs import output_rule, safe_torque, start_fraction
 from cnf_fuzzy_ros.safety.reference_buffer import ReferenceBuffer, step_dt
 from cnf_fuzzy_ros.safety.watchdog import change_message, diagnostic_status, limit_output
-from cnf_fuzzy_ros.safety.watchdog import Watchdog
+from cnf_fuzzy_ros.safety.watchdog import RAMP_KEY, STATE_STAMP_KEY, Watchdog
 from cnf_fuzzy_ros.wire.topic_contract import internals_row, JOINT_REFERENCE, JOINT_STATES
 from cnf_fuzzy_ros.wire.topic_contract import stamp_ns
 import numpy as np
@@ -343,8 +343,19 @@ class GuardedController:
         return not failed
 
     def diagnostics(self, now):
-        """Return (level, message, [(key, value), ...]) for /diagnostics."""
-        return diagnostic_status(self.watchdog, self.rejections, self.counters, now)
+        """
+        Return (level, message, [(key, value), ...]) for /diagnostics.
+
+        Besides watchdog.diagnostic_status's values: the stamp of the newest joint state
+        taken and the resume blend's length (0 in lockstep, where the watchdog only
+        reports), which place each switch on the joint states' time axis in a bag.
+        """
+        level, message, values = diagnostic_status(self.watchdog, self.rejections,
+                                                   self.counters, now)
+        ramp = self.watchdog.ramp_time if self.watchdog_acts else 0.0
+        values += [(STATE_STAMP_KEY, '' if self.last_state_ns is None
+                    else str(self.last_state_ns)), (RAMP_KEY, f'{ramp:g}')]
+        return level, message, values
 
     def summary(self):
         """Return the counts of the run, for the shutdown line."""

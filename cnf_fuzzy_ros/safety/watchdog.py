@@ -23,6 +23,13 @@ import math
 SAFE_OUTPUTS = ('zero', 'gravity')
 #: Diagnostic levels, as diagnostic_msgs/DiagnosticStatus numbers them.
 OK, WARN, ERROR = 0, 1, 2
+#: The watchdog's /diagnostics status is named '<node name>: input watchdog'.
+STATUS_NAME = 'input watchdog'
+#: Its values that place a switch on the joint states' time axis (bags.watchdog_marks):
+#: the stamp [ns] of the newest joint state taken, and the resume blend's length [s]
+#: (0 where the watchdog only reports, in lockstep).
+STATE_STAMP_KEY = 'joint_state_stamp_ns'
+RAMP_KEY = 'resume_ramp_s'
 
 
 class Watchdog:
