@@ -209,8 +209,8 @@ def watchdog_markdown(entries):
             for entry in entries if entry.get('watchdog') is not None]
     if not rows:
         return ''
-    lines = ['From the controller\'s input watchdog statuses on /diagnostics, placed on the '
-             'joint states\' stamps.', '',
+    lines = ["From the controller's input watchdog statuses on /diagnostics, placed on the "
+             "joint states' stamps.", '',
              '| run | engagements | engaged [s] | resuming [s] | spans (start-end s) |',
              '|---|---|---|---|---|']
     for label, watchdog in rows:

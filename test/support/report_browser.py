@@ -3,7 +3,7 @@ A report page driven in Debian's chromium through playwright, offline.
 
 :func:`open_report` loads an HTML file with every request that is not a file:// URL
 aborted (and recorded), and collects console errors and uncaught exceptions.  The
-helpers read what the page shows: the traces of each plotly figure, a legend click,
+helpers read what the page shows: the traces and shapes of each plotly figure, a legend click,
 an axis range, and a screenshot's pixel variance.  Used by test/browser/.
 """
 
@@ -28,6 +28,12 @@ class ReportPage:
         return self.page.evaluate(
             "Array.from(document.querySelectorAll('.js-plotly-plot')).map(g => g.data.map("
             "d => [d.name, d.legendgroup || '', d.visible === undefined ? true : d.visible]))")
+
+    def shapes(self):
+        """Return, per figure in page order, its layout shapes as (name or '', x0, x1)."""
+        return self.page.evaluate(
+            "Array.from(document.querySelectorAll('.js-plotly-plot')).map(g => "
+            "(g.layout.shapes || []).map(s => [s.name || '', s.x0, s.x1]))")
 
     def click_legend(self, figure, name):
         """Click the legend entry ``name`` of figure ``figure`` (index in page order)."""
