@@ -11,7 +11,7 @@ import time
 
 from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
 from cnf_fuzzy_ros.bags.run_reading import open_bag, read_run
-from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command
+from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command, RECORDER_TOPICS
 from cnf_fuzzy_ros.benchmarks.recorder_stall import own_ports, replaced_ports
 from cnf_fuzzy_ros.orchestration.run_plan import extra_specs
 import pytest
@@ -85,7 +85,10 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
     status = recorder_status(lambda s: all(s.get(t, (0,))[0] == 5000 for t in DEFAULT_TOPICS))
     last = str(4999 * 1_000_000)   # the load publisher stamps tick k at k ms
     stamped = ('/joint_states', '/plant_sim/uncertainty', '/joint_reference', '/clock')
-    assert status == {t: (5000, last if t in stamped else '') for t in DEFAULT_TOPICS}
+    assert {t: status.get(t) for t in DEFAULT_TOPICS} == {
+        t: (5000, last if t in stamped else '') for t in DEFAULT_TOPICS}
+    # by default /diagnostics too (the watchdog's engagements), which nobody sends here
+    assert set(status) == set(RECORDER_TOPICS) and status['/diagnostics'] == (0, '')
     code, log = stop(spawn, recorder)
     assert code == 0, log
     assert report['all_acked'] and report['published'] == dict.fromkeys(DEFAULT_TOPICS, 5000)
