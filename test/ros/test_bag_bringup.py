@@ -148,8 +148,11 @@ def test_every_topic_of_every_bag_has_one_message_per_period(bringup):
     for entry in document['runs']:
         counted = messages_per_topic(_bag_of(entry))
         name = entry['controller']
-        assert set(counted) == set(topic_contract.TOPIC_TYPES) - {topic_contract.DIAGNOSTICS}
+        # every topic of the contract; /diagnostics (1 Hz and at each switch) has no rate
+        assert set(counted) == set(topic_contract.TOPIC_TYPES)
         for topic, (count, stamps) in counted.items():
+            if topic == topic_contract.DIAGNOSTICS:
+                continue
             # a re-sent reference window counts once: one per window period is about stamps
             per_period = len(stamps) if topic == topic_contract.JOINT_REFERENCE else count
             step_ns, want = _windows() if topic == topic_contract.JOINT_REFERENCE \
@@ -167,7 +170,7 @@ def test_run_json_counts_agree_with_the_bag_and_say_complete(bringup):
     for entry in document['runs']:
         counted = messages_per_topic(_bag_of(entry))
         counts = entry['bag_counts']
-        assert set(counts) == set(counted)
+        assert set(counts) == set(counted) - {topic_contract.DIAGNOSTICS}
         for topic, (messages, stamps) in counted.items():
             recorded = len(stamps) if topic in STAMPED else messages
             assert counts[topic]['messages'] == messages, topic
@@ -187,6 +190,48 @@ def test_run_json_counts_agree_with_the_bag_and_say_complete(bringup):
     assert 'Every bag is complete.' in report
     for name in CONTROLLERS_RUN:
         assert f'| {name} | {periods} / {periods} |' in report
+
+
+def watchdog_switches(bag):
+    """
+    Oracle: (engagements before the last state, after it) from the bag's /diagnostics.
+
+    Deserialized here with rosbags: an engagement is an input watchdog status of level
+    ERROR after one that was not; it is placed by its joint-state stamp.
+    """
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    levels, last_state = [], 0
+    with Reader(bag) as reader:
+        for connection, _, raw in reader.messages():
+            message = ts.deserialize_cdr(raw, connection.msgtype)
+            if connection.topic == topic_contract.JOINT_STATES:
+                stamp = message.header.stamp
+                last_state = max(last_state, stamp.sec * 1_000_000_000 + stamp.nanosec)
+            elif connection.topic == topic_contract.DIAGNOSTICS:
+                levels += [(int(status.level), {kv.key: kv.value for kv in status.values})
+                           for status in message.status
+                           if status.name.endswith('input watchdog')]
+    rising = [values for (level, values), (before, _) in zip(levels[1:], levels)
+              if level == 2 and before != 2]
+    stamps = [int(values['joint_state_stamp_ns']) for values in rising]
+    return (sum(1 for t in stamps if t < last_state), sum(1 for t in stamps if t >= last_state),
+            len(levels))
+
+
+def test_the_watchdog_statuses_are_recorded_and_reported(bringup):
+    """Each bag has the controller's watchdog statuses; the entry and report.md count them."""
+    root, document, _ = bringup
+    report = (root / 'out' / 'report.md').read_text()
+    assert '## Watchdog engagements' in report
+    for entry in document['runs']:
+        during, after, statuses = watchdog_switches(_bag_of(entry))
+        watchdog = entry['watchdog']
+        assert statuses > 0 and watchdog['recorded'], watchdog
+        # a clean lockstep run: none while the states came; when the plant stops at
+        # the end, the watchdog (report only in lockstep) engages after the last state
+        assert (watchdog['engagements'], watchdog['after_last_state']) == (during, after)
+        assert during == 0 and watchdog['engaged_s'] == 0.0
+        assert f"| {entry['label']} | 0 | 0.000 | 0.000 |" in report
 
 
 def test_node_logs_end_without_rosout_errors(bringup):
