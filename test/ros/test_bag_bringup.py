@@ -171,7 +171,8 @@ def test_run_json_counts_agree_with_the_bag_and_say_complete(bringup):
         counted = messages_per_topic(_bag_of(entry))
         counts = entry['bag_counts']
         assert set(counts) == set(counted) - {topic_contract.DIAGNOSTICS}
-        for topic, (messages, stamps) in counted.items():
+        for topic in counts:
+            messages, stamps = counted[topic]
             recorded = len(stamps) if topic in STAMPED else messages
             assert counts[topic]['messages'] == messages, topic
             assert counts[topic]['recorded'] == recorded, topic
