@@ -139,7 +139,7 @@ def watchdog_summary(spans, end_ns, source):
     (cut there: a bag analysed up to a divergence): ``engagements`` and ``engaged_s``
     count its engaged ones, ``resuming_s`` its blends, ``spans`` lists them (times [s] on
     the joint states' stamps); ``after_last_state`` counts the engagements that begin
-    at or after it (the plant stopped).
+    at or after it (the joint states stopped: the end of a run).
     """
     during = [dataclasses.replace(s, end_ns=min(s.end_ns, end_ns))
               for s in spans if s.start_ns < end_ns]

@@ -168,7 +168,7 @@ def watchdog_note(entries):
                 f"{watchdog['engaged_s']:.3f} s engaged")
         if watchdog.get('after_last_state'):
             text += (f" (and {watchdog['after_last_state']} after the last joint state: the "
-                     'plant stopped)')
+                     'states stopped)')
         shown, spans = len(drawn_spans(watchdog)), len(watchdog['spans'])
         if spans > shown:
             text += f', {shown} of {spans} spans shaded'

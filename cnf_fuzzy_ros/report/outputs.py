@@ -223,7 +223,7 @@ def watchdog_markdown(entries):
                                         else '')
         if watchdog.get('after_last_state'):
             text += (f"{'; ' if text else ''}{watchdog['after_last_state']} after the last "
-                     'joint state (the plant stopped)')
+                     'joint state (the states stopped)')
         lines.append(f"| {label} | {watchdog['engagements']} | {watchdog['engaged_s']:.3f} | "
                      f"{watchdog['resuming_s']:.3f} | {text or '-'} |")
     return '\n'.join(lines)
