@@ -102,6 +102,9 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
     with Reader(bag) as reader:  # closed cleanly: indexed mcap, final metadata
         assert reader.message_count == 30000
         for connection in reader.connections:
+            if connection.topic not in DEFAULT_TOPICS:   # /diagnostics: no publisher here
+                assert connection.ext.offered_qos_profiles == []
+                continue
             (offered,) = connection.ext.offered_qos_profiles
             assert offered.reliability == QosReliability.RELIABLE
 
@@ -244,7 +247,8 @@ def test_sigterm_closes_the_bag_and_reports_counts(spawn, ros_env, tmp_path):
     assert info['storage_identifier'] == 'sqlite3' and info['version'] == 9
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in info['topics_with_message_count']}
-    assert counts == report['published']
+    # (the default /diagnostics too: subscribed, silent here, listed with no messages)
+    assert counts == {**report['published'], '/diagnostics': 0}
     assert not read_run(bag).recovered   # closed: the db's metadata table is filled
 
 
