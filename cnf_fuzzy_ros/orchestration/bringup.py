@@ -185,7 +185,7 @@ def run_nodes(plan, controller, label, cfg, env, log_dir, context=None, stop=Non
                                    None if diverged is None else diverged.log_path,
                                    int(domain), board)
         entry['watchdog'] = recorded.watchdog(series) if bag_dir is not None else \
-            not_recorded('a run without a bag (--no-bag): the engagements are in the bag')
+            not_recorded('a run without a bag (--no-bag): they are read from its /diagnostics')
         return entry, series
 
     return finish

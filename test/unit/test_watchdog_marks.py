@@ -55,7 +55,10 @@ def test_a_missed_release_a_lockstep_ramp_and_the_plant_stopping():
     lost = engagement_spans([status(10, 'engaged', 1), status(20, 'engaged', 2),
                              status(30, 'resuming', 2, ramp=0.0)], end_ns=100 * MS)
     assert lost == [Span(10 * MS, 20 * MS, 'engaged'), Span(20 * MS, 30 * MS, 'engaged')]
-    # engaged at the last joint state (the plant stopped): not an engagement of the run
+    # released at a stamp before the engagement (a restarted driver): no length
+    assert engagement_spans([status(500, 'engaged', 1), status(3, 'resuming', 1, 0.0)],
+                            end_ns=10 * MS) == [Span(500 * MS, 500 * MS, 'engaged')]
+    # engaged at the last joint state (the states stopped): not an engagement of the run
     spans = engagement_spans([status(10, 'active', 0), status(90, 'engaged', 1)],
                              end_ns=90 * MS)
     summary = watchdog_summary(spans, 90 * MS, '/diagnostics')
