@@ -11,7 +11,7 @@ import time
 
 from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
 from cnf_fuzzy_ros.bags.run_reading import open_bag, read_run
-from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command
+from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command, RECORDER_TOPICS
 from cnf_fuzzy_ros.benchmarks.recorder_stall import own_ports, replaced_ports
 from cnf_fuzzy_ros.orchestration.run_plan import extra_specs
 import pytest
@@ -85,7 +85,10 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
     status = recorder_status(lambda s: all(s.get(t, (0,))[0] == 5000 for t in DEFAULT_TOPICS))
     last = str(4999 * 1_000_000)   # the load publisher stamps tick k at k ms
     stamped = ('/joint_states', '/plant_sim/uncertainty', '/joint_reference', '/clock')
-    assert status == {t: (5000, last if t in stamped else '') for t in DEFAULT_TOPICS}
+    assert {t: status.get(t) for t in DEFAULT_TOPICS} == {
+        t: (5000, last if t in stamped else '') for t in DEFAULT_TOPICS}
+    # by default /diagnostics too (the watchdog's engagements), which nobody sends here
+    assert set(status) == set(RECORDER_TOPICS) and status['/diagnostics'] == (0, '')
     code, log = stop(spawn, recorder)
     assert code == 0, log
     assert report['all_acked'] and report['published'] == dict.fromkeys(DEFAULT_TOPICS, 5000)
@@ -99,6 +102,9 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
     with Reader(bag) as reader:  # closed cleanly: indexed mcap, final metadata
         assert reader.message_count == 30000
         for connection in reader.connections:
+            if connection.topic not in DEFAULT_TOPICS:   # /diagnostics: no publisher here
+                assert connection.ext.offered_qos_profiles == []
+                continue
             (offered,) = connection.ext.offered_qos_profiles
             assert offered.reliability == QosReliability.RELIABLE
 
@@ -241,7 +247,8 @@ def test_sigterm_closes_the_bag_and_reports_counts(spawn, ros_env, tmp_path):
     assert info['storage_identifier'] == 'sqlite3' and info['version'] == 9
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in info['topics_with_message_count']}
-    assert counts == report['published']
+    # (the default /diagnostics too: subscribed, silent here, listed with no messages)
+    assert counts == {**report['published'], '/diagnostics': 0}
     assert not read_run(bag).recovered   # closed: the db's metadata table is filled
 
 
