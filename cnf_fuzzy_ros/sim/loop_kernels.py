@@ -117,13 +117,14 @@ def run_paper_arm(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, 
 
 
 @njit(cache=True, error_model='numpy')
-def offline_tick(k, start, work, crba_m, bias, reference, log, gains, btp, theta, centers,
-                 flags, scalars, out, robust):
+def offline_tick(k, start, work, crba_m, bias, reference, noise, log, gains, btp, theta,
+                 centers, flags, scalars, out, robust):
     """
     Tick ``k`` of the URDF arm's offline loop between Pinocchio's calls; returns 0 or 1.
 
     ``crba_m`` is crba's M (its upper triangle mirrored, as UrdfArm.inertia does),
-    ``bias`` nonLinearEffects' C qdot + G at the state.  Runs :func:`control_law`; a
+    ``bias`` nonLinearEffects' C qdot + G at the measured state: the state plus row k of
+    ``noise`` (no rows: no noise, :func:`measure`).  Runs :func:`control_law`; a
     non-finite torque returns 1 with nothing logged (the caller raises, as
     TrackingController.step does).  Otherwise logs row k (:func:`log_row`), holds the
     clamped torque (:func:`plant_kernels.hold_torque`) and forms the first RK4 stage's
@@ -131,7 +132,7 @@ def offline_tick(k, start, work, crba_m, bias, reference, log, gains, btp, theta
     """
     n = bias.shape[0]
     inputs = np.empty(5 * n)
-    measure(k, work, reference, np.zeros((0, 2 * n)), inputs)
+    measure(k, work, reference, noise, inputs)
     inertia = np.empty((n, n))
     for i in range(n):
         for j in range(n):

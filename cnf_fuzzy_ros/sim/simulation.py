@@ -9,6 +9,7 @@ t = -d to 0 (the arm let fall before the first command, issue 20 item 4), unlogg
 """
 
 from dataclasses import dataclass
+import functools
 import gc
 import time
 
@@ -19,7 +20,7 @@ from cnf_fuzzy_ros.model.model_error import NoisyMeasurement
 from cnf_fuzzy_ros.model.reference import Reference
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.sim.mujoco_plant import plant_for
-from cnf_fuzzy_ros.sim.plant import ArmPlant, Diverged, PaperArmRk4
+from cnf_fuzzy_ros.sim.plant import ArmPlant, CompiledRk4, Diverged, PaperArmRk4
 import numpy as np
 
 
@@ -130,7 +131,9 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
     late = model_error.measurement_delay if perturbed else 0
     # a delayed measurement is read through NoisyMeasurement's history (the step loop)
     compiled = paper_arm_parts(ctrl, plant) if not late else None
-    if (noise is not None or late) and compiled is None:
+    # a URDF arm's compiled loop adds the noise itself; a delay needs the step loop
+    urdf = _compiled_parts(ctrl, plant) if compiled is None and not late else None
+    if (noise is not None or late) and compiled is None and urdf is None:
         ctrl = NoisyMeasurement(ctrl, noise, late)
     times = np.arange(ticks) * dt
     table = reference_table(reference, times, n)
@@ -152,7 +155,7 @@ def simulate(cfg, controller=None, duration=None, dt=None, uncertainty=None,
         if compiled is not None:
             _run_paper_arm(ctrl, plant, compiled, table, noise, dt, log)
         else:
-            _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log)
+            _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log, urdf, noise)
     except Diverged as error:
         status, diverged_at, reason = 'diverged', error.time, error.reason
     finally:
@@ -241,14 +244,20 @@ def reference_table(reference, times, n):
     return table
 
 
-def _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
-    """Run any arm's loop tick by tick: TrackingController.step, then ArmPlant.step."""
-    compiled = _compiled_parts(ctrl, plant)
+def _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log, compiled=None,
+                  noise=None):
+    """
+    Run any arm's loop tick by tick: TrackingController.step, then ArmPlant.step.
+
+    With ``compiled`` (:func:`_compiled_parts`) the loop of :func:`_run_compiled`, which
+    adds ``noise`` (ModelError.measurement_noise rows) to what the law reads; without it
+    ``ctrl`` reads the measurement itself (a NoisyMeasurement when there is noise).
+    """
     if compiled is not None:
         table = np.zeros((len(times), 3 * plant.n_joints + 1))
         if len(times):
             table[:] = np.column_stack([times, ref_q, ref_qd, ref_qdd])
-        _run_compiled(ctrl, plant, compiled, table, dt, log)
+        _run_compiled(ctrl, plant, compiled, table, noise, dt, log)
         return
     step, advance = ctrl.step, plant.step
     n = plant.n_joints
@@ -264,27 +273,35 @@ def _run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, log):
 
 def _compiled_parts(ctrl, plant):
     """
-    Return the compiled loop's parts (law arrays, CompiledRk4, two Pinocchio handles) or None.
+    Return the compiled loop's parts or None.
 
-    The loop applies to URDF arms (the controller's and the plant's, one model or two)
-    whose q is Pinocchio's, a TrackingController itself (not a wrapper such as
-    model_error.NoisyMeasurement, whose step reads something else) on the compiled law
-    and an ArmPlant on the compiled RK4 (FrictionDisturbance).
+    The parts: the law's arrays, the CompiledRk4, Pinocchio's handles of the controller's
+    model and the plant's forward dynamics f(q, qdot, tau).  The loop applies to a
+    controller's URDF arm whose q is Pinocchio's, a TrackingController itself (not a
+    wrapper such as model_error.NoisyMeasurement, whose step reads something else) on
+    the compiled law, and an ArmPlant on the compiled RK4
+    (FrictionDisturbance) of any arm: Pinocchio's ABA on the plant's model and data when
+    its q is Pinocchio's, else the ABA its RK4 calls (a continuous joint's q, the
+    per-joint gravity of model_error's JointGravityArm).
     """
     if type(ctrl) is not TrackingController or type(plant) is not ArmPlant:
         return None
-    handles = []
-    for model in (ctrl.model, plant.model):
-        pinocchio_arguments = getattr(model, 'pinocchio_arguments', None)
-        handles.append(pinocchio_arguments() if pinocchio_arguments is not None else None)
+    pinocchio_arguments = getattr(ctrl.model, 'pinocchio_arguments', None)
+    handles = pinocchio_arguments() if pinocchio_arguments is not None else None
     law = ctrl.compiled_law()
     rk4 = plant.compiled_workspace()
-    if None in handles or law is None or rk4 is None:
+    if handles is None or law is None or not isinstance(rk4, CompiledRk4):
         return None
-    return law, rk4, handles[0], handles[1]
+    plant_arguments = getattr(plant.model, 'pinocchio_arguments', lambda: None)()
+    if plant_arguments is not None:
+        pinocchio, model, data = plant_arguments
+        forward = functools.partial(pinocchio.aba, model, data)
+    else:
+        forward = rk4.aba
+    return law, rk4, handles, forward
 
 
-def _run_compiled(ctrl, plant, compiled, reference, dt, log):
+def _run_compiled(ctrl, plant, compiled, reference, noise, dt, log):
     """
     :func:`_run_n_joints` with the work between Pinocchio's calls in Numba kernels.
 
@@ -292,13 +309,14 @@ def _run_compiled(ctrl, plant, compiled, reference, dt, log):
     RK4 on the integer clock, divergence check) as ten calls: crba and nonLinearEffects
     at the state, :func:`loop_kernels.offline_tick` (law, log row, clamp, first
     stage), then per RK4 substep four ABA calls each followed by
-    :func:`plant_kernels.rk4_stage`.  The same kernels and Pinocchio calls in the
-    same order as the step methods, so the run is bit-identical to theirs (a test
-    checks it).  The rows go to a preallocated array, handed to ``log`` once as a block
-    (build_series reshapes it); ctrl and plant end in the state the step loop leaves.
+    :func:`plant_kernels.rk4_stage`.  With ``noise`` the law, crba and nonLinearEffects
+    read the measured q + n_q, qdot + n_qdot of the tick, as NoisyMeasurement's step
+    does.  The same kernels and Pinocchio calls in the same order as the step methods,
+    so the run is bit-identical to theirs (a test checks it).  The rows go to a
+    preallocated array, handed to ``log`` once as a block (build_series reshapes it); ctrl and plant end in the state the step loop leaves.
     """
     from cnf_fuzzy_ros.sim import loop_kernels, plant_kernels
-    law, rk4, (pinocchio, control_model, control_data), (_, model, data) = compiled
+    law, rk4, (pinocchio, control_model, control_data), forward = compiled
     gains, btp, theta, centers, flags, scalars, out, robust = law
     scalars[0] = dt
     n = plant.n_joints
@@ -307,7 +325,10 @@ def _run_compiled(ctrl, plant, compiled, reference, dt, log):
     work = rk4.work
     q, w = rk4.position, rk4.velocity
     stage_q, stage_w, stage_torque = rk4.stage_q, rk4.stage_w, rk4.stage_torque
-    crba, bias, aba = pinocchio.crba, pinocchio.nonLinearEffects, pinocchio.aba
+    crba, bias = pinocchio.crba, pinocchio.nonLinearEffects
+    noisy = noise is not None
+    noise = np.zeros((0, 2 * n)) if noise is None else np.ascontiguousarray(noise, float)
+    q_m, w_m = q, w
     tick, stage = loop_kernels.offline_tick, plant_kernels.rk4_stage
     begin = plant_kernels.rk4_begin
     substeps = plant.substeps
@@ -318,21 +339,22 @@ def _run_compiled(ctrl, plant, compiled, reference, dt, log):
     try:
         for k in range(ticks):
             start = time_ns / 1e9
-            if tick(k, start, work, crba(control_model, control_data, q),
-                    bias(control_model, control_data, q, w), reference, rows, gains, btp,
-                    theta, centers, flags, scalars, out, robust):
+            if noisy:
+                q_m, w_m = q + noise[k, :n], w + noise[k, n:]
+            if tick(k, start, work, crba(control_model, control_data, q_m),
+                    bias(control_model, control_data, q_m, w_m), reference, noise, rows,
+                    gains, btp, theta, centers, flags, scalars, out, robust):
                 last_out_taken = False
-                raise ctrl.torque_not_finite(q.tolist(), w.tolist())
+                raise ctrl.torque_not_finite(q_m.tolist(), w_m.tolist())
             logged = k + 1
             for i in range(substeps):
                 t = start + i * h
                 if i:
                     begin(work, t)
-                stage(work, 0, aba(model, data, stage_q, stage_w, stage_torque), t, h)
-                stage(work, 1, aba(model, data, stage_q, stage_w, stage_torque), t, h)
-                stage(work, 2, aba(model, data, stage_q, stage_w, stage_torque), t, h)
-                diverged = stage(work, 3, aba(model, data, stage_q, stage_w, stage_torque),
-                                 t, h)
+                stage(work, 0, forward(stage_q, stage_w, stage_torque), t, h)
+                stage(work, 1, forward(stage_q, stage_w, stage_torque), t, h)
+                stage(work, 2, forward(stage_q, stage_w, stage_torque), t, h)
+                diverged = stage(work, 3, forward(stage_q, stage_w, stage_torque), t, h)
             time_ns += period_ns
             if diverged:
                 plant.time_ns = time_ns

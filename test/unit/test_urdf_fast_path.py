@@ -41,9 +41,11 @@ def build(cfg, name, plant_model=None):
     return ctrl, plant, uncertainty, times.tolist(), ref_q, ref_qd, ref_qdd
 
 
-def step_loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt):
+def step_loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, noise=None):
     """Tick by tick through the step methods (the nodes' calls); returns (rows, error)."""
     rows, n = [], plant.n_joints
+    if noise is not None:
+        ctrl = NoisyMeasurement(ctrl, noise)
     try:
         for k in range(len(times)):
             q, w = plant.state[:n], plant.state[n:]
@@ -57,12 +59,14 @@ def step_loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt):
     return np.array(rows, dtype=float).reshape(-1, 9 * n + 2), None
 
 
-def compiled_loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt):
+def compiled_loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, noise=None):
     """simulation._run_n_joints on the compiled path; returns (rows, error)."""
-    assert simulation._compiled_parts(ctrl, plant) is not None
+    parts = simulation._compiled_parts(ctrl, plant)
+    assert parts is not None
     blocks = []
     try:
-        simulation._run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, blocks.append)
+        simulation._run_n_joints(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt, blocks.append,
+                                 parts, noise)
         error = None
     except (Diverged, FloatingPointError) as raised:
         error = raised
@@ -70,14 +74,14 @@ def compiled_loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, dt):
     return rows, error
 
 
-def assert_same_run(cfg, name, plant_model=None, prepare=None):
+def assert_same_run(cfg, name, plant_model=None, prepare=None, noise=None):
     """Both loops from the same start; rows, error, plant and controller bit for bit."""
     ends = []
     for loop in (step_loop, compiled_loop):
         ctrl, plant, _, times, ref_q, ref_qd, ref_qdd = build(cfg, name, plant_model)
         if prepare is not None:
             prepare(plant)
-        rows, error = loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, cfg.dt)
+        rows, error = loop(ctrl, plant, times, ref_q, ref_qd, ref_qdd, cfg.dt, noise)
         ends.append((rows, error, plant, ctrl))
     (rows_a, error_a, plant_a, ctrl_a), (rows_b, error_b, plant_b, ctrl_b) = ends
     assert rows_a.shape == rows_b.shape
@@ -125,6 +129,48 @@ def test_rk4_substeps_and_a_perturbed_plant_model_take_the_compiled_loop_too():
     heavier = ModelError(inertia_scale=1.2, mass_scale=0.9).plant_model(cfg.model)
     assert heavier.model is not cfg.model.model
     assert_same_run(cfg, 'af', plant_model=heavier)
+
+
+def test_measurement_noise_and_per_joint_gravity_take_the_compiled_loop_too():
+    """
+    Noise and a JointGravityArm plant on the compiled loop, bit for bit as the step loop.
+
+    The loop adds the noise itself (crba, nonLinearEffects and the law at q + n), as a
+    NoisyMeasurement around the step loop does; a plant of model_error's JointGravityArm
+    (per-joint mass scales) runs on its own ABA, as its RK4 does.
+    """
+    cfg = ur5e_config()
+    error = ModelError(position_noise=1e-4, velocity_noise=0.01, seed=3)
+    noise = error.measurement_noise(int(round(DURATION / cfg.dt)), 6)
+    rows, _ = assert_same_run(cfg, 'cnf_af2', noise=noise)
+    quiet, _ = assert_same_run(cfg, 'cnf_af2')
+    assert not np.array_equal(rows[:, 25:31], quiet[:, 25:31])   # the noise moved tau
+    per_joint = ModelError(inertia_scale=(1.1, 0.9, 1.2, 0.8, 1.0, 1.05),
+                           mass_scale=(0.9, 1.1, 0.95, 1.05, 1.0, 0.92))
+    plant_model = per_joint.plant_model(cfg.model)
+    assert plant_model.pinocchio_arguments() is None           # the JointGravityArm
+    ctrl, plant, *_ = build(cfg, 'cnf_af2', plant_model)
+    assert simulation._compiled_parts(ctrl, plant) is not None
+    assert_same_run(cfg, 'cnf_af2', plant_model=plant_model, noise=noise)
+
+
+def test_simulate_takes_the_compiled_loop_with_noise_and_a_per_joint_plant(monkeypatch):
+    """simulate() with the default campaign's kind of model error runs the compiled loop."""
+    taken = []
+    original = simulation._run_compiled
+
+    def spy(*args):
+        taken.append(args[4] is not None)                   # the noise it was given
+        return original(*args)
+    monkeypatch.setattr(simulation, '_run_compiled', spy)
+    error = ModelError(inertia_scale=(1.1, 0.9, 1.2, 0.8, 1.0, 1.05),
+                       mass_scale=(0.9, 1.1, 0.95, 1.05, 1.0, 0.92),
+                       position_noise=1e-4, velocity_noise=0.01, seed=5)
+    result = simulation.simulate(ur5e_config(), 'cnf_af2', duration=0.2, model_error=error)
+    assert result.status == 'ok' and taken == [True]
+    delayed = ModelError(position_noise=1e-4, measurement_delay=1, seed=5)
+    simulation.simulate(ur5e_config(), 'cnf_af2', duration=0.2, model_error=delayed)
+    assert taken == [True]                                   # a delay keeps the step loop
 
 
 def test_a_wrapped_controller_or_another_uncertainty_keeps_the_step_loop():
