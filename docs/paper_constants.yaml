@@ -21,3 +21,9 @@ constants:
     reason: the paper's printed M11 = 3.46 + 2.4 cos q2 (2 a3)
   - phrase: 2.4 − 1.44 cos² q2
     reason: det M = a1 a2 − a2² − a3² cos² q2 with the paper's printed a1, a2, a3
+  - pattern: 's_2 / s_1 < 2\.04|a ratio of 2\.04'
+    reason: (a1 a2 − a3²) / a2² with the paper's printed a1, a2, a3, the bound of a per-joint inertia ratio for det M > 0 (docs/campaigns.md)
+  - phrase: a ratio ≤ 1.5
+    reason: 1.2 / 0.8, the largest ratio of two per-joint inertia scales of config/campaigns/robustness.yaml
+  - phrase: 2π / 2¹⁶ = 9.6e-5 rad
+    reason: one count of a 16-bit encoder

@@ -45,9 +45,11 @@ def trial_row(trial):
 def history_records(document):
     """Return the results JSON's trial history as dicts (worst-joint metrics in one)."""
     records = []
+    # a history written before a metric was added lacks its column: read its own columns
+    columns = document['history'].get('columns', HISTORY_COLUMNS)
     for row in document['history']['rows']:
-        record = dict(zip(HISTORY_COLUMNS, row))
-        record['worst_joint'] = {name: record.pop(name) for name in METRICS}
+        record = dict(zip(columns, row))
+        record['worst_joint'] = {name: record.pop(name) for name in METRICS if name in record}
         records.append(record)
     return records
 

@@ -191,10 +191,12 @@ def distribution_text(distribution):
     """Return a distribution mapping as text: 'inertia_scale uniform [0.8, 1.2]; ...'."""
     parts = []
     for name, spec in distribution.items():
-        (kind, params), = spec.items()
+        per_joint = bool(spec.get('per_joint'))
+        (kind, params), = ((k, v) for k, v in spec.items() if k != 'per_joint')
         shown = ', '.join(f'{v:g}' for v in params) if isinstance(params, list) else f'{params:g}'
-        parts.append(f'{name} {kind} [{shown}]' if isinstance(params, list)
-                     else f'{name} {kind} {shown}')
+        text = (f'{name} {kind} [{shown}]' if isinstance(params, list)
+                else f'{name} {kind} {shown}')
+        parts.append(text + (' per joint' if per_joint else ''))
     return '; '.join(parts) or 'none (nominal plant)'
 
 

@@ -24,6 +24,9 @@ DOCUMENTS = sorted(['README.md'] + [
 # machine the project was written on, and the project's shared folder.
 OUTSIDE = re.compile(r'(?<![\w.])\.\./|(?<![\w./-])/(?:work|home|tmp|root|mnt)/'
                      r'|shared/(?:paper|errata|style)')
+# where an Optuna study was stored when it ran (--storage PATH in a recorded command, a
+# report's "Storage: PATH"): provenance of the run's machine, not a reference to follow
+STUDY_STORAGE = re.compile(r'(?:--storage[ =]|Storage: )\S+')
 FENCE = re.compile(r'^(`{3,}|~{3,}).*?^\1[ \t]*$', re.M | re.S)
 INLINE_CODE = re.compile(r'`[^`\n]*`')
 LINK = re.compile(r'!?\[(?:[^\[\]]|\[[^\]]*\])*\]\(\s*<?([^)\s>]+)>?(?:\s+"[^"]*")?\s*\)')
@@ -60,7 +63,7 @@ def link_problems(document, text, root=ROOT):
     """One line per outside reference or broken link in ``text`` (``document`` is its path)."""
     problems = []
     for number, line in enumerate(text.splitlines(), 1):
-        for match in OUTSIDE.finditer(line):
+        for match in OUTSIDE.finditer(STUDY_STORAGE.sub('--storage', line)):
             problems.append(f'{document}:{number}: refers outside the repository: '
                             f'{line.strip()[:100]!r}')
     base = os.path.dirname(os.path.join(root, document))
@@ -94,10 +97,12 @@ def test_the_checker_finds_outside_references_and_broken_links(tmp_path):
     (tmp_path / 'docs' / 'there.md').write_text('# A heading\n', encoding='utf-8')
     (tmp_path / 'docs' / 'fig.png').write_bytes(b'')
     good = ('See [there](there.md#a-heading), ![fig](fig.png), [web](https://ros.org)\n'
-            '```\nros2 run x --params-file .../config/paper.yaml [no](link.md)\n```\n')
+            '```\nros2 run x --params-file .../config/paper.yaml [no](link.md)\n```\n'
+            'Storage: /tmp/study.journal; `cnf_fuzzy_tune --storage /tmp/study.journal`\n')
     assert link_problems('docs/good.md', good, str(tmp_path)) == []
     bad = {'the paper is `../shared/paper/x.txt`': 'refers outside',
            'read /work/shared/errata.md': 'refers outside',
+           'the study in /tmp/study.journal': 'refers outside',
            'the file shared/errata.md': 'refers outside',
            '[gone](missing.md)': 'missing file',
            '![gone](img/none.png)': 'missing file',
