@@ -313,7 +313,8 @@ def _run_compiled(ctrl, plant, compiled, reference, noise, dt, log):
     read the measured q + n_q, qdot + n_qdot of the tick, as NoisyMeasurement's step
     does.  The same kernels and Pinocchio calls in the same order as the step methods,
     so the run is bit-identical to theirs (a test checks it).  The rows go to a
-    preallocated array, handed to ``log`` once as a block (build_series reshapes it); ctrl and plant end in the state the step loop leaves.
+    preallocated array, handed to ``log`` once as a block (build_series reshapes it);
+    ctrl and plant end in the state the step loop leaves.
     """
     from cnf_fuzzy_ros.sim import loop_kernels, plant_kernels
     law, rk4, (pinocchio, control_model, control_data), forward = compiled
