@@ -10,9 +10,18 @@ blocked) at 1280 x 900, scrolled to its first figure, and saved as ``<kind>.png`
 (``cnf_fuzzy_analyze`` writes the run page for a bag: it is not shown twice).  The
 README and docs/reports.md show them; test/unit/test_report_screenshots.py checks that
 every screenshot they show is one of these.
+
+Beside the pictures, ``screenshots.json`` records per kind a digest of the data the page
+shows (:func:`shown_data_digest`: every trace's name and numbers, read back from the
+page's plotly figures in the browser, the numbers to 3 significant digits, as a figure
+shows them).  test/browser/test_screenshots_fresh.py runs this command itself and
+compares the digests: a change of the data a screenshot shows makes it stale.
 """
 
 import argparse
+import hashlib
+import json
+import math
 import os
 import shutil
 import sys
@@ -33,8 +42,37 @@ PAGES = {
 }
 
 
+#: the figures' data as the page holds it: per figure, per trace its name and numbers
+SHOWN_DATA = """Array.from(document.querySelectorAll('.js-plotly-plot')).map(gd =>
+    gd.data.map(t => [t.name || '', ['x', 'y', 'z'].map(k => Array.from(t[k] || []))]))"""
+#: file beside the pictures: kind -> digest of the data shown, and what made it
+DIGESTS = 'screenshots.json'
+
+
+def _rounded(value):
+    """Return a number of the page to 3 significant digits (text and null as they are)."""
+    if isinstance(value, list):                  # a 2-D array (a heatmap's z)
+        return [_rounded(v) for v in value]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return value
+    if not math.isfinite(value) or value == 0.0:
+        return repr(float(value))
+    return f'{value:.3g}'
+
+
+def shown_data_digest(shown):
+    """Return the sha256 of the page's figure data (:data:`SHOWN_DATA`), numbers rounded."""
+    text = json.dumps([[[name, [[_rounded(v) for v in axis] for axis in axes]]
+                        for name, axes in figure] for figure in shown], separators=(',', ':'))
+    return hashlib.sha256(text.encode('utf-8')).hexdigest()
+
+
 def screenshot(page_path, png_path):
-    """Save the first screen of ``page_path`` from its first figure on as ``png_path``."""
+    """
+    Save the first screen of ``page_path`` from its first figure on as ``png_path``.
+
+    Returns the digest of the data the page shows (:func:`shown_data_digest`).
+    """
     from playwright.sync_api import sync_playwright
     chromium = shutil.which('chromium') or shutil.which('chromium-browser')
     if chromium is None:
@@ -53,6 +91,7 @@ def screenshot(page_path, png_path):
             page.evaluate("document.querySelector('div.figure').scrollIntoView()")
             page.wait_for_timeout(500)
             page.screenshot(path=png_path)
+            return shown_data_digest(page.evaluate(SHOWN_DATA))
         finally:
             browser.close()
 
@@ -64,6 +103,11 @@ def main(argv=None):
     parser.add_argument('--only', nargs='*', choices=sorted(PAGES), metavar='KIND')
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
+    record_path = os.path.join(args.out, DIGESTS)
+    record = {}
+    if os.path.exists(record_path):
+        with open(record_path, encoding='utf-8') as stream:
+            record = json.load(stream)
     with tempfile.TemporaryDirectory(prefix='report_screenshots_') as scratch:
         for kind in args.only or PAGES:
             tool, arguments, _ = PAGES[kind]
@@ -71,9 +115,17 @@ def main(argv=None):
             if tool([out if a == 'OUT' else a for a in arguments]) != 0:
                 print(f'report_screenshots: the {kind} tool failed', file=sys.stderr)
                 return 1
-            screenshot(os.path.join(out, 'report.html'), os.path.join(args.out, f'{kind}.png'))
+            digest = screenshot(os.path.join(out, 'report.html'),
+                                os.path.join(args.out, f'{kind}.png'))
+            record[kind] = {'shown_data_sha256': digest,
+                            'made_by': ' '.join(['python -m cnf_fuzzy_ros.apps.'
+                                                 + tool.__module__.rsplit('.', 1)[1],
+                                                 *arguments])}
             print(f'report_screenshots: {os.path.join(args.out, kind + ".png")}',
                   file=sys.stderr)
+    with open(record_path, 'w', encoding='utf-8') as stream:
+        json.dump(dict(sorted(record.items())), stream, indent=1)
+        stream.write('\n')
     return 0
 
 
