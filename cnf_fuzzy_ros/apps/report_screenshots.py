@@ -11,11 +11,12 @@ blocked) at 1280 x 900, scrolled to its first figure, and saved as ``<kind>.png`
 README and docs/reports.md show them; test/unit/test_report_screenshots.py checks that
 every screenshot they show is one of these.
 
-Beside the pictures, ``screenshots.json`` records per kind a digest of the data the page
-shows (:func:`shown_data_digest`: every trace's name and numbers, read back from the
-page's plotly figures in the browser, the numbers to 3 significant digits, as a figure
-shows them).  test/browser/test_screenshots_fresh.py runs this command itself and
-compares the digests: a change of the data a screenshot shows makes it stale.
+Beside the pictures, ``screenshots.json`` records (under ``pages``) per kind a digest of
+the data the page shows (:func:`shown_data_digest`: every trace's name and numbers, read
+back from the page's plotly figures in the browser, the numbers to 3 significant digits,
+as a figure shows them), and its ``provenance``.  test/browser/test_screenshots_fresh.py
+runs this command itself and compares the digests: a change of the data a screenshot
+shows makes it stale.
 """
 
 import argparse
@@ -107,7 +108,7 @@ def main(argv=None):
     record = {}
     if os.path.exists(record_path):
         with open(record_path, encoding='utf-8') as stream:
-            record = json.load(stream)
+            record = json.load(stream).get('pages', {})
     with tempfile.TemporaryDirectory(prefix='report_screenshots_') as scratch:
         for kind in args.only or PAGES:
             tool, arguments, _ = PAGES[kind]
@@ -123,8 +124,14 @@ def main(argv=None):
                                                  *arguments])}
             print(f'report_screenshots: {os.path.join(args.out, kind + ".png")}',
                   file=sys.stderr)
+    from cnf_fuzzy_ros.evaluation.provenance import git_commit, machine_block
+    command = 'python -m cnf_fuzzy_ros.apps.report_screenshots ' + ' '.join(
+        sys.argv[1:] if argv is None else argv)
+    document = {'provenance': {'command': command.strip(), 'commit': git_commit(),
+                               'machine': machine_block()},
+                'pages': dict(sorted(record.items()))}
     with open(record_path, 'w', encoding='utf-8') as stream:
-        json.dump(dict(sorted(record.items())), stream, indent=1)
+        json.dump(document, stream, indent=1)
         stream.write('\n')
     return 0
 

@@ -20,11 +20,11 @@ SHOTS = os.path.join(ROOT, 'docs', 'screenshots')
 
 def test_the_docs_command_retakes_the_committed_screenshots(tmp_path):
     with open(os.path.join(SHOTS, report_screenshots.DIGESTS), encoding='utf-8') as stream:
-        committed = json.load(stream)
+        committed = json.load(stream)['pages']
     assert sorted(committed) == sorted(report_screenshots.PAGES)
     assert report_screenshots.main(['--out', str(tmp_path)]) == 0
     with open(tmp_path / report_screenshots.DIGESTS, encoding='utf-8') as stream:
-        retaken = json.load(stream)
+        retaken = json.load(stream)['pages']
     stale = [kind for kind in committed
              if retaken[kind]['shown_data_sha256'] != committed[kind]['shown_data_sha256']]
     assert stale == [], (f'stale screenshots {stale}: python -m cnf_fuzzy_ros.apps.'
