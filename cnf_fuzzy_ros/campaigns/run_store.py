@@ -41,6 +41,14 @@ def row_dtype(n_joints, metrics=METRICS):
                      ('metrics', 'f8', shape)])
 
 
+def _position(index, length):
+    """Return sequence index ``index`` (negative from the end) of ``length`` items, or raise."""
+    position = index + length if index < 0 else index
+    if not 0 <= position < length:
+        raise IndexError(index)
+    return position
+
+
 class Items:
     """
     The (pair index, run index) of a campaign, pair by pair, as a sequence built on demand.
@@ -57,11 +65,7 @@ class Items:
     def __getitem__(self, index):
         if isinstance(index, slice):
             return [self[k] for k in range(*index.indices(len(self)))]
-        if index < 0:
-            index += len(self)
-        if not 0 <= index < len(self):
-            raise IndexError(index)
-        return divmod(index, self.runs)
+        return divmod(_position(index, len(self)), self.runs)
 
     def __eq__(self, other):
         return list(self) == list(other)
@@ -217,11 +221,7 @@ class StoredRuns:
     def __getitem__(self, run):
         if isinstance(run, slice):
             return [self[i] for i in range(*run.indices(len(self)))]
-        if run < 0:
-            run += len(self)
-        if not 0 <= run < len(self):
-            raise IndexError(run)
-        return self.store.result(self.pair, run)
+        return self.store.result(self.pair, _position(run, len(self)))
 
     def __iter__(self):
         array = self.store._array()

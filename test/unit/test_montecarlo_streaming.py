@@ -167,3 +167,13 @@ def test_progress_gives_rate_and_eta_and_is_throttled_in_a_log(monkeypatch):
     assert lines[-1].endswith('runs 1000/1000 (100 %), 10.0 runs/s, ETA 0 s')
     assert scale_out.format_progress(120, 1000, 65.2, 1234.4) == \
         'runs 120/1000 (12 %), 1234 runs/s, ETA 1 min 5 s'
+
+
+def test_items_index_as_a_sequence_does():
+    """Items against the list of (pair, run) tuples it stands for, indices and slices."""
+    items, listed = run_store.Items(2, 3), [(p, r) for p in range(2) for r in range(3)]
+    assert [items[k] for k in range(-6, 6)] == [listed[k] for k in range(-6, 6)]
+    assert items[1:5] == listed[1:5] and items[::-2] == listed[::-2]
+    for bad in (6, -7):
+        with pytest.raises(IndexError):
+            items[bad]
