@@ -223,15 +223,21 @@ def test_with_the_nodes_transports_a_stall_trips_the_shared_memory_health_check(
     assert code == 0, log
     assert any('fastrtps_port' in s for s in segments), segments
     assert replaced, 'no port the recorder listened on was replaced'
-    # Fast DDS usually recovers; when it does not (rare here), every loss is named
+    # Fast DDS usually recovers; when it does not (rare here), every loss is named.
+    # Oracle: the messages per topic as rosbags' reader counts them, not bag_counts'.
+    with Reader(bag) as reader:
+        held = dict.fromkeys(report['published'], 0)
+        for connection in reader.connections:
+            if connection.topic in held:
+                held[connection.topic] += connection.msgcount
     stamps = {}
-    counts = bag_counts(report['published'], topic_tally(bag, stamps_of=stamps))
-    lines = incomplete_lines(counts, stamps=stamps)
-    missing = {topic: c['expected'] - c['recorded'] for topic, c in counts.items()
-               if c['recorded'] < c['expected']}
-    assert len(lines) == len(missing), lines
-    for line, (topic, count) in zip(lines, missing.items()):
-        assert line.startswith(f'{topic}: ') and f'({count} missing)' in line, line
+    lines = incomplete_lines(bag_counts(report['published'], topic_tally(bag, stamps_of=stamps)),
+                             stamps=stamps)
+    short = [(topic, want, held[topic]) for topic, want in report['published'].items()
+             if held[topic] < want]
+    assert len(lines) == len(short), (lines, held)
+    for line, (topic, want, got) in zip(lines, short):
+        assert line.startswith(f'{topic}: {got} of {want} recorded ({want - got} missing)'), line
 
 
 def test_stop_writes_what_was_queued_before_closing(spawn, ros_env, tmp_path):
