@@ -21,8 +21,12 @@ campaigns in this same process, through campaigns.montecarlo.run_campaign as
 percentiles read back): ``--scale-runs`` paper-arm runs of ``--scale-duration`` s (the
 compiled batch, every core), with the resident memory (VmRSS) sampled as the runs
 pass 10 %, 50 % and 100 % and the peak (VmHWM), so a flat memory shows; and
-``--ur5e-runs`` runs of the UR5e URDF of ``--ur5e-duration`` s (Pinocchio, per run) in
-``--processes`` local processes.  Not a test: it asserts nothing.
+``--ur5e-runs`` runs of the UR5e URDF of ``--ur5e-duration`` s (Pinocchio, per run), both
+in ``--processes`` local processes (one thread each, campaigns.scale_out), and, beside
+them in the same record, ``--in-process-runs`` of the same paper-arm campaign in this
+process (the batch kernel's Numba threads), the way the two compare.  Memory: this
+process's, and the pool processes' summed as the runs pass and their largest peak.
+Not a test: it asserts nothing.
 """
 
 import argparse
@@ -111,6 +115,30 @@ def scaled_to_batch(blocks, key):
     return sum(_scaled(block, key) for block in blocks.values())
 
 
+def children_rss_mb():
+    """Return the summed VmRSS of this process's child processes [MB] (0 if none or unknown)."""
+    total = 0.0
+    try:
+        tasks = os.listdir('/proc/self/task')
+    except OSError:
+        return 0.0
+    for task in tasks:
+        try:
+            with open(f'/proc/self/task/{task}/children', encoding='ascii') as stream:
+                pids = stream.read().split()
+        except OSError:
+            continue
+        for pid in pids:
+            try:
+                with open(f'/proc/{pid}/status', encoding='ascii') as stream:
+                    for line in stream:
+                        if line.startswith('VmRSS:'):
+                            total += int(line.split()[1]) / 1024.0
+            except OSError:
+                pass
+    return total
+
+
 def memory_mb():
     """Return (VmRSS, VmHWM) of this process [MB], from /proc/self/status (else None)."""
     values = {}
@@ -139,11 +167,14 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
     campaign = montecarlo.make_campaign([source], controller, runs, duration, SEED,
                                         distribution)
     marks = sorted({max(1, int(round(f * runs))) for f in RSS_POINTS})
-    rss = {}
+    rss, pool_rss = {}, {}
 
     def progress(done, total, eta):
         while marks and done >= marks[0]:
-            rss[str(marks.pop(0))] = round(memory_mb()[0] or 0.0, 1)
+            mark = str(marks.pop(0))
+            rss[mark] = round(memory_mb()[0] or 0.0, 1)
+            if processes > 1:
+                pool_rss[mark] = round(children_rss_mb(), 1)
     rss_start = memory_mb()[0]
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     start, cpu = time.perf_counter(), time.process_time()
@@ -160,18 +191,31 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
              'diverged': sum(r['diverged'] for r in results),
              'rss_mb_at_start': round(rss_start or 0.0, 1), 'rss_mb_at_runs': rss,
              'peak_rss_mb': round(memory_mb()[1] or 0.0, 1),
+             'pool_rss_mb_at_runs': pool_rss,
+             # ru_maxrss: the largest peak of the children reaped so far [kB]
+             'pool_peak_rss_mb': (round(done.ru_maxrss / 1024.0, 1) if processes > 1
+                                  else None),
              'run_file_bytes': store.size_bytes(),
              'rms_error_p95': results[0]['metrics']['rms_error']['p95']}
     store.close()
     return block
 
 
-def scale_runs(paper_runs, paper_duration, ur5e_runs, ur5e_duration, processes):
-    """Return the ``campaign_scale`` block: the paper-arm and the UR5e campaigns, timed."""
+def scale_runs(paper_runs, paper_duration, ur5e_runs, ur5e_duration, processes,
+               in_process_runs=0):
+    """
+    Return the ``campaign_scale`` block: the paper-arm and the UR5e campaigns, timed.
+
+    Both in ``processes`` local processes; ``in_process_runs`` (0: none) of the paper-arm
+    campaign also in this process, for comparison (``paper_in_process``).
+    """
     block = {'load_average_start': load_average()}
     if paper_runs:
         block['paper'] = campaign_run(montecarlo.config_source(None), 'cnf_af2', paper_runs,
-                                      paper_duration)
+                                      paper_duration, processes)
+    if in_process_runs:
+        block['paper_in_process'] = campaign_run(montecarlo.config_source(None), 'cnf_af2',
+                                                 in_process_runs, paper_duration)
     if ur5e_runs:
         block['ur5e'] = campaign_run(montecarlo.config_source(None, robot_file(UR5E_URDF)),
                                      'cnf_af2', ur5e_runs, ur5e_duration, processes)
@@ -183,13 +227,18 @@ def scale_runs(paper_runs, paper_duration, ur5e_runs, ur5e_duration, processes):
               and block[arm]['duration_s'] >= target['duration_s'] else None)
         for arm, target in SCALE_TARGETS.items()}
     block['load_average_end'] = load_average()
-    block['note'] = ('the in-process campaigns of cnf_fuzzy_montecarlo (run_campaign + '
-                     'summarise, results streamed to a temporary runs file), controller '
-                     'cnf_af2, the default distribution (config/campaigns/robustness.yaml), '
-                     f'seed {SEED}; memory: VmRSS of this process as the runs pass '
-                     f'{", ".join(f"{100 * f:g} %" for f in RSS_POINTS)} and its peak '
-                     '(VmHWM, which includes the batch/single comparison run before); '
-                     'met is None for a campaign smaller than its target')
+    block['note'] = ('the campaigns of cnf_fuzzy_montecarlo (run_campaign + summarise, '
+                     'results streamed to a temporary runs file) in `processes` local '
+                     'processes of one thread each (cnf_fuzzy_montecarlo --processes N), the '
+                     'paper arm also in this process (paper_in_process: the batch kernel on '
+                     'Numba threads), controller cnf_af2, the default distribution '
+                     f'(config/campaigns/robustness.yaml), seed {SEED}; memory: VmRSS of this '
+                     'process and the summed VmRSS of the pool processes as the runs pass '
+                     f'{", ".join(f"{100 * f:g} %" for f in RSS_POINTS)}, this process\'s '
+                     'peak (VmHWM, which includes the batch/single comparison run before) '
+                     'and the largest peak of a pool process (ru_maxrss of the children); '
+                     'met (judged on the pooled runs) is None for a campaign smaller than '
+                     'its target')
     return block
 
 
@@ -277,7 +326,11 @@ def main(argv=None):
     parser.add_argument('--ur5e-duration', type=float,
                         default=defaults['ur5e']['duration_s'], help='[s] per run (10)')
     parser.add_argument('--processes', type=int, default=os.cpu_count() or 1,
-                        help='local processes of the UR5e campaign (default: the CPUs)')
+                        help='local processes of the paper-arm and UR5e campaigns (default: '
+                             'the CPUs)')
+    parser.add_argument('--in-process-runs', type=int, default=20000,
+                        help='paper-arm runs of the same campaign in this process, for '
+                             'comparison (default 20000; 0 leaves it out)')
     parser.add_argument('--out', metavar='PATH', help='also write the JSON record to PATH')
     args = parser.parse_args(argv)
     problems = [f'--{name.replace("_", "-")} {value}: must be >= 1'
@@ -286,6 +339,7 @@ def main(argv=None):
     problems += [f'--{name.replace("_", "-")} {value}: must be >= {low}'
                  for name, value, low in (('scale_runs', args.scale_runs, 0),
                                           ('ur5e_runs', args.ur5e_runs, 0),
+                                          ('in_process_runs', args.in_process_runs, 0),
                                           ('processes', args.processes, 1)) if value < low]
     for name in ('duration', 'scale_duration', 'ur5e_duration'):
         if not getattr(args, name) > 0.0:
@@ -296,7 +350,7 @@ def main(argv=None):
         print(f'campaign_bench: {problems[0]}', file=sys.stderr)
         return 2
     scale = (args.scale_runs, args.scale_duration, args.ur5e_runs, args.ur5e_duration,
-             args.processes)
+             args.processes, args.in_process_runs)
     return emit_record(run(args.runs, args.duration, args.single_sample, scale), args.out,
                        'campaign_bench')
 

@@ -279,6 +279,27 @@ def _map_on_cluster(client, function, chunks, take, placement):
     placement.workers_at_end = _workers(client)
 
 
+#: Thread pools a pool process keeps to one thread (Numba's, OpenMP's, the BLAS').
+ONE_THREAD = ('NUMBA_NUM_THREADS', 'OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS')
+
+
+def _one_thread_per_process():
+    """
+    Pool initializer: this process runs one thread of Numba and of BLAS.
+
+    N processes are the N cores' parallelism: a process's own Numba threads would
+    oversubscribe them and, worse, share the reference counts of the batch kernel's
+    arrays between threads (atomic updates on one cache line every tick).  Set before
+    numpy and numba are imported (the pool's processes are spawned; this module imports
+    neither), with numba.set_num_threads as the fallback.
+    """
+    import sys
+    for name in ONE_THREAD:
+        os.environ[name] = '1'
+    if 'numba' in sys.modules:
+        sys.modules['numba'].set_num_threads(1)
+
+
 def _run_in_pool(function, chunk):
     """Run one chunk in a pool process; return (its label, the results)."""
     return f'local process {os.getpid()}', function(chunk)
@@ -289,8 +310,8 @@ def _map_on_pool(function, chunks, processes, take):
     import concurrent.futures as cf
     import multiprocessing
     pending = {}
-    with cf.ProcessPoolExecutor(processes,
-                                mp_context=multiprocessing.get_context('spawn')) as pool:
+    with cf.ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context('spawn'),
+                                initializer=_one_thread_per_process) as pool:
         try:
             for first, chunk in chunks:
                 while len(pending) >= 2 * processes:

@@ -170,8 +170,9 @@ def _campaign_scale_rows(scale):
     if not scale:
         return []
     rows = []
-    for arm, label in (('paper', 'paper-arm'), ('ur5e', 'UR5e')):
-        block, target = scale.get(arm), scale['targets'][arm]
+    for arm, label in (('paper', 'paper-arm'), ('paper_in_process', 'paper-arm'),
+                       ('ur5e', 'UR5e')):
+        block, target = scale.get(arm), scale['targets'][arm.split('_')[0]]
         if not block:
             continue
         where = ('in this process' if block['processes'] == 1 else
@@ -183,8 +184,14 @@ def _campaign_scale_rows(scale):
                      f"{block['wall_s']:.1f} s", f'{cpu:.1f} s'))
         points = ' / '.join(f'{mb:.0f} MB at {runs}' for runs, mb in
                             block['rss_mb_at_runs'].items())
-        rows.append((f'{label} campaign: resident memory as the runs pass (peak)', 'flat',
-                     f"{points} (peak {block['peak_rss_mb']:.0f} MB)", ''))
+        rows.append((f'{label} campaign ({where}): resident memory as the runs pass (peak)',
+                     'flat', f"{points} (peak {block['peak_rss_mb']:.0f} MB)", ''))
+        if block.get('pool_rss_mb_at_runs'):
+            points = ' / '.join(f'{mb:.0f} MB at {runs}' for runs, mb in
+                                block['pool_rss_mb_at_runs'].items())
+            rows.append((f"{label} campaign: the pool processes' resident memory, summed "
+                         '(largest peak of one)', 'flat',
+                         f"{points} (peak {block['pool_peak_rss_mb']:.0f} MB)", ''))
     return rows
 
 

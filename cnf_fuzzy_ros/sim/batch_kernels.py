@@ -5,7 +5,9 @@ One run is exactly what sim.simulation runs on the paper arm: each tick calls th
 compiled functions as the single run (sim/loop_kernels.py's paper_arm_control, the law
 of control/joint_space_kernels.py on model/arm_kernels.py's M and C qdot + G, then
 paper_arm_plant, the plant's RK4 of sim/plant_kernels.py), so the trajectories agree
-bit for bit; only the metrics are formed another way.  Nothing per tick is stored but
+bit for bit; only the metrics are formed another way, and the disturbance's sin(w t),
+a function of time alone, is tabulated once for all runs (plant_kernels.wave_table, the
+same operations as the single run's).  Nothing per tick is stored but
 the controller's ||theta|| (the metrics need its value at half the run, which a
 diverged run only knows at its end): the metrics of evaluation.metrics.compute_metrics
 are accumulated as streaming sums (:data:`ACC_FIELDS`) and finished by
@@ -13,15 +15,16 @@ sim.batch_simulation.
 """
 
 from cnf_fuzzy_ros.control.joint_space_kernels import out_size
-from cnf_fuzzy_ros.model.arm_kernels import applied_torque, disturbance_wave
-from cnf_fuzzy_ros.sim.loop_kernels import paper_arm_control, paper_arm_plant
-from cnf_fuzzy_ros.sim.plant_kernels import (DIVERGED_POSITION, DIVERGED_VELOCITY,
-                                             NOT_FINITE_TORQUE, OK, VISCOUS, X)
+from cnf_fuzzy_ros.model.arm_kernels import applied_torque
+from cnf_fuzzy_ros.sim.loop_kernels import paper_arm_control
+from cnf_fuzzy_ros.sim.plant_kernels import (DIVERGED_POSITION, DIVERGED_VELOCITY, FREQUENCY,
+                                             hold_torque, NOT_FINITE_TORQUE, OK,
+                                             paper_arm_rk4_step, VISCOUS, wave_table, X)
 from numba import njit, prange
 import numpy as np
 
-__all__ = ['OK', 'DIVERGED_POSITION', 'DIVERGED_VELOCITY', 'NOT_FINITE_TORQUE',
-           'ACC_FIELDS', 'A', 'M_FIELDS', 'run_paper_arm']
+__all__ = ['OK', 'DIVERGED_POSITION', 'DIVERGED_VELOCITY', 'NOT_FINITE_TORQUE', 'FREQUENCY',
+           'ACC_FIELDS', 'A', 'M_FIELDS', 'run_paper_arm', 'wave_table']
 
 #: Per-run metric parameters (columns of ``metric``).
 M_FIELDS = ('metric_lim1', 'metric_lim2', 'error_window_start', 'settling_band',
@@ -38,7 +41,7 @@ SIDE, NEG_TAIL, POS_TAIL, NEG_SEEN, POS_SEEN = range(5)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _accumulate(k, times, work, reference, out, metric, acc, tails, previous):
+def _accumulate(k, times, wave, work, reference, out, metric, acc, tails, previous):
     """
     Add tick k's logged row to the streaming sums of evaluation.metrics.compute_metrics.
 
@@ -47,7 +50,6 @@ def _accumulate(k, times, work, reference, out, metric, acc, tails, previous):
     side); ``previous`` (2, 2): the last tick's tau and |e|.
     """
     tk = times[k]
-    wave = disturbance_wave(work, VISCOUS, tk)
     for j in range(2):
         e = work[X, j] - reference[k, 1 + j]
         tau = out[14 + j]
@@ -99,7 +101,8 @@ def _accumulate(k, times, work, reference, out, metric, acc, tails, previous):
 
 @njit(cache=True, error_model='numpy')
 def _run(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags,
-         scalars, out, robust, substeps, times, period_ns, metric, acc, theta_series, logged):
+         scalars, out, robust, substeps, times, waves, period_ns, metric, acc, theta_series,
+         logged):
     """Run one closed loop; returns (status, rows logged, plant time_ns at the end)."""
     n = 2
     inputs = np.empty(5 * n)
@@ -122,9 +125,12 @@ def _run(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers
         rows = k + 1
         for i in range(2 * n):
             logged[i] = work[X, i]
-        _accumulate(k, times, work, reference, out, metric, acc, tails, previous)
-        status = paper_arm_plant(work, plant_arm, out, time_ns / 1e9, h, substeps,
-                                 acceleration)
+        _accumulate(k, times, waves[k, 0], work, reference, out, metric, acc, tails,
+                    previous)
+        hold_torque(work, out, 14, n)               # loop_kernels.paper_arm_plant, F tabulated
+        for i in range(substeps):
+            status = paper_arm_rk4_step(work, plant_arm, h, acceleration, waves[k, 1 + 3 * i],
+                                        waves[k, 2 + 3 * i], waves[k, 3 + 3 * i])
         time_ns += period_ns
         if status != OK:
             break
@@ -138,19 +144,20 @@ def _run(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers
 
 @njit(cache=True, parallel=True, error_model='numpy')
 def run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, centers, flags,
-                  scalars, robust, indices, times, period_ns, metric, acc, theta_series,
-                  status, rows, time_ns, logged):
+                  scalars, robust, indices, times, waves, period_ns, metric, acc,
+                  theta_series, status, rows, time_ns, logged):
     """
     Run every run r of the stacked arrays (axis 0), in parallel.
 
     Per run: ``work`` the plant's workspace (plant_kernels; X its initial state),
     ``ctrl_arm`` / ``plant_arm`` the parameter rows, the law's arrays as
     TrackingController.compiled_law gives them (``theta`` and ``robust`` updated in
-    place), ``indices`` (substeps, reference index, noise index or -1) and ``metric``
-    (:data:`M_FIELDS`).  ``refs`` (references, ticks, 7) are reference tables (t_k,
-    q_d, qdot_d, qddot_d), ``noise`` (noisy runs, ticks, 4) the measurement noise added
-    to q, qdot, ``times`` the tick times and ``period_ns`` the period in integer
-    nanoseconds (the plant's clock).  Writes ``acc`` (runs, 2, :data:`ACC_FIELDS`),
+    place), ``indices`` (substeps, reference index, noise index or -1, wave table
+    index) and ``metric`` (:data:`M_FIELDS`).  ``refs`` (references, ticks, 7) are
+    reference tables (t_k, q_d, qdot_d, qddot_d), ``noise`` (noisy runs, ticks, 4) the
+    measurement noise added to q, qdot, ``times`` the tick times, ``waves`` (tables,
+    ticks, 1 + 3 substeps) the disturbance's sines of plant_kernels.wave_table, and
+    ``period_ns`` the period in integer nanoseconds (the plant's clock).  Writes ``acc`` (runs, 2, :data:`ACC_FIELDS`),
     ``theta_series`` (runs, ticks) and per run ``status``, ``rows`` (ticks logged),
     ``time_ns`` and ``logged`` (q, qdot of the last row logged).
     """
@@ -164,8 +171,8 @@ def run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, cen
         out = np.zeros(out_size(2, theta.shape[1], centers.shape[1]))
         s, n, t = _run(work[r], ctrl_arm[r], plant_arm[r], refs[indices[r, 1]], noisy, gains[r],
                        btp[r], theta[r], centers[r], flags[r], scalars[r], out, robust[r],
-                       indices[r, 0], times, period_ns, metric[r], acc[r], theta_series[r],
-                       logged[r])
+                       indices[r, 0], times, waves[indices[r, 3]], period_ns, metric[r],
+                       acc[r], theta_series[r], logged[r])
         status[r] = s
         rows[r] = n
         time_ns[r] = t

@@ -165,9 +165,11 @@ def _run_chunk(chunk, ticks, dt):
     """
     from cnf_fuzzy_ros.sim import batch_kernels as kernels
     times = np.arange(ticks) * dt
+    period_ns = int(round(dt * 1e9))
     references, ref_index, noises = [], {}, []
     runs = len(chunk)
-    indices = np.zeros((runs, 3), dtype=np.int64)
+    indices = np.zeros((runs, 4), dtype=np.int64)
+    waves, wave_index = [], {}
     parts = [[] for _ in range(12)]
     for r, run in enumerate(chunk):
         ctrl, plant, cfg = run['ctrl'], run['plant'], run['cfg']
@@ -187,22 +189,33 @@ def _run_chunk(chunk, ticks, dt):
             ref_index[key] = len(references)
             references.append(reference_table(reference, times, 2))
         noise = run['error'].measurement_noise(ticks, 2) if run['error'] else None
-        indices[r] = plant.substeps, ref_index[key], -1 if noise is None else len(noises)
+        # F's sines depend on w, the substeps and the clock only: one table for them all
+        wave_key = (float(work[kernels.FREQUENCY, 0]), plant.substeps)
+        if wave_key not in wave_index:
+            wave_index[wave_key] = len(waves)
+            waves.append(kernels.wave_table(work, ticks, period_ns, dt / plant.substeps,
+                                            plant.substeps, times))
+        indices[r] = (plant.substeps, ref_index[key], -1 if noise is None else len(noises),
+                      wave_index[wave_key])
         if noise is not None:
             noises.append(noise)
     (work, ctrl_arm, plant_arm, gains, btp, theta, centers, flags, scalars, robust,
      metric) = (np.ascontiguousarray(np.stack(part)) for part in parts[:11])
     refs = np.ascontiguousarray(np.stack(references))
     noise = np.ascontiguousarray(np.stack(noises)) if noises else np.zeros((1, 1, 4))
+    width = max(table.shape[1] for table in waves)
+    wave_tables = np.zeros((len(waves), ticks, width))
+    for i, table in enumerate(waves):
+        wave_tables[i, :, :table.shape[1]] = table
     acc = np.zeros((runs, 2, len(kernels.ACC_FIELDS)))
     theta_series = np.zeros((runs, ticks))
     status, rows, time_ns = (np.zeros(runs, dtype=np.int64) for _ in range(3))
     logged = np.zeros((runs, 4))
     with _KERNEL_LOCK:
         kernels.run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta,
-                              centers, flags, scalars, robust, indices, times,
-                              int(round(dt * 1e9)), metric, acc, theta_series, status, rows,
-                              time_ns, logged)
+                              centers, flags, scalars, robust, indices, times, wave_tables,
+                              period_ns, metric, acc, theta_series, status, rows, time_ns,
+                              logged)
     entries = [_entry(run, kernels, times, acc[r], theta_series[r], int(status[r]),
                       int(rows[r]), int(time_ns[r]))
                for r, run in enumerate(chunk)]

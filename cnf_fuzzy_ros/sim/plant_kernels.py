@@ -40,14 +40,33 @@ def rk4_stage_input(work, stage, step, t):
 
     Writes x_s to row XS and tau + F(qdot_s, t) to row TOTAL.
     """
+    rk4_stage_input_of(work, stage, step, disturbance_wave(work, VISCOUS, t))
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def rk4_stage_input_of(work, stage, step, wave):
+    """:func:`rk4_stage_input` with F's sin(w t) given (``wave``, :func:`stage_waves`)."""
     size = work.shape[1]
     n = size // 2
     for i in range(size):
         work[XS, i] = work[X, i] if stage == 0 else work[X, i] + step * work[K1 + stage - 1, i]
-    wave = disturbance_wave(work, VISCOUS, t)
     for i in range(n):
         work[TOTAL, i] = applied_torque(work, VISCOUS, i, wave, work[XS, n + i], work[XS, n],
                                         work[TAU, i])
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def stage_waves(work, t, h):
+    """
+    Return F's sin(w t) at an RK4 step's stage times: t, t + h/2 (stages 1, 2), t + h.
+
+    The disturbance is a function of time alone: the batch kernel tabulates it once for
+    all its runs (:func:`wave_table`), the single run forms it here, with the same
+    operations, so both get the same bits.
+    """
+    hh = 0.5 * h
+    return (disturbance_wave(work, VISCOUS, t), disturbance_wave(work, VISCOUS, t + hh),
+            disturbance_wave(work, VISCOUS, t + h))
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -92,6 +111,12 @@ def rk4_stage(work, stage, acceleration, t, h):
         rk4_stage_input(work, 3, h, t + h)
         return OK
     rk4_combine(work, h / 6.0)
+    return diverged(work)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def diverged(work):
+    """Check x against the BOUNDS row (ArmPlant.check_bounds' rule, NaN caught): a status."""
     n = work.shape[1] // 2
     position, velocity = work[BOUNDS, 0], work[BOUNDS, 1]
     for i in range(n):
@@ -128,14 +153,52 @@ def paper_arm_rk4(work, arm, start, h, substeps, acceleration):
     """
     status = OK
     for i in range(substeps):
-        t = start + i * h
-        rk4_begin(work, t)
-        for stage in range(4):
-            acceleration[0], acceleration[1] = paper_arm_acceleration(
-                arm, work[XS, 0], work[XS, 1], work[XS, 2], work[XS, 3], work[TOTAL, 0],
-                work[TOTAL, 1])
-            status = rk4_stage(work, stage, acceleration, t, h)
+        wave, wave_half, wave_end = stage_waves(work, start + i * h, h)
+        status = paper_arm_rk4_step(work, arm, h, acceleration, wave, wave_half, wave_end)
     return status
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def paper_arm_rk4_step(work, arm, h, acceleration, wave, wave_half, wave_end):
+    """
+    One RK4 step of ``h`` on the paper arm, TAU held, F's sin(w t) of :func:`stage_waves`.
+
+    The stages of :func:`rk4_begin` and :func:`rk4_stage` (plant.rk4's order), with the
+    disturbance's sine given instead of formed.  Returns the step's status.
+    """
+    rk4_stage_input_of(work, 0, 0.0, wave)
+    hh = 0.5 * h
+    for stage in range(4):
+        acceleration[0], acceleration[1] = paper_arm_acceleration(
+            arm, work[XS, 0], work[XS, 1], work[XS, 2], work[XS, 3], work[TOTAL, 0],
+            work[TOTAL, 1])
+        rk4_stage_rate(work, stage, acceleration)
+        if stage < 2:
+            rk4_stage_input_of(work, stage + 1, hh, wave_half)
+        elif stage == 2:
+            rk4_stage_input_of(work, 3, h, wave_end)
+    rk4_combine(work, h / 6.0)
+    return diverged(work)
+
+
+@njit(cache=True, error_model='numpy')
+def wave_table(work, ticks, period_ns, h, substeps, times):
+    """
+    Tabulate F's sine for ``ticks`` ticks of a run on the plant clock (one batch's runs).
+
+    Row k: sin(w times[k]) (the metrics' tau + F), then per substep i the three values of
+    :func:`stage_waves` at t = k period_ns / 1e9 + i h, the start the loops form.
+    """
+    table = np.empty((ticks, 1 + 3 * substeps))
+    time_ns = 0
+    for k in range(ticks):
+        start = time_ns / 1e9
+        table[k, 0] = disturbance_wave(work, VISCOUS, times[k])
+        for i in range(substeps):
+            table[k, 1 + 3 * i], table[k, 2 + 3 * i], table[k, 3 + 3 * i] = stage_waves(
+                work, start + i * h, h)
+        time_ns += period_ns
+    return table
 
 
 def workspace(n_joints, friction):

@@ -86,3 +86,16 @@ def test_the_whole_campaign_block_times_the_campaign_it_says():
     ok = np.array([e['metrics']['rms_error'] for e in entries if e['status'] == 'ok'])
     assert paper['diverged'] == 20 - len(ok)
     assert paper['rms_error_p95'] == pytest.approx(np.percentile(ok, 95, axis=0), rel=1e-12)
+
+
+def test_the_pooled_paper_campaign_and_its_in_process_twin_agree():
+    """The same campaign in 2 pool processes and here: the same p95; the pool's memory kept."""
+    block = campaign_bench.scale_runs(8, 0.3, 0, 10.0, 2, in_process_runs=8)
+    pooled, here = block['paper'], block['paper_in_process']
+    assert (pooled['processes'], here['processes']) == (2, 1)
+    assert pooled['rms_error_p95'] == here['rms_error_p95']
+    assert pooled['diverged'] == here['diverged']
+    assert list(pooled['pool_rss_mb_at_runs']) == list(pooled['rss_mb_at_runs'])
+    assert all(mb > 50 for mb in pooled['pool_rss_mb_at_runs'].values())   # numpy, numba
+    assert pooled['pool_peak_rss_mb'] > 50 and here['pool_peak_rss_mb'] is None
+    assert pooled['children_cpu_s'] > 0.0

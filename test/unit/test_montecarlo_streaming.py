@@ -123,6 +123,29 @@ def test_a_process_pool_returns_every_chunk_in_order_from_other_processes():
     assert all(worker.startswith('local process ') for worker in placement.chunks_per_worker())
 
 
+def _threads(chunk):
+    import numba
+    return [(numba.get_num_threads(), os.environ.get('OPENBLAS_NUM_THREADS')) for _ in chunk]
+
+
+def test_a_pool_process_runs_one_numba_and_one_blas_thread():
+    """N processes are the parallelism: none of them starts a pool of threads of its own."""
+    import numba
+    results = scale_out.map_runs(_threads, range(4), 1, processes=2)
+    assert results == [(1, '1')] * 4
+    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS   # this one untouched
+
+
+def test_paper_arm_campaign_in_two_processes_equals_in_process():
+    """The batch kernel (Numba threads here, one thread a process there): the same results."""
+    distribution = ModelErrorDistribution.from_yaml(montecarlo.default_distribution_path())
+    campaign = montecarlo.make_campaign([montecarlo.config_source(None)], 'cnf_af2', 6, 0.5,
+                                        3, distribution)
+    pooled = montecarlo.run_campaign(campaign, 2, processes=2)
+    here = montecarlo.run_campaign(campaign, 6)
+    assert list(pooled[0]) == list(here[0])
+
+
 @pytest.mark.parametrize('bad', [0, -2, 1.5])
 def test_bad_process_count_is_refused(bad):
     with pytest.raises(Exception, match='--processes'):
