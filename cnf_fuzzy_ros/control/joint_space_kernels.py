@@ -44,19 +44,20 @@ STRUCTURE_PAPER, STRUCTURE_PER_JOINT = 0, 1
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _memberships(value, centers, inv, p):
-    # one input's sets, normalised: softmax of (2 c y - c^2) / s^2 (E7's Gaussian up to
-    # the -y^2 / s^2 every set shares), largest log subtracted so it never underflows
+def _memberships(value, centers, inv, p, first):
+    # one input's sets, normalised, into p[first:first + sets]: softmax of (2 c y - c^2) /
+    # s^2 (E7's Gaussian up to the -y^2 / s^2 every set shares), largest log subtracted so
+    # it never underflows; by offset, not a view (a view costs a reference count per tick)
     top = -np.inf
     for k in range(centers.shape[0]):
-        p[k] = 2.0 * centers[k] * inv * value - centers[k] * centers[k] * inv
-        top = max(top, p[k])
+        p[first + k] = 2.0 * centers[k] * inv * value - centers[k] * centers[k] * inv
+        top = max(top, p[first + k])
     total = 0.0
     for k in range(centers.shape[0]):
-        p[k] = math.exp(p[k] - top)
-        total += p[k]
+        p[first + k] = math.exp(p[first + k] - top)
+        total += p[first + k]
     for k in range(centers.shape[0]):
-        p[k] /= total
+        p[first + k] /= total
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -153,14 +154,13 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
                 for i in range(n):
                     out[xi0 + k * n + i] = out[w0 + k] if folded else out[w0 + k] / total
         else:                                                    # E12: own rules per joint
-            pe = out[w0:w0 + sets]
-            pr = out[w0 + sets:w0 + 2 * sets]
+            pr = w0 + sets
             for i in range(n):
-                _memberships(out[i], centers, inv, pe)
-                _memberships(out[n + i], centers, inv, pr)
+                _memberships(out[i], centers, inv, out, w0)
+                _memberships(out[n + i], centers, inv, out, pr)
                 for j in range(sets):
                     for k in range(sets):
-                        out[xi0 + (j * sets + k) * n + i] = pe[j] * pr[k]
+                        out[xi0 + (j * sets + k) * n + i] = out[w0 + j] * out[pr + k]
         leak = 0.0         # Eq. (10), sign per E4: c = sign dt k1 gamma ||x|| (0: Eq. (9))
         if law == LAW_LEAKAGE:
             norm_x = 0.0
