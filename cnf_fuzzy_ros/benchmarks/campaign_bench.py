@@ -37,6 +37,7 @@ import resource
 import sys
 import time
 
+from cnf_fuzzy_ros.benchmarks import campaign_floor
 from cnf_fuzzy_ros.benchmarks.bench import emit_record, out_problem
 from cnf_fuzzy_ros.campaigns import montecarlo
 from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
@@ -216,6 +217,11 @@ def scale_runs(paper_runs, paper_duration, ur5e_runs, ur5e_duration, processes,
     if in_process_runs:
         block['paper_in_process'] = campaign_run(montecarlo.config_source(None), 'cnf_af2',
                                                  in_process_runs, paper_duration)
+    if paper_runs:
+        floor = campaign_floor.measure(int(round(paper_duration * 1000.0)))
+        floor['wall_s_for_runs'] = campaign_floor.floor_wall_s(floor, paper_runs, processes)
+        floor['cores'] = processes
+        block['paper_floor'] = floor
     if ur5e_runs:
         block['ur5e'] = campaign_run(montecarlo.config_source(None, robot_file(UR5E_URDF)),
                                      'cnf_af2', ur5e_runs, ur5e_duration, processes)

@@ -170,6 +170,15 @@ def _campaign_scale_rows(scale):
     if not scale:
         return []
     rows = []
+    floor = scale.get('paper_floor')
+    if floor and scale.get('paper'):
+        calls = ', '.join(f'{count} {name}' for name, count in
+                          floor['libm_calls_per_tick'].items())
+        per_run = floor['libm_cpu_s_per_run'] + floor['noise_cpu_s_per_run']
+        rows.append((f"floor of the paper-arm campaign: a run's libm calls ({calls} a tick) "
+                     f'and its noise draw, {1e3 * per_run:.2f} ms of CPU a run, for '
+                     f"{scale['paper']['runs']} runs on {floor['cores']} cores", '',
+                     f"{floor['wall_s_for_runs']:.1f} s", ''))
     for arm, label in (('paper', 'paper-arm'), ('paper_in_process', 'paper-arm'),
                        ('ur5e', 'UR5e')):
         block, target = scale.get(arm), scale['targets'][arm.split('_')[0]]

@@ -157,9 +157,9 @@ def run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, cen
     reference tables (t_k, q_d, qdot_d, qddot_d), ``noise`` (noisy runs, ticks, 4) the
     measurement noise added to q, qdot, ``times`` the tick times, ``waves`` (tables,
     ticks, 1 + 3 substeps) the disturbance's sines of plant_kernels.wave_table, and
-    ``period_ns`` the period in integer nanoseconds (the plant's clock).  Writes ``acc`` (runs, 2, :data:`ACC_FIELDS`),
-    ``theta_series`` (runs, ticks) and per run ``status``, ``rows`` (ticks logged),
-    ``time_ns`` and ``logged`` (q, qdot of the last row logged).
+    ``period_ns`` the period in integer nanoseconds (the plant's clock).  Writes ``acc``
+    (runs, 2, :data:`ACC_FIELDS`), ``theta_series`` (runs, ticks) and per run ``status``,
+    ``rows`` (ticks logged), ``time_ns`` and ``logged`` (q, qdot of the last row logged).
     """
     for r in prange(work.shape[0]):
         for j in range(2):

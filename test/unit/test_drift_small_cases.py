@@ -50,7 +50,8 @@ MACHINE_MEASUREMENTS = {
         'machine', 'wall_s', 'cpu_s', 'runs_per_s', 'scaled_wall_s', 'scaled_cpu_s',
         'speedup_wall', 'speedup_cpu', 'met', 'children_cpu_s', 'rss_mb_at_start',
         'rss_mb_at_runs', 'peak_rss_mb', 'pool_rss_mb_at_runs', 'pool_peak_rss_mb',
-        'load_average_start', 'load_average_end'}),
+        'load_average_start', 'load_average_end', 'libm_cpu_s_per_run', 'noise_cpu_s_per_run',
+        'wall_s_for_runs'}),
     'benchmarks': frozenset({
         'machine', 'fast_us_median', 'fast_us_runs', 'numpy_equations_us_median', 'speedup',
         'wall_s_median', 'wall_s_runs', 'cpu_s_median', 'real_time_factor', 'met',
