@@ -17,6 +17,12 @@ model errors and counts the worst run (``--aggregate p95``: the 95th percentile)
 chosen trial is then re-scored on ``--rescore N`` (1000) fresh model errors drawn with
 ``--rescore-seed`` (default seed + 1), and the results, the report and the parameter
 file's header give the fresh figures beside the searched ones.
+A term can name where it is judged: ``nominal:rms_error`` on the nominal plant (one more
+run per trial), ``p95:NAME`` / ``worst:NAME`` over the K whatever ``--aggregate`` says.
+Multi-objective with model errors, every Pareto front point is re-scored on the
+``--rescore`` fresh model errors and its nominal run (campaigns.tuning_front), with any
+``--reference`` parameter file beside it; ``--goal TERM<=BOUND`` names the bounds each
+point is judged on, and the report says which one gives way.
 Writes OUT/results.json, OUT/report.md, OUT/history.png, OUT/pareto.png and the
 parameter file (``--write``, default OUT/tuned.yaml).  Bad input: one line, exit 2,
 before any trial runs.
@@ -29,12 +35,13 @@ import sys
 import time
 
 from cnf_fuzzy_ros.campaigns import study_storage, tuning, tuning_problem, tuning_results
-from cnf_fuzzy_ros.campaigns import tuning_rescore, tuning_selection
+from cnf_fuzzy_ros.campaigns import tuning_front, tuning_rescore, tuning_selection
 from cnf_fuzzy_ros.campaigns.search_space import SearchSpace
 from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.params.parameter_files import read_parameter_file, shipped_file
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
+from cnf_fuzzy_ros.params.schema import defaults
 from cnf_fuzzy_ros.report import tuning_report
 from cnf_fuzzy_ros.report.interactive_campaigns import study_page, write_page
 from cnf_fuzzy_ros.report.outputs import output_problems
@@ -59,7 +66,8 @@ def parse_args(argv):
                         help='simulated time per run [s] (default simulation.duration, 20)')
     parser.add_argument('--objectives', default='rms_error',
                         help='comma-separated terms: ' + ', '.join(tuning_problem.METRICS)
-                        + ', each the worst joint or NAME[i] (default rms_error)')
+                        + ', each the worst joint or NAME[i], optionally after nominal:, '
+                        'worst: or p95: (where it is judged; default rms_error)')
     parser.add_argument('--weights', help='comma-separated weights: minimise the weighted '
                         'sum of the objectives (single objective)')
     parser.add_argument('--constraint', action='append', default=[], metavar='TERM<=BOUND',
@@ -77,6 +85,15 @@ def parse_args(argv):
     parser.add_argument('--rescore-seed', type=int, metavar='S',
                         help='seed of the fresh model errors (default --seed + 1; never '
                         '--seed)')
+    parser.add_argument('--goal', action='append', default=[], metavar='TERM<=BOUND',
+                        help='multi-objective: a bound each re-scored Pareto front point is '
+                        'judged on (repeatable; the report says which gives way)')
+    parser.add_argument('--reference', action='append', default=[], metavar='FILE',
+                        help='multi-objective: a parameter file (on top of --config) '
+                        're-scored and judged beside the front (repeatable)')
+    parser.add_argument('--enqueue', action='append', default=[], metavar='FILE',
+                        help="start with the point of this parameter file (on top of "
+                        "--config; its values of the space's parameters; repeatable)")
     parser.add_argument('--trials', type=int, help='trials to run in this session')
     parser.add_argument('--timeout', type=float, metavar='S',
                         help='start no batch that would end after S seconds')
@@ -173,15 +190,21 @@ def build_setup(args):
         except ImportError:
             raise ConfigError(['--sampler cmaes: the cmaes package is not installed '
                                "(pip install cmaes, or the 'campaigns' extra)"]) from None
-    for term, where in [(t, '--objectives') for t in objectives] + \
-            [(c.term, '--constraint') for c in constraints]:
+    goals = tuple(tuning_problem.Constraint.parse(g, '--goal') for g in args.goal)
+    judged = [(t, '--objectives') for t in objectives] + \
+        [(c.term, '--constraint') for c in constraints] + [(g.term, '--goal') for g in goals]
+    for term, where in judged:
+        if term.where in tuning_problem.AGGREGATES and args.model_errors is None:
+            raise ConfigError([f'{where} {term.label}: a {term.where}: term is judged over '
+                               'sampled model errors (rule: give --model-errors K and '
+                               '--distribution FILE)'])
+    for term, where in judged:
         if term.joint is not None and term.joint >= cfg.n_joints:
             raise ConfigError([f'{where} {term.label}: joint index must be < {cfg.n_joints} '
                                f'(the arm has {cfg.n_joints} joints)'])
     duration = args.duration if args.duration is not None else cfg['simulation.duration']
     window = cfg['metrics.error_window_start']
-    for term, where in [(t, '--objectives') for t in objectives] + \
-            [(c.term, '--constraint') for c in constraints]:
+    for term, where in judged:
         if term.metric == 'max_abs_error_after_5s' and not duration > window:
             raise ConfigError([f'{where} {term.label}: needs runs longer than '
                                f'metrics.error_window_start ({window:g} s; the duration is '
@@ -205,6 +228,43 @@ def build_setup(args):
     return setup
 
 
+def front_options(args, setup):
+    """
+    Check ``--goal`` and ``--reference``; return (goals, [(label, Config)]).
+
+    Both belong to the re-scored Pareto front, so they need a multi-objective study
+    over model errors with ``--rescore N > 0`` (ConfigError otherwise).
+    """
+    goals = tuple(tuning_problem.Constraint.parse(g, '--goal') for g in args.goal)
+    if (goals or args.reference) and not (setup.multi_objective and setup.model_errors
+                                          and args.rescore):
+        option = '--goal' if goals else '--reference'
+        raise ConfigError([f'{option}: judged on the re-scored Pareto front (rule: several '
+                           '--objectives without --weights, --model-errors K and --rescore '
+                           'N > 0)'])
+    return goals, [(path, file_config(setup, path, '--reference')[0])
+                   for path in args.reference]
+
+
+def file_config(setup, path, where):
+    """
+    Return (Config, values) of a parameter file on top of the base and the schema
+    defaults (ConfigError naming ``where``).
+    """
+    values = {**defaults(), **setup.base_values, **read_parameter_file(path, node='sim')}
+    values.setdefault('control.controller', setup.controller)
+    try:
+        return make_config(values), values
+    except ConfigError as error:
+        raise ConfigError([f'{where} {path}: {error}']) from None
+
+
+def enqueued(args, setup):
+    """Return the Optuna parameters of each ``--enqueue`` file (SearchSpace.point_of)."""
+    return [setup.space.point_of(file_config(setup, path, '--enqueue')[1], setup.n_joints,
+                                 f'--enqueue {path}') for path in args.enqueue]
+
+
 def _storage_label(url):
     if not study_storage.is_url(url):
         return url                      # a journal file
@@ -224,6 +284,8 @@ def _evaluator():
 def prepare(args):
     """Check the options, the output paths and the storage; return what run() needs."""
     setup = build_setup(args)
+    front_options(args, setup)
+    enqueued(args, setup)
     problems = output_problems(None, args.out)
     write = args.write or os.path.join(args.out, 'tuned.yaml')
     problems += output_problems(write, None)
@@ -258,6 +320,28 @@ def _rescored(args, setup, best):
         args.distribution), args.rescore, seed)
 
 
+def _front(args, setup, study):
+    """Re-score the Pareto front (campaigns.tuning_front) when the options ask for it."""
+    if not (setup.multi_objective and setup.model_errors and args.rescore):
+        return None
+    from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+    goals, references = front_options(args, setup)
+    trials = tuning_front.front_trials(setup, study)
+    seed = tuning_rescore.fresh_seed(args.seed, args.rescore_seed)
+    print(f'{PROG}: re-scoring the {len(trials)} Pareto front points and '
+          f'{len(references)} references on {args.rescore} fresh model errors (seed {seed})',
+          file=sys.stderr, flush=True)
+
+    def progress(done, total):
+        print(f'{PROG}: front re-score {done}/{total} points', file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    front = tuning_front.rescore_front(
+        setup, trials, ModelErrorDistribution.from_yaml(args.distribution), args.rescore,
+        seed, goals, references, progress)
+    front['wall_time_s'] = round(time.perf_counter() - start, 1)
+    return front
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
@@ -269,7 +353,8 @@ def main(argv=None):
     trials = args.trials if args.trials is not None or args.timeout is not None else 100
     command = f'{PROG} {shlex.join(argv)}'
     start = time.perf_counter()
-    done = tuning.run_study(setup, study, trials, args.timeout, progress_line)
+    done = tuning.run_study(setup, study, trials, args.timeout, progress_line,
+                            enqueued(args, setup))
     wall = time.perf_counter() - start
     label = _storage_label(url)
     best = tuning_selection.best_trial(setup, study)
@@ -281,6 +366,9 @@ def main(argv=None):
         'session': {'trials': done, 'wall_time_s': round(wall, 1), 'evaluator': _evaluator()}})
     if rescored is not None:
         document['rescore'] = rescored
+    front = _front(args, setup, study)
+    if front is not None:
+        document['front'] = front
     with open(os.path.join(args.out, 'results.json'), 'w', encoding='utf-8') as stream:
         stream.write(tuning_results.dump_results(document))
     tuning_report.write_report(document, args.out)

@@ -230,6 +230,47 @@ class SearchSpace:
         """Return the space as its YAML document (for the results JSON)."""
         return {'parameters': {d.name: d.as_dict() for d in self.dimensions}}
 
+    def point_of(self, values, n_joints, where='--enqueue'):
+        """
+        Return the Optuna parameters of the point that ``values`` hold (the inverse of
+        :meth:`suggest`); ConfigError naming ``where`` for a value off the space.
+
+        ``values``: schema name -> value as a parameter file gives it (every dimension's
+        name present).  One value for both joints (no ``per_joint``) must be one number,
+        or a list of equal entries.
+        """
+        params = {}
+        for dim in self.dimensions:
+            value, keys = values[dim.name], dim.keys(n_joints)
+            if len(keys) == 1 and isinstance(value, (list, tuple)):
+                one = _one_number(value)
+                if one is None:
+                    raise ConfigError([f'{where}: {dim.name} = {list(value)}: the space has '
+                                       'one value for it (rule: equal entries, or q times '
+                                       'the identity)'])
+                value = one
+            entries = list(value) if len(keys) > 1 else [value]
+            for key, entry in zip(keys, entries):
+                inside = entry in dim.choices if dim.choices is not None else \
+                    dim.low <= entry <= dim.high
+                if not inside:
+                    raise ConfigError([f'{where}: {key} = {entry!r} is off the search space '
+                                       f'({dim.describe()})'])
+                params[key] = entry
+        return params
+
+
+def _one_number(value):
+    """Return q of a list of equal entries or of a flattened q * identity, else None."""
+    if len(set(value)) == 1:
+        return value[0]
+    size = math.isqrt(len(value))
+    if size * size != len(value):
+        return None
+    diagonal = {value[i * size + i] for i in range(size)}
+    off = [value[i * size + j] for i in range(size) for j in range(size) if i != j]
+    return diagonal.pop() if len(diagonal) == 1 and not any(off) else None
+
 
 def _suggest_one(trial, dim, key):
     if dim.choices is not None:

@@ -7,7 +7,9 @@ simulated together with the other trials of its batch (:func:`evaluate_configs`)
 scored by terms taken from the run metrics (evaluation.metrics): ``rms_error``,
 ``torque_total_variation``, ``torque_limit_fraction`` and ``max_abs_error_after_5s``,
 each the worst joint (``NAME``) or one joint (``NAME[i]``, 0-based), and over the model
-errors the worst run or the 95th percentile.
+errors the worst run or the 95th percentile; a term can name where it is judged
+(``nominal:NAME``: one more run per trial, the nominal plant; ``p95:NAME``,
+``worst:NAME``: over the K whatever ``aggregate`` says; campaigns/tuning_problem.py).
 
 * single objective: one term, or a weighted sum of terms (``weights``), minimised by
   TPE; constraints ``TERM<=BOUND`` go to Optuna's ``constraints_func`` (a trial is
@@ -79,6 +81,22 @@ def evaluate_configs(configs, duration, model_errors=None):
     return [entries[i * k:(i + 1) * k] for i in range(len(configs))]
 
 
+def evaluate_trials(setup, configs, model_errors=None):
+    """
+    Simulate the runs of each config's trial; return ``[(runs, nominal entry)]``.
+
+    ``runs``: one entry per model error (``model_errors``, default the setup's K; the
+    one nominal run without them).  With a ``nominal:`` term (setup.nominal_run) the
+    nominal plant (no model error, no noise) runs too, in the same batch; else the
+    nominal entry is None.
+    """
+    errors = setup.model_errors if model_errors is None else list(model_errors)
+    if not (errors and setup.nominal_run):
+        return [(runs, None) for runs in evaluate_configs(configs, setup.duration, errors)]
+    grouped = evaluate_configs(configs, setup.duration, [*errors, None])
+    return [(runs[:-1], runs[-1]) for runs in grouped]
+
+
 def _sampler(setup, n_existing):
     import optuna
     # a resumed study must not replay the first session's random draws: the seed moves
@@ -142,7 +160,7 @@ def trial_config(setup, overrides):
     return make_config(values)
 
 
-def run_study(setup, study, trials=None, timeout=None, progress=None):
+def run_study(setup, study, trials=None, timeout=None, progress=None, enqueue=()):
     """
     Ask, evaluate and tell batches of trials until ``trials`` ran or ``timeout`` passed.
 
@@ -156,9 +174,13 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
     the file, which took most of a session's time, far more than the simulations; a
     crash loses at most the batch in flight, and the same command still resumes.
     Workers sharing one storage see each other's trials from their next session on.
+    ``enqueue``: Optuna parameter dicts (SearchSpace.point_of) asked first, each once
+    in the study (``skip_if_exists``: a resumed session does not repeat them).
     """
     import optuna
     stored, study = study, _in_memory_copy(study)
+    for params in enqueue:
+        study.enqueue_trial(params, skip_if_exists=True)
     stored_generations = set()
     start = time.perf_counter()
     done, last_batch = 0, 0.0
@@ -180,10 +202,9 @@ def run_study(setup, study, trials=None, timeout=None, progress=None):
                 failed.append(trial)
         for trial in failed:
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
-        grouped = evaluate_configs(configs, setup.duration, setup.model_errors) \
-            if configs else []
-        for trial, runs in zip(asked, grouped):
-            values, constraints, summary = score(setup, runs)
+        grouped = evaluate_trials(setup, configs) if configs else []
+        for trial, (runs, nominal) in zip(asked, grouped):
+            values, constraints, summary = score(setup, runs, nominal)
             trial.set_user_attr('constraints', constraints)
             for key, value in summary.items():
                 trial.set_user_attr(key, value)

@@ -16,7 +16,7 @@ plant of the other), and reports both:
 """
 
 from cnf_fuzzy_ros.campaigns.montecarlo import METRICS as CAMPAIGN_METRICS, percentiles
-from cnf_fuzzy_ros.campaigns.tuning import evaluate_configs, trial_config
+from cnf_fuzzy_ros.campaigns.tuning import evaluate_trials, trial_config
 from cnf_fuzzy_ros.campaigns.tuning_problem import score
 from cnf_fuzzy_ros.campaigns.tuning_selection import best_overrides, margins
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
@@ -60,8 +60,8 @@ def rescore(setup, trial, distribution, runs, seed):
     """
     errors = distribution.sample(seed, runs, n_joints=setup.n_joints)
     cfg = trial_config(setup, best_overrides(setup, trial))
-    entries = evaluate_configs([cfg], setup.duration, errors)[0]
-    values, constraints, summary = score(setup, entries)
+    entries, nominal = evaluate_trials(setup, [cfg], errors)[0]
+    values, constraints, summary = score(setup, entries, nominal)
     ok = [entry['metrics'] for entry in entries if entry['status'] == 'ok']
     fresh = {'runs': runs, 'seed': seed, 'aggregate': setup.aggregate, 'values': values,
              'metrics': summary['metrics'], 'diverged_runs': summary['diverged_runs'],
