@@ -92,7 +92,7 @@ def parse_args(argv):
                         help='multi-objective: a parameter file (on top of --config) '
                         're-scored and judged beside the front (repeatable)')
     parser.add_argument('--enqueue', action='append', default=[], metavar='FILE',
-                        help="start with the point of this parameter file (on top of "
+                        help='start with the point of this parameter file (on top of '
                         "--config; its values of the space's parameters; repeatable)")
     parser.add_argument('--trials', type=int, help='trials to run in this session')
     parser.add_argument('--timeout', type=float, metavar='S',
@@ -248,8 +248,9 @@ def front_options(args, setup):
 
 def file_config(setup, path, where):
     """
-    Return (Config, values) of a parameter file on top of the base and the schema
-    defaults (ConfigError naming ``where``).
+    Return (Config, values) of a parameter file on top of the base and the defaults.
+
+    The schema defaults fill what neither gives; ConfigError naming ``where``.
     """
     values = {**defaults(), **setup.base_values, **read_parameter_file(path, node='sim')}
     values.setdefault('control.controller', setup.controller)

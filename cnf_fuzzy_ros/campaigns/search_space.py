@@ -232,12 +232,12 @@ class SearchSpace:
 
     def point_of(self, values, n_joints, where='--enqueue'):
         """
-        Return the Optuna parameters of the point that ``values`` hold (the inverse of
-        :meth:`suggest`); ConfigError naming ``where`` for a value off the space.
+        Return the Optuna parameters of the point that ``values`` hold.
 
-        ``values``: schema name -> value as a parameter file gives it (every dimension's
-        name present).  One value for both joints (no ``per_joint``) must be one number,
-        or a list of equal entries.
+        The inverse of :meth:`suggest`; ConfigError naming ``where`` for a value off the
+        space.  ``values``: schema name -> value as a parameter file gives it (every
+        dimension's name present).  One value for both joints (no ``per_joint``) must be
+        one number, a list of equal entries, or q times the identity (``lyapunov_q``).
         """
         params = {}
         for dim in self.dimensions:

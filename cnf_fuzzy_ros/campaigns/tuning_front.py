@@ -185,7 +185,7 @@ def verdict(points, goal_labels, objective_labels, runs):
         rest = [g for g in goal_labels if g not in never]
         together = [p for p in points if all(p['goals'][g]['met'] for g in rest)]
         if rest:
-            text += (f" {len(together)} of the {len(points)} front points meet every other "
+            text += (f' {len(together)} of the {len(points)} front points meet every other '
                      'goal together.')
         return text
     closest = min(points, key=lambda p: (len(missed(p)), p['trial']))

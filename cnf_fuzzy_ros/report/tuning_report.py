@@ -97,6 +97,7 @@ def draw_pareto(document, path):
         if front:
             ax.plot(*zip(*[point(r) for r in front]), color='tab:orange', marker='s',
                     markersize=4, label='Pareto front')
+    _draw_front(ax, document.get('front'), names)
     best = document['best']
     if best is not None:
         record = next(r for r in history_records(document) if r['number'] == best['trial'])
@@ -114,10 +115,30 @@ def draw_pareto(document, path):
     ax.set_ylabel(f'{names[1]} (worst joint)' if '[' not in names[1] else names[1])
     ax.grid(True, alpha=0.3, which='both')
     ax.legend(fontsize=8)
-    ax.set_title('Trade-off of the trials (dashed: constraint bounds)')
+    ax.set_title('Trade-off of the trials (dashed: constraint bounds'
+                 + (', dash-dotted: goals)' if document.get('front') else ')'))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     pyplot.close(fig)
+
+
+def _draw_front(ax, front, names):
+    """Draw the front re-scored on fresh model errors, the references and the goals' bounds."""
+    if not front or front['objective_labels'][:2] != list(names):
+        return
+    points = sorted(p['objectives'][:2] for p in front['points'])
+    if points:
+        ax.plot(*zip(*points), color='tab:green', marker='D', markersize=4, linestyle=':',
+                label=f"front re-scored ({front['runs']} fresh model errors)")
+    for reference in front['references']:
+        ax.scatter(*reference['objectives'][:2], s=90, marker='P', color='tab:purple',
+                   zorder=5, label=f"{reference['reference']} (re-scored)")
+    for goal in front['goals']:
+        if goal['term'] == names[0]:
+            ax.axvline(goal['bound'], color='tab:green', linestyle='-.', linewidth=0.8)
+        if goal['term'] == names[1]:
+            ax.axhline(goal['bound'], color='tab:green', linestyle='-.', linewidth=0.8,
+                       label=f"goal {goal['term']} <= {goal['bound']:g}")
 
 
 def report_markdown(document):
@@ -154,8 +175,46 @@ def report_markdown(document):
         lines += [f'| {k} | {cell(v)} |' for k, v in (best['metrics'] or {}).items()]
         lines += _margin_lines(document)
         lines += _rescore_lines(document.get('rescore'))
+    lines += front_lines(document.get('front'))
     lines += ['', '![optimisation history](history.png)', '', '![trade-off](pareto.png)', '']
     return '\n'.join(lines)
+
+
+#: The columns of the re-scored front's table: (heading, where, metric).
+FRONT_COLUMNS = (
+    ('nominal RMS e [rad]', 'nominal', 'rms_error'),
+    ('nominal max|e| t>5s [rad]', 'nominal', 'max_abs_error_after_5s'),
+    ('nominal TV [N*m]', 'nominal', 'torque_total_variation'),
+    ('nominal at limit after start', 'nominal', 'torque_limit_fraction_after_start'),
+    ('p95 RMS e [rad]', 'p95', 'rms_error'),
+    ('p95 max|e| t>5s [rad]', 'p95', 'max_abs_error_after_5s'),
+    ('p95 TV [N*m]', 'p95', 'torque_total_variation'),
+)
+
+
+def front_lines(front):
+    """Return the re-scored Pareto front: one row per point, its goals and the verdict."""
+    if not front:
+        return []
+    lines = ['', '## The Pareto front re-scored', '',
+             f"Every point of the front ({len(front['points'])}, objectives "
+             f"{', '.join(front['objective_labels'])}, searched on {front['searched_runs']} "
+             f"model errors) run again on the nominal plant and on {front['runs']} fresh "
+             f"model errors (seed {front['seed']}, none of them searched); p95 per joint "
+             'over the fresh runs (a diverged run counts as 1e6).', '',
+             'Goals: ' + ', '.join(f"`{g['term']}<={g['bound']:g}`" for g in front['goals'])
+             + ', and no diverged run.', '', f"**Verdict**: {front['verdict']}", '',
+             '| point | ' + ' | '.join(h for h, _, _ in FRONT_COLUMNS)
+             + ' | diverged | goals missed |',
+             '|---|' + '---|' * (len(FRONT_COLUMNS) + 2)]
+    rows = [(f"trial {p['trial']}", p) for p in front['points']] + \
+        [(f"`{r['reference']}`", r) for r in front['references']]
+    for name, point in rows:
+        missed = [g for g, judged in point['goals'].items() if not judged['met']]
+        lines.append(f'| {name} | ' + ' | '.join(cell(point[where][metric])
+                                                 for _, where, metric in FRONT_COLUMNS)
+                     + f" | {point['diverged_runs']} | {', '.join(missed) or 'none'} |")
+    return lines
 
 
 def _rescore_lines(rescored):
