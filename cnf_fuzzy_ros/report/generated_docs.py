@@ -29,7 +29,8 @@ from cnf_fuzzy_ros.report.result_tables import offline_metrics, set_point_design
 from cnf_fuzzy_ros.report.result_tables import step_study_guarantee, step_study_runs
 from cnf_fuzzy_ros.report.result_tables import STEP_STUDY_JSON, step_study_verdicts
 from cnf_fuzzy_ros.report.result_tables import summary_table, torque_bound_table
-from cnf_fuzzy_ros.report.result_tables import TORQUE_BOUND_JSON, tuning_table
+from cnf_fuzzy_ros.report.result_tables import TORQUE_BOUND_JSON, tuning_front_table
+from cnf_fuzzy_ros.report.result_tables import tuning_table
 from cnf_fuzzy_ros.safety.lifecycle_outputs import table_markdown
 
 COMMAND = 'python -m cnf_fuzzy_ros.apps.regenerate_docs'
@@ -75,6 +76,9 @@ DOC_BLOCKS = {
         'torque_bound': torque_bound_table,
         'tuning_ur5e': tuning_table('docs/tuning_ur5e/results.json',
                                     'docs/offline_ur5e/metrics.json', 'any-arm defaults'),
+    },
+    'docs/tuning.md': {
+        'tuning_front': tuning_front_table('docs/tuning_front/results.json'),
     },
     'docs/results_montecarlo.md': {
         'montecarlo_paper': montecarlo_table('docs/montecarlo/montecarlo.json'),

@@ -43,13 +43,15 @@ def offline_report_args(out_dir, arguments):
     return [*arguments, '--controller', 'all', '--out', out_dir, '--no-html']
 
 
-def stamp(path, command):
+def stamp(path, command, dump=None):
     """
     Add to the JSON record ``path`` what made it: ``provenance`` {command, commit, machine}.
 
     The commit and the machine (platform, processor, CPUs, Python, date) are those of this
     run (evaluation.provenance.machine_block); drift tests ignore the block
-    (result_tolerance.MACHINE_KEYS): it describes the run, not the result.
+    (result_tolerance.MACHINE_KEYS): it describes the run, not the result.  ``dump``
+    (document -> text), when given, writes the record in its own layout (e.g. a tuner's
+    results, one line per trial: campaigns.tuning_results.dump_results).
     """
     from cnf_fuzzy_ros.evaluation.provenance import git_commit, machine_block
     with open(path, encoding='utf-8') as stream:
@@ -57,6 +59,9 @@ def stamp(path, command):
     document['provenance'] = {'command': command, 'commit': git_commit(),
                               'machine': machine_block()}
     with open(path, 'w', encoding='utf-8') as stream:
+        if dump is not None:
+            stream.write(dump(document))
+            return
         json.dump(document, stream, indent=2, allow_nan=False)
         stream.write('\n')
 
@@ -74,7 +79,8 @@ def regenerate_offline(root, run):
 
 
 #: The committed cnf_fuzzy_tune results (their commands are in results.json).
-TUNING_REPORTS = ('docs/tuning', 'docs/tuning_ur5e', 'docs/tuning_torque_limit')
+TUNING_REPORTS = ('docs/tuning', 'docs/tuning_ur5e', 'docs/tuning_torque_limit',
+                  'docs/tuning_front')
 
 
 def regenerate_tuning_reports(root):

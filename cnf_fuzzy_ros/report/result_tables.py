@@ -12,6 +12,7 @@ import os
 from cnf_fuzzy_ros.evaluation.claims import claims_markdown
 from cnf_fuzzy_ros.report.markdown import cell
 from cnf_fuzzy_ros.report.outputs import metrics_markdown
+from cnf_fuzzy_ros.report.tuning_report import front_lines
 
 
 def load_json(root, path):
@@ -172,6 +173,51 @@ def tuning_table(results_path, reference_path, reference_label, targets=None):
                 '\n\n')
         return head + '\n'.join(lines) + '\n'
     return render
+
+
+def tuning_front_table(results_path):
+    """
+    Render a multi-objective cnf_fuzzy_tune result's re-scored Pareto front.
+
+    The study's size and command, then report.tuning_report.front_lines: the goals, the
+    verdict (computed by campaigns.tuning_front when the command ran) and one row per
+    front point and reference, nominal and fresh p95.
+    """
+    def render(root):
+        document = load_json(root, results_path)
+        study, session, front = document['study'], document['session'], document['front']
+        head = (f"Study `{study['name']}`: {study['trials']} trials ({study['feasible']} "
+                f"within every constraint), the last session {session['trials']} trials in "
+                f"{session['wall_time_s']:.0f} s, the front re-scored in "
+                f"{front['wall_time_s']:.0f} s. Produced by `{document['command']}`.")
+        return head + '\n' + '\n'.join(front_lines(front)[2:] + ['', searched_extremes(
+            document)]) + '\n'
+    return render
+
+
+def searched_extremes(document):
+    """
+    Return a sentence: each objective's smallest value over every completed trial.
+
+    Feasible or not, on the searched sample (the results JSON's history, 6 significant
+    digits): how far the search itself got on each objective, the constraints aside.
+    """
+    labels = document['setup']['objectives']
+    rows = [dict(zip(document['history']['columns'], row))
+            for row in document['history']['rows']]
+    done = [r for r in rows if r['state'] == 'COMPLETE' and r['values'] is not None]
+    if not done:
+        return 'No trial completed.'
+    parts = []
+    for i, label in enumerate(labels):
+        best = min(done, key=lambda r: (r['values'][i], r['number']))
+        others = ', '.join(f'{other} {best["values"][k]:.4g}'
+                           for k, other in enumerate(labels) if k != i)
+        parts.append(f"the smallest {label} is {best['values'][i]:.4g} (trial "
+                     f"{best['number']}, {'feasible' if best['feasible'] else 'infeasible'}"
+                     + (f', {others}' if others else '') + ')')
+    return (f'Over all {len(done)} completed trials of the study, feasible or not, on the '
+            f"searched sample: {'; '.join(parts)}.")
 
 
 def fault_table(root):

@@ -139,6 +139,15 @@ SMALL_CASES = {
                      {'--trials': '12', '--batch': '4', '--startup-trials': '4'}),
         'tune', why='the same command, 12 trials (4 random, then two CMA-ES '
         'generations of 4)'),
+    'tuning_front': SmallCase(
+        'docs/tuning_front/results.json', 'docs/tuning_front/small_case.json',
+        'cnf_fuzzy_tune',
+        _tuning_args('docs/tuning_front/results.json',
+                     {'--trials': '8', '--batch': '4', '--population': '4',
+                      '--rescore': '10'}),
+        'tune', why='the same command, 8 trials (NSGA-II, population 4) instead of a '
+        '540 s session, the front and the reference re-scored on 10 fresh model errors '
+        'instead of 200'),
     'montecarlo_paper': SmallCase(
         'docs/montecarlo/montecarlo.json', 'docs/montecarlo/small_case.json',
         'cnf_fuzzy_montecarlo',
