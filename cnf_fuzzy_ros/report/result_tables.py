@@ -175,6 +175,10 @@ def tuning_table(results_path, reference_path, reference_label, targets=None):
     return render
 
 
+#: Front points shown in the docs block (report.md shows every one).
+FRONT_SHOWN = 12
+
+
 def tuning_front_table(results_path):
     """
     Render a multi-objective cnf_fuzzy_tune result's re-scored Pareto front.
@@ -190,7 +194,8 @@ def tuning_front_table(results_path):
                 f"within every constraint), the last session {session['trials']} trials in "
                 f"{session['wall_time_s']:.0f} s, the front re-scored in "
                 f"{front['wall_time_s']:.0f} s. Produced by `{document['command']}`.")
-        return head + '\n' + '\n'.join(front_lines(front)[2:] + ['', searched_extremes(
+        return head + '\n' + '\n'.join(front_lines(front, FRONT_SHOWN)[2:] + [
+            '', searched_extremes(
             document)]) + '\n'
     return render
 

@@ -192,10 +192,19 @@ FRONT_COLUMNS = (
 )
 
 
-def front_lines(front):
-    """Return the re-scored Pareto front: one row per point, its goals and the verdict."""
+def front_lines(front, shown=None):
+    """
+    Return the re-scored Pareto front: one row per point, its goals and the verdict.
+
+    ``shown``: at most this many front points, evenly spaced along the front (its two
+    ends included), the rest counted in a line; None shows every point.
+    """
     if not front:
         return []
+    points = front['points']
+    if shown is not None and len(points) > shown:
+        picks = sorted({round(i * (len(points) - 1) / (shown - 1)) for i in range(shown)})
+        points = [points[i] for i in picks]
     lines = ['', '## The Pareto front re-scored', '',
              f"Every point of the front ({len(front['points'])}, objectives "
              f"{', '.join(front['objective_labels'])}, searched on {front['searched_runs']} "
@@ -207,13 +216,16 @@ def front_lines(front):
              '| point | ' + ' | '.join(h for h, _, _ in FRONT_COLUMNS)
              + ' | diverged | goals missed |',
              '|---|' + '---|' * (len(FRONT_COLUMNS) + 2)]
-    rows = [(f"trial {p['trial']}", p) for p in front['points']] + \
+    rows = [(f"trial {p['trial']}", p) for p in points] + \
         [(f"`{r['reference']}`", r) for r in front['references']]
     for name, point in rows:
         missed = [g for g, judged in point['goals'].items() if not judged['met']]
         lines.append(f'| {name} | ' + ' | '.join(cell(point[where][metric])
                                                  for _, where, metric in FRONT_COLUMNS)
                      + f" | {point['diverged_runs']} | {', '.join(missed) or 'none'} |")
+    if len(points) < len(front['points']):
+        lines += ['', f"{len(points)} of the {len(front['points'])} front points shown, evenly "
+                  'spaced along the front (every point: the report of the results).']
     return lines
 
 
