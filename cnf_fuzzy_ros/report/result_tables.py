@@ -194,9 +194,8 @@ def tuning_front_table(results_path):
                 f"within every constraint), the last session {session['trials']} trials in "
                 f"{session['wall_time_s']:.0f} s, the front re-scored in "
                 f"{front['wall_time_s']:.0f} s. Produced by `{document['command']}`.")
-        return head + '\n' + '\n'.join(front_lines(front, FRONT_SHOWN)[2:] + [
-            '', searched_extremes(
-            document)]) + '\n'
+        lines = front_lines(front, FRONT_SHOWN)[2:] + ['', searched_extremes(document)]
+        return head + '\n' + '\n'.join(lines) + '\n'
     return render
 
 
