@@ -175,7 +175,8 @@ COMMITTED = [('docs/tuning', 'config/tuned.yaml'), ('docs/tuning_ur5e', 'config/
              ('docs/tuning_torque_limit/cmaes_seed1',
               'docs/tuning_torque_limit/cmaes_seed1/tuned.yaml'),
              ('docs/tuning_torque_limit/cmaes_summed_penalty',
-              'docs/tuning_torque_limit/cmaes_summed_penalty/tuned.yaml')]
+              'docs/tuning_torque_limit/cmaes_summed_penalty/tuned.yaml'),
+             ('docs/tuning_front', 'docs/tuning_front/tuned.yaml')]
 
 
 def _committed(out_dir):

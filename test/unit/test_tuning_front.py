@@ -239,3 +239,24 @@ def test_the_verdict_is_computed_from_the_numbers():
     apart = [_point(1, 0.1, a=0.5, b=3.0), _point(2, 0.2, a=3.0, b=0.5)]
     text = tuning_front.verdict(apart, labels, ['x'], 7)
     assert 'never all together' in text and 'trial 1, misses b' in text
+
+
+def test_the_committed_front_verdict_is_the_one_its_numbers_give():
+    """docs/tuning_front: the verdict recomputed from the stored points, and its claim."""
+    with open(os.path.join(ROOT, 'docs', 'tuning_front', 'results.json'),
+              encoding='utf-8') as stream:
+        front = json.load(stream)['front']
+    labels = [f"{g['term']}<={g['bound']:g}" for g in front['goals']]
+    labels.append(tuning_front.NO_DIVERGENCE)
+    text = ' '.join([tuning_front.verdict(front['points'], labels, front['objective_labels'],
+                                          front['runs']),
+                     *(tuning_front.reference_sentence(r, labels, front['objective_labels'])
+                       for r in front['references'])])
+    assert text == front['verdict']
+    # the claim, from the per-joint p95 rather than the goal records: the p95 of the
+    # worst joint's TV is at least every joint's own p95 (percentiles are monotone), so
+    # a per-joint p95 above the bound means the point misses the goal
+    tv = [max(p['p95']['torque_total_variation']) for p in front['points']]
+    assert min(tv) > 1200 and 'p95:torque_total_variation<=1200' in text
+    assert all(p['goals']['p95:torque_total_variation<=1200']['value'] >= max(
+        p['p95']['torque_total_variation']) - 1e-9 for p in front['points'])
