@@ -283,21 +283,26 @@ def _map_on_cluster(client, function, chunks, take, placement):
 ONE_THREAD = ('NUMBA_NUM_THREADS', 'OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS')
 
 
-def _one_thread_per_process():
+def one_thread_per_process():
     """
     Pool initializer: this process runs one thread of Numba and of BLAS.
 
     N processes are the N cores' parallelism: a process's own Numba threads would
     oversubscribe them and, worse, share the reference counts of the batch kernel's
-    arrays between threads (atomic updates on one cache line every tick).  Set before
-    numpy and numba are imported (the pool's processes are spawned; this module imports
-    neither), with numba.set_num_threads as the fallback.
+    arrays between threads (atomic updates on one cache line every tick).  The variables
+    are set before numpy and numba are imported (the pool's processes are spawned; this
+    module imports neither).  A spawned process may have imported numba already, with
+    the parent's main module: its NUMBA_NUM_THREADS is then left as numba read it (numba
+    refuses a new value once its threads run, when it reloads its configuration to
+    compile) and numba.set_num_threads(1) takes its place.
     """
     import sys
+    numba = sys.modules.get('numba')
     for name in ONE_THREAD:
-        os.environ[name] = '1'
-    if 'numba' in sys.modules:
-        sys.modules['numba'].set_num_threads(1)
+        if name != 'NUMBA_NUM_THREADS' or numba is None:
+            os.environ[name] = '1'
+    if numba is not None:
+        numba.set_num_threads(1)
 
 
 def _run_in_pool(function, chunk):
@@ -311,7 +316,7 @@ def _map_on_pool(function, chunks, processes, take):
     import multiprocessing
     pending = {}
     with cf.ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context('spawn'),
-                                initializer=_one_thread_per_process) as pool:
+                                initializer=one_thread_per_process) as pool:
         try:
             for first, chunk in chunks:
                 while len(pending) >= 2 * processes:

@@ -136,6 +136,22 @@ def test_a_pool_process_runs_one_numba_and_one_blas_thread():
     assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS   # this one untouched
 
 
+def test_a_pool_process_that_imported_numba_first_still_compiles_on_one_thread():
+    """A spawned process imports the parent's main module first: numba may be loaded."""
+    import subprocess
+    import sys
+    code = ('import numba, numpy\n'
+            'from cnf_fuzzy_ros.campaigns.scale_out import one_thread_per_process\n'
+            'one_thread_per_process()\n'
+            'total = numba.njit(parallel=True)(lambda a: a.sum())(numpy.ones(1000))\n'
+            'print(numba.get_num_threads(), total)\n')
+    env = {k: v for k, v in os.environ.items() if not k.endswith('_NUM_THREADS')}
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split() == ['1', '1000.0']
+
+
 def test_paper_arm_campaign_in_two_processes_equals_in_process():
     """The batch kernel (Numba threads here, one thread a process there): the same results."""
     distribution = ModelErrorDistribution.from_yaml(montecarlo.default_distribution_path())
