@@ -194,9 +194,9 @@ def test_the_printed_sign_expands_by_exactly_e_to_the_c():
     assert measured > 20
 
 
-def test_config_tuned_torque_limit_runs_with_a_factor_in_0_1_where_euler_was_negative():
+def test_the_torque_limit_pick_before_d1_runs_with_a_factor_in_0_1_where_euler_was_negative():
     """Issue 21: dt k1 gamma = 0.898 there; Euler's 1 - c was -0.27 at the first tick."""
-    cfg = load_config(os.path.join(ROOT, 'config', 'tuned_torque_limit.yaml'))
+    cfg = load_config(os.path.join(ROOT, 'test', 'support', 'tuned_torque_limit_before_d1.yaml'))
     dt = cfg.dt
     assert math.isclose(dt * cfg['fuzzy.leakage_k1'] * cfg['fuzzy.gamma'], 0.898, abs_tol=5e-4)
     result = simulate(cfg, duration=0.2)
