@@ -176,9 +176,9 @@ def _campaign_scale_rows(scale):
                           floor['libm_calls_per_tick'].items())
         per_run = floor['libm_cpu_s_per_run'] + floor['noise_cpu_s_per_run']
         rows.append((f"floor of the paper-arm campaign: a run's libm calls ({calls} a tick) "
-                     f'and its noise draw, {1e3 * per_run:.2f} ms of CPU a run, for '
-                     f"{scale['paper']['runs']} runs on {floor['cores']} cores", '',
-                     f"{floor['wall_s_for_runs']:.1f} s", ''))
+                     f"and its noise draw, for {scale['paper']['runs']} runs on "
+                     f"{floor['cores']} cores", '', f"{floor['wall_s_for_runs']:.1f} s",
+                     f'{1e3 * per_run:.2f} ms a run'))
     for arm, label in (('paper', 'paper-arm'), ('paper_in_process', 'paper-arm'),
                        ('ur5e', 'UR5e')):
         block, target = scale.get(arm), scale['targets'][arm.split('_')[0]]
@@ -187,10 +187,14 @@ def _campaign_scale_rows(scale):
         where = ('in this process' if block['processes'] == 1 else
                  f"in {block['processes']} local processes")
         cpu = block['cpu_s'] + block.get('children_cpu_s', 0.0)
+        judged, wall = f"<= {target['wall_s']:g} s for {target['runs']} runs", ''
+        if arm not in scale['targets']:      # the comparison: its time scaled to the target
+            judged = 'compared, in this process'
+            wall = (f" ({block['wall_s'] * target['runs'] / block['runs']:.0f} s scaled to "
+                    f"{target['runs']} runs)")
         rows.append((f"campaign of {block['runs']} {label} runs of {block['duration_s']:g} s "
-                     f"({where}, {block['diverged']} diverged)",
-                     f"<= {target['wall_s']:g} s for {target['runs']} runs",
-                     f"{block['wall_s']:.1f} s", f'{cpu:.1f} s'))
+                     f"({where}, {block['diverged']} diverged)", judged,
+                     f"{block['wall_s']:.1f} s{wall}", f'{cpu:.1f} s'))
         points = ' / '.join(f'{mb:.0f} MB at {runs}' for runs, mb in
                             block['rss_mb_at_runs'].items())
         rows.append((f'{label} campaign ({where}): resident memory as the runs pass (peak)',

@@ -114,12 +114,13 @@ SMALL_CASES = {
         'docs/benchmarks/small_case_campaign_throughput.json',
         'python -m cnf_fuzzy_ros.benchmarks.campaign_bench',
         _fixed_args('--runs', '8', '--duration', '5', '--single-sample', '8',
-                    '--scale-runs', '20', '--scale-duration', '2', '--ur5e-runs', '2',
-                    '--ur5e-duration', '0.5', '--processes', '2', '--out',
-                    f'{OUT}/campaign_throughput.json'),
+                    '--scale-runs', '20', '--scale-duration', '2', '--in-process-runs', '8',
+                    '--ur5e-runs', '2', '--ur5e-duration', '0.5', '--processes', '2',
+                    '--out', f'{OUT}/campaign_throughput.json'),
         'campaign_bench', timing=True,
         why='8 runs of 5 s (two of each controller), every one also singly; whole '
-        'campaigns of 20 paper-arm runs of 2 s and 2 UR5e runs of 0.5 s in 2 processes'),
+        'campaigns of 20 paper-arm runs of 2 s and 2 UR5e runs of 0.5 s in 2 processes, '
+        'and 8 of the paper-arm runs in this process'),
     'tuning': SmallCase(
         'docs/tuning/results.json', 'docs/tuning/small_case.json', 'cnf_fuzzy_tune',
         _tuning_args('docs/tuning/results.json',
