@@ -12,7 +12,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 LEGACY = {
     'docs/tuning/results.json': 'a 15-minute tuner session (cnf_fuzzy_tune), not rerun',
     'docs/tuning_ur5e/results.json': 'a 15-minute tuner session, not rerun',
-    'docs/tuning_torque_limit/results.json': 'a 14-minute tuner session, not rerun',
     'docs/tuning_torque_limit/tpe/results.json': 'an earlier session of that study, kept',
     'docs/tuning_torque_limit/cmaes_seed1/results.json': 'an earlier session, kept',
     'docs/tuning_torque_limit/cmaes_summed_penalty/results.json': 'an earlier session, kept',
