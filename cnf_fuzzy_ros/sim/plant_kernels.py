@@ -102,21 +102,23 @@ def rk4_stage(work, stage, acceleration, t, h):
     divergence check of the new x against the BOUNDS row (ArmPlant.check_bounds' rule,
     which also catches NaN): DIVERGED_POSITION or DIVERGED_VELOCITY.
     """
-    rk4_stage_rate(work, stage, acceleration)
-    hh = 0.5 * h
-    if stage < 2:
-        rk4_stage_input(work, stage + 1, hh, t + hh)
-        return OK
-    if stage == 2:
-        rk4_stage_input(work, 3, h, t + h)
-        return OK
-    rk4_combine(work, h / 6.0)
-    return diverged(work)
+    wave = 0.0
+    if stage < 3:                                      # F at the next stage's time
+        wave = disturbance_wave(work, VISCOUS, t + (0.5 * h if stage < 2 else h))
+    return rk4_stage_of(work, stage, acceleration, h, wave)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def diverged(work):
-    """Check x against the BOUNDS row (ArmPlant.check_bounds' rule, NaN caught): a status."""
+def rk4_stage_of(work, stage, acceleration, h, wave):
+    """:func:`rk4_stage` with F's sin(w t) at the next stage's time given (unused at 3)."""
+    rk4_stage_rate(work, stage, acceleration)
+    if stage < 2:
+        rk4_stage_input_of(work, stage + 1, 0.5 * h, wave)
+        return OK
+    if stage == 2:
+        rk4_stage_input_of(work, 3, h, wave)
+        return OK
+    rk4_combine(work, h / 6.0)
     n = work.shape[1] // 2
     position, velocity = work[BOUNDS, 0], work[BOUNDS, 1]
     for i in range(n):
@@ -163,22 +165,18 @@ def paper_arm_rk4_step(work, arm, h, acceleration, wave, wave_half, wave_end):
     """
     One RK4 step of ``h`` on the paper arm, TAU held, F's sin(w t) of :func:`stage_waves`.
 
-    The stages of :func:`rk4_begin` and :func:`rk4_stage` (plant.rk4's order), with the
-    disturbance's sine given instead of formed.  Returns the step's status.
+    The stages of :func:`rk4_begin` and :func:`rk4_stage_of` (plant.rk4's order), with
+    the disturbance's sine given instead of formed.  Returns the step's status.
     """
     rk4_stage_input_of(work, 0, 0.0, wave)
-    hh = 0.5 * h
+    status = OK
     for stage in range(4):
         acceleration[0], acceleration[1] = paper_arm_acceleration(
             arm, work[XS, 0], work[XS, 1], work[XS, 2], work[XS, 3], work[TOTAL, 0],
             work[TOTAL, 1])
-        rk4_stage_rate(work, stage, acceleration)
-        if stage < 2:
-            rk4_stage_input_of(work, stage + 1, hh, wave_half)
-        elif stage == 2:
-            rk4_stage_input_of(work, 3, h, wave_end)
-    rk4_combine(work, h / 6.0)
-    return diverged(work)
+        status = rk4_stage_of(work, stage, acceleration, h,
+                              wave_half if stage < 2 else wave_end)
+    return status
 
 
 @njit(cache=True, error_model='numpy')
