@@ -327,7 +327,7 @@ def _front(args, setup, study):
         return None
     from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
     goals, references = front_options(args, setup)
-    trials = tuning_front.front_trials(setup, study)
+    trials = tuning_front.front_trials(study)
     seed = tuning_rescore.fresh_seed(args.seed, args.rescore_seed)
     print(f'{PROG}: re-scoring the {len(trials)} Pareto front points and '
           f'{len(references)} references on {args.rescore} fresh model errors (seed {seed})',

@@ -19,8 +19,8 @@ import math
 
 from cnf_fuzzy_ros.campaigns.tuning import evaluate_configs, trial_config
 from cnf_fuzzy_ros.campaigns.tuning_problem import aggregate, METRICS, nominal_metrics, Term
-from cnf_fuzzy_ros.campaigns.tuning_selection import best_overrides, completed, feasible
-from cnf_fuzzy_ros.campaigns.tuning_selection import objective_values, pareto_front
+from cnf_fuzzy_ros.campaigns.tuning_selection import best_overrides, completed
+from cnf_fuzzy_ros.campaigns.tuning_selection import objective_values, study_front
 
 #: Front points simulated in one batch (each N fresh runs and the nominal one).
 POINTS_PER_BATCH = 8
@@ -32,16 +32,14 @@ UNITS = {'rms_error': 'rad', 'max_abs_error_after_5s': 'rad',
 NO_DIVERGENCE = 'no diverged run'
 
 
-def front_trials(setup, study):
+def front_trials(study):
     """
     Return the study's Pareto front, sorted by the objective values.
 
     The front of the feasible completed trials (of all completed ones when none is
     feasible), as the results JSON's ``pareto_front`` (campaigns.tuning_results).
     """
-    trials = completed(study)
-    pool = [t for t in trials if feasible(t)] or trials
-    return sorted(pareto_front(pool), key=lambda t: (objective_values(t), t.number))
+    return sorted(study_front(completed(study)), key=lambda t: (objective_values(t), t.number))
 
 
 def fresh_p95(runs):

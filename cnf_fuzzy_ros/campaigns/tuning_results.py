@@ -10,8 +10,8 @@ from cnf_fuzzy_ros.campaigns.tuning_problem import METRICS
 from cnf_fuzzy_ros.campaigns.tuning_rescore import header_lines
 from cnf_fuzzy_ros.campaigns.tuning_selection import best_overrides, best_trial, completed
 from cnf_fuzzy_ros.campaigns.tuning_selection import feasible, leaders, margins, NEAR_TIE
-from cnf_fuzzy_ros.campaigns.tuning_selection import objective_values, pareto_front
-from cnf_fuzzy_ros.campaigns.tuning_selection import runner_up, smallest_margin
+from cnf_fuzzy_ros.campaigns.tuning_selection import objective_values, runner_up
+from cnf_fuzzy_ros.campaigns.tuning_selection import smallest_margin, study_front
 from cnf_fuzzy_ros.params.parameter_files import parameter_file_text
 from cnf_fuzzy_ros.params.schema import defaults
 
@@ -147,7 +147,7 @@ def results_document(setup, study, info):
     trials = completed(study)
     best = best_trial(setup, study)
     feasible_trials = [t for t in trials if feasible(t)]
-    front = pareto_front(feasible_trials or trials) if setup.multi_objective else []
+    front = study_front(trials) if setup.multi_objective else []
     document = {
         **info,
         'study': {'name': study.study_name, 'directions': setup.directions,

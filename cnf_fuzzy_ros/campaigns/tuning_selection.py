@@ -95,6 +95,11 @@ def pareto_front(trials):
     return front
 
 
+def study_front(trials):
+    """Return the Pareto front of the feasible ones of ``trials`` (of all when none is)."""
+    return pareto_front([t for t in trials if feasible(t)] or trials)
+
+
 def completed(study):
     """Return the study's completed trials, in trial order."""
     import optuna
