@@ -19,7 +19,7 @@ The record's ``campaign_scale`` block (:func:`scale_runs`) times whole Monte Car
 campaigns in this same process, through campaigns.montecarlo.run_campaign as
 ``cnf_fuzzy_montecarlo`` runs them (results streamed to a campaigns.run_store file,
 percentiles read back): ``--scale-runs`` paper-arm runs of ``--scale-duration`` s (the
-compiled batch, every core), with the resident memory (VmRSS) sampled as the runs
+compiled batch), with the resident memory (VmRSS) sampled as the runs
 pass 10 %, 50 % and 100 % and the peak (VmHWM), so a flat memory shows; and
 ``--ur5e-runs`` runs of the UR5e URDF of ``--ur5e-duration`` s (Pinocchio, per run), both
 in ``--processes`` local processes (one thread each, campaigns.scale_out), and, beside
@@ -118,33 +118,21 @@ def scaled_to_batch(blocks, key):
 
 def children_rss_mb():
     """Return the summed VmRSS of this process's child processes [MB] (0 if none or unknown)."""
-    total = 0.0
+    pids = []
     try:
-        tasks = os.listdir('/proc/self/task')
+        for task in os.listdir('/proc/self/task'):
+            with open(f'/proc/self/task/{task}/children', encoding='ascii') as stream:
+                pids += stream.read().split()
     except OSError:
         return 0.0
-    for task in tasks:
-        try:
-            with open(f'/proc/self/task/{task}/children', encoding='ascii') as stream:
-                pids = stream.read().split()
-        except OSError:
-            continue
-        for pid in pids:
-            try:
-                with open(f'/proc/{pid}/status', encoding='ascii') as stream:
-                    for line in stream:
-                        if line.startswith('VmRSS:'):
-                            total += int(line.split()[1]) / 1024.0
-            except OSError:
-                pass
-    return total
+    return sum(memory_mb(pid)[0] or 0.0 for pid in pids)
 
 
-def memory_mb():
-    """Return (VmRSS, VmHWM) of this process [MB], from /proc/self/status (else None)."""
+def memory_mb(pid='self'):
+    """Return (VmRSS, VmHWM) of process ``pid`` [MB], from /proc/PID/status (else None)."""
     values = {}
     try:
-        with open('/proc/self/status', encoding='ascii') as stream:
+        with open(f'/proc/{pid}/status', encoding='ascii') as stream:
             for line in stream:
                 key, _, rest = line.partition(':')
                 if key in ('VmRSS', 'VmHWM'):
@@ -218,7 +206,11 @@ def scale_runs(paper_runs, paper_duration, ur5e_runs, ur5e_duration, processes,
         block['paper_in_process'] = campaign_run(montecarlo.config_source(None), 'cnf_af2',
                                                  in_process_runs, paper_duration)
     if paper_runs:
-        floor = campaign_floor.measure(int(round(paper_duration * 1000.0)))
+        source = montecarlo.config_source(None)
+        errors = ModelErrorDistribution.from_yaml(montecarlo.default_distribution_path()) \
+            .sample(SEED, campaign_floor.RUNS_TIMED, n_joints=2)
+        floor = campaign_floor.measure(
+            int(round(paper_duration * source.config()['simulation.control_rate'])), errors)
         floor['wall_s_for_runs'] = campaign_floor.floor_wall_s(floor, paper_runs, processes)
         floor['cores'] = processes
         block['paper_floor'] = floor

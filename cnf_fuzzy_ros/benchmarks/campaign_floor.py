@@ -13,8 +13,8 @@ library that no arithmetic around them can remove without changing the results:
 
 The disturbance's sine is tabulated once per batch (plant_kernels.wave_table), so it is
 not among them.  :func:`measure` times these calls, in a compiled loop of the same
-counts over a run's ticks, and the draw of the run's measurement noise as
-model/model_error.py's ModelError.measurement_noise makes it; the campaign cannot go
+counts over a run's ticks, and the draw of the run's measurement noise
+(model/model_error.py's ModelError.measurement_noise); the campaign cannot go
 faster per core than their sum, whatever the rest of the kernel costs.
 """
 
@@ -28,6 +28,8 @@ import numpy as np
 ARM_TERMS_PER_TICK = 5
 #: Per tick on the paper arm with cnf_af2: exp of rho (2), of the 5 fuzzy sets, e^c (1).
 EXPS_PER_TICK = 8
+#: Runs timed per round.
+RUNS_TIMED = 20
 
 
 @njit(cache=True, error_model='numpy')
@@ -46,24 +48,24 @@ def _libm_calls(ticks, runs, exps):
     return total
 
 
-def measure(ticks, runs=20, rounds=3):
+def measure(ticks, errors, rounds=3):
     """
     Return the floor per run [s of CPU]: its libm calls and its noise draw, medians.
 
-    ``ticks`` per run; each round times ``runs`` runs.  The libm calls are timed once
-    compiled (a first call loads them); the noise is a (ticks, 4) standard normal draw of
-    a fresh generator per run, times the two standard deviations, as the campaign's.
+    ``ticks`` per run; each round times one run per ModelError of ``errors`` (drawn from
+    the campaign's distribution): its libm calls, timed once compiled (a first call
+    loads them), and its noise, ModelError.measurement_noise as the campaign draws it.
     """
     _libm_calls(2, 1, EXPS_PER_TICK)
+    runs = len(errors)
     libm, noise = [], []
-    scale = np.array([1e-4, 1e-4, 1e-2, 1e-2])
     for _ in range(rounds):
         start = time.process_time()
         _libm_calls(ticks, runs, EXPS_PER_TICK)
         libm.append((time.process_time() - start) / runs)
         start = time.process_time()
-        for seed in range(runs):
-            np.random.default_rng(seed).standard_normal((ticks, 4)) * scale
+        for error in errors:
+            error.measurement_noise(ticks, 2)
         noise.append((time.process_time() - start) / runs)
     return {'libm_calls_per_tick': {'sincos': ARM_TERMS_PER_TICK, 'cos': ARM_TERMS_PER_TICK,
                                     'exp': EXPS_PER_TICK},

@@ -19,7 +19,12 @@ def test_the_call_counts_are_the_paper_arms():
 
 
 def test_the_floor_is_timed_and_scaled_to_the_campaign():
-    floor = campaign_floor.measure(200, runs=3, rounds=2)
+    from cnf_fuzzy_ros.campaigns import montecarlo
+    from cnf_fuzzy_ros.campaigns.distributions import ModelErrorDistribution
+    errors = ModelErrorDistribution.from_yaml(montecarlo.default_distribution_path()).sample(
+        0, 3, n_joints=2)
+    floor = campaign_floor.measure(200, errors, rounds=2)
+    assert floor['runs_timed'] == 3
     assert floor['libm_cpu_s_per_run'] > 0.0 and floor['noise_cpu_s_per_run'] > 0.0
     assert floor['libm_calls_per_tick'] == {'sincos': 5, 'cos': 5, 'exp': 8}
     per_run = floor['libm_cpu_s_per_run'] + floor['noise_cpu_s_per_run']
