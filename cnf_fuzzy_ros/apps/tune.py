@@ -41,7 +41,6 @@ from cnf_fuzzy_ros.control.controllers import CONTROLLERS
 from cnf_fuzzy_ros.model.robot_model import make_config
 from cnf_fuzzy_ros.params.parameter_files import read_parameter_file, shipped_file
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
-from cnf_fuzzy_ros.params.schema import defaults
 from cnf_fuzzy_ros.report import tuning_report
 from cnf_fuzzy_ros.report.interactive_campaigns import study_page, write_page
 from cnf_fuzzy_ros.report.outputs import output_problems
@@ -242,27 +241,23 @@ def front_options(args, setup):
         raise ConfigError([f'{option}: judged on the re-scored Pareto front (rule: several '
                            '--objectives without --weights, --model-errors K and --rescore '
                            'N > 0)'])
-    return goals, [(path, file_config(setup, path, '--reference')[0])
+    return goals, [(path, file_config(setup, path, '--reference'))
                    for path in args.reference]
 
 
 def file_config(setup, path, where):
-    """
-    Return (Config, values) of a parameter file on top of the base and the defaults.
-
-    The schema defaults fill what neither gives; ConfigError naming ``where``.
-    """
-    values = {**defaults(), **setup.base_values, **read_parameter_file(path, node='sim')}
+    """Return the Config of a parameter file on top of the base; ConfigError naming ``where``."""
+    values = {**setup.base_values, **read_parameter_file(path, node='sim')}
     values.setdefault('control.controller', setup.controller)
     try:
-        return make_config(values), values
+        return make_config(values)
     except ConfigError as error:
         raise ConfigError([f'{where} {path}: {error}']) from None
 
 
 def enqueued(args, setup):
     """Return the Optuna parameters of each ``--enqueue`` file (SearchSpace.point_of)."""
-    return [setup.space.point_of(file_config(setup, path, '--enqueue')[1], setup.n_joints,
+    return [setup.space.point_of(file_config(setup, path, '--enqueue'), setup.n_joints,
                                  f'--enqueue {path}') for path in args.enqueue]
 
 
