@@ -16,6 +16,7 @@ sim.batch_simulation.
 
 from cnf_fuzzy_ros.control.joint_space_kernels import out_size
 from cnf_fuzzy_ros.model.arm_kernels import applied_torque
+from cnf_fuzzy_ros.sim.borrowed_views import borrowed
 from cnf_fuzzy_ros.sim.loop_kernels import paper_arm_control
 from cnf_fuzzy_ros.sim.plant_kernels import (DIVERGED_POSITION, DIVERGED_VELOCITY, FREQUENCY,
                                              hold_torque, NOT_FINITE_TORQUE, OK,
@@ -102,16 +103,30 @@ def _accumulate(k, times, wave, work, reference, out, metric, acc, tails, previo
 @njit(cache=True, error_model='numpy')
 def _run(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags,
          scalars, out, robust, substeps, times, waves, period_ns, metric, acc, theta_series,
-         logged):
-    """Run one closed loop; returns (status, rows logged, plant time_ns at the end)."""
+         logged, inputs, inertia, bias, acceleration, tails, previous):
+    """
+    Run one closed loop; returns (status, rows logged, plant time_ns at the end).
+
+    The last six arrays are the tick's scratch (the law's inputs, M, h, the plant's
+    acceleration, _accumulate's tails and previous), allocated by the caller: every
+    array here is used through a borrowed view (sim/borrowed_views.py), which the
+    caller's arrays outlive, so the inlined tick counts no references.
+    """
+    work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags = (
+        borrowed(work), borrowed(ctrl_arm), borrowed(plant_arm), borrowed(reference),
+        borrowed(noise), borrowed(gains), borrowed(btp), borrowed(theta), borrowed(centers),
+        borrowed(flags))
+    scalars, out, robust, times, waves, metric, acc, theta_series, logged = (
+        borrowed(scalars), borrowed(out), borrowed(robust), borrowed(times), borrowed(waves),
+        borrowed(metric), borrowed(acc), borrowed(theta_series), borrowed(logged))
+    inputs, inertia, bias, acceleration, tails, previous = (
+        borrowed(inputs), borrowed(inertia), borrowed(bias), borrowed(acceleration),
+        borrowed(tails), borrowed(previous))
     n = 2
-    inputs = np.empty(5 * n)
-    inertia = np.empty((n, n))
-    bias = np.empty(n)
-    acceleration = np.empty(n)
-    tails = np.zeros((5, n))
-    tails[1:3] = -np.inf
-    previous = np.zeros((2, n))
+    for j in range(n):                     # _accumulate's overshoot state and last tick
+        tails[SIDE, j] = tails[NEG_SEEN, j] = tails[POS_SEEN, j] = 0.0
+        tails[NEG_TAIL, j] = tails[POS_TAIL, j] = -np.inf
+        previous[0, j] = previous[1, j] = 0.0
     h = scalars[0] / substeps
     time_ns = 0
     status = OK
@@ -172,7 +187,8 @@ def run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, cen
         s, n, t = _run(work[r], ctrl_arm[r], plant_arm[r], refs[indices[r, 1]], noisy, gains[r],
                        btp[r], theta[r], centers[r], flags[r], scalars[r], out, robust[r],
                        indices[r, 0], times, waves[indices[r, 3]], period_ns, metric[r],
-                       acc[r], theta_series[r], logged[r])
+                       acc[r], theta_series[r], logged[r], np.empty(5 * 2), np.empty((2, 2)),
+                       np.empty(2), np.empty(2), np.empty((5, 2)), np.empty((2, 2)))
         status[r] = s
         rows[r] = n
         time_ns[r] = t

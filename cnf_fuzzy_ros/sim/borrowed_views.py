@@ -1,0 +1,38 @@
+"""
+Borrowed array views for the compiled loops: the same data, no reference count.
+
+Numba counts the references of every array variable it holds: each inlined per-tick
+function that takes an array adds an atomic increment and decrement of the array's
+meminfo where its pruning pass cannot pair them across the function's loops.  In the
+batch kernel's tick (sim/batch_kernels.py) that was a measured share of every run
+(docs/benchmarks/campaign_throughput.json's notes).  :func:`borrowed` returns a view of
+an array with the same data pointer, shape and strides but no meminfo: Numba's
+NRT_incref / NRT_decref return at once on a null meminfo, so the counts cost a compare.
+
+Safe only while the array it borrows from stays alive: use it on a compiled function's
+own arguments (the caller holds them for the whole call) or on arrays the function
+keeps in other variables until it returns, and never return a borrowed view or store it
+in an array or a container that outlives the call.  Not a copy: writes go to the owner.
+"""
+
+from llvmlite import ir
+from numba.extending import intrinsic
+
+__all__ = ['borrowed']
+
+
+@intrinsic
+def borrowed(typingctx, array):
+    """Return a view of ``array`` (its data, shape, strides) without a meminfo."""
+    signature = array(array)
+
+    def codegen(context, builder, sig, args):
+        # the array's struct with its meminfo and its parent (the Python object) null
+        model = context.data_model_manager[sig.args[0]]
+        view = args[0]
+        for field in ('meminfo', 'parent'):
+            position = model.get_field_position(field)
+            view = builder.insert_value(view, ir.Constant(view.type.elements[position], None),
+                                        position)
+        return view
+    return signature, codegen
