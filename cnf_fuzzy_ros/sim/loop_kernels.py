@@ -20,6 +20,7 @@ same law.
 import math
 
 from cnf_fuzzy_ros.control.joint_space_kernels import control_law, paper_arm_law
+from cnf_fuzzy_ros.sim.borrowed_views import borrowed
 from cnf_fuzzy_ros.sim.plant_kernels import (hold_torque, NOT_FINITE_TORQUE, OK, paper_arm_rk4,
                                              rk4_begin, X)
 from numba import njit
@@ -98,10 +99,26 @@ def run_paper_arm(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, 
     20) the rows; the law's arrays are TrackingController's (``scalars[0]`` = dt).
     """
     n = 2
-    inputs = np.empty(5 * n)
-    inertia = np.empty((n, n))
-    bias = np.empty(n)
-    acceleration = np.empty(n)
+    return _paper_arm_loop(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, theta,
+                           centers, flags, scalars, out, robust, substeps, period_ns, time_ns,
+                           np.empty(5 * n), np.empty((n, n)), np.empty(n), np.empty(n))
+
+
+@njit(cache=True, error_model='numpy')
+def _paper_arm_loop(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, theta,
+                    centers, flags, scalars, out, robust, substeps, period_ns, time_ns, inputs,
+                    inertia, bias, acceleration):
+    # every array through a borrowed view (sim/borrowed_views.py; the caller's arrays
+    # outlive the call, the last four are the tick's scratch): no reference counts per tick
+    work, ctrl_arm, plant_arm, reference, noise, log, gains, btp = (
+        borrowed(work), borrowed(ctrl_arm), borrowed(plant_arm), borrowed(reference),
+        borrowed(noise), borrowed(log), borrowed(gains), borrowed(btp))
+    theta, centers, flags, scalars, out, robust = (
+        borrowed(theta), borrowed(centers), borrowed(flags), borrowed(scalars), borrowed(out),
+        borrowed(robust))
+    inputs, inertia, bias, acceleration = (borrowed(inputs), borrowed(inertia), borrowed(bias),
+                                           borrowed(acceleration))
+    n = 2
     h = scalars[0] / substeps
     for k in range(reference.shape[0]):
         if not paper_arm_control(k, work, ctrl_arm, reference, noise, inputs, inertia, bias,
