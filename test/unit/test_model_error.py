@@ -121,6 +121,14 @@ def test_noise_reaches_the_controller_not_the_plant_and_is_reproducible_by_seed(
         assert np.allclose(tau, a.series.tau[k], rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize('joints, ticks', [(2, 20000), (6, 1000), (1, 1)])
+def test_noise_is_numpys_documented_stream_to_the_bit(joints, ticks):
+    error = ModelError(position_noise=0.002, velocity_noise=0.05, seed=17)
+    deviations = np.array([0.002] * joints + [0.05] * joints)
+    expected = np.random.default_rng(17).standard_normal((ticks, 2 * joints)) * deviations
+    np.testing.assert_array_equal(error.measurement_noise(ticks, joints), expected)
+
+
 def test_noise_has_the_given_standard_deviations():
     noise = ModelError(position_noise=0.002, velocity_noise=0.05, seed=3) \
         .measurement_noise(20000, 2)
