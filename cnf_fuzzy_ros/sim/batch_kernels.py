@@ -16,11 +16,14 @@ sim.batch_simulation.
 
 from cnf_fuzzy_ros.control.joint_space_kernels import out_size
 from cnf_fuzzy_ros.model.arm_kernels import applied_torque
-from cnf_fuzzy_ros.sim.borrowed_views import borrowed
-from cnf_fuzzy_ros.sim.loop_kernels import paper_arm_control
+from cnf_fuzzy_ros.sim.borrowed_views import borrowed, borrowed_shaped
+from cnf_fuzzy_ros.sim.loop_kernels import (ARM_ROW, check_paper_arm_sizes, GAIN_ROWS, INPUTS,
+                                            JOINTS, paper_arm_control, REFERENCE_COLUMNS,
+                                            ROBUST, STATE)
 from cnf_fuzzy_ros.sim.plant_kernels import (DIVERGED_POSITION, DIVERGED_VELOCITY, FREQUENCY,
                                              hold_torque, NOT_FINITE_TORQUE, OK,
-                                             paper_arm_rk4_step, VISCOUS, wave_table, X)
+                                             paper_arm_rk4_step, VISCOUS, wave_table,
+                                             WORKSPACE_ROWS, X)
 from numba import njit, prange
 import numpy as np
 
@@ -110,17 +113,22 @@ def _run(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers
     The last six arrays are the tick's scratch (the law's inputs, M, h, the plant's
     acceleration, _accumulate's tails and previous), allocated by the caller: every
     array here is used through a borrowed view (sim/borrowed_views.py), which the
-    caller's arrays outlive, so the inlined tick counts no references.
+    caller's arrays outlive, so the inlined tick counts no references, and with the
+    paper arm's sizes of sim/loop_kernels.py (checked by run_paper_arm).
     """
     work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags = (
-        borrowed(work), borrowed(ctrl_arm), borrowed(plant_arm), borrowed(reference),
-        borrowed(noise), borrowed(gains), borrowed(btp), borrowed(theta), borrowed(centers),
-        borrowed(flags))
+        borrowed_shaped(work, (WORKSPACE_ROWS, STATE)), borrowed_shaped(ctrl_arm, (ARM_ROW,)),
+        borrowed_shaped(plant_arm, (ARM_ROW,)),
+        borrowed_shaped(reference, (-1, REFERENCE_COLUMNS)), borrowed_shaped(noise, (-1, STATE)),
+        borrowed_shaped(gains, (GAIN_ROWS, JOINTS)), borrowed_shaped(btp, (JOINTS, STATE)),
+        borrowed_shaped(theta, (-1, JOINTS)), borrowed(centers), borrowed(flags))
     scalars, out, robust, times, waves, metric, acc, theta_series, logged = (
-        borrowed(scalars), borrowed(out), borrowed(robust), borrowed(times), borrowed(waves),
-        borrowed(metric), borrowed(acc), borrowed(theta_series), borrowed(logged))
+        borrowed(scalars), borrowed(out), borrowed_shaped(robust, (ROBUST, JOINTS)),
+        borrowed(times), borrowed(waves), borrowed(metric), borrowed(acc),
+        borrowed(theta_series), borrowed(logged))
     inputs, inertia, bias, acceleration, tails, previous = (
-        borrowed(inputs), borrowed(inertia), borrowed(bias), borrowed(acceleration),
+        borrowed_shaped(inputs, (INPUTS,)), borrowed_shaped(inertia, (JOINTS, JOINTS)),
+        borrowed_shaped(bias, (JOINTS,)), borrowed_shaped(acceleration, (JOINTS,)),
         borrowed(tails), borrowed(previous))
     n = 2
     for j in range(n):                     # _accumulate's overshoot state and last tick
@@ -176,6 +184,7 @@ def run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, cen
     (runs, 2, :data:`ACC_FIELDS`), ``theta_series`` (runs, ticks) and per run ``status``,
     ``rows`` (ticks logged), ``time_ns`` and ``logged`` (q, qdot of the last row logged).
     """
+    check_paper_arm_sizes(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, robust)
     for r in prange(work.shape[0]):
         for j in range(2):
             for m in range(acc.shape[2]):
@@ -187,8 +196,9 @@ def run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, cen
         s, n, t = _run(work[r], ctrl_arm[r], plant_arm[r], refs[indices[r, 1]], noisy, gains[r],
                        btp[r], theta[r], centers[r], flags[r], scalars[r], out, robust[r],
                        indices[r, 0], times, waves[indices[r, 3]], period_ns, metric[r],
-                       acc[r], theta_series[r], logged[r], np.empty(5 * 2), np.empty((2, 2)),
-                       np.empty(2), np.empty(2), np.empty((5, 2)), np.empty((2, 2)))
+                       acc[r], theta_series[r], logged[r], np.empty(INPUTS),
+                       np.empty((JOINTS, JOINTS)), np.empty(JOINTS), np.empty(JOINTS),
+                       np.empty((5, JOINTS)), np.empty((2, JOINTS)))
         status[r] = s
         rows[r] = n
         time_ns[r] = t

@@ -16,6 +16,7 @@ in an array or a container that outlives the call.  Not a copy: writes go to the
 """
 
 from llvmlite import ir
+from numba.core import types
 from numba.extending import intrinsic
 
 __all__ = ['borrowed']
@@ -27,12 +28,36 @@ def borrowed(typingctx, array):
     signature = array(array)
 
     def codegen(context, builder, sig, args):
-        # the array's struct with its meminfo and its parent (the Python object) null
+        return _without_owner(context.data_model_manager[sig.args[0]], builder, args[0])
+    return signature, codegen
+
+
+def _without_owner(model, builder, value):
+    # the array's struct with its meminfo and its parent (the Python object) null
+    for field in ('meminfo', 'parent'):
+        position = model.get_field_position(field)
+        value = builder.insert_value(value, ir.Constant(value.type.elements[position], None),
+                                     position)
+    return value
+
+
+@intrinsic
+def borrowed_shaped(typingctx, array, shape):
+    """:func:`borrowed` with the sizes of ``shape`` (literal ints; -1 keeps that size)."""
+    if not (isinstance(shape, types.BaseTuple) and len(shape) == array.ndim
+            and all(isinstance(size, types.IntegerLiteral) for size in shape)):
+        return None
+    sizes = [size.literal_value for size in shape]
+    signature = array(array, shape)
+
+    def codegen(context, builder, sig, args):
         model = context.data_model_manager[sig.args[0]]
-        view = args[0]
-        for field in ('meminfo', 'parent'):
-            position = model.get_field_position(field)
-            view = builder.insert_value(view, ir.Constant(view.type.elements[position], None),
-                                        position)
+        view = _without_owner(model, builder, args[0])
+        position = model.get_field_position('shape')
+        for axis, size in enumerate(sizes):
+            if size >= 0:
+                old = builder.extract_value(view, position)
+                new = builder.insert_value(old, ir.Constant(old.type.element, size), axis)
+                view = builder.insert_value(view, new, position)
         return view
     return signature, codegen

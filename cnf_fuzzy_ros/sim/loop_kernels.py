@@ -19,12 +19,46 @@ same law.
 
 import math
 
+from cnf_fuzzy_ros.control.adaptation_kernels import ROBUST_ROWS
 from cnf_fuzzy_ros.control.joint_space_kernels import control_law, paper_arm_law
-from cnf_fuzzy_ros.sim.borrowed_views import borrowed
+from cnf_fuzzy_ros.model.arm_kernels import ARM_FIELDS
+from cnf_fuzzy_ros.sim.borrowed_views import borrowed, borrowed_shaped
 from cnf_fuzzy_ros.sim.plant_kernels import (hold_torque, NOT_FINITE_TORQUE, OK, paper_arm_rk4,
-                                             rk4_begin, X)
+                                             rk4_begin, WORKSPACE_ROWS, X)
 from numba import njit
 import numpy as np
+
+#: The paper arm's sizes, which the paper-arm loops promise Numba through
+#: borrowed_shaped views (sim/borrowed_views.py): every per-joint loop of the inlined
+#: tick then has a constant trip count, unrolled (the batch's tick: 20 % less time,
+#: docs/benchmarks/campaign_throughput.json's notes).  :func:`check_paper_arm_sizes`
+#: refuses arrays of other sizes before a loop starts.
+JOINTS = 2
+STATE = 2 * JOINTS                     # q, qdot: the workspace's columns, the noise's
+ARM_ROW = len(ARM_FIELDS)              # model/arm_kernels.py's arm_row
+REFERENCE_COLUMNS = 1 + 3 * JOINTS     # t, q_d, qdot_d, qddot_d
+GAIN_ROWS = 6                          # control_law's gains
+ROBUST = ROBUST_ROWS + JOINTS          # control_law's robust rows
+INPUTS = 5 * JOINTS                    # control_law's inputs
+
+
+@njit(cache=True, error_model='numpy')
+def check_paper_arm_sizes(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta,
+                          robust):
+    """
+    Raise ValueError unless the last axes of the arrays are the paper arm's sizes.
+
+    The arrays of :func:`run_paper_arm`, or their stacks over runs (one more leading
+    axis, as sim/batch_kernels.py's run_paper_arm takes them).
+    """
+    w, g, b, r = work.shape, gains.shape, btp.shape, robust.shape
+    if not (w[-2] == WORKSPACE_ROWS and w[-1] == STATE and ctrl_arm.shape[-1] == ARM_ROW
+            and plant_arm.shape[-1] == ARM_ROW
+            and reference.shape[-1] == REFERENCE_COLUMNS and noise.shape[-1] == STATE
+            and g[-2] == GAIN_ROWS and g[-1] == JOINTS and b[-2] == JOINTS and b[-1] == STATE
+            and theta.shape[-1] == JOINTS and r[-2] == ROBUST and r[-1] == JOINTS):
+        raise ValueError("the paper-arm loop takes arrays of the paper arm's sizes (rule: "
+                         'sim/loop_kernels.py JOINTS, STATE, ARM_ROW, ...)')
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -98,10 +132,12 @@ def run_paper_arm(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, 
     tick (t_k, q_d, qdot_d, qddot_d), ``noise`` (ticks, 4) or (0, 4), ``log`` (ticks,
     20) the rows; the law's arrays are TrackingController's (``scalars[0]`` = dt).
     """
-    n = 2
+    check_paper_arm_sizes(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta,
+                          robust)
     return _paper_arm_loop(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, theta,
                            centers, flags, scalars, out, robust, substeps, period_ns, time_ns,
-                           np.empty(5 * n), np.empty((n, n)), np.empty(n), np.empty(n))
+                           np.empty(INPUTS), np.empty((JOINTS, JOINTS)), np.empty(JOINTS),
+                           np.empty(JOINTS))
 
 
 @njit(cache=True, error_model='numpy')
@@ -109,15 +145,20 @@ def _paper_arm_loop(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp
                     centers, flags, scalars, out, robust, substeps, period_ns, time_ns, inputs,
                     inertia, bias, acceleration):
     # every array through a borrowed view (sim/borrowed_views.py; the caller's arrays
-    # outlive the call, the last four are the tick's scratch): no reference counts per tick
+    # outlive the call, the last four are the tick's scratch): no reference counts per
+    # tick, and the paper arm's sizes known to the compiler (checked by run_paper_arm)
     work, ctrl_arm, plant_arm, reference, noise, log, gains, btp = (
-        borrowed(work), borrowed(ctrl_arm), borrowed(plant_arm), borrowed(reference),
-        borrowed(noise), borrowed(log), borrowed(gains), borrowed(btp))
+        borrowed_shaped(work, (WORKSPACE_ROWS, STATE)), borrowed_shaped(ctrl_arm, (ARM_ROW,)),
+        borrowed_shaped(plant_arm, (ARM_ROW,)),
+        borrowed_shaped(reference, (-1, REFERENCE_COLUMNS)), borrowed_shaped(noise, (-1, STATE)),
+        borrowed(log), borrowed_shaped(gains, (GAIN_ROWS, JOINTS)),
+        borrowed_shaped(btp, (JOINTS, STATE)))
     theta, centers, flags, scalars, out, robust = (
-        borrowed(theta), borrowed(centers), borrowed(flags), borrowed(scalars), borrowed(out),
-        borrowed(robust))
-    inputs, inertia, bias, acceleration = (borrowed(inputs), borrowed(inertia), borrowed(bias),
-                                           borrowed(acceleration))
+        borrowed_shaped(theta, (-1, JOINTS)), borrowed(centers), borrowed(flags),
+        borrowed(scalars), borrowed(out), borrowed_shaped(robust, (ROBUST, JOINTS)))
+    inputs, inertia, bias, acceleration = (
+        borrowed_shaped(inputs, (INPUTS,)), borrowed_shaped(inertia, (JOINTS, JOINTS)),
+        borrowed_shaped(bias, (JOINTS,)), borrowed_shaped(acceleration, (JOINTS,)))
     n = 2
     h = scalars[0] / substeps
     for k in range(reference.shape[0]):

@@ -2,9 +2,11 @@
 
 import sys
 
-from cnf_fuzzy_ros.sim.borrowed_views import borrowed
-from numba import njit
+from cnf_fuzzy_ros.sim import loop_kernels
+from cnf_fuzzy_ros.sim.borrowed_views import borrowed, borrowed_shaped
+from numba import errors, njit
 import numpy as np
+import pytest
 
 
 @njit(cache=False)
@@ -58,3 +60,37 @@ def test_borrowed_view_leaves_the_owners_reference_count_alone():
         assert _sum_then_drop(owner) == sequential
     assert sys.getrefcount(owner) == before
     assert owner[-1] == 1.0                         # the data is still the owner's
+
+
+@njit(cache=False)
+def _shaped_sizes(array):
+    view = borrowed_shaped(array, (-1, 3))
+    total = 0.0
+    for i in range(view.shape[0]):
+        for j in range(view.shape[1]):
+            total += view[i, j]
+    return view.shape[0], view.shape[1], total
+
+
+def test_borrowed_shaped_gives_the_literal_sizes_and_keeps_minus_one():
+    owner = np.arange(15.0).reshape(5, 3)
+    assert _shaped_sizes(owner) == (5, 3, float(owner.sum()))
+
+
+def test_borrowed_shaped_refuses_sizes_that_are_not_literal():
+    @njit(cache=False)
+    def not_literal(array, rows):
+        return borrowed_shaped(array, (rows, 3)).shape[0]
+    with pytest.raises(errors.TypingError):
+        not_literal(np.zeros((2, 3)), 2)
+
+
+def test_the_paper_arm_loop_refuses_arrays_of_other_sizes():
+    # the loop promises Numba the paper arm's sizes: a 3-joint array never gets in
+    n = 3
+    with pytest.raises(ValueError, match="paper arm's sizes"):
+        loop_kernels.run_paper_arm(
+            np.zeros((14, 2 * n)), np.zeros(7), np.zeros(7), np.zeros((4, 1 + 3 * n)),
+            np.zeros((0, 2 * n)), np.zeros((4, 20)), np.zeros((6, n)), np.zeros((n, 2 * n)),
+            np.zeros((5, n)), np.zeros(5), np.zeros(8, dtype=np.int64), np.zeros(8),
+            np.zeros(200), np.zeros((12, n)), 1, 1000000, 0)
