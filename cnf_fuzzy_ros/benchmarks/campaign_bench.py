@@ -146,7 +146,8 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
     """
     Time one campaign through montecarlo.run_campaign and summarise, in this process.
 
-    Returns the block: runs, wall and CPU time (``cpu_s`` this process's,
+    One run of the campaign goes first, untimed (``warm_up_wall_s``).  Returns the
+    block: runs, wall and CPU time (``cpu_s`` this process's,
     ``children_cpu_s`` the pool processes' with ``processes`` > 1), runs/s, diverged
     runs, the resident memory at :data:`RSS_POINTS` of the runs and its peak, and the
     size of the run file.
@@ -164,6 +165,11 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
             rss[mark] = round(memory_mb()[0] or 0.0, 1)
             if processes > 1:
                 pool_rss[mark] = round(children_rss_mb(), 1)
+    # one run here first, untimed: compiles the campaign's kernels into Numba's cache if
+    # they are not there, so that the timed processes load them (a checkout compiles once)
+    warm_up = time.perf_counter()
+    montecarlo.run_chunk(campaign, [(0, 0)])
+    warm_up = time.perf_counter() - warm_up
     rss_start = memory_mb()[0]
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     start, cpu = time.perf_counter(), time.process_time()
@@ -175,7 +181,8 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
     children = (done.ru_utime + done.ru_stime) - (children.ru_utime + children.ru_stime)
     store = by_pair[0].store
     block = {'runs': runs, 'duration_s': duration, 'controller': controller,
-             'processes': processes, 'chunk_size': chunk_size, 'wall_s': wall,
+             'processes': processes, 'chunk_size': chunk_size, 'warm_up_wall_s': warm_up,
+             'wall_s': wall,
              'cpu_s': cpu, 'children_cpu_s': children, 'runs_per_s': runs / wall,
              'diverged': sum(r['diverged'] for r in results),
              'rss_mb_at_start': round(rss_start or 0.0, 1), 'rss_mb_at_runs': rss,

@@ -162,7 +162,20 @@ def campaign_throughput_table(root):
               f"commit {machine.get('git_commit', '?')}, {machine.get('cpus', '?')} CPUs, "
               f"load average {machine.get('load_average_start', '?')} at the start and "
               f"{machine.get('load_average_end', '?')} at the end."]
+    verdict = _campaign_verdict(record.get('campaign_scale'))
+    lines += ['', verdict] if verdict else []
     return '\n'.join(lines) + '\n'
+
+
+def _campaign_verdict(scale):
+    """Return the sentence on the whole-campaign targets (the record's ``met``), or ''."""
+    parts = [f"the {label} campaign {'met' if scale['met'][arm] else 'did not meet'} its "
+             f"target ({scale[arm]['wall_s']:.1f} s for {scale[arm]['runs']} runs, target "
+             f"{scale['targets'][arm]['wall_s']:g} s for {scale['targets'][arm]['runs']})"
+             for arm, label in (('paper', 'paper-arm'), ('ur5e', 'UR5e'))
+             if (scale or {}).get('met', {}).get(arm) is not None and scale.get(arm)]
+    return ("Whole-campaign targets (the record's `campaign_scale.met`): "
+            + '; '.join(parts) + '.') if parts else ''
 
 
 def _campaign_scale_rows(scale):

@@ -51,7 +51,7 @@ MACHINE_MEASUREMENTS = {
         'speedup_wall', 'speedup_cpu', 'met', 'children_cpu_s', 'rss_mb_at_start',
         'rss_mb_at_runs', 'peak_rss_mb', 'pool_rss_mb_at_runs', 'pool_peak_rss_mb',
         'load_average_start', 'load_average_end', 'libm_cpu_s_per_run', 'noise_cpu_s_per_run',
-        'wall_s_for_runs'}),
+        'wall_s_for_runs', 'warm_up_wall_s'}),
     'benchmarks': frozenset({
         'machine', 'fast_us_median', 'fast_us_runs', 'numpy_equations_us_median', 'speedup',
         'wall_s_median', 'wall_s_runs', 'cpu_s_median', 'real_time_factor', 'met',
