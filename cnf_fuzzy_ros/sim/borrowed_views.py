@@ -4,8 +4,9 @@ Borrowed array views for the compiled loops: the same data, no reference count.
 Numba counts the references of every array variable it holds: each inlined per-tick
 function that takes an array adds an atomic increment and decrement of the array's
 meminfo where its pruning pass cannot pair them across the function's loops.  In the
-batch kernel's tick (sim/batch_kernels.py) that was a measured share of every run
-(docs/benchmarks/campaign_throughput.json's notes).  :func:`borrowed` returns a view of
+batch kernel's tick (sim/batch_kernels.py) they took about a sixth of a run (perf on the
+kernel; the kernel alone ran 10 to 17 % faster without them, commit fac1d1e).
+:func:`borrowed` returns a view of
 an array with the same data pointer, shape and strides but no meminfo: Numba's
 NRT_incref / NRT_decref return at once on a null meminfo, so the counts cost a compare.
 

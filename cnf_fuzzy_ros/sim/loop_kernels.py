@@ -30,8 +30,8 @@ import numpy as np
 
 #: The paper arm's sizes, which the paper-arm loops promise Numba through
 #: borrowed_shaped views (sim/borrowed_views.py): every per-joint loop of the inlined
-#: tick then has a constant trip count, unrolled (the batch's tick: 20 % less time,
-#: docs/benchmarks/campaign_throughput.json's notes).  :func:`check_paper_arm_sizes`
+#: tick then has a constant trip count, unrolled (the batch's kernel alone: about 20 %
+#: less time, commit 86a2586).  :func:`check_paper_arm_sizes`
 #: refuses arrays of other sizes before a loop starts.
 JOINTS = 2
 STATE = 2 * JOINTS                     # q, qdot: the workspace's columns, the noise's
