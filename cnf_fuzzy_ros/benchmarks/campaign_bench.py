@@ -258,7 +258,8 @@ def run(runs=1000, duration=20.0, single_sample=20, scale=None):
     cfg = make_config()
     names = [list(CONTROLLERS)[i % len(CONTROLLERS)] for i in range(runs)]
     errors = ModelErrorDistribution.from_dict(MODEL_ERROR).sample(SEED, runs)
-    _, warm_wall, warm_cpu = _timed(lambda: run_batch([cfg], 'cnf_af2', 0.01))
+    _, warm_wall, warm_cpu = _timed(lambda: (run_batch([cfg], 'cnf_af2', 0.01), [
+        simulate(cfg, name, 0.01) for name in CONTROLLERS]))
     batch, wall, cpu = _timed(lambda: run_batch([cfg] * runs, names, duration, errors))
     sample = sample_per_controller(names, single_sample)
     blocks = {}
@@ -286,7 +287,8 @@ def run(runs=1000, duration=20.0, single_sample=20, scale=None):
                  f"{cfg['simulation.control_rate']:g} Hz, controllers {', '.join(CONTROLLERS)} "
                  f'in turn, model error per run from {json.dumps(MODEL_ERROR)} (seed {SEED})'),
         'warm_up': {'wall_s': warm_wall, 'cpu_s': warm_cpu,
-                    'note': 'one short run_batch first: loads (or compiles) the kernel'},
+                    'note': 'one short run_batch and one short simulate per controller first: '
+                            'loads (or compiles) the batch and the single-run kernels'},
         'batch': {'runs': runs, 'wall_s': wall, 'cpu_s': cpu, 'runs_per_s': runs / wall,
                   'diverged': sum(entry['status'] != 'ok' for entry in batch)},
         'single': {'runs_timed': timed, 'wall_s': single_wall, 'cpu_s': single_cpu,
