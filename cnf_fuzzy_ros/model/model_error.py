@@ -52,7 +52,6 @@ from cnf_fuzzy_ros.model.manipulator import TwoLinkArm
 from cnf_fuzzy_ros.model.uncertainty import FrictionDisturbance
 from cnf_fuzzy_ros.model.urdf_model import JointGravityArm
 from cnf_fuzzy_ros.params.parameter_spec import ConfigError
-from numba import njit
 import numpy as np
 
 __all__ = ['ModelError', 'NoisyMeasurement', 'paper_arm_positive_definite']
@@ -317,19 +316,9 @@ class ModelError:
         """
         if self.position_noise == 0.0 and self.velocity_noise == 0.0:
             return None
-        return _scaled_normals(np.random.default_rng(self.seed), ticks, np.array(
+        from cnf_fuzzy_ros.model.noise_kernels import scaled_normals   # loads Numba, SciPy
+        return scaled_normals(np.random.default_rng(self.seed), ticks, np.array(
             [self.position_noise] * n_joints + [self.velocity_noise] * n_joints))
-
-
-@njit(cache=True)
-def _scaled_normals(generator, ticks, deviations):
-    # numpy's standard_normal((ticks, columns)) drawn row by row (Numba's Generator gives
-    # the same numbers as numpy's, about 4 times faster), each times its column's deviation
-    table = np.empty((ticks, deviations.shape[0]))
-    for k in range(ticks):
-        for j in range(deviations.shape[0]):
-            table[k, j] = generator.standard_normal() * deviations[j]
-    return table
 
 
 def _uniform(value):
