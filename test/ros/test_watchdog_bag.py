@@ -117,7 +117,10 @@ def test_a_stale_reference_engagement_is_in_the_bag_report(ros, ros_env, spawn, 
     engaged = [s for s in watchdog['spans'] if s['mode'] == 'engaged']
     span = min(engaged, key=lambda s: abs(s['start'] - first_stale))
     assert span['start'] == pytest.approx(first_stale, abs=0.05), (span, first_stale)
-    assert after[0] * 1e-9 <= span['end'] <= after[0] * 1e-9 + 0.1, (span, after[0] * 1e-9)
+    # 1 us below: the bag's stamp in float seconds is rounded another way than ns * 1e-9
+    # (at 1.8e9 s a float's step is 2.4e-7 s)
+    assert after[0] * 1e-9 - 1e-6 <= span['end'] <= after[0] * 1e-9 + 0.1, \
+        (span, after[0] * 1e-9)
     report = (out / 'report.md').read_text()
     assert f"{span['start']:.3f}-{span['end']:.3f}" in report
     assert f"| cnf_af2 | {watchdog['engagements']} | {watchdog['engaged_s']:.3f} |" in report
