@@ -20,7 +20,7 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
 
-__all__ = ['borrowed']
+__all__ = ['borrowed', 'borrowed_shaped']
 
 
 @intrinsic
