@@ -16,14 +16,12 @@ sim.batch_simulation.
 
 from cnf_fuzzy_ros.control.joint_space_kernels import out_size
 from cnf_fuzzy_ros.model.arm_kernels import applied_torque
-from cnf_fuzzy_ros.sim.borrowed_views import borrowed, borrowed_shaped
-from cnf_fuzzy_ros.sim.loop_kernels import (ARM_ROW, check_paper_arm_sizes, GAIN_ROWS, INPUTS,
-                                            JOINTS, paper_arm_control, REFERENCE_COLUMNS,
-                                            ROBUST, STATE)
+from cnf_fuzzy_ros.sim.borrowed_views import borrowed
+from cnf_fuzzy_ros.sim.loop_kernels import (borrowed_tick_arrays, check_paper_arm_sizes,
+                                            INPUTS, JOINTS, paper_arm_control)
 from cnf_fuzzy_ros.sim.plant_kernels import (DIVERGED_POSITION, DIVERGED_VELOCITY, FREQUENCY,
                                              hold_torque, NOT_FINITE_TORQUE, OK,
-                                             paper_arm_rk4_step, VISCOUS, wave_table,
-                                             WORKSPACE_ROWS, X)
+                                             paper_arm_rk4_step, VISCOUS, wave_table, X)
 from numba import njit, prange
 import numpy as np
 
@@ -42,6 +40,7 @@ A = {name: i for i, name in enumerate(ACC_FIELDS)}
  ACCEL_COUNT, SUM_COMP2, LIMIT_COUNT_START) = range(len(ACC_FIELDS))
 #: Rows of _accumulate's ``tails`` (indexed, not viewed: a view costs a reference count).
 SIDE, NEG_TAIL, POS_TAIL, NEG_SEEN, POS_SEEN = range(5)
+TAIL_ROWS = 5
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -116,21 +115,14 @@ def _run(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers
     caller's arrays outlive, so the inlined tick counts no references, and with the
     paper arm's sizes of sim/loop_kernels.py (checked by run_paper_arm).
     """
-    work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags = (
-        borrowed_shaped(work, (WORKSPACE_ROWS, STATE)), borrowed_shaped(ctrl_arm, (ARM_ROW,)),
-        borrowed_shaped(plant_arm, (ARM_ROW,)),
-        borrowed_shaped(reference, (-1, REFERENCE_COLUMNS)), borrowed_shaped(noise, (-1, STATE)),
-        borrowed_shaped(gains, (GAIN_ROWS, JOINTS)), borrowed_shaped(btp, (JOINTS, STATE)),
-        borrowed_shaped(theta, (-1, JOINTS)), borrowed(centers), borrowed(flags))
-    scalars, out, robust, times, waves, metric, acc, theta_series, logged = (
-        borrowed(scalars), borrowed(out), borrowed_shaped(robust, (ROBUST, JOINTS)),
+    (work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags, scalars,
+     out, robust, inputs, inertia, bias, acceleration) = borrowed_tick_arrays(
+        work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags,
+        scalars, out, robust, inputs, inertia, bias, acceleration)
+    times, waves, metric, acc, theta_series, logged, tails, previous = (
         borrowed(times), borrowed(waves), borrowed(metric), borrowed(acc),
-        borrowed(theta_series), borrowed(logged))
-    inputs, inertia, bias, acceleration, tails, previous = (
-        borrowed_shaped(inputs, (INPUTS,)), borrowed_shaped(inertia, (JOINTS, JOINTS)),
-        borrowed_shaped(bias, (JOINTS,)), borrowed_shaped(acceleration, (JOINTS,)),
-        borrowed(tails), borrowed(previous))
-    n = 2
+        borrowed(theta_series), borrowed(logged), borrowed(tails), borrowed(previous))
+    n = JOINTS
     for j in range(n):                     # _accumulate's overshoot state and last tick
         tails[SIDE, j] = tails[NEG_SEEN, j] = tails[POS_SEEN, j] = 0.0
         tails[NEG_TAIL, j] = tails[POS_TAIL, j] = -np.inf
@@ -198,7 +190,7 @@ def run_paper_arm(work, ctrl_arm, plant_arm, refs, noise, gains, btp, theta, cen
                        indices[r, 0], times, waves[indices[r, 3]], period_ns, metric[r],
                        acc[r], theta_series[r], logged[r], np.empty(INPUTS),
                        np.empty((JOINTS, JOINTS)), np.empty(JOINTS), np.empty(JOINTS),
-                       np.empty((5, JOINTS)), np.empty((2, JOINTS)))
+                       np.empty((TAIL_ROWS, JOINTS)), np.empty((2, JOINTS)))
         status[r] = s
         rows[r] = n
         time_ns[r] = t

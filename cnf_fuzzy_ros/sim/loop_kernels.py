@@ -62,6 +62,29 @@ def check_paper_arm_sizes(work, ctrl_arm, plant_arm, reference, noise, gains, bt
 
 
 @njit(cache=True, inline='always', error_model='numpy')
+def borrowed_tick_arrays(work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta,
+                         centers, flags, scalars, out, robust, inputs, inertia, bias,
+                         acceleration):
+    """
+    Return the tick's arrays as borrowed views (sim/borrowed_views.py), in this order.
+
+    With the paper arm's sizes where they are fixed (:data:`JOINTS` ...; the loops check
+    them first with :func:`check_paper_arm_sizes`), so that the inlined tick counts no
+    references and its per-joint loops have constant trip counts.  For the paper-arm
+    loops' own arguments only: the views must not outlive the call that borrows them.
+    """
+    return (borrowed_shaped(work, (WORKSPACE_ROWS, STATE)), borrowed_shaped(ctrl_arm, (ARM_ROW,)),
+            borrowed_shaped(plant_arm, (ARM_ROW,)),
+            borrowed_shaped(reference, (-1, REFERENCE_COLUMNS)),
+            borrowed_shaped(noise, (-1, STATE)), borrowed_shaped(gains, (GAIN_ROWS, JOINTS)),
+            borrowed_shaped(btp, (JOINTS, STATE)), borrowed_shaped(theta, (-1, JOINTS)),
+            borrowed(centers), borrowed(flags), borrowed(scalars), borrowed(out),
+            borrowed_shaped(robust, (ROBUST, JOINTS)), borrowed_shaped(inputs, (INPUTS,)),
+            borrowed_shaped(inertia, (JOINTS, JOINTS)), borrowed_shaped(bias, (JOINTS,)),
+            borrowed_shaped(acceleration, (JOINTS,)))
+
+
+@njit(cache=True, inline='always', error_model='numpy')
 def measure(k, work, reference, noise, inputs):
     """Fill the law's ``inputs`` (q, qdot measured, then row k's q_d, qdot_d, qddot_d)."""
     size = work.shape[1]
@@ -144,22 +167,14 @@ def run_paper_arm(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, 
 def _paper_arm_loop(work, ctrl_arm, plant_arm, reference, noise, log, gains, btp, theta,
                     centers, flags, scalars, out, robust, substeps, period_ns, time_ns, inputs,
                     inertia, bias, acceleration):
-    # every array through a borrowed view (sim/borrowed_views.py; the caller's arrays
-    # outlive the call, the last four are the tick's scratch): no reference counts per
-    # tick, and the paper arm's sizes known to the compiler (checked by run_paper_arm)
-    work, ctrl_arm, plant_arm, reference, noise, log, gains, btp = (
-        borrowed_shaped(work, (WORKSPACE_ROWS, STATE)), borrowed_shaped(ctrl_arm, (ARM_ROW,)),
-        borrowed_shaped(plant_arm, (ARM_ROW,)),
-        borrowed_shaped(reference, (-1, REFERENCE_COLUMNS)), borrowed_shaped(noise, (-1, STATE)),
-        borrowed(log), borrowed_shaped(gains, (GAIN_ROWS, JOINTS)),
-        borrowed_shaped(btp, (JOINTS, STATE)))
-    theta, centers, flags, scalars, out, robust = (
-        borrowed_shaped(theta, (-1, JOINTS)), borrowed(centers), borrowed(flags),
-        borrowed(scalars), borrowed(out), borrowed_shaped(robust, (ROBUST, JOINTS)))
-    inputs, inertia, bias, acceleration = (
-        borrowed_shaped(inputs, (INPUTS,)), borrowed_shaped(inertia, (JOINTS, JOINTS)),
-        borrowed_shaped(bias, (JOINTS,)), borrowed_shaped(acceleration, (JOINTS,)))
-    n = 2
+    # every array through a borrowed view (the caller's arrays outlive the call, the last
+    # four are the tick's scratch): no reference counts per tick, the paper arm's sizes
+    (work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags, scalars,
+     out, robust, inputs, inertia, bias, acceleration) = borrowed_tick_arrays(
+        work, ctrl_arm, plant_arm, reference, noise, gains, btp, theta, centers, flags,
+        scalars, out, robust, inputs, inertia, bias, acceleration)
+    log = borrowed(log)
+    n = JOINTS
     h = scalars[0] / substeps
     for k in range(reference.shape[0]):
         if not paper_arm_control(k, work, ctrl_arm, reference, noise, inputs, inertia, bias,
