@@ -26,8 +26,14 @@ SPECS = {spec.name: spec for spec in SCHEMA}
 
 def defaults():
     """Return the paper arm's values as a flat ``{name: value}`` dict (fresh copies)."""
-    return {s.name: (list(s.default) if isinstance(s.default, list)
-                     else [s.default] * 2 if s.per_joint else s.default) for s in SCHEMA}
+    return {spec.name: default_of(spec) for spec in SCHEMA}
+
+
+def default_of(spec):
+    """Return one parameter's paper value (a fresh list for a list or per-joint one)."""
+    if isinstance(spec.default, list):
+        return list(spec.default)
+    return [spec.default] * 2 if spec.per_joint else spec.default
 
 
 def specs_for(node):

@@ -6,7 +6,7 @@ out (or None) takes that parameter's default (the paper's value), so no default 
 written twice.
 """
 
-from cnf_fuzzy_ros.params.schema import defaults, SPECS
+from cnf_fuzzy_ros.params.schema import default_of, SPECS
 
 __all__ = ['from_config', 'resolve']
 
@@ -22,8 +22,7 @@ def resolve(names, given, owner):
     if unknown:
         raise TypeError(f'{owner}: unknown setting(s) {", ".join(unknown)}; known: '
                         + ', '.join(names))
-    paper = defaults()
-    value = {key: paper[name] if given.get(key) is None else given[key]
+    value = {key: default_of(SPECS[name]) if given.get(key) is None else given[key]
              for key, name in names.items()}
     for key, name in names.items():
         choices = SPECS[name].choices   # the schema's rule, not a copy of it

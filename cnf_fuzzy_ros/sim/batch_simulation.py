@@ -133,10 +133,11 @@ def _kernel_run(cfg, name, duration, error, shared=None):
     shared = {} if shared is None else shared
     key = (id(cfg), name)       # the configs outlive the run_batch call: ids are stable
     if key not in shared:
+        reference = Reference.from_config(cfg)
         shared[key] = (TrackingController.from_config(cfg, name, model, warm_up=False),
-                       Reference.from_config(cfg))
-    ctrl, reference = shared[key]
-    uncertainty = FrictionDisturbance.from_config(cfg, 2)
+                       reference, repr(sorted(vars(reference).items())),
+                       FrictionDisturbance.from_config(cfg, 2))
+    ctrl, reference, reference_key, uncertainty = shared[key]
     perturbed = error is not None and not error.is_nominal()
     plant_model = model
     if perturbed:
@@ -154,7 +155,7 @@ def _kernel_run(cfg, name, duration, error, shared=None):
         return None
     return {'cfg': cfg, 'name': name, 'ctrl': ctrl, 'plant': plant, 'ticks': ticks, 'dt': dt,
             'error': error if perturbed else None, 'rules': ctrl.theta_initial.shape[0],
-            'reference': reference}
+            'reference': reference, 'reference_key': reference_key}
 
 
 def _run_chunk(chunk, ticks, dt):
@@ -183,11 +184,10 @@ def _run_chunk(chunk, ticks, dt):
         for part, value in zip(parts, (work, ctrl.paper_arm_row, rk4.arm, gains, btp, theta,
                                        centers, flags, scalars, robust, metric)):
             part.append(value)
-        reference = run['reference']
-        key = repr(sorted(vars(reference).items()))
+        key = run['reference_key']
         if key not in ref_index:
             ref_index[key] = len(references)
-            references.append(reference_table(reference, times, 2))
+            references.append(reference_table(run['reference'], times, 2))
         noise = run['error'].measurement_noise(ticks, 2) if run['error'] else None
         # F's sines depend on w, the substeps and the clock only: one table for them all
         wave_key = (float(work[kernels.FREQUENCY, 0]), plant.substeps)
