@@ -185,7 +185,8 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
                     a, b = (out[v0 + i], xi) if folded else (xi, out[v0 + i])
                     theta[r, i] = keep * theta[r, i] + gain * a * b
                     squares += theta[r, i] * theta[r, i]
-        if not math.sqrt(squares) <= theta_max:                  # E14 bound; NaN -> 0
+        norm = math.sqrt(squares)       # one square root a tick where nothing is clamped
+        if not norm <= theta_max:                                # E14 bound; NaN -> 0
             squares = 0.0
             for r in range(rules):
                 for i in range(n):
@@ -193,7 +194,8 @@ def control_law(inputs, gains, btp, inertia, bias, theta, centers, flags, scalar
                     t = 0.0 if t != t else min(theta_max, max(-theta_max, t))
                     theta[r, i] = t
                     squares += t * t
-        out[9 * n] = math.sqrt(squares)
+            norm = math.sqrt(squares)
+        out[9 * n] = norm
         for i in range(n):
             out[scratch + i] -= out[f0 + i]
         for i in range(n):
