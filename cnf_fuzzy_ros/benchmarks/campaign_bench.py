@@ -116,16 +116,25 @@ def scaled_to_batch(blocks, key):
     return sum(_scaled(block, key) for block in blocks.values())
 
 
-def children_rss_mb():
-    """Return the summed VmRSS of this process's child processes [MB] (0 if none or unknown)."""
+def children_memory_mb():
+    """
+    Return (summed VmRSS, largest VmHWM) of this process's child processes [MB].
+
+    (0, 0) if there are none or /proc does not say.  The peak is read from /proc, not from
+    getrusage(RUSAGE_CHILDREN): Linux keeps in a spawned child's ru_maxrss the size it had
+    as a fork of this process before its exec, so that figure is never below this process's
+    own resident size at the fork.
+    """
     pids = []
     try:
         for task in os.listdir('/proc/self/task'):
             with open(f'/proc/self/task/{task}/children', encoding='ascii') as stream:
                 pids += stream.read().split()
     except OSError:
-        return 0.0
-    return sum(memory_mb(pid)[0] or 0.0 for pid in pids)
+        return 0.0, 0.0
+    sizes = [memory_mb(pid) for pid in pids]
+    return (sum(rss or 0.0 for rss, _ in sizes),
+            max((peak or 0.0 for _, peak in sizes), default=0.0))
 
 
 def memory_mb(pid='self'):
@@ -157,14 +166,16 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
     campaign = montecarlo.make_campaign([source], controller, runs, duration, SEED,
                                         distribution)
     marks = sorted({max(1, int(round(f * runs))) for f in RSS_POINTS})
-    rss, pool_rss = {}, {}
+    rss, pool_rss, pool_peak = {}, {}, [0.0]
 
     def progress(done, total, eta):
         while marks and done >= marks[0]:
             mark = str(marks.pop(0))
             rss[mark] = round(memory_mb()[0] or 0.0, 1)
             if processes > 1:
-                pool_rss[mark] = round(children_rss_mb(), 1)
+                summed, peak = children_memory_mb()
+                pool_rss[mark] = round(summed, 1)
+                pool_peak[0] = max(pool_peak[0], peak)
     # one run here first, untimed: compiles the campaign's kernels into Numba's cache if
     # they are not there, so that the timed processes load them (a checkout compiles once)
     warm_up = time.perf_counter()
@@ -188,9 +199,7 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
              'rss_mb_at_start': round(rss_start or 0.0, 1), 'rss_mb_at_runs': rss,
              'peak_rss_mb': round(memory_mb()[1] or 0.0, 1),
              'pool_rss_mb_at_runs': pool_rss,
-             # ru_maxrss: the largest peak of the children reaped so far [kB]
-             'pool_peak_rss_mb': (round(done.ru_maxrss / 1024.0, 1) if processes > 1
-                                  else None),
+             'pool_peak_rss_mb': round(pool_peak[0], 1) if processes > 1 else None,
              'run_file_bytes': store.size_bytes(),
              'rms_error_p95': results[0]['metrics']['rms_error']['p95']}
     store.close()
@@ -240,8 +249,10 @@ def scale_runs(paper_runs, paper_duration, ur5e_runs, ur5e_duration, processes,
                      f'(config/campaigns/robustness.yaml), seed {SEED}; memory: VmRSS of this '
                      'process and the summed VmRSS of the pool processes as the runs pass '
                      f'{", ".join(f"{100 * f:g} %" for f in RSS_POINTS)}, this process\'s '
-                     'peak (VmHWM, which includes the batch/single comparison run before) '
-                     'and the largest peak of a pool process (ru_maxrss of the children); '
+                     'peak (VmHWM, which includes the batch/single comparison run before '
+                     'and, in a checkout whose Numba cache is cold, compiling the kernels) '
+                     'and the largest peak of a pool process (its VmHWM, read with its VmRSS '
+                     'as the runs pass those points); '
                      'met (judged on the pooled runs) is None for a campaign smaller than '
                      'its target')
     return block
