@@ -13,7 +13,10 @@ NRT_incref / NRT_decref return at once on a null meminfo, so the counts cost a c
 Safe only while the array it borrows from stays alive: use it on a compiled function's
 own arguments (the caller holds them for the whole call) or on arrays the function
 keeps in other variables until it returns, and never return a borrowed view or store it
-in an array or a container that outlives the call.  Not a copy: writes go to the owner.
+in an array or a container that outlives the call.  (An ``inline='always'`` helper that
+hands views back into its caller's body, as sim/loop_kernels.py's borrowed_tick_arrays
+does, returns nothing at run time: the views live in the borrowing function.)  Not a
+copy: writes go to the owner.
 """
 
 from llvmlite import ir
