@@ -113,3 +113,31 @@ def test_spawner_escalates_to_sigkill_and_kills_the_group(tmp_path):
     assert codes == [-signal.SIGKILL]
     with pytest.raises(ProcessLookupError):
         os.killpg(proc.pgid, 0)
+
+
+HUNG_IN_A_FUNCTION = textwrap.dedent("""
+    import time
+
+    def stuck_where_this_test_looks():
+        print('started', flush=True)
+        time.sleep(600)
+
+    stuck_where_this_test_looks()
+""")
+
+
+def test_a_timed_out_wait_shows_the_stacks_of_the_hung_process(tmp_path):
+    spawner = ros_isolation.ProcessSpawner(tmp_path)
+    try:
+        proc = spawner([sys.executable, '-c', HUNG_IN_A_FUNCTION])
+        ros_isolation.wait_for_log(spawner, proc, 'started')
+        with pytest.raises(AssertionError) as failure:
+            ros_isolation.wait_for_log(spawner, proc, 'never printed', timeout=0.5)
+    finally:
+        codes = spawner.close()
+    message = str(failure.value)
+    assert "no 'never printed' within 0.5 s" in message
+    # faulthandler's dump, naming the function the process was in
+    assert 'Fatal Python error: Aborted' in message, message
+    assert 'in stuck_where_this_test_looks' in message, message
+    assert codes == [-signal.SIGABRT]

@@ -28,6 +28,7 @@ MAX_DOMAIN_ID = 100
 DEFAULT_RMW = 'rmw_fastrtps_cpp'
 SIGINT_GRACE_S = 5.0
 SIGKILL_GRACE_S = 5.0
+STACK_DUMP_GRACE_S = 5.0
 
 
 def choose_domain_id(pid=None, environ=None):
@@ -132,6 +133,8 @@ class ProcessSpawner:
         popen_kwargs.setdefault('stdin', subprocess.DEVNULL)
         # the nodes stop by themselves should this test process die without close()
         env = child_environment(os.environ if env is None else env)
+        # a Python child hung past a test's timeout shows where (dump_stacks)
+        env.setdefault('PYTHONFAULTHANDLER', '1')
         proc = subprocess.Popen(
             cmd, env=env, start_new_session=True, **popen_kwargs)
         proc.log_path = log_path
@@ -147,6 +150,22 @@ class ProcessSpawner:
             return ''
         with open(proc.log_path, 'rb') as handle:
             return handle.read().decode(errors='replace')
+
+    def dump_stacks(self, proc, grace=STACK_DUMP_GRACE_S):
+        """
+        Return the log of ``proc`` after SIGABRT made it write its threads' Python stacks.
+
+        For a child that is still running when a test gives up on it: with
+        PYTHONFAULTHANDLER (set by this spawner) Python writes every thread's stack
+        to stderr, which is the log, and then dies.  Only the leader gets the signal.
+        """
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGABRT)
+            try:
+                proc.wait(grace)
+            except subprocess.TimeoutExpired:
+                pass
+        return self.read_log(proc)
 
     def stop(self, proc, sig=signal.SIGINT):
         """Send ``sig`` to the process group of ``proc``."""
@@ -213,12 +232,18 @@ def spin_until(executor, condition, timeout, explain=str, period=0.05):
 
 
 def wait_for_log(spawn, proc, text, timeout=30.0):
-    """Wait until ``text`` is in the log of ``proc``; fail if it exits or time runs out."""
+    """
+    Wait until ``text`` is in the log of ``proc``; fail if it exits or time runs out.
+
+    On a timeout the message has the log and the process's Python stacks at that
+    moment (ProcessSpawner.dump_stacks), which ends the process.
+    """
     deadline = time.monotonic() + timeout
     while text not in spawn.read_log(proc):
         assert proc.poll() is None, f'exited with {proc.returncode}:\n{spawn.read_log(proc)}'
-        assert time.monotonic() < deadline, \
-            f'no {text!r} within {timeout:g} s in:\n{spawn.read_log(proc)}'
+        if time.monotonic() >= deadline:
+            raise AssertionError(f'no {text!r} within {timeout:g} s; the log, ending with '
+                                 f'the stacks at the timeout:\n{spawn.dump_stacks(proc)}')
         time.sleep(0.02)
 
 
