@@ -1,6 +1,7 @@
 """Smoke tests for the DDS isolation and process clean-up helpers."""
 
 import os
+import shutil
 import signal
 import sys
 import textwrap
@@ -140,4 +141,10 @@ def test_a_timed_out_wait_shows_the_stacks_of_the_hung_process(tmp_path):
     # faulthandler's dump, naming the function the process was in
     assert 'Fatal Python error: Aborted' in message, message
     assert 'in stuck_where_this_test_looks' in message, message
+    # gdb's, where this machine has it: the sleep the process is in
+    if shutil.which('gdb'):
+        assert f'native stacks of PID {proc.pid} (gdb):' in message, message
+        assert 'nanosleep' in message, message
+    else:
+        assert 'no native stacks: gdb is not on this machine' in message, message
     assert codes == [-signal.SIGABRT]

@@ -15,6 +15,7 @@ harness.  Anything that needs rclpy imports it inside the function that uses it.
 """
 
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -29,6 +30,8 @@ DEFAULT_RMW = 'rmw_fastrtps_cpp'
 SIGINT_GRACE_S = 5.0
 SIGKILL_GRACE_S = 5.0
 STACK_DUMP_GRACE_S = 5.0
+NATIVE_FRAMES = 15
+NATIVE_LINE_CHARS = 150
 
 
 def choose_domain_id(pid=None, environ=None):
@@ -153,19 +156,22 @@ class ProcessSpawner:
 
     def dump_stacks(self, proc, grace=STACK_DUMP_GRACE_S):
         """
-        Return the log of ``proc`` after SIGABRT made it write its threads' Python stacks.
+        Return the log of ``proc`` and its stacks, taken when a test gives up on it.
 
-        For a child that is still running when a test gives up on it: with
-        PYTHONFAULTHANDLER (set by this spawner) Python writes every thread's stack
-        to stderr, which is the log, and then dies.  Only the leader gets the signal.
+        Native stacks of every thread first, by gdb where this machine has it (a hang in
+        the middleware shows there); then SIGABRT, on which Python writes every thread's
+        Python stack to stderr, which is the log (PYTHONFAULTHANDLER, set by this
+        spawner), and dies.  Only the leader is asked.
         """
+        native = ''
         if proc.poll() is None:
+            native = native_stacks(proc.pid)
             proc.send_signal(signal.SIGABRT)
             try:
                 proc.wait(grace)
             except subprocess.TimeoutExpired:
                 pass
-        return self.read_log(proc)
+        return f'{self.read_log(proc)}\n{native}'
 
     def stop(self, proc, sig=signal.SIGINT):
         """Send ``sig`` to the process group of ``proc``."""
@@ -201,6 +207,25 @@ class ProcessSpawner:
                        if p.returncode is None or group_alive(p.pgid)]
             if pending:
                 time.sleep(0.05)
+
+
+def native_stacks(pid, frames=NATIVE_FRAMES):
+    """Return gdb's backtrace of every thread of ``pid`` (innermost ``frames``), or why not."""
+    gdb = shutil.which('gdb')
+    if gdb is None:
+        return '(no native stacks: gdb is not on this machine)'
+    try:
+        done = subprocess.run(
+            [gdb, '-p', str(pid), '-batch', '-nx', '-ex', f'thread apply all bt {frames}'],
+            stdin=subprocess.DEVNULL, capture_output=True, text=True,
+            timeout=STACK_DUMP_GRACE_S * 6)
+    except subprocess.TimeoutExpired:
+        return '(no native stacks: gdb did not finish)'
+    # the threads' frames, each line cut short: the calls are what tells
+    lines = done.stdout[done.stdout.find('\nThread '):].splitlines()
+    threads = '\n'.join(line[:NATIVE_LINE_CHARS] for line in lines)
+    return f'native stacks of PID {pid} (gdb):{threads}' if threads.strip() else \
+        f'(no native stacks: gdb said {done.stderr.strip()[-300:]!r})'
 
 
 def in_process_node(name):
