@@ -137,6 +137,20 @@ class Probe:
             self.send(**send)
             self.spin_for(0.002)
 
+    def feed_until(self, condition, timeout, explain=lambda: '', **send):
+        """
+        Send a state (and reference) every 2 ms until ``condition()``; fail after ``timeout``.
+
+        For a count of answers: a fixed feed could end inside a stall of this process
+        (the controller's 50 ms watchdog then holds zero effort and the law's internals
+        stop), which says nothing of the controller.
+        """
+        deadline = time.monotonic() + timeout
+        while not condition():
+            assert time.monotonic() < deadline, f'timed out; {explain()}'
+            self.send(**send)
+            self.spin_for(0.002)
+
     def wait_matched(self, timeout=30, reference=True):
         # (the reference is subscribed to at configure)
         self.spin_until(lambda: self.states.get_subscription_count() > 0
@@ -257,8 +271,8 @@ def test_urdf_from_the_topic_and_a_urdf_that_changes_on_it(ros, ros_env, spawn):
         probe.wait_matched()
         wait_for_log(spawn, proc, f'joints {UR5E_JOINTS}')
         since = len(probe.commands)
-        probe.feed(0.6)    # broadcaster order, an extra joint, NaN efforts
-        probe.spin_until(lambda: len(probe.internals) > 50, 10, lambda: spawn.read_log(proc))
+        # broadcaster order, an extra joint, NaN efforts
+        probe.feed_until(lambda: len(probe.internals) > 50, 10, lambda: spawn.read_log(proc))
         assert_ur5e_commands(probe, since)
         probe.spin_until(lambda: probe.models[-1][0] == OK, 5)
         assert probe.models[-1][2]['joints'] == ','.join(UR5E_JOINTS)
@@ -270,8 +284,7 @@ def test_urdf_from_the_topic_and_a_urdf_that_changes_on_it(ros, ros_env, spawn):
         assert 'refused' in message and "['joint1', 'joint2']" in message, message
         assert values['model_changes_refused'] == '1'
         since = len(probe.commands)
-        probe.feed(0.3)
-        probe.spin_until(lambda: len(probe.commands) > since + 20, 5)
+        probe.feed_until(lambda: len(probe.commands) > since + 20, 5)
         assert_ur5e_commands(probe, since)
         # the same joints, other masses: taken, the model rebuilt and theta kept
         theta_norm = internals_index(6)['theta_norm']
@@ -279,8 +292,7 @@ def test_urdf_from_the_topic_and_a_urdf_that_changes_on_it(ros, ros_env, spawn):
         count = len(probe.internals)
         description.publish(String(data=heavier_ur5e()))
         wait_for_log(spawn, proc, 'model rebuilt, theta kept')
-        probe.feed(0.3)
-        probe.spin_until(lambda: len(probe.internals) > count + 20, 5,
+        probe.feed_until(lambda: len(probe.internals) > count + 20, 5,
                          lambda: spawn.read_log(proc)[-3000:])
         # theta after the rebuild carries on from where it was (theta(0) is sqrt(20))
         after = probe.internals[count + 10][theta_norm]
@@ -317,8 +329,7 @@ def test_urdf_from_the_parameter_name_mismatch_and_runtime_changes(ros, ros_env,
         activate_controller(node, executor, ns)   # as a spawner: configure, activate
         wait_for_log(spawn, proc, f'joints {UR5E_JOINTS}')
         probe.wait_matched()
-        probe.feed(0.5)
-        probe.spin_until(lambda: len(probe.internals) > 50, 10, lambda: spawn.read_log(proc))
+        probe.feed_until(lambda: len(probe.internals) > 50, 10, lambda: spawn.read_log(proc))
         assert_ur5e_commands(probe, 0)
         # a joint state without elbow_joint (a driver of another arm): refused, named
         count = len(probe.commands)
@@ -350,8 +361,7 @@ def test_urdf_from_the_parameter_name_mismatch_and_runtime_changes(ros, ros_env,
         assert result.successful, result.reason
         wait_for_log(spawn, proc, 'model rebuilt, theta kept')
         since = len(probe.commands)
-        probe.feed(0.3)
-        probe.spin_until(lambda: len(probe.commands) > since + 30, 5)
+        probe.feed_until(lambda: len(probe.commands) > since + 30, 5)
         assert_ur5e_commands(probe, since)
         probe.spin_until(lambda: probe.models[-1][0] == OK, 5)
     finally:
@@ -373,7 +383,7 @@ def test_a_best_effort_driver_needs_the_best_effort_parameter(reliability):
         probe.feed(0.5)
         probe.spin_until(lambda: probe.models, 5)
         if reliability == 'best_effort':
-            probe.spin_until(lambda: len(probe.internals) > 50, 5)
+            probe.feed_until(lambda: len(probe.internals) > 50, 5)
             assert_ur5e_commands(probe, 0)
             assert probe.states.get_subscription_count() == 1
         else:
