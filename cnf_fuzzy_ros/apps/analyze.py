@@ -19,9 +19,9 @@ import argparse
 import sys
 import time
 
+from cnf_fuzzy_ros.apps.error_exit import exit_status
 from cnf_fuzzy_ros.bags.run_analysis import AnalysisError
 from cnf_fuzzy_ros.bags.run_reading import BagError, ROLES
-from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.report.bag_report import analyse_bags
 
 PROG = 'cnf_fuzzy_analyze'
@@ -79,21 +79,7 @@ def run(args):
 
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        run(args)
-    except (BagError, AnalysisError) as error:
-        print(f'{PROG}: error: {error}', file=sys.stderr)
-        return 2
-    except ConfigError as error:
-        print(f'{PROG}: error: ' + '; '.join(error.problems), file=sys.stderr)
-        return 2
-    except Exception as error:  # never a traceback for the user, unless asked
-        if args.debug:
-            raise
-        print(f'{PROG}: unexpected error: {type(error).__name__}: {error} '
-              '(run with --debug for the traceback)', file=sys.stderr)
-        return 3
-    return 0
+    return exit_status(PROG, lambda: run(args), (BagError, AnalysisError), args.debug)
 
 
 if __name__ == '__main__':

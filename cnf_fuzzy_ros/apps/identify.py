@@ -20,11 +20,11 @@ import os
 import shlex
 import sys
 
+from cnf_fuzzy_ros.apps.error_exit import exit_status
 from cnf_fuzzy_ros.bags.identification_reading import BagError, read_identification_data
 from cnf_fuzzy_ros.bags.run_reading import ROLE_BY_KEY
 from cnf_fuzzy_ros.model import identification
 from cnf_fuzzy_ros.params.parameter_files import shipped_file
-from cnf_fuzzy_ros.params.parameter_spec import ConfigError
 from cnf_fuzzy_ros.report.identification_outputs import parameter_file_text, report_document
 from cnf_fuzzy_ros.report.identification_outputs import summary_lines
 
@@ -131,21 +131,7 @@ def run(args, argv):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
-    try:
-        run(args, argv)
-    except (BagError, UsageError) as error:
-        print(f'{PROG}: error: {error}', file=sys.stderr)
-        return 2
-    except ConfigError as error:
-        print(f'{PROG}: error: ' + '; '.join(error.problems), file=sys.stderr)
-        return 2
-    except Exception as error:  # never a traceback for the user, unless asked
-        if args.debug:
-            raise
-        print(f'{PROG}: unexpected error: {type(error).__name__}: {error} '
-              '(run with --debug for the traceback)', file=sys.stderr)
-        return 3
-    return 0
+    return exit_status(PROG, lambda: run(args, argv), (BagError, UsageError), args.debug)
 
 
 if __name__ == '__main__':

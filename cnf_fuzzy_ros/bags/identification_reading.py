@@ -22,7 +22,7 @@ import os
 
 from cnf_fuzzy_ros.bags.cdr import TopicDecoder
 from cnf_fuzzy_ros.bags.run_reading import default_topics, ROLE_BY_KEY
-from cnf_fuzzy_ros.bags.storage import BagError, open_bag
+from cnf_fuzzy_ros.bags.storage import bag_messages, BagError, open_bag
 from cnf_fuzzy_ros.bags.writer import header_stamp_ns, JOINTS_KEY
 from cnf_fuzzy_ros.wire import topic_contract
 from cnf_fuzzy_ros.wire.cdr_layout import multiarray_data
@@ -61,23 +61,10 @@ class IdentificationData:
 def _collect(path, readers, topics):
     """Return {topic: [(receive time [ns], raw)]} of the wanted ``topics``, in bag order."""
     found = {topic: [] for topic in topics}
-    read = 0
-    for reader in readers:
-        connections = [c for c in reader.connections if c.topic in found]
-        if not connections:
-            continue
-        iterator = reader.messages(connections)
-        while True:
-            try:
-                item = next(iterator, None)
-            except Exception as error:  # ReaderError, struct.error, sqlite3 errors ...
-                raise BagError(f'{path} is corrupt: {error} (after {read} good messages)') \
-                    from None
-            if item is None:
-                break
-            connection, timestamp, raw = item
-            found[connection.topic].append((int(timestamp), raw))
-            read += 1
+    selections = [(reader, [c for c in reader.connections if c.topic in found])
+                  for reader in readers]
+    for connection, timestamp, raw in bag_messages(path, selections):
+        found[connection.topic].append((int(timestamp), raw))
     return found
 
 

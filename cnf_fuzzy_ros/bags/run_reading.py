@@ -14,7 +14,7 @@ import os
 import time
 
 from cnf_fuzzy_ros.bags.cdr import TopicDecoder
-from cnf_fuzzy_ros.bags.storage import BagError, open_bag
+from cnf_fuzzy_ros.bags.storage import bag_messages, BagError, open_bag
 from cnf_fuzzy_ros.bags.watchdog_marks import engagement_spans, not_recorded
 from cnf_fuzzy_ros.bags.watchdog_marks import watchdog_statuses, watchdog_summary
 from cnf_fuzzy_ros.bags.writer import CONTROLLER_KEY, header_stamp_ns, JOINTS_KEY
@@ -197,11 +197,6 @@ def read_run(path, joints=None, topics=None, progress=None):
         wanted = [[c for c in r.connections if c.topic in decoded] for r in readers]
         total = sum(c.msgcount for connections in wanted for c in connections)
         _collect(path, readers, wanted, raws, total, progress, names['joint_states'])
-    for topic, items in raws.items():
-        if topic in run.types:
-            if len(items) != run.counts[topic]:
-                raise BagError(f'{path} is corrupt: its index lists {run.counts[topic]} '
-                               f'messages on {topic}, {len(items)} could be read')
     _check_required(run, names)
     internals = TopicDecoder(run.path, names['internals'], ROLE_BY_KEY['internals'].msgtype)
     run.internals = internals.internals(raws[names['internals']])
@@ -256,25 +251,13 @@ def _collect(path, readers, wanted, raws, total, progress, state_topic):
     """Append every raw message of the ``wanted`` connections to ``raws[topic]``."""
     read = 0
     last_report = time.monotonic()
-    for reader, connections in zip(readers, wanted):
-        if not connections:
-            continue
-        iterator = reader.messages(connections)
-        while True:
-            try:
-                item = next(iterator, None)
-            except Exception as error:  # ReaderError, struct.error, sqlite3 errors ...
-                raise BagError(f'{path} is corrupt: {error} (after {read} good messages)') \
-                    from None
-            if item is None:
-                break
-            connection, _, raw = item
-            raws[connection.topic].append(raw)
-            read += 1
-            if progress is not None and not read % 4096 \
-                    and time.monotonic() - last_report > 0.5:
-                last_report = time.monotonic()
-                progress(read, total, _last_stamp(raws[state_topic]), False)
+    for connection, _, raw in bag_messages(path, zip(readers, wanted)):
+        raws[connection.topic].append(raw)
+        read += 1
+        if progress is not None and not read % 4096 \
+                and time.monotonic() - last_report > 0.5:
+            last_report = time.monotonic()
+            progress(read, total, _last_stamp(raws[state_topic]), False)
     if progress is not None:
         progress(read, total, _last_stamp(raws[state_topic]), True)
 

@@ -19,7 +19,7 @@ import tempfile
 from rosbags.rosbag2 import Reader
 import yaml
 
-__all__ = ['BagError', 'MCAP_MAGIC', 'open_bag']
+__all__ = ['BagError', 'MCAP_MAGIC', 'bag_messages', 'open_bag']
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 _OP_CHUNK, _OP_DATA_END, _OP_FOOTER, _OP_MAX = 0x06, 0x0F, 0x02, 0x10
@@ -27,6 +27,41 @@ _OP_CHUNK, _OP_DATA_END, _OP_FOOTER, _OP_MAX = 0x06, 0x0F, 0x02, 0x10
 
 class BagError(Exception):
     """A bag cannot be read or lacks what the analysis needs; the message says what."""
+
+
+def bag_messages(path, selections):
+    """
+    Yield (connection, timestamp [ns], raw) of each (reader, connections) pair, in order.
+
+    ``selections``: the readers of ``open_bag(path)``, each with the connections wanted
+    from it (none: that reader is skipped).  A record that cannot be read raises
+    BagError naming the bag and how many messages were read before it; so does a topic
+    of which fewer messages could be read than the bag's index lists (a damaged chunk
+    is skipped by the reader, not reported), once every message has been yielded.
+    """
+    read = 0
+    listed, found = {}, {}
+    for reader, connections in selections:
+        if not connections:
+            continue
+        for connection in connections:
+            listed[connection.topic] = listed.get(connection.topic, 0) + connection.msgcount
+        iterator = reader.messages(connections)
+        while True:
+            try:
+                item = next(iterator, None)
+            except Exception as error:  # ReaderError, struct.error, sqlite3 errors ...
+                raise BagError(f'{path} is corrupt: {error} (after {read} good messages)') \
+                    from None
+            if item is None:
+                break
+            read += 1
+            found[item[0].topic] = found.get(item[0].topic, 0) + 1
+            yield item
+    for topic in sorted(listed):
+        if found.get(topic, 0) != listed[topic]:
+            raise BagError(f'{path} is corrupt: its index lists {listed[topic]} messages on '
+                           f'{topic}, {found.get(topic, 0)} could be read')
 
 
 def _read_metadata(directory):

@@ -345,3 +345,15 @@ def test_the_recording_file_gives_the_excitation_on_either_arm(overrides):
     cfg = load_config(path, overrides=overrides)
     assert cfg['reference.mode'] == 'excitation'
     assert cfg['model.gravity_first_angle'] == 'q1'     # the paper arm's URDF G (E9)
+
+
+def test_a_garbled_bag_is_refused_in_one_line(paper, tmp_path, capsys):
+    bag, _, _ = paper
+    (mcap,) = [name for name in os.listdir(bag) if name.endswith('.mcap')]
+    data = open(os.path.join(bag, mcap), 'rb').read()
+    garbled = tmp_path / 'garbled.mcap'
+    # zeros in the middle of the chunks: the records before them still read
+    garbled.write_bytes(data[:len(data) // 3] + bytes(200) + data[len(data) // 3 + 200:])
+    line = _refused(capsys, [garbled, '--out', tmp_path / 'x.yaml'])
+    assert 'garbled.mcap is corrupt' in line, line
+    assert not (tmp_path / 'x.yaml').exists()
