@@ -18,6 +18,7 @@ received as its ``robot_description`` parameter, so the node's own parameter che
 (and a bad URDF's one-line refusal) apply to it as to a parameter.
 """
 
+import os
 import signal
 import sys
 import time
@@ -32,7 +33,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-__all__ = ['DescriptionPublisher', 'model_given', 'node_with_model', 'wait_for_description']
+__all__ = ['DescriptionPublisher', 'model_given', 'node_with_model', 'startup_anchor',
+           'wait_for_description']
 
 WAIT_SPIN_S = 0.1
 #: Parameters that say where the arm comes from.
@@ -136,6 +138,23 @@ def wait_for_description(node_name, context=None, timeout=None):
         listener.destroy_node()
 
 
+def startup_anchor(context=None):
+    """
+    Return a hidden node that keeps this process's DDS participant through a start-up.
+
+    rmw_fastrtps ends a context's participant with its last node and makes a new one
+    with the next: without the anchor the short-lived probe and listener nodes would
+    each cost a participant (its threads, ports and discovery with every peer) before
+    the node's own.  It has no services and no rosout, and ignores the command line's
+    remappings (a ``__node:=`` would give it another node's name); destroy it once the
+    node is built.
+    """
+    return rclpy.create_node(
+        f'_cnf_fuzzy_startup_{os.getpid()}', context=context, enable_rosout=False,
+        start_parameter_services=False, use_global_arguments=False,
+        parameter_overrides=[Parameter('start_type_description_service', value=False)])
+
+
 def node_with_model(node_class, node_name, context=None):
     """
     Build ``node_class()`` (a node named ``node_name``) once its arm is known.
@@ -143,13 +162,18 @@ def node_with_model(node_class, node_name, context=None):
     Parameters that already give the arm (model.source paper, or a URDF by model.urdf or
     robot_description): the node at once.  Otherwise the URDF from the robot_description
     topic is the node's ``robot_description`` parameter.  For transport.run_node's
-    ``make_node``: a ConfigError of the node is its refusal to start.
+    ``make_node``: a ConfigError of the node is its refusal to start.  One DDS
+    participant serves the probe, the listener and the node (startup_anchor).
     """
-    if model_given(_given_parameters(context, node_name)):
-        return node_class()
-    text = wait_for_description(node_name, context)
-    return node_class(parameter_overrides=[
-        Parameter('robot_description', Parameter.Type.STRING, text)])
+    anchor = startup_anchor(context)
+    try:
+        if model_given(_given_parameters(context, node_name)):
+            return node_class()
+        text = wait_for_description(node_name, context)
+        return node_class(parameter_overrides=[
+            Parameter('robot_description', Parameter.Type.STRING, text)])
+    finally:
+        anchor.destroy_node()
 
 
 def main(argv=None):

@@ -180,3 +180,61 @@ def test_a_bad_urdf_on_the_topic_is_one_line_and_exit_2(ros, ros_env, spawn):
         lines = [line for line in log.splitlines() if 'refusing to start' in line]
         assert len(lines) == 1 and "'robot_description'" in lines[0], (module, log)
         assert 'not well-formed XML' in lines[0] and 'Traceback' not in log, (module, log)
+
+
+def _dds_receive_threads():
+    """Return the names of this process's DDS receive threads (each names its port)."""
+    tasks = os.listdir('/proc/self/task')
+    names = []
+    for task in tasks:
+        try:
+            with open(f'/proc/self/task/{task}/comm', encoding='utf-8') as stream:
+                names.append(stream.read().strip())
+        except OSError:    # a thread that ended meanwhile
+            pass
+    return sorted(name for name in names if name.startswith('dds.udp.'))
+
+
+def test_one_participant_serves_the_probe_the_listener_and_the_node(
+        ros_env, spawn, monkeypatch):
+    """
+    Waiting for /robot_description costs no DDS participant of its own.
+
+    rmw_fastrtps ends a context's participant with its last node: the probe and the
+    listener, each alone in the context, would each have had one, torn down before the
+    node's.  The participant's receive threads are named after its ports, so the same
+    threads while the listener waits and when the node is built mean one participant.
+    """
+    import rclpy
+    from cnf_fuzzy_ros.ros import robot_description
+    ns = '/one_participant'
+    publisher = spawn([sys.executable, '-m', 'cnf_fuzzy_ros.ros.robot_description', UR5E,
+                       '--ros-args', '-r', f'__ns:={ns}'], ros_env)
+    wait_for_log(spawn, publisher, 'characters')
+    seen = {}
+    wait = robot_description.wait_for_description
+
+    def spied_wait(node_name, context=None, timeout=None):
+        seen['waiting'] = _dds_receive_threads()
+        return wait(node_name, context, timeout)
+    monkeypatch.setattr(robot_description, 'wait_for_description', spied_wait)
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['--ros-args', '-p', 'model.source:=urdf',
+                                      '-r', f'__ns:={ns}'])
+
+    class Built:
+        def __init__(self, parameter_overrides=()):
+            seen['building'] = _dds_receive_threads()
+            self.overrides = parameter_overrides
+            self.node = rclpy.create_node('trajectory_generator', context=context,
+                                          start_parameter_services=False)
+    try:
+        built = robot_description.node_with_model(Built, 'trajectory_generator', context)
+        assert [p.value for p in built.overrides] == [read(UR5E)]
+        assert seen['waiting'] and seen['waiting'] == seen['building'], seen
+        # the anchor is gone once the node is built
+        names = [name for name, _ in built.node.get_node_names_and_namespaces()]
+        assert not [name for name in names if name.startswith('_cnf_fuzzy_startup')], names
+        built.node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
