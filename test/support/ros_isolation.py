@@ -260,8 +260,8 @@ def wait_for_log(spawn, proc, text, timeout=30.0):
     """
     Wait until ``text`` is in the log of ``proc``; fail if it exits or time runs out.
 
-    On a timeout the message has the log and the process's Python stacks at that
-    moment (ProcessSpawner.dump_stacks), which ends the process.
+    On a timeout the message has the log and the process's native and Python stacks at
+    that moment (ProcessSpawner.dump_stacks), which ends the process.
     """
     deadline = time.monotonic() + timeout
     while text not in spawn.read_log(proc):
