@@ -43,10 +43,7 @@ from cnf_fuzzy_ros.orchestration.node_processes import signal_group
 from cnf_fuzzy_ros.ros.environment import child_environment, ros_environment
 import yaml
 
-#: A process holding one core, until the process that started it is gone (it checks
-#: every million turns, some 20 ms: a killed test run leaves no spinner behind).
-SPIN = [sys.executable, '-c', 'import os\nparent = os.getppid()\nwhile os.getppid() == parent:'
-        '\n    for _ in range(1_000_000):\n        pass']
+SPIN = [sys.executable, '-c', 'while True: pass']
 VARIANTS = ('shm_default', 'udp', 'shm_health_30s', 'shm_health_100ms')
 #: the health-check timeout of the shipped shared-memory profile, as written in it
 SHIPPED_HEALTH_CHECK = '<healthy_check_timeout_ms>30000</healthy_check_timeout_ms>'

@@ -12,7 +12,7 @@ import time
 from cnf_fuzzy_ros.bags.completeness import bag_counts, incomplete_lines, topic_tally
 from cnf_fuzzy_ros.bags.run_reading import open_bag, read_run
 from cnf_fuzzy_ros.bags.writer import DEFAULT_TOPICS, recorder_command, RECORDER_TOPICS
-from cnf_fuzzy_ros.benchmarks.recorder_stall import own_ports, replaced_ports, SPIN
+from cnf_fuzzy_ros.benchmarks.recorder_stall import own_ports, replaced_ports
 from cnf_fuzzy_ros.orchestration.run_plan import extra_specs
 import pytest
 from ros_isolation import in_process_node
@@ -109,6 +109,7 @@ def test_recorder_keeps_up_with_1khz_on_every_default_topic(spawn, ros_env, tmp_
             assert offered.reliability == QosReliability.RELIABLE
 
 
+SPIN = [sys.executable, '-c', 'while True: pass']
 STALL_S = 1.5
 
 

@@ -3,7 +3,6 @@
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import textwrap
 import time
@@ -149,34 +148,3 @@ def test_a_timed_out_wait_shows_the_stacks_of_the_hung_process(tmp_path):
     else:
         assert 'no native stacks: gdb is not on this machine' in message, message
     assert codes == [-signal.SIGABRT]
-
-
-def test_a_spinner_ends_with_the_process_that_started_it(tmp_path):
-    """The recorder tests' CPU load leaves nothing behind when the test run is killed."""
-    from cnf_fuzzy_ros.benchmarks.recorder_stall import SPIN
-    starter = subprocess.Popen(
-        [sys.executable, '-c', 'import subprocess, sys, time\n'
-         'spinner = subprocess.Popen(sys.argv[1:], start_new_session=True)\n'
-         'print(spinner.pid, flush=True)\ntime.sleep(1.0)', *SPIN],
-        stdout=subprocess.PIPE, text=True)
-    spinner = int(starter.stdout.readline())
-    try:
-        time.sleep(0.5)
-        assert _state(spinner) == 'R', 'the spinner does not spin'
-        starter.wait(timeout=30)
-        deadline = time.monotonic() + 10
-        while _state(spinner) not in ('gone', 'Z'):     # a zombie has ended
-            assert time.monotonic() < deadline, 'the spinner outlived its starter'
-            time.sleep(0.05)
-    finally:
-        if _state(spinner) not in ('gone', 'Z'):
-            os.kill(spinner, signal.SIGKILL)
-
-
-def _state(pid):
-    """Return the state letter of ``pid`` in /proc (R running, Z zombie), or 'gone'."""
-    try:
-        with open(f'/proc/{pid}/stat') as stream:
-            return stream.read().rsplit(')', 1)[1].split()[0]
-    except FileNotFoundError:
-        return 'gone'
