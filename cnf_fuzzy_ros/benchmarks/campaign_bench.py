@@ -166,17 +166,16 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
     campaign = montecarlo.make_campaign([source], controller, runs, duration, SEED,
                                         distribution)
     marks = sorted({max(1, int(round(f * runs))) for f in RSS_POINTS})
-    rss, pool_rss, pool_peak = {}, {}, 0.0
+    rss, pool_rss, pool_peak = {}, {}, [0.0]
 
     def progress(done, total, eta):
-        nonlocal pool_peak
         while marks and done >= marks[0]:
             mark = str(marks.pop(0))
             rss[mark] = round(memory_mb()[0] or 0.0, 1)
             if processes > 1:
                 summed, peak = children_memory_mb()
                 pool_rss[mark] = round(summed, 1)
-                pool_peak = max(pool_peak, peak)
+                pool_peak[0] = max(pool_peak[0], peak)
     # one run here first, untimed: compiles the campaign's kernels into Numba's cache if
     # they are not there, so that the timed processes load them (a checkout compiles once)
     warm_up = time.perf_counter()
@@ -200,7 +199,7 @@ def campaign_run(source, controller, runs, duration, processes=1, chunk_size=50)
              'rss_mb_at_start': round(rss_start or 0.0, 1), 'rss_mb_at_runs': rss,
              'peak_rss_mb': round(memory_mb()[1] or 0.0, 1),
              'pool_rss_mb_at_runs': pool_rss,
-             'pool_peak_rss_mb': round(pool_peak, 1) if processes > 1 else None,
+             'pool_peak_rss_mb': round(pool_peak[0], 1) if processes > 1 else None,
              'run_file_bytes': store.size_bytes(),
              'rms_error_p95': results[0]['metrics']['rms_error']['p95']}
     store.close()

@@ -39,8 +39,8 @@ A = {name: i for i, name in enumerate(ACC_FIELDS)}
 (SUM_E2, IAE, MAX_LATE, SUM_E2_LATE, OVERSHOOT, CROSSED, LAST_OUTSIDE, TV, LIMIT_COUNT,
  ACCEL_COUNT, SUM_COMP2, LIMIT_COUNT_START) = range(len(ACC_FIELDS))
 #: Rows of _accumulate's ``tails`` (indexed, not viewed: a view costs a reference count).
+SIDE, NEG_TAIL, POS_TAIL, NEG_SEEN, POS_SEEN = range(5)
 TAIL_ROWS = 5
-SIDE, NEG_TAIL, POS_TAIL, NEG_SEEN, POS_SEEN = range(TAIL_ROWS)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
